@@ -1,0 +1,1 @@
+//! granpack-contact (being built).

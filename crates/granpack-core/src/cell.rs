@@ -1,0 +1,100 @@
+//! The periodic orthorhombic cell.
+
+use glam::{DVec3, IVec3};
+use serde::{Deserialize, Serialize};
+
+/// Integer periodic image shift of a pair: the branch vector of a pair is
+/// `r_j − r_i − shift ⊙ L` (component-wise product with the cell lengths).
+pub type ImageShift = IVec3;
+
+/// An orthorhombic cell, periodic along its three axes, with edge lengths `lengths` (m).
+///
+/// Positions live in `[0, L_α)` along each axis. The cell deforms only by changing its edge
+/// lengths (no shear of the cell itself: shear moduli come from the stiffness matrix).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    /// Edge lengths L_1, L_2, L_3 (m).
+    pub lengths: DVec3,
+}
+
+impl Cell {
+    /// A cell with edge lengths `lengths` (m).
+    pub fn new(lengths: DVec3) -> Self {
+        Self { lengths }
+    }
+
+    /// A cubic cell of edge `edge` (m).
+    pub fn cubic(edge: f64) -> Self {
+        Self { lengths: DVec3::splat(edge) }
+    }
+
+    /// Volume L_1 L_2 L_3 (m³).
+    pub fn volume(&self) -> f64 {
+        self.lengths.x * self.lengths.y * self.lengths.z
+    }
+
+    /// Area of the face normal to axis `axis` (0, 1 or 2), in m².
+    pub fn face_area(&self, axis: usize) -> f64 {
+        self.volume() / self.lengths[axis]
+    }
+
+    /// Minimum-image version of a separation `d = r_j − r_i` (m): returns the branch vector
+    /// `d − shift ⊙ L` with each component in `[−L/2, L/2]`, and the integer `shift`.
+    #[inline]
+    pub fn minimum_image(&self, d: DVec3) -> (DVec3, ImageShift) {
+        let s = (d / self.lengths).round();
+        (d - s * self.lengths, IVec3::new(s.x as i32, s.y as i32, s.z as i32))
+    }
+
+    /// Minimum-image branch vector only (see [`Cell::minimum_image`]).
+    #[inline]
+    pub fn branch(&self, d: DVec3) -> DVec3 {
+        d - (d / self.lengths).round() * self.lengths
+    }
+
+    /// Wrap a position into the primary cell `[0, L)`.
+    #[inline]
+    pub fn wrap(&self, r: DVec3) -> DVec3 {
+        let mut w = r - (r / self.lengths).floor() * self.lengths;
+        // floor can return L itself for tiny negative inputs through round-off.
+        for a in 0..3 {
+            if w[a] >= self.lengths[a] {
+                w[a] -= self.lengths[a];
+            }
+            if w[a] < 0.0 {
+                w[a] = 0.0;
+            }
+        }
+        w
+    }
+
+    /// Branch vector `r_j − r_i − shift ⊙ L` for an explicit image shift.
+    #[inline]
+    pub fn branch_with_shift(&self, ri: DVec3, rj: DVec3, shift: ImageShift) -> DVec3 {
+        rj - ri - shift.as_dvec3() * self.lengths
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimum_image_is_shortest() {
+        let c = Cell::new(DVec3::new(1.0, 2.0, 3.0));
+        let d = DVec3::new(0.9, -1.5, 1.4);
+        let (b, s) = c.minimum_image(d);
+        assert!((b - DVec3::new(-0.1, 0.5, 1.4)).length() < 1e-12);
+        assert_eq!(s, IVec3::new(1, -1, 0));
+        assert!((c.branch_with_shift(DVec3::ZERO, d, s) - b).length() < 1e-15);
+    }
+
+    #[test]
+    fn wrap_stays_inside() {
+        let c = Cell::cubic(1.0);
+        for x in [-1e-17, -0.3, 1.0, 2.5, 1.0 - 1e-17] {
+            let w = c.wrap(DVec3::splat(x));
+            assert!(w.x >= 0.0 && w.x < 1.0, "{x} -> {}", w.x);
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! granpack-ed (being built).

@@ -1,0 +1,1 @@
+//! granpack-io (being built).

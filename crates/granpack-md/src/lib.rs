@@ -1,0 +1,1 @@
+//! granpack-md (being built).

@@ -1,0 +1,1 @@
+//! granpack-moduli (being built).

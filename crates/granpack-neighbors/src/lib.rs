@@ -1,0 +1,1 @@
+//! granpack-neighbors (being built).

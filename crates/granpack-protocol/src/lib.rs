@@ -1,0 +1,1 @@
+//! granpack-protocol (being built).
