@@ -27,11 +27,13 @@
 mod cell;
 mod grains;
 mod material;
+mod rattlers;
 mod rng;
 
 pub use cell::{Cell, ImageShift};
 pub use grains::Grains;
 pub use material::Material;
+pub use rattlers::rattlers;
 pub use rng::Rng;
 
 pub use glam::DVec3;
