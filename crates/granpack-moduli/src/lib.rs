@@ -1,1 +1,1128 @@
-//! granpack-moduli (being built).
+//! Elastic moduli of a granular packing from the stiffness matrix of its contact network.
+//!
+//! This is the paper's central measurement (Agnolin & Roux 2005: "Elastic constants are measured
+//! on building the stiffness matrix associated with the contact network at equilibrium"). The
+//! input is a plain [`Network`]: grain positions and radii, the orthorhombic periodic cell, and
+//! per contact the grain pair, the periodic image shift, the normal, the stiffnesses `K_N`, `K_T`
+//! and the forces `F_N`, `F_T`. Nothing of the MD driver leaks in, and faer stays inside.
+//!
+//! # Conventions (SPEC §6)
+//!
+//! * Units: SI throughout (m, N, N/m, Pa); any consistent unit system works, the moduli come out
+//!   in force/length².
+//! * Compression is positive for stresses and strains. Strains and stresses use Voigt notation in
+//!   the order 11, 22, 33, 23, 13, 12 with **engineering shear strains** `γ_23 = 2ε_23` etc., so
+//!   that the work is `Σ_a σ_a ε_a` and `C44` is the shear modulus of an isotropic material.
+//! * Unknowns: translations `u_i` and rotations `θ_i` of every grain of the force-carrying
+//!   structure plus the six strain components `ε` (affine displacement `−ε·r`). Internally the
+//!   rotations are scaled to `w_i = R_i θ_i` (a length) for conditioning.
+//! * Contact `c` from `i` to `j`: branch `r_c = r_j − r_i − shift⊙L`, normal `n` from `i` to `j`,
+//!   relative displacement of the contact point of `j` with respect to that of `i`
+//!   `δ_c = u_j − u_i − ε·r_c − (R_i θ_i + R_j θ_j) × n`, energy `½ δ_c·K_c·δ_c` with
+//!   `K_c = K_N n⊗n + K_T (1 − n⊗n)`. Sliding is ignored (linear response).
+//! * A stress increment `Δσ` is applied by minimising `Σ_c ½ δ_c·K_c·δ_c − V Δσ·ε` (Voigt dot
+//!   product with engineering shear: this is the factor 2 on the off-diagonal strain components),
+//!   i.e. `K [u; θ; ε] = [0; 0; V Δσ]`. Eliminating the grains gives the strain Schur complement
+//!   `S = K_εε − K_εq K_qq⁻¹ K_qε` and the stiffness tensor `C = S / V`; the compliance is
+//!   `V S⁻¹`.
+//! * Stress from contacts: `σ = (1/V) Σ_c f_c ⊗ r_c`, `f_c = F_N n + F_T` the force by `i` on `j`.
+//!
+//! # Force-carrying structure and zero modes
+//!
+//! 1. Contacts with `F_N ≤ force_threshold` are dropped; rattlers are removed recursively with
+//!    [`granpack_core::rattlers`] (fewer than `min_contacts`: 2 with friction, 4 without).
+//! 2. Local zero modes are removed **exactly**: the diagonal block of each grain (or of each
+//!    connected cluster of frictional two-contact grains) with its neighbours held fixed is
+//!    diagonalised; a null vector of that block is an exact null vector of the whole matrix
+//!    (the spin of a two-contact grain about the line through its contact points, the swing of
+//!    a two-contact chain, the rotations of frictionless grains, a rattler left in). The unit's
+//!    dofs are re-expressed on the kept eigenvectors. The count is reported in
+//!    [`Moduli::floppy_modes`]; with [`FloppyPolicy::Error`] any such mode is an error instead.
+//! 3. The three uniform translations are removed by **pinning** the translation of the
+//!    best-connected grain (exact: the load has no translational component, so no strain or
+//!    force changes).
+//! 4. Anything left (a non-local mechanism, a disconnected cluster) is **detected, not hidden**:
+//!    faer's sparse Cholesky stops only on non-positive pivots, so the direct solver also solves
+//!    for a pseudo-random probe right-hand side. A singular matrix cannot fit a random vector,
+//!    so its relative residual is `O(n^{-1/2})` instead of round-off; above
+//!    [`ModuliOptions::singularity_tolerance`] the solve fails with [`ModuliError::FloppyModes`].
+//! 5. A matrix singular on the strain dofs (no macroscopic rigidity: `S` has an eigenvalue below
+//!    `1e-8` of the largest eigenvalue of `K_εε`) gives [`ModuliError::NoRigidity`].
+//!
+//! # Solvers
+//!
+//! [`Solver::Direct`]: faer supernodal sparse Cholesky of the reduced grain matrix, one
+//! factorization, seven right-hand sides (six strain columns plus the probe), one step of
+//! iterative refinement. Orderings: faer's AMD or a geometric nested dissection built from the
+//! grain positions ([`Ordering`]). [`Solver::ConjugateGradient`]: block-Jacobi (one block per
+//! unit) preconditioned CG with a relative tolerance; the iteration count is reported.
+//!
+//! # Example
+//!
+//! An FCC crystal of 2×2×2 unit cells of Hertz–Mindlin glass beads: the relaxed moduli equal the
+//! affine ones and `G/B = (6 + 9 α_T)/10`.
+//!
+//! ```
+//! use granpack_moduli::{compute, affine_moduli, ModuliOptions, networks::fcc_hertz_mindlin};
+//! let alpha_t = 2.0 * (1.0 - 0.3) / (2.0 - 0.3);
+//! let e_plane = 70e9 / (1.0 - 0.3 * 0.3);
+//! let net = fcc_hertz_mindlin(2, 1e-3, 2.668891720e-8, e_plane, alpha_t);
+//! let m = compute(&net, &ModuliOptions::default()).unwrap();
+//! assert_eq!(m.grains, 32);
+//! assert!((m.shear / m.bulk - (6.0 + 9.0 * alpha_t) / 10.0).abs() < 1e-9);
+//! let affine = affine_moduli(&net, &ModuliOptions::default());
+//! assert!((m.bulk - affine.bulk).abs() < 1e-9 * affine.bulk);
+//! assert!(m.residual < 1e-12);
+//! ```
+
+mod assembly;
+mod cg;
+mod dense;
+pub mod networks;
+mod ordering;
+mod reduce;
+
+use assembly::{StructContact, assemble, contact_stiffness, strain_map};
+use dense::{M6, Z6, inverse6, m6_to_mat, sym_eigen, symmetrize6};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Conj, Mat, Side};
+pub use glam::{DVec3, IVec3};
+use reduce::Reduction;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// A contact network: the input of every computation in this crate.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Network {
+    /// Edge lengths `L` of the orthorhombic periodic cell (m).
+    pub cell_lengths: DVec3,
+    /// Grain centres (m); any periodic image is fine, the contacts carry the image shift.
+    pub positions: Vec<DVec3>,
+    /// Grain radii (m); the contact point sits at distance `R` from each centre.
+    pub radii: Vec<f64>,
+    /// The contacts.
+    pub contacts: Vec<NetworkContact>,
+}
+
+/// One contact between grains `i` and `j` (`i == j` is allowed: a grain touching its own image).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct NetworkContact {
+    /// First grain.
+    pub i: usize,
+    /// Second grain.
+    pub j: usize,
+    /// Periodic image shift: the branch vector is `r_j − r_i − shift⊙L`.
+    pub shift: IVec3,
+    /// Unit normal from `i` to `j`.
+    pub normal: DVec3,
+    /// Normal stiffness `K_N` (N/m).
+    pub normal_stiffness: f64,
+    /// Tangential stiffness `K_T` (N/m); 0 for a frictionless contact.
+    pub tangential_stiffness: f64,
+    /// Normal force `F_N` (N, > 0 in compression).
+    pub normal_force: f64,
+    /// Tangential force `F_T` exerted by `i` on `j` (N, perpendicular to the normal).
+    pub tangential_force: DVec3,
+}
+
+/// Fill-reducing ordering for the direct solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Ordering {
+    /// faer's approximate minimum degree.
+    #[default]
+    Amd,
+    /// Geometric nested dissection: recursive coordinate bisection of the grains in the cell.
+    Geometric,
+}
+
+/// Linear solver for the six unit stress increments.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Solver {
+    /// Sparse Cholesky (faer), with a fill-reducing ordering.
+    Direct {
+        /// The ordering.
+        ordering: Ordering,
+    },
+    /// Block-Jacobi preconditioned conjugate gradient.
+    ConjugateGradient {
+        /// Relative residual `‖b − K x‖/‖b‖` at which to stop.
+        tolerance: f64,
+        /// Iteration cap per right-hand side.
+        max_iterations: usize,
+    },
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver::Direct {
+            ordering: Ordering::default(),
+        }
+    }
+}
+
+/// What to do with exact local zero modes (floppy grains, rattlers left in).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum FloppyPolicy {
+    /// Remove them exactly and report their number (default).
+    #[default]
+    Remove,
+    /// Return [`ModuliError::FloppyModes`] if any is found.
+    Error,
+}
+
+/// Options of [`compute`].
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ModuliOptions {
+    /// Include the geometric (prestress) terms: the change of direction of `F_N n + F_T` as the
+    /// branch vector rotates, `−(1/ℓ)[F_N (1 − n⊗n) − ½(n⊗F_T + F_T⊗n)]` on the relative
+    /// displacement of the centres (affine part included), symmetrized; lever-arm and twist
+    /// terms of the rotations are neglected. Off by default (the paper's moduli have none).
+    pub geometric_terms: bool,
+    /// Linear solver.
+    pub solver: Solver,
+    /// Rattler rule: a grain needs at least this many force-carrying contacts (2 with friction,
+    /// 4 without; SPEC §6).
+    pub min_contacts: usize,
+    /// Contacts with `F_N ≤ force_threshold` (N) are not force-carrying (SPEC: 10⁻⁴ a² P).
+    pub force_threshold: f64,
+    /// Handling of exact local zero modes.
+    pub floppy: FloppyPolicy,
+    /// Relative eigenvalue below which a unit's eigenvector is a zero mode.
+    pub null_tolerance: f64,
+    /// Largest acceptable relative residual of the probe and strain solves (direct solver).
+    pub singularity_tolerance: f64,
+}
+
+impl Default for ModuliOptions {
+    fn default() -> Self {
+        Self {
+            geometric_terms: false,
+            solver: Solver::default(),
+            min_contacts: 2,
+            force_threshold: 0.0,
+            floppy: FloppyPolicy::Remove,
+            null_tolerance: 1e-9,
+            singularity_tolerance: 1e-6,
+        }
+    }
+}
+
+/// Spread of the diagonal terms of `C` (0 for cubic or isotropic symmetry).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct Anisotropy {
+    /// `C11, C22, C33` (Pa).
+    pub axial: [f64; 3],
+    /// `C44, C55, C66` (Pa).
+    pub shear: [f64; 3],
+    /// `(max − min)/mean` of the axial terms.
+    pub axial_spread: f64,
+    /// `(max − min)/mean` of the shear terms.
+    pub shear_spread: f64,
+    /// `(max − min)/mean` of `C23, C13, C12`.
+    pub off_diagonal_spread: f64,
+    /// Largest `|C_ab|` coupling a normal to a shear component, over the mean axial term.
+    pub normal_shear_coupling: f64,
+    /// Zener-like ratio `2 ⟨C44⟩ / (⟨C11⟩ − ⟨C12⟩)` (1 for isotropy).
+    pub zener: f64,
+}
+
+impl Anisotropy {
+    fn of(c: &M6) -> Self {
+        let spread = |v: [f64; 3]| {
+            let mean = (v[0] + v[1] + v[2]) / 3.0;
+            let max = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let min = v.iter().cloned().fold(f64::INFINITY, f64::min);
+            if mean != 0.0 {
+                (max - min) / mean.abs()
+            } else {
+                0.0
+            }
+        };
+        let axial = [c[0][0], c[1][1], c[2][2]];
+        let shear = [c[3][3], c[4][4], c[5][5]];
+        let off = [c[1][2], c[0][2], c[0][1]];
+        let mean = |v: [f64; 3]| (v[0] + v[1] + v[2]) / 3.0;
+        let mut coupling: f64 = 0.0;
+        for a in 0..3 {
+            for b in 3..6 {
+                coupling = coupling.max(c[a][b].abs());
+            }
+        }
+        Self {
+            axial,
+            shear,
+            axial_spread: spread(axial),
+            shear_spread: spread(shear),
+            off_diagonal_spread: spread(off),
+            normal_shear_coupling: coupling / mean(axial).abs().max(f64::MIN_POSITIVE),
+            zener: 2.0 * mean(shear) / (mean(axial) - mean(off)),
+        }
+    }
+}
+
+/// Wall-clock split of a [`compute`] call (s).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub struct Timings {
+    /// Structure extraction, assembly, zero-mode reduction and sparse matrix build.
+    pub assembly: f64,
+    /// Ordering and symbolic factorization (direct solver).
+    pub symbolic: f64,
+    /// Numeric factorization (direct solver).
+    pub factorization: f64,
+    /// Triangular solves / CG iterations, refinement and residuals.
+    pub solve: f64,
+}
+
+/// Result of [`compute`].
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Moduli {
+    /// Stiffness tensor `C` (Pa, Voigt, engineering shear): `Δσ = C Δε`.
+    pub stiffness: [[f64; 6]; 6],
+    /// Compliance `C⁻¹` (1/Pa).
+    pub compliance: [[f64; 6]; 6],
+    /// Bulk modulus for isotropic stress loading, `ΔP/Δε_v = 1/Σ_{a,b≤3} compliance_ab` (Pa).
+    pub bulk: f64,
+    /// Isotropic shear average `[(C11+C22+C33) − (C12+C13+C23) + 3(C44+C55+C66)]/15` (Pa).
+    pub shear: f64,
+    /// Anisotropy of `C`.
+    pub anisotropy: Anisotropy,
+    /// Largest relative residual `‖b − K x‖/‖b‖` of the six strain solves.
+    pub residual: f64,
+    /// Relative residual of the direct solver's random probe (`None` for CG).
+    pub probe_residual: Option<f64>,
+    /// Grains removed as rattlers (no force-carrying contact or too few).
+    pub rattlers: usize,
+    /// Exact zero modes removed (see the crate docs), the pinned translations excluded.
+    pub floppy_modes: usize,
+    /// Indices (in the input network) of the grains carrying those modes.
+    pub floppy_grains: Vec<usize>,
+    /// CG iterations (largest over the six right-hand sides); `None` for the direct solver.
+    pub iterations: Option<usize>,
+    /// Input index of the grain whose translation was pinned.
+    pub pinned_grain: Option<usize>,
+    /// Unknowns of the solved system: reduced grain dofs + 6 strains.
+    pub dof: usize,
+    /// Grains of the force-carrying structure.
+    pub grains: usize,
+    /// Force-carrying contacts between structure grains.
+    pub contacts: usize,
+    /// Cell volume (m³).
+    pub volume: f64,
+    /// Ordering used (direct solver).
+    pub ordering: Option<Ordering>,
+    /// Non-zeros of the Cholesky factor (direct solver).
+    pub factor_nonzeros: Option<usize>,
+    /// Total wall time (s).
+    pub wall_seconds: f64,
+    /// Split of the wall time.
+    pub timings: Timings,
+}
+
+/// Affine (Voigt-type) moduli: the strain block of the stiffness matrix alone, no relaxation.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AffineModuli {
+    /// Affine stiffness `K_εε / V` (Pa, Voigt).
+    pub stiffness: [[f64; 6]; 6],
+    /// Bulk modulus with the same definition as [`Moduli::bulk`] (stress-controlled
+    /// isotropic loading on the affine tensor), an upper bound of [`Moduli::bulk`].
+    pub bulk: f64,
+    /// Shear average with the formula of [`Moduli::shear`]; an upper bound of it.
+    pub shear: f64,
+    /// Strain-controlled bulk `Σ_{a,b≤3} C_ab / 9` (≥ `bulk`, equal for cubic symmetry).
+    pub bulk_strain_controlled: f64,
+}
+
+/// The paper's estimates (eq. 5–6).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct Bounds {
+    /// `B_Voigt = ½ (zΦẼ/(3π))^{2/3} P^{1/3} Z(1/3)`.
+    pub bulk_voigt: f64,
+    /// `G_Voigt = (6 + 9α_T)/10 · B_Voigt`.
+    pub shear_voigt: f64,
+    /// `B_Reuss = ½ (zΦẼ/(3π))^{2/3} P^{1/3} / Z̃(5/3)`.
+    pub bulk_reuss: f64,
+}
+
+/// Errors of [`compute`].
+#[derive(Debug, thiserror::Error)]
+pub enum ModuliError {
+    /// The strain block is singular: the structure does not resist some macroscopic strain.
+    #[error(
+        "no rigidity: the stiffness is singular on the strain degrees of freedom (smallest/largest eigenvalue {ratio:.3e}, strain direction {direction:?}, {grains} structure grains, {contacts} contacts)"
+    )]
+    NoRigidity {
+        /// Smallest eigenvalue of the strain Schur complement over the largest of `K_εε`.
+        ratio: f64,
+        /// Voigt strain direction of that eigenvalue.
+        direction: [f64; 6],
+        /// Structure grains.
+        grains: usize,
+        /// Structure contacts.
+        contacts: usize,
+    },
+    /// Zero modes were found that are not removed (policy [`FloppyPolicy::Error`]) or cannot be
+    /// removed exactly (a non-local mechanism).
+    #[error("floppy modes: {modes} local zero mode(s) on grains {grains:?}; {detail}")]
+    FloppyModes {
+        /// Local zero modes found (may be 0 when a non-local mechanism was detected).
+        modes: usize,
+        /// Input indices of the grains carrying the local modes (first 20).
+        grains: Vec<usize>,
+        /// What was detected.
+        detail: String,
+    },
+    /// CG did not reach the tolerance.
+    #[error(
+        "conjugate gradient did not converge: residual {residual:.3e} after {iterations} iterations"
+    )]
+    NotConverged {
+        /// Iterations done.
+        iterations: usize,
+        /// Relative residual reached.
+        residual: f64,
+    },
+    /// Malformed input.
+    #[error("invalid network: {0}")]
+    InvalidNetwork(String),
+    /// Failure inside faer that is not a pivot problem.
+    #[error("linear algebra failure: {0}")]
+    LinearAlgebra(String),
+}
+
+impl Network {
+    /// Cell volume `L1 L2 L3`.
+    pub fn volume(&self) -> f64 {
+        self.cell_lengths.x * self.cell_lengths.y * self.cell_lengths.z
+    }
+
+    /// Branch vector `r_j − r_i − shift⊙L` of a contact.
+    pub fn branch(&self, c: &NetworkContact) -> DVec3 {
+        self.positions[c.j] - self.positions[c.i] - c.shift.as_dvec3() * self.cell_lengths
+    }
+
+    /// Check sizes, indices and finiteness.
+    pub fn validate(&self) -> Result<(), ModuliError> {
+        let bad = |s: String| Err(ModuliError::InvalidNetwork(s));
+        let l = self.cell_lengths;
+        if !(l.x > 0.0 && l.y > 0.0 && l.z > 0.0 && l.is_finite()) {
+            return bad(format!(
+                "cell_lengths must be positive and finite, got {l:?}"
+            ));
+        }
+        if self.positions.len() != self.radii.len() {
+            return bad(format!(
+                "{} positions but {} radii",
+                self.positions.len(),
+                self.radii.len()
+            ));
+        }
+        if let Some(g) = self.positions.iter().position(|p| !p.is_finite()) {
+            return bad(format!("position of grain {g} is not finite"));
+        }
+        if let Some(g) = self.radii.iter().position(|r| !(*r > 0.0 && r.is_finite())) {
+            return bad(format!("radius of grain {g} must be positive and finite"));
+        }
+        let n = self.positions.len();
+        for (k, c) in self.contacts.iter().enumerate() {
+            if c.i >= n || c.j >= n {
+                return bad(format!(
+                    "contact {k} refers to grain {}/{} of {n}",
+                    c.i, c.j
+                ));
+            }
+            if !((c.normal.length() - 1.0).abs() < 1e-6) {
+                return bad(format!("contact {k}: normal is not a unit vector"));
+            }
+            if !(c.normal_stiffness >= 0.0 && c.normal_stiffness.is_finite()) {
+                return bad(format!(
+                    "contact {k}: normal_stiffness must be >= 0 and finite"
+                ));
+            }
+            if !(c.tangential_stiffness >= 0.0 && c.tangential_stiffness.is_finite()) {
+                return bad(format!(
+                    "contact {k}: tangential_stiffness must be >= 0 and finite"
+                ));
+            }
+            if !c.normal_force.is_finite() || !c.tangential_force.is_finite() {
+                return bad(format!("contact {k}: forces must be finite"));
+            }
+            if c.i == c.j && c.shift == IVec3::ZERO {
+                return bad(format!(
+                    "contact {k}: grain {} touches itself with no shift",
+                    c.i
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Stress from the contacts, `σ = (1/V) Σ f ⊗ r_c` (compression positive, Voigt order,
+    /// symmetrized), over all contacts of the network.
+    pub fn contact_stress(&self) -> [f64; 6] {
+        let mut s = [[0.0; 3]; 3];
+        for c in &self.contacts {
+            let f = (c.normal * c.normal_force + c.tangential_force).to_array();
+            let r = self.branch(c).to_array();
+            for a in 0..3 {
+                for b in 0..3 {
+                    s[a][b] += f[a] * r[b];
+                }
+            }
+        }
+        let v = self.volume();
+        [
+            s[0][0] / v,
+            s[1][1] / v,
+            s[2][2] / v,
+            0.5 * (s[1][2] + s[2][1]) / v,
+            0.5 * (s[0][2] + s[2][0]) / v,
+            0.5 * (s[0][1] + s[1][0]) / v,
+        ]
+    }
+}
+
+/// The force-carrying structure.
+struct Structure {
+    /// Input index of each structure grain.
+    grains: Vec<usize>,
+    contacts: Vec<StructContact>,
+    rattlers: usize,
+    degree: Vec<usize>,
+    frictional: Vec<bool>,
+    neighbours: Vec<Vec<usize>>,
+}
+
+fn structure(network: &Network, options: &ModuliOptions) -> Structure {
+    let n = network.positions.len();
+    let carrying: Vec<&NetworkContact> = network
+        .contacts
+        .iter()
+        .filter(|c| c.normal_force > options.force_threshold)
+        .collect();
+    let pairs: Vec<(usize, usize)> = carrying.iter().map(|c| (c.i, c.j)).collect();
+    let rattler = granpack_core::rattlers(n, &pairs, options.min_contacts);
+    let mut index = vec![usize::MAX; n];
+    let mut grains = Vec::new();
+    for g in 0..n {
+        if !rattler[g] {
+            index[g] = grains.len();
+            grains.push(g);
+        }
+    }
+    let m = grains.len();
+    let mut contacts = Vec::new();
+    let mut degree = vec![0; m];
+    let mut frictional = vec![false; m];
+    let mut neighbours = vec![Vec::new(); m];
+    for c in carrying {
+        if rattler[c.i] || rattler[c.j] {
+            continue;
+        }
+        let (p, q) = (index[c.i], index[c.j]);
+        degree[p] += 1;
+        degree[q] += 1;
+        if c.tangential_stiffness > 0.0 {
+            frictional[p] = true;
+            frictional[q] = true;
+        }
+        if p != q {
+            neighbours[p].push(q);
+            neighbours[q].push(p);
+        }
+        contacts.push(StructContact {
+            p,
+            q,
+            branch: network.branch(c),
+            normal: c.normal,
+            kn: c.normal_stiffness,
+            kt: c.tangential_stiffness,
+            fn_: c.normal_force,
+            ft: c.tangential_force,
+        });
+    }
+    for nb in neighbours.iter_mut() {
+        nb.sort_unstable();
+        nb.dedup();
+    }
+    Structure {
+        grains,
+        contacts,
+        rattlers: n - m,
+        degree,
+        frictional,
+        neighbours,
+    }
+}
+
+/// Reduced grain matrix (full symmetric storage) and reduced grain–strain coupling.
+fn reduced_system(
+    asm: &assembly::Assembled,
+    red: &Reduction,
+) -> Result<(SparseColMat<usize, f64>, Mat<f64>), ModuliError> {
+    let nr = red.n_reduced;
+    let mut trips: Vec<Triplet<usize, usize, f64>> = Vec::new();
+    let mut emit = |p: usize, q: usize, b: &M6, mirror: bool| {
+        let r = red.project(p, q, b);
+        let ou = red.units[red.unit_of[p].0].offset;
+        let ov = red.units[red.unit_of[q].0].offset;
+        for a in 0..r.nrows() {
+            for c in 0..r.ncols() {
+                let v = r[(a, c)];
+                if v != 0.0 {
+                    trips.push(Triplet::new(ou + a, ov + c, v));
+                    if mirror {
+                        trips.push(Triplet::new(ov + c, ou + a, v));
+                    }
+                }
+            }
+        }
+    };
+    for (p, b) in asm.diag.iter().enumerate() {
+        emit(p, p, b, false);
+    }
+    for (p, q, b) in &asm.offdiag {
+        emit(*p, *q, b, true);
+    }
+    let a = SparseColMat::try_new_from_triplets(nr, nr, &trips)
+        .map_err(|e| ModuliError::LinearAlgebra(format!("{e:?}")))?;
+    let mut kqe = Mat::<f64>::zeros(nr, 6);
+    for (p, c) in asm.coupling.iter().enumerate() {
+        let r = red.project_left(p, c);
+        let o = red.units[red.unit_of[p].0].offset;
+        for a in 0..r.nrows() {
+            for b in 0..6 {
+                kqe[(o + a, b)] += r[(a, b)];
+            }
+        }
+    }
+    Ok((a, kqe))
+}
+
+fn residuals(a: &SparseColMat<usize, f64>, x: &Mat<f64>, b: &Mat<f64>) -> (Mat<f64>, Vec<f64>) {
+    let n = b.nrows();
+    let mut r = Mat::<f64>::zeros(n, b.ncols());
+    let mut rel = Vec::with_capacity(b.ncols());
+    let mut ax = vec![0.0; n];
+    for k in 0..b.ncols() {
+        let xk: Vec<f64> = (0..n).map(|i| x[(i, k)]).collect();
+        cg::spmv(a, &xk, &mut ax);
+        let mut num = 0.0;
+        let mut den = 0.0;
+        for i in 0..n {
+            let v = b[(i, k)] - ax[i];
+            r[(i, k)] = v;
+            num += v * v;
+            den += b[(i, k)] * b[(i, k)];
+        }
+        rel.push(if den > 0.0 { (num / den).sqrt() } else { 0.0 });
+    }
+    (r, rel)
+}
+
+/// Deterministic pseudo-random numbers in [−1, 1) (splitmix64).
+fn probe_vector(n: usize) -> Vec<f64> {
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = s;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        })
+        .collect()
+}
+
+struct SolveOutput {
+    x: Mat<f64>,
+    residual: f64,
+    probe_residual: Option<f64>,
+    iterations: Option<usize>,
+    factor_nonzeros: Option<usize>,
+    symbolic: f64,
+    factorization: f64,
+    solve: f64,
+}
+
+fn floppy_error(red: &Reduction, st: &Structure, detail: String) -> ModuliError {
+    ModuliError::FloppyModes {
+        modes: red.floppy_modes,
+        grains: red
+            .floppy_grains
+            .iter()
+            .take(20)
+            .map(|&g| st.grains[g])
+            .collect(),
+        detail,
+    }
+}
+
+fn dof_permutation(red: &Reduction, st: &Structure, network: &Network) -> Vec<usize> {
+    let pos: Vec<DVec3> = st
+        .grains
+        .iter()
+        .map(|&g| {
+            let l = network.cell_lengths;
+            let p = network.positions[g];
+            p - (p / l).floor() * l
+        })
+        .collect();
+    let order = ordering::nested_dissection(&pos, &st.neighbours);
+    let mut done = vec![false; red.units.len()];
+    let mut perm = Vec::with_capacity(red.n_reduced);
+    for g in order {
+        let u = red.unit_of[g].0;
+        if !done[u] {
+            done[u] = true;
+            let unit = &red.units[u];
+            perm.extend(unit.offset..unit.offset + unit.k);
+        }
+    }
+    perm
+}
+
+fn solve_direct(
+    a: &SparseColMat<usize, f64>,
+    kqe: &Mat<f64>,
+    red: &Reduction,
+    st: &Structure,
+    network: &Network,
+    ordering: Ordering,
+    options: &ModuliOptions,
+) -> Result<SolveOutput, ModuliError> {
+    let n = a.nrows();
+    let t0 = Instant::now();
+    let perm_storage;
+    let ord = match ordering {
+        Ordering::Amd => SymmetricOrdering::Amd,
+        Ordering::Geometric => {
+            let fwd = dof_permutation(red, st, network);
+            let mut inv = vec![0usize; n];
+            for (new, &old) in fwd.iter().enumerate() {
+                inv[old] = new;
+            }
+            perm_storage =
+                faer::perm::Perm::new_checked(fwd.into_boxed_slice(), inv.into_boxed_slice(), n);
+            SymmetricOrdering::Custom(perm_storage.as_ref())
+        }
+    };
+    let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ord, Default::default())
+        .map_err(|e| ModuliError::LinearAlgebra(format!("{e:?}")))?;
+    let t1 = Instant::now();
+    let par = faer::get_global_parallelism();
+    let mut values = vec![0.0f64; symbolic.len_val()];
+    let mut mem =
+        MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));
+    let llt = symbolic
+        .factorize_numeric_llt(
+            &mut values,
+            a.as_ref(),
+            Side::Lower,
+            Default::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .map_err(|e| {
+            floppy_error(
+                red,
+                st,
+                format!("the grain stiffness matrix is not positive definite ({e:?}): a mechanism remains"),
+            )
+        })?;
+    let t2 = Instant::now();
+    // Right-hand sides: the six strain columns and the probe.
+    let probe = probe_vector(n);
+    let b = Mat::from_fn(n, 7, |i, k| if k < 6 { kqe[(i, k)] } else { probe[i] });
+    let mut x = b.clone();
+    let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(7, par));
+    llt.solve_in_place_with_conj(Conj::No, x.as_mut(), par, MemStack::new(&mut mem));
+    // One step of iterative refinement.
+    let (mut r, _) = residuals(a, &x, &b);
+    llt.solve_in_place_with_conj(Conj::No, r.as_mut(), par, MemStack::new(&mut mem));
+    for k in 0..7 {
+        for i in 0..n {
+            x[(i, k)] += r[(i, k)];
+        }
+    }
+    let (_, rel) = residuals(a, &x, &b);
+    let t3 = Instant::now();
+    let residual = rel[..6].iter().cloned().fold(0.0, f64::max);
+    let probe_residual = rel[6];
+    if !(probe_residual <= options.singularity_tolerance
+        && residual <= options.singularity_tolerance)
+    {
+        return Err(floppy_error(
+            red,
+            st,
+            format!(
+                "the factorized grain matrix is numerically singular (probe residual {probe_residual:.3e}, strain residual {residual:.3e}): a non-local mechanism or a disconnected cluster remains"
+            ),
+        ));
+    }
+    Ok(SolveOutput {
+        x: Mat::from_fn(n, 6, |i, k| x[(i, k)]),
+        residual,
+        probe_residual: Some(probe_residual),
+        iterations: None,
+        factor_nonzeros: Some(symbolic.len_val()),
+        symbolic: (t1 - t0).as_secs_f64(),
+        factorization: (t2 - t1).as_secs_f64(),
+        solve: (t3 - t2).as_secs_f64(),
+    })
+}
+
+fn solve_cg(
+    a: &SparseColMat<usize, f64>,
+    kqe: &Mat<f64>,
+    red: &Reduction,
+    tolerance: f64,
+    max_iterations: usize,
+) -> Result<SolveOutput, ModuliError> {
+    let n = a.nrows();
+    let t0 = Instant::now();
+    let mut x = Mat::<f64>::zeros(n, 6);
+    let mut iterations = 0;
+    let mut residual: f64 = 0.0;
+    for k in 0..6 {
+        let b: Vec<f64> = (0..n).map(|i| kqe[(i, k)]).collect();
+        let (xk, it, rel) = cg::pcg(a, red, &b, tolerance, max_iterations);
+        iterations = iterations.max(it);
+        residual = residual.max(rel);
+        for i in 0..n {
+            x[(i, k)] = xk[i];
+        }
+    }
+    if !(residual <= tolerance.max(1e-15) * 10.0) {
+        return Err(ModuliError::NotConverged {
+            iterations,
+            residual,
+        });
+    }
+    Ok(SolveOutput {
+        x,
+        residual,
+        probe_residual: None,
+        iterations: Some(iterations),
+        factor_nonzeros: None,
+        symbolic: 0.0,
+        factorization: 0.0,
+        solve: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Bulk modulus for isotropic stress loading from a compliance tensor.
+fn bulk_from_compliance(s: &M6) -> f64 {
+    let mut sum = 0.0;
+    for a in 0..3 {
+        for b in 0..3 {
+            sum += s[a][b];
+        }
+    }
+    1.0 / sum
+}
+
+/// Isotropic shear average of a stiffness tensor.
+fn shear_average(c: &M6) -> f64 {
+    ((c[0][0] + c[1][1] + c[2][2]) - (c[0][1] + c[0][2] + c[1][2])
+        + 3.0 * (c[3][3] + c[4][4] + c[5][5]))
+        / 15.0
+}
+
+/// Elastic moduli of the force-carrying structure of `network` (see the crate docs).
+pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, ModuliError> {
+    let start = Instant::now();
+    network.validate()?;
+    let st = structure(network, options);
+    if st.contacts.is_empty() {
+        return Err(ModuliError::NoRigidity {
+            ratio: 0.0,
+            direction: [0.0; 6],
+            grains: 0,
+            contacts: 0,
+        });
+    }
+    let n = st.grains.len();
+    let asm = assemble(n, &st.contacts, options.geometric_terms);
+    let red = reduce::reduce(
+        &asm,
+        &st.degree,
+        &st.frictional,
+        &st.neighbours,
+        options.null_tolerance,
+    );
+    if options.floppy == FloppyPolicy::Error && red.floppy_modes > 0 {
+        return Err(floppy_error(
+            &red,
+            &st,
+            "local zero modes present and FloppyPolicy::Error requested".into(),
+        ));
+    }
+    let (a, kqe) = reduced_system(&asm, &red)?;
+    let assembly_time = start.elapsed().as_secs_f64();
+    let nr = red.n_reduced;
+    let out = if nr == 0 {
+        SolveOutput {
+            x: Mat::zeros(0, 6),
+            residual: 0.0,
+            probe_residual: None,
+            iterations: None,
+            factor_nonzeros: None,
+            symbolic: 0.0,
+            factorization: 0.0,
+            solve: 0.0,
+        }
+    } else {
+        match options.solver {
+            Solver::Direct { ordering } => {
+                solve_direct(&a, &kqe, &red, &st, network, ordering, options)?
+            }
+            Solver::ConjugateGradient {
+                tolerance,
+                max_iterations,
+            } => solve_cg(&a, &kqe, &red, tolerance, max_iterations)?,
+        }
+    };
+    // Strain Schur complement S = K_εε − K_εq X.
+    let mut s = asm.kee;
+    for p in 0..6 {
+        for q in 0..6 {
+            let mut acc = 0.0;
+            for i in 0..nr {
+                acc += kqe[(i, p)] * out.x[(i, q)];
+            }
+            s[p][q] -= acc;
+        }
+    }
+    let s = symmetrize6(&s);
+    // Rigidity check.
+    let (kee_vals, _) = sym_eigen(&m6_to_mat(&asm.kee));
+    let kee_max = kee_vals.iter().cloned().fold(0.0, f64::max);
+    let (s_vals, s_vecs) = sym_eigen(&m6_to_mat(&s));
+    let ratio = if kee_max > 0.0 {
+        s_vals[0] / kee_max
+    } else {
+        0.0
+    };
+    if !(ratio > 1e-8) {
+        return Err(ModuliError::NoRigidity {
+            ratio,
+            direction: std::array::from_fn(|a| s_vecs[(a, 0)]),
+            grains: n,
+            contacts: st.contacts.len(),
+        });
+    }
+    let volume = network.volume();
+    let mut c = Z6;
+    for a in 0..6 {
+        for b in 0..6 {
+            c[a][b] = s[a][b] / volume;
+        }
+    }
+    let compliance = inverse6(&c).ok_or_else(|| ModuliError::NoRigidity {
+        ratio,
+        direction: [0.0; 6],
+        grains: n,
+        contacts: st.contacts.len(),
+    })?;
+    let compliance = symmetrize6(&compliance);
+    Ok(Moduli {
+        stiffness: c,
+        compliance,
+        bulk: bulk_from_compliance(&compliance),
+        shear: shear_average(&c),
+        anisotropy: Anisotropy::of(&c),
+        residual: out.residual,
+        probe_residual: out.probe_residual,
+        rattlers: st.rattlers,
+        floppy_modes: red.floppy_modes,
+        floppy_grains: red.floppy_grains.iter().map(|&g| st.grains[g]).collect(),
+        iterations: out.iterations,
+        pinned_grain: red.pinned.map(|g| st.grains[g]),
+        dof: nr + 6,
+        grains: n,
+        contacts: st.contacts.len(),
+        volume,
+        ordering: match options.solver {
+            Solver::Direct { ordering } if nr > 0 => Some(ordering),
+            _ => None,
+        },
+        factor_nonzeros: out.factor_nonzeros,
+        wall_seconds: start.elapsed().as_secs_f64(),
+        timings: Timings {
+            assembly: assembly_time,
+            symbolic: out.symbolic,
+            factorization: out.factorization,
+            solve: out.solve,
+        },
+    })
+}
+
+/// Affine (Voigt-type) moduli from the force-carrying contacts of the structure (same contact
+/// selection and rattler rule as [`compute`]): `C_aff = (1/V) Σ_c E(r_c)ᵀ K_c E(r_c)`, which is
+/// `K_εε / V`. Since relaxation can only lower the energy, `C_aff − C` is positive semi-definite
+/// and both `bulk` and `shear` bound [`compute`]'s values from above. Geometric terms are not
+/// included.
+pub fn affine_moduli(network: &Network, options: &ModuliOptions) -> AffineModuli {
+    let st = structure(network, options);
+    let mut kee = Z6;
+    for c in &st.contacts {
+        let k = contact_stiffness(c.normal, c.kn, c.kt);
+        let e = strain_map(c.branch);
+        dense::add_atka(&mut kee, &e, &k, &e);
+    }
+    let v = network.volume();
+    let mut c = Z6;
+    for a in 0..6 {
+        for b in 0..6 {
+            c[a][b] = kee[a][b] / v;
+        }
+    }
+    let bulk = inverse6(&c)
+        .map(|s| bulk_from_compliance(&s))
+        .unwrap_or(0.0);
+    let mut sum = 0.0;
+    for a in 0..3 {
+        for b in 0..3 {
+            sum += c[a][b];
+        }
+    }
+    AffineModuli {
+        stiffness: c,
+        bulk,
+        shear: shear_average(&c),
+        bulk_strain_controlled: sum / 9.0,
+    }
+}
+
+/// The paper's Voigt and Reuss estimates (eq. 5–6) from the total coordination number `z`,
+/// the packing fraction `Φ`, the pressure `P`, the plane modulus `Ẽ = E/(1 − ν²)`, the stiffness
+/// ratio `α_T = K_T/K_N` and the reduced moments `Z(1/3)` and `Z̃(5/3)`.
+pub fn paper_bounds(
+    coordination_z: f64,
+    packing_fraction: f64,
+    pressure: f64,
+    plane_modulus: f64,
+    stiffness_ratio: f64,
+    z_one_third: f64,
+    z_tilde_five_thirds: f64,
+) -> Bounds {
+    let pre = 0.5
+        * (coordination_z * packing_fraction * plane_modulus / (3.0 * std::f64::consts::PI))
+            .powf(2.0 / 3.0)
+        * pressure.cbrt();
+    let bulk_voigt = pre * z_one_third;
+    Bounds {
+        bulk_voigt,
+        shear_voigt: (6.0 + 9.0 * stiffness_ratio) / 10.0 * bulk_voigt,
+        bulk_reuss: pre / z_tilde_five_thirds,
+    }
+}
+
+/// The structural quantities that enter [`paper_bounds`], measured on a network.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct NetworkStatistics {
+    /// Grains of the network.
+    pub grains: usize,
+    /// Rattlers removed.
+    pub rattlers: usize,
+    /// Force-carrying contacts of the structure `N_c*`.
+    pub contacts: usize,
+    /// Rattler fraction `f0`.
+    pub rattler_fraction: f64,
+    /// `z* = 2 N_c*/N*` on the structure.
+    pub coordination_structure: f64,
+    /// Total coordination `z = z*(1 − f0) = 2 N_c*/N`.
+    pub coordination: f64,
+    /// Solid fraction `Σ (4/3)πR³ / V`.
+    pub packing_fraction: f64,
+    /// Pressure `tr σ / 3` from [`Network::contact_stress`] (Pa).
+    pub pressure: f64,
+    /// `⟨F_N⟩` over the structure contacts (N).
+    pub mean_normal_force: f64,
+    /// `Z(1/3)`.
+    pub z_one_third: f64,
+    /// `Z(2)`.
+    pub z_two: f64,
+    /// `Z(5/3)`.
+    pub z_five_thirds: f64,
+    /// `Z̃(5/3) = ⟨F_N^{5/3}(1 + r_TN²/α_T)⟩/⟨F_N⟩^{5/3}` with `α_T = K_T/K_N` per contact.
+    pub z_tilde_five_thirds: f64,
+    /// Mean `K_T/K_N` over the structure contacts.
+    pub stiffness_ratio: f64,
+}
+
+impl NetworkStatistics {
+    /// [`paper_bounds`] with these statistics and the beads' plane modulus `Ẽ`.
+    pub fn paper_bounds(&self, plane_modulus: f64) -> Bounds {
+        paper_bounds(
+            self.coordination,
+            self.packing_fraction,
+            self.pressure,
+            plane_modulus,
+            self.stiffness_ratio,
+            self.z_one_third,
+            self.z_tilde_five_thirds,
+        )
+    }
+}
+
+/// Measure the [`NetworkStatistics`] of a network with the contact selection and rattler rule
+/// of `options`, so that `statistics(net, o).paper_bounds(Ẽ)` brackets `compute(net, o)`.
+pub fn statistics(network: &Network, options: &ModuliOptions) -> NetworkStatistics {
+    let st = structure(network, options);
+    let n = network.positions.len();
+    let nc = st.contacts.len();
+    let nf = nc.max(1) as f64;
+    let mean = st.contacts.iter().map(|c| c.fn_).sum::<f64>() / nf;
+    let moment = |alpha: f64| {
+        st.contacts.iter().map(|c| c.fn_.powf(alpha)).sum::<f64>() / nf / mean.powf(alpha)
+    };
+    let tilde = st
+        .contacts
+        .iter()
+        .map(|c| {
+            let w = if c.kt > 0.0 && c.kn > 0.0 {
+                let r = c.ft.length() / c.fn_;
+                1.0 + r * r / (c.kt / c.kn)
+            } else {
+                1.0
+            };
+            c.fn_.powf(5.0 / 3.0) * w
+        })
+        .sum::<f64>()
+        / nf
+        / mean.powf(5.0 / 3.0);
+    let ratio = st
+        .contacts
+        .iter()
+        .map(|c| if c.kn > 0.0 { c.kt / c.kn } else { 0.0 })
+        .sum::<f64>()
+        / nf;
+    let s = network.contact_stress();
+    let solid: f64 = network
+        .radii
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
+    let m = st.grains.len();
+    NetworkStatistics {
+        grains: n,
+        rattlers: st.rattlers,
+        contacts: nc,
+        rattler_fraction: st.rattlers as f64 / n.max(1) as f64,
+        coordination_structure: 2.0 * nc as f64 / m.max(1) as f64,
+        coordination: 2.0 * nc as f64 / n.max(1) as f64,
+        packing_fraction: solid / network.volume(),
+        pressure: (s[0] + s[1] + s[2]) / 3.0,
+        mean_normal_force: mean,
+        z_one_third: moment(1.0 / 3.0),
+        z_two: moment(2.0),
+        z_five_thirds: moment(5.0 / 3.0),
+        z_tilde_five_thirds: tilde,
+        stiffness_ratio: ratio,
+    }
+}
