@@ -1,0 +1,73 @@
+//! Scratch: grow and mix, print numbers (CPU time from /proc/self/schedstat).
+use granpack_core::Rng;
+use granpack_ed::*;
+fn cpu() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/schedstat").unwrap();
+    s.split_whitespace().next().unwrap().parse::<f64>().unwrap() * 1e-9
+}
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let n: usize = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(4000);
+    let phi: f64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(0.45);
+    let k: f64 = args.get(3).map(|s| s.parse().unwrap()).unwrap_or(200.0);
+    let rate: f64 = args.get(4).map(|s| s.parse().unwrap()).unwrap_or(0.01);
+    let shells: Vec<f64> = args
+        .get(5)
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or(vec![0.1]);
+    let seed: u64 = args.get(6).map(|s| s.parse().unwrap()).unwrap_or(1);
+    let radii = vec![0.5e-3; n];
+    let masses = vec![1.3e-6; n];
+    let mut rng = Rng::new(seed);
+    let mut p = GrowParams::default();
+    p.growth_rate = rate;
+    let c0 = cpu();
+    let g = match grow_gas_with(&radii, &masses, phi, &p, &mut rng) {
+        Ok(g) => g,
+        Err(e) => {
+            println!("grow error: {e}");
+            return;
+        }
+    };
+    let r = &g.report;
+    println!(
+        "grow: coll/grain {:.1} wall {:.3}s cpu {:.3}s Z_therm {:.4} events/coll {:.3} rebuilds/coll {:.3}",
+        r.collisions_per_grain,
+        r.wall_seconds,
+        cpu() - c0,
+        r.reduced_pressure,
+        r.events as f64 / r.collisions as f64,
+        r.rebuilds as f64 / r.collisions as f64
+    );
+    for shell in shells {
+        let cp = ColliderParams {
+            shell,
+            ..Default::default()
+        };
+        let c0 = cpu();
+        let m = mix_with(
+            &g.cell,
+            &g.positions,
+            &radii,
+            &masses,
+            &g.velocities,
+            k,
+            &cp,
+        )
+        .unwrap();
+        let c1 = cpu() - c0;
+        let r = &m.report;
+        println!(
+            "mix shell {shell}: coll {} wall {:.3}s cpu {:.3}s {:.3e} coll/cpu-s Z {:.4} CS {:.4} err {:+.3}% events/coll {:.3} rebuilds/coll {:.3}",
+            r.collisions,
+            r.wall_seconds,
+            c1,
+            r.collisions as f64 / c1,
+            r.reduced_pressure,
+            carnahan_starling(phi),
+            100.0 * (r.reduced_pressure / carnahan_starling(phi) - 1.0),
+            r.events as f64 / r.collisions as f64,
+            r.rebuilds as f64 / r.collisions as f64
+        );
+    }
+}

@@ -1,0 +1,912 @@
+//! The event-driven engine: ballistic flights, elastic collisions, neighbour shells.
+
+use crate::EdError;
+use crate::calendar::Calendar;
+use glam::DVec3;
+use granpack_core::Cell;
+
+/// Marker in the partner slot: the grain's next event is a neighbour-shell exit.
+const EXIT: u32 = u32::MAX;
+
+/// One grain, laid out in one 64-byte cache line: position `r` at the grain's own time `t`,
+/// velocity `v`, and the radius at full size (`rad`; the actual radius is `rad · s(t)`).
+#[repr(C, align(64))]
+#[derive(Debug, Clone, Copy)]
+struct Grain {
+    r: DVec3,
+    t: f64,
+    v: DVec3,
+    rad: f64,
+}
+
+/// Tunable numerical parameters of a [`Collider`] (they change speed, never results beyond
+/// round-off).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ColliderParams {
+    /// Half-width δ of the neighbour shell, as a fraction of the mean diameter. A grain's
+    /// neighbour list holds every grain whose list centre lies within `σ_ij + 2δ` of its own;
+    /// the list is rebuilt when the grain strays more than δ from its centre.
+    pub shell: f64,
+    /// Overlap accepted in the starting state, as a fraction of the contact distance `σ_ij`.
+    /// Pairs that overlap less than this are treated as touching (an approaching one collides
+    /// at once, a receding one is left alone).
+    pub overlap_tolerance: f64,
+}
+
+impl Default for ColliderParams {
+    fn default() -> Self {
+        Self {
+            shell: 0.1,
+            overlap_tolerance: 1e-9,
+        }
+    }
+}
+
+/// Why [`Collider::run`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Halt {
+    /// The requested total number of collisions was reached.
+    Collisions,
+    /// The stop time was reached (every event up to it has been processed).
+    Time,
+    /// The event budget ran out.
+    Budget,
+    /// No event will ever happen (no relative motion).
+    NoEvents,
+}
+
+/// Exact event-driven dynamics of hard spheres in a periodic orthorhombic cell.
+///
+/// Grains fly ballistically between instantaneous elastic collisions. Each grain carries its own
+/// time (positions are advanced lazily), has exactly one scheduled next event (a collision with a
+/// given partner, or the exit from its neighbour shell) in a tournament-tree calendar, and a
+/// collision counter that invalidates stale predictions lazily. Radii may grow linearly in time
+/// (Lubachevsky–Stillinger): radius `R_i s(t)` with `s(t) = s_ref + ṡ (t − t_ref) ≤ 1`.
+///
+/// The event loop does not allocate, except when a neighbour list outgrows its capacity (the
+/// capacity then doubles, a bounded number of times).
+#[derive(Debug, Clone)]
+pub struct Collider {
+    cell: Cell,
+    len: DVec3,
+    half: DVec3,
+    g: Vec<Grain>,
+    mass: Vec<f64>,
+    inv_mass: Vec<f64>,
+    count: Vec<u32>,
+    partner: Vec<u32>,
+    pcount: Vec<u32>,
+    cal: Calendar,
+    now: f64,
+    s_ref: f64,
+    t_ref: f64,
+    rate: f64,
+    delta: f64,
+    center: Vec<DVec3>,
+    nb: Vec<u32>,
+    nb_len: Vec<u32>,
+    cap: usize,
+    brute: bool,
+    dims: [usize; 3],
+    head: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    home: Vec<u32>,
+    collisions: u64,
+    events: u64,
+    rebuilds: u64,
+    virial: f64,
+}
+
+const NIL: u32 = u32::MAX;
+
+#[inline(always)]
+fn min_image(mut d: DVec3, len: DVec3, half: DVec3) -> DVec3 {
+    if d.x > half.x {
+        d.x -= len.x;
+    } else if d.x < -half.x {
+        d.x += len.x;
+    }
+    if d.y > half.y {
+        d.y -= len.y;
+    } else if d.y < -half.y {
+        d.y += len.y;
+    }
+    if d.z > half.z {
+        d.z -= len.z;
+    } else if d.z < -half.z {
+        d.z += len.z;
+    }
+    d
+}
+
+#[inline(always)]
+fn wrap1(x: f64, l: f64) -> f64 {
+    if x >= l {
+        let y = x - l;
+        if y >= l { x.rem_euclid(l) } else { y }
+    } else if x < 0.0 {
+        let y = x + l;
+        if y >= l {
+            0.0
+        } else if y < 0.0 {
+            x.rem_euclid(l).min(l * (1.0 - f64::EPSILON))
+        } else {
+            y
+        }
+    } else {
+        x
+    }
+}
+
+/// Time until a pair at separation `d` (j relative to i), relative velocity `v`, contact
+/// distance `sig` growing at `sigp`, first touches, from the cancellation-free root
+/// `t = f0 / (−b + √(b² − a f0))` of `f0 + 2 b t + a t² = 0` with `f0 = d² − σ²`,
+/// `b = d·v − σσ'`, `a = v² − σ'²`. Overlapping pairs that approach collide at once (0);
+/// receding ones never (∞).
+#[inline(always)]
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) fn pair_time(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> f64 {
+    let b = d.dot(v) - sig * sigp;
+    let a = v.dot(v) - sigp * sigp;
+    if b >= 0.0 && a >= 0.0 {
+        return f64::INFINITY;
+    }
+    let f0 = d.dot(d) - sig * sig;
+    if f0 <= 0.0 {
+        return if b < 0.0 { 0.0 } else { f64::INFINITY };
+    }
+    let disc = b * b - a * f0;
+    if disc < 0.0 {
+        return f64::INFINITY;
+    }
+    f0 / (disc.sqrt() - b)
+}
+
+/// [`pair_time`] without data-dependent branches (same results; faster in the hot loop).
+#[inline(always)]
+fn pair_time_branchless(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> f64 {
+    let b = d.dot(v) - sig * sigp;
+    let a = v.dot(v) - sigp * sigp;
+    let f0 = d.dot(d) - sig * sig;
+    let disc = b * b - a * f0;
+    let root = f0 / (disc.max(0.0).sqrt() - b);
+    let hit = (f0 > 0.0) & ((b < 0.0) | (a < 0.0)) & (disc >= 0.0);
+    let now = (f0 <= 0.0) & (b < 0.0);
+    if hit {
+        root
+    } else if now {
+        0.0
+    } else {
+        f64::INFINITY
+    }
+}
+
+impl Collider {
+    /// A collider for the given state at time 0 with radius scale `s = 1` and no growth.
+    ///
+    /// `positions` may lie anywhere (they are wrapped into the cell); `radii` (m), `masses` (kg)
+    /// strictly positive; `velocities` (m/s) finite. The state is refused with
+    /// [`EdError::Overlap`] if any pair overlaps by more than `params.overlap_tolerance` of its
+    /// contact distance.
+    pub fn new(
+        cell: &Cell,
+        positions: &[DVec3],
+        radii: &[f64],
+        masses: &[f64],
+        velocities: &[DVec3],
+        params: &ColliderParams,
+    ) -> Result<Self, EdError> {
+        Self::with_growth(cell, positions, radii, masses, velocities, params, 1.0, 0.0)
+    }
+
+    /// As [`Collider::new`], with radii `R_i · scale` growing as `R_i (scale + rate t)` until
+    /// [`Collider::set_growth`] changes it. `radii` are the full-size radii (`scale = 1`); the
+    /// caller must stop the growth before the scale exceeds 1 (neighbour shells are sized for
+    /// full-size grains).
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_growth(
+        cell: &Cell,
+        positions: &[DVec3],
+        radii: &[f64],
+        masses: &[f64],
+        velocities: &[DVec3],
+        params: &ColliderParams,
+        scale: f64,
+        rate: f64,
+    ) -> Result<Self, EdError> {
+        let n = positions.len();
+        validate_inputs(cell, positions, radii, masses, velocities)?;
+        if !(scale.is_finite() && (0.0..=1.0).contains(&scale) && rate.is_finite() && rate >= 0.0) {
+            return Err(EdError::InvalidInput(format!(
+                "radius scale {scale} must be in [0, 1] and growth rate {rate} finite and ≥ 0"
+            )));
+        }
+        if !(params.shell.is_finite() && params.shell > 0.0)
+            || !(params.overlap_tolerance.is_finite() && params.overlap_tolerance >= 0.0)
+        {
+            return Err(EdError::InvalidInput(format!(
+                "bad collider parameters {params:?}"
+            )));
+        }
+        let len = cell.lengths;
+        let rmax = radii.iter().cloned().fold(0.0, f64::max);
+        let mean_d = 2.0 * radii.iter().sum::<f64>() / n as f64;
+        let lmin = len.min_element();
+        // Minimum image must be unambiguous for every listed pair: L ≥ 2 (2 R_max + 2δ).
+        let room = 0.5 * (0.5 * lmin - 2.0 * rmax);
+        if room <= 1e-6 * rmax {
+            return Err(EdError::CellTooSmall {
+                edge: lmin,
+                needed: 4.0 * rmax,
+            });
+        }
+        let delta = (params.shell * mean_d).min(0.99 * room);
+        let cut = 2.0 * rmax + 2.0 * delta;
+        let dims = [
+            ((len.x / cut).floor() as usize).max(1),
+            ((len.y / cut).floor() as usize).max(1),
+            ((len.z / cut).floor() as usize).max(1),
+        ];
+        let brute = dims.iter().any(|&d| d < 3);
+        let ncells = if brute {
+            1
+        } else {
+            dims[0] * dims[1] * dims[2]
+        };
+        let mut g = Vec::with_capacity(n);
+        for i in 0..n {
+            let p = positions[i];
+            let r = DVec3::new(wrap1(p.x, len.x), wrap1(p.y, len.y), wrap1(p.z, len.z));
+            g.push(Grain {
+                r,
+                t: 0.0,
+                v: velocities[i],
+                rad: radii[i],
+            });
+        }
+        let mut c = Self {
+            cell: *cell,
+            len,
+            half: 0.5 * len,
+            center: g.iter().map(|x| x.r).collect(),
+            g,
+            mass: masses.to_vec(),
+            inv_mass: masses.iter().map(|m| 1.0 / m).collect(),
+            count: vec![0; n],
+            partner: vec![EXIT; n],
+            pcount: vec![0; n],
+            cal: Calendar::new(n),
+            now: 0.0,
+            s_ref: scale,
+            t_ref: 0.0,
+            rate,
+            delta,
+            nb: Vec::new(),
+            nb_len: vec![0; n],
+            cap: 0,
+            brute,
+            dims,
+            head: vec![NIL; ncells],
+            next: vec![NIL; n],
+            prev: vec![NIL; n],
+            home: vec![0; n],
+            collisions: 0,
+            events: 0,
+            rebuilds: 0,
+            virial: 0.0,
+        };
+        for i in 0..n {
+            let h = c.cell_of(c.center[i]);
+            c.insert(i, h);
+        }
+        c.build_all_lists(params.overlap_tolerance)?;
+        c.predict_all();
+        Ok(c)
+    }
+
+    fn cell_of(&self, p: DVec3) -> u32 {
+        if self.brute {
+            return 0;
+        }
+        let f = |x: f64, l: f64, d: usize| (((x / l) * d as f64) as usize).min(d - 1);
+        let (a, b, c) = (
+            f(p.x, self.len.x, self.dims[0]),
+            f(p.y, self.len.y, self.dims[1]),
+            f(p.z, self.len.z, self.dims[2]),
+        );
+        ((a * self.dims[1] + b) * self.dims[2] + c) as u32
+    }
+
+    fn insert(&mut self, i: usize, h: u32) {
+        self.home[i] = h;
+        let old = self.head[h as usize];
+        self.next[i] = old;
+        self.prev[i] = NIL;
+        if old != NIL {
+            self.prev[old as usize] = i as u32;
+        }
+        self.head[h as usize] = i as u32;
+    }
+
+    fn unlink(&mut self, i: usize) {
+        let (p, nx) = (self.prev[i], self.next[i]);
+        if p != NIL {
+            self.next[p as usize] = nx;
+        } else {
+            self.head[self.home[i] as usize] = nx;
+        }
+        if nx != NIL {
+            self.prev[nx as usize] = p;
+        }
+    }
+
+    /// Calls `f(j)` for every grain j ≠ i whose list centre is in a cell neighbouring i's.
+    #[inline]
+    fn for_candidates(&self, i: usize, mut f: impl FnMut(usize)) {
+        if self.brute {
+            for j in 0..self.g.len() {
+                if j != i {
+                    f(j);
+                }
+            }
+            return;
+        }
+        let h = self.home[i] as usize;
+        let [dx, dy, dz] = self.dims;
+        let (a, b, c) = (h / (dy * dz), (h / dz) % dy, h % dz);
+        for oa in [dx - 1, 0, 1] {
+            let aa = (a + oa) % dx;
+            for ob in [dy - 1, 0, 1] {
+                let bb = (b + ob) % dy;
+                for oc in [dz - 1, 0, 1] {
+                    let cc = (c + oc) % dz;
+                    let mut j = self.head[(aa * dy + bb) * dz + cc];
+                    while j != NIL {
+                        if j as usize != i {
+                            f(j as usize);
+                        }
+                        j = self.next[j as usize];
+                    }
+                }
+            }
+        }
+    }
+
+    fn listed(&self, i: usize, j: usize) -> bool {
+        let d = min_image(self.center[j] - self.center[i], self.len, self.half);
+        let cut = self.g[i].rad + self.g[j].rad + 2.0 * self.delta;
+        d.length_squared() < cut * cut
+    }
+
+    fn build_all_lists(&mut self, tol: f64) -> Result<(), EdError> {
+        let n = self.g.len();
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for i in 0..n {
+            self.for_candidates(i, |j| {
+                if j > i && self.listed(i, j) {
+                    pairs.push((i as u32, j as u32));
+                }
+            });
+        }
+        // Overlap check on every pair within reach, before anything moves.
+        let s = self.s_ref;
+        let mut worst: Option<(usize, usize, f64, f64)> = None;
+        for &(i, j) in &pairs {
+            let (i, j) = (i as usize, j as usize);
+            let d = min_image(self.g[j].r - self.g[i].r, self.len, self.half).length();
+            let sig = (self.g[i].rad + self.g[j].rad) * s;
+            if d < sig * (1.0 - tol) && worst.is_none_or(|w| sig - d > w.3 - w.2) {
+                worst = Some((i, j, d, sig));
+            }
+        }
+        if let Some((i, j, d, sig)) = worst {
+            return Err(EdError::Overlap {
+                i,
+                j,
+                distance: d,
+                contact: sig,
+                relative: (sig - d) / sig,
+            });
+        }
+        let mut deg = vec![0u32; n];
+        for &(i, j) in &pairs {
+            deg[i as usize] += 1;
+            deg[j as usize] += 1;
+        }
+        let maxdeg = deg.iter().cloned().max().unwrap_or(0) as usize;
+        self.cap = (maxdeg + maxdeg / 2 + 8).max(16);
+        self.nb = vec![0; n * self.cap];
+        for &(i, j) in &pairs {
+            self.push_nb(i as usize, j);
+            self.push_nb(j as usize, i);
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn push_nb(&mut self, i: usize, j: u32) {
+        let l = self.nb_len[i] as usize;
+        if l == self.cap {
+            self.grow_lists();
+        }
+        self.nb[i * self.cap + l] = j;
+        self.nb_len[i] = l as u32 + 1;
+    }
+
+    #[cold]
+    fn grow_lists(&mut self) {
+        let n = self.g.len();
+        let cap = 2 * self.cap;
+        let mut nb = vec![0u32; n * cap];
+        for i in 0..n {
+            let l = self.nb_len[i] as usize;
+            nb[i * cap..i * cap + l].copy_from_slice(&self.nb[i * self.cap..i * self.cap + l]);
+        }
+        self.nb = nb;
+        self.cap = cap;
+    }
+
+    fn remove_nb(&mut self, j: usize, i: u32) {
+        let base = j * self.cap;
+        let l = self.nb_len[j] as usize;
+        for k in 0..l {
+            if self.nb[base + k] == i {
+                self.nb[base + k] = self.nb[base + l - 1];
+                self.nb_len[j] = l as u32 - 1;
+                return;
+            }
+        }
+        debug_assert!(false, "neighbour lists out of symmetry");
+    }
+
+    /// Radius scale s at time t.
+    #[inline(always)]
+    fn scale_at(&self, t: f64) -> f64 {
+        self.s_ref + self.rate * (t - self.t_ref)
+    }
+
+    #[inline(always)]
+    fn advance(&mut self, i: usize) {
+        let now = self.now;
+        let gi = &mut self.g[i];
+        let r = gi.r + gi.v * (now - gi.t);
+        gi.r = DVec3::new(
+            wrap1(r.x, self.len.x),
+            wrap1(r.y, self.len.y),
+            wrap1(r.z, self.len.z),
+        );
+        gi.t = now;
+    }
+
+    /// Predict grain i's next event from the current time and schedule it.
+    #[inline]
+    fn predict(&mut self, i: usize) {
+        let now = self.now;
+        let gi = self.g[i];
+        let ri = gi.r + gi.v * (now - gi.t);
+        let (len, half) = (self.len, self.half);
+        // Shell exit: |p + v τ| = δ with p the offset from the list centre.
+        let p = min_image(ri - self.center[i], len, half);
+        let room = self.delta * self.delta - p.length_squared();
+        let mut best = if room <= 0.0 {
+            0.0
+        } else {
+            let pv = p.dot(gi.v);
+            let den = pv + (pv * pv + gi.v.length_squared() * room).sqrt();
+            if den > 0.0 { room / den } else { f64::INFINITY }
+        };
+        let mut who = EXIT;
+        let s = self.scale_at(now);
+        let rate = self.rate;
+        let base = i * self.cap;
+        let l = self.nb_len[i] as usize;
+        for &j in &self.nb[base..base + l] {
+            let gj = &self.g[j as usize];
+            let d = min_image(gj.r + gj.v * (now - gj.t) - ri, len, half);
+            let rs = gi.rad + gj.rad;
+            let t = pair_time_branchless(d, gj.v - gi.v, rs * s, rs * rate);
+            who = if t < best { j } else { who };
+            best = best.min(t);
+        }
+        self.partner[i] = who;
+        if who != EXIT {
+            self.pcount[i] = self.count[who as usize];
+        }
+        self.cal.set(i, now + best);
+    }
+
+    fn predict_all(&mut self) {
+        for i in 0..self.g.len() {
+            self.predict(i);
+        }
+    }
+
+    fn collide(&mut self, i: usize, j: usize) {
+        self.advance(i);
+        self.advance(j);
+        let (gi, gj) = (self.g[i], self.g[j]);
+        let d = min_image(gj.r - gi.r, self.len, self.half);
+        let rs = gi.rad + gj.rad;
+        let sig = rs * self.scale_at(self.now);
+        let sigp = rs * self.rate;
+        let n = d / d.length();
+        let u = (gj.v - gi.v).dot(n);
+        let (wi, wj) = (self.inv_mass[i], self.inv_mass[j]);
+        // Elastic in the frame of the growing surfaces: u' − σ' = −(u − σ').
+        let imp = (2.0 * (sigp - u) / (wi + wj)).max(0.0);
+        self.g[i].v = gi.v - n * (imp * wi);
+        self.g[j].v = gj.v + n * (imp * wj);
+        self.count[i] = self.count[i].wrapping_add(1);
+        self.count[j] = self.count[j].wrapping_add(1);
+        self.collisions += 1;
+        self.virial += sig * imp;
+    }
+
+    fn rebuild(&mut self, i: usize) {
+        self.advance(i);
+        self.rebuilds += 1;
+        self.center[i] = self.g[i].r;
+        let h = self.cell_of(self.center[i]);
+        if h != self.home[i] {
+            self.unlink(i);
+            self.insert(i, h);
+        }
+        let base = i * self.cap;
+        for k in 0..self.nb_len[i] as usize {
+            let j = self.nb[base + k] as usize;
+            self.remove_nb(j, i as u32);
+        }
+        self.nb_len[i] = 0;
+        // Candidates are gathered first (the cell walk borrows self immutably).
+        let ci = self.center[i];
+        let ri = self.g[i].rad + 2.0 * self.delta;
+        let (len, half) = (self.len, self.half);
+        let mut found = [0u32; 64];
+        let mut nf = 0usize;
+        let mut overflow = false;
+        self.for_candidates(i, |j| {
+            let d = min_image(self.center[j] - ci, len, half);
+            let cut = ri + self.g[j].rad;
+            if d.length_squared() < cut * cut {
+                if nf < found.len() {
+                    found[nf] = j as u32;
+                    nf += 1;
+                } else {
+                    overflow = true;
+                }
+            }
+        });
+        if overflow {
+            self.rebuild_slow(i);
+            return;
+        }
+        for &j in &found[..nf] {
+            self.push_nb(i, j);
+            self.push_nb(j as usize, i as u32);
+        }
+    }
+
+    #[cold]
+    fn rebuild_slow(&mut self, i: usize) {
+        let mut found = Vec::new();
+        self.for_candidates(i, |j| {
+            if self.listed(i, j) {
+                found.push(j as u32);
+            }
+        });
+        for j in found {
+            self.push_nb(i, j);
+            self.push_nb(j as usize, i as u32);
+        }
+    }
+
+    /// Process events until the total number of collisions reaches `max_collisions`, the next
+    /// event lies after `t_stop`, or `max_events` events have been processed in this call.
+    /// On [`Halt::Time`] the current time becomes `t_stop`.
+    pub fn run(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
+        let mut budget = max_events;
+        loop {
+            if self.collisions >= max_collisions {
+                return Halt::Collisions;
+            }
+            if budget == 0 {
+                return Halt::Budget;
+            }
+            let (t, i) = self.cal.first();
+            if t > t_stop {
+                if t_stop.is_finite() {
+                    self.now = t_stop;
+                    return Halt::Time;
+                }
+                return Halt::NoEvents;
+            }
+            budget -= 1;
+            self.events += 1;
+            self.now = t;
+            let p = self.partner[i];
+            if p == EXIT {
+                self.rebuild(i);
+                self.predict(i);
+            } else if self.count[p as usize] == self.pcount[i] {
+                let j = p as usize;
+                self.collide(i, j);
+                self.predict(i);
+                self.predict(j);
+            } else {
+                self.predict(i);
+            }
+        }
+    }
+
+    /// Bring every grain to the current time (wrapped into the cell).
+    pub fn synchronize(&mut self) {
+        for i in 0..self.g.len() {
+            self.advance(i);
+        }
+    }
+
+    /// Synchronize, then set the radius scale to `scale` (≤ 1) and its growth rate to `rate`
+    /// (1/s), and reschedule every grain.
+    pub fn set_growth(&mut self, scale: f64, rate: f64) {
+        self.synchronize();
+        self.s_ref = scale;
+        self.t_ref = self.now;
+        self.rate = rate;
+        self.predict_all();
+    }
+
+    /// Synchronize, multiply every velocity by `factor`, and reschedule every grain.
+    pub fn scale_velocities(&mut self, factor: f64) {
+        self.synchronize();
+        for gr in &mut self.g {
+            gr.v *= factor;
+        }
+        self.predict_all();
+    }
+
+    /// Current simulation time (s).
+    pub fn time(&self) -> f64 {
+        self.now
+    }
+    /// Current radius scale s (actual radius = full radius · s).
+    pub fn scale(&self) -> f64 {
+        self.scale_at(self.now)
+    }
+    /// Current radius growth rate ds/dt (1/s).
+    pub fn growth_rate(&self) -> f64 {
+        self.rate
+    }
+    /// Number of grains.
+    pub fn len(&self) -> usize {
+        self.g.len()
+    }
+    /// True if there are no grains (never, for a constructed collider).
+    pub fn is_empty(&self) -> bool {
+        self.g.is_empty()
+    }
+    /// The periodic cell.
+    pub fn cell(&self) -> &Cell {
+        &self.cell
+    }
+    /// Total collisions processed since construction.
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+    /// Total events (collisions, stale predictions, shell exits) processed since construction.
+    pub fn events(&self) -> u64 {
+        self.events
+    }
+    /// Total neighbour-list rebuilds (shell exits) since construction.
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+    /// Σ σ_ij |Δp_ij| over all collisions since construction (kg m²/s): the collision virial.
+    pub fn virial(&self) -> f64 {
+        self.virial
+    }
+    /// Collisions of each grain since construction.
+    pub fn grain_collisions(&self) -> &[u32] {
+        &self.count
+    }
+    /// Absolute neighbour-shell half-width δ (m) actually used.
+    pub fn shell(&self) -> f64 {
+        self.delta
+    }
+
+    /// Positions at the current time, wrapped into `[0, L)` (does not modify the state).
+    pub fn positions(&self) -> Vec<DVec3> {
+        self.g
+            .iter()
+            .map(|gr| {
+                let r = gr.r + gr.v * (self.now - gr.t);
+                DVec3::new(
+                    wrap1(r.x, self.len.x),
+                    wrap1(r.y, self.len.y),
+                    wrap1(r.z, self.len.z),
+                )
+            })
+            .collect()
+    }
+    /// Velocities (m/s).
+    pub fn velocities(&self) -> Vec<DVec3> {
+        self.g.iter().map(|gr| gr.v).collect()
+    }
+    /// Current radii `R_i s(t)` (m).
+    pub fn radii(&self) -> Vec<f64> {
+        let s = self.scale();
+        self.g.iter().map(|gr| gr.rad * s).collect()
+    }
+    /// Masses (kg).
+    pub fn masses(&self) -> &[f64] {
+        &self.mass
+    }
+    /// Total kinetic energy Σ ½ m v² (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        self.g
+            .iter()
+            .zip(&self.mass)
+            .map(|(gr, m)| 0.5 * m * gr.v.length_squared())
+            .sum()
+    }
+    /// Total momentum Σ m v (kg m/s).
+    pub fn momentum(&self) -> DVec3 {
+        self.g.iter().zip(&self.mass).map(|(gr, m)| gr.v * *m).sum()
+    }
+    /// Packing fraction at the current radius scale.
+    pub fn packing_fraction(&self) -> f64 {
+        let s = self.scale();
+        let vs: f64 = self.g.iter().map(|gr| (gr.rad * s).powi(3)).sum::<f64>() * 4.0 / 3.0
+            * std::f64::consts::PI;
+        vs / self.cell.volume()
+    }
+
+    /// Largest overlap at the current time, relative to the contact distance, over the pairs
+    /// in the neighbour lists (which contain every pair that can touch). Negative when no pair
+    /// touches: then it is minus the smallest relative gap.
+    pub fn max_overlap(&self) -> f64 {
+        let pos = self.positions();
+        let s = self.scale();
+        let mut worst = f64::NEG_INFINITY;
+        for i in 0..self.g.len() {
+            let base = i * self.cap;
+            for &j in &self.nb[base..base + self.nb_len[i] as usize] {
+                let j = j as usize;
+                let d = min_image(pos[j] - pos[i], self.len, self.half).length();
+                let sig = (self.g[i].rad + self.g[j].rad) * s;
+                worst = worst.max((sig - d) / sig);
+            }
+        }
+        worst
+    }
+}
+
+pub(crate) fn validate_inputs(
+    cell: &Cell,
+    positions: &[DVec3],
+    radii: &[f64],
+    masses: &[f64],
+    velocities: &[DVec3],
+) -> Result<(), EdError> {
+    let n = positions.len();
+    if n < 2 {
+        return Err(EdError::InvalidInput(format!(
+            "need at least 2 grains, got {n}"
+        )));
+    }
+    if n > (u32::MAX / 2) as usize {
+        return Err(EdError::InvalidInput(format!("too many grains ({n})")));
+    }
+    if radii.len() != n || masses.len() != n || velocities.len() != n {
+        return Err(EdError::InvalidInput(format!(
+            "length mismatch: {n} positions, {} radii, {} masses, {} velocities",
+            radii.len(),
+            masses.len(),
+            velocities.len()
+        )));
+    }
+    let l = cell.lengths;
+    if !(l.is_finite() && l.min_element() > 0.0) {
+        return Err(EdError::InvalidInput(format!(
+            "cell lengths {l} must be finite and > 0"
+        )));
+    }
+    for i in 0..n {
+        if !positions[i].is_finite() {
+            return Err(EdError::InvalidInput(format!(
+                "grain {i}: position {} is not finite",
+                positions[i]
+            )));
+        }
+        if !velocities[i].is_finite() {
+            return Err(EdError::InvalidInput(format!(
+                "grain {i}: velocity {} is not finite",
+                velocities[i]
+            )));
+        }
+        if !(radii[i].is_finite() && radii[i] > 0.0) {
+            return Err(EdError::InvalidInput(format!(
+                "grain {i}: radius {} must be finite and > 0",
+                radii[i]
+            )));
+        }
+        if !(masses[i].is_finite() && masses[i] > 0.0) {
+            return Err(EdError::InvalidInput(format!(
+                "grain {i}: mass {} must be finite and > 0",
+                masses[i]
+            )));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn head_on_pair_time_and_grazing() {
+        // Two unit-diameter spheres 3 apart approaching at relative speed 1: touch at t = 2.
+        let t = pair_time(
+            DVec3::new(3.0, 0.0, 0.0),
+            DVec3::new(-1.0, 0.0, 0.0),
+            1.0,
+            0.0,
+        );
+        assert!((t - 2.0).abs() < 1e-15);
+        // Grazing: impact parameter σ(1 − ε). Whatever the time, the pair must be in contact
+        // then (distance = σ to round-off).
+        let eps = 1e-12;
+        let d = DVec3::new(10.0, 1.0 - eps, 0.0);
+        let v = DVec3::new(-1.0, 0.0, 0.0);
+        let t = pair_time(d, v, 1.0, 0.0);
+        assert!(((d + v * t).length() - 1.0).abs() < 1e-13, "{t}");
+        // Nearly touching, approaching: gap h = 2^-40; the root t = h must be accurate (the
+        // textbook root (−b − √(b² − a f0))/a loses ~1e-4 of it to cancellation).
+        let h = (2.0f64).powi(-40);
+        let t = pair_time(DVec3::new(1.0 + h, 0.0, 0.0), v, 1.0, 0.0);
+        assert!((t / h - 1.0).abs() < 1e-10, "{}", t / h - 1.0);
+        // Miss.
+        assert!(
+            pair_time(
+                DVec3::new(10.0, 1.0 + 1e-12, 0.0),
+                DVec3::new(-1.0, 0.0, 0.0),
+                1.0,
+                0.0
+            )
+            .is_infinite()
+        );
+        // Overlapping: approaching collides now, receding never.
+        assert_eq!(
+            pair_time(
+                DVec3::new(0.99, 0.0, 0.0),
+                DVec3::new(-1.0, 0.0, 0.0),
+                1.0,
+                0.0
+            ),
+            0.0
+        );
+        assert!(
+            pair_time(
+                DVec3::new(0.99, 0.0, 0.0),
+                DVec3::new(1.0, 0.0, 0.0),
+                1.0,
+                0.0
+            )
+            .is_infinite()
+        );
+        // Growth: a pair at rest at distance 2 with σ = 1 growing at 0.5 touches at t = 2.
+        let t = pair_time(DVec3::new(2.0, 0.0, 0.0), DVec3::ZERO, 1.0, 0.5);
+        assert!((t - 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn wrap_edge_cases() {
+        assert_eq!(wrap1(1.0, 1.0), 0.0);
+        assert_eq!(wrap1(-1e-18, 1.0), 0.0);
+        assert!(wrap1(-0.25, 1.0) == 0.75);
+        assert!((wrap1(3.25, 1.0) - 0.25).abs() < 1e-15);
+        let w = wrap1(-5.5, 1.0);
+        assert!((0.0..1.0).contains(&w));
+    }
+}
