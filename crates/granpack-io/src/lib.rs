@@ -1,1 +1,208 @@
-//! granpack-io (being built).
+//! # granpack-io
+//!
+//! Files granpack reads and writes: versioned binary checkpoints of a whole simulation state
+//! (bit-exact restart), JSON records, and atomic writes (temporary name, then rename — a
+//! crash or a bad input never leaves a half-written file).
+//!
+//! ```
+//! use granpack_io::{write_atomic, read_json, write_json};
+//! let dir = std::env::temp_dir().join(format!("granpack-io-doc-{}", std::process::id()));
+//! std::fs::create_dir_all(&dir).unwrap();
+//! let path = dir.join("x.json");
+//! write_json(&path, &vec![1.0, 2.5]).unwrap();
+//! let back: Vec<f64> = read_json(&path).unwrap();
+//! assert_eq!(back, vec![1.0, 2.5]);
+//! # std::fs::remove_dir_all(&dir).unwrap();
+//! ```
+//!
+//! ## Checkpoint format (version [`CHECKPOINT_VERSION`])
+//! `b"GRANPACK"` · u32 LE format version · u64 LE payload length · u64 LE FNV-1a hash of the
+//! payload · payload = postcard encoding of [`Checkpoint`]. A wrong magic, version, length or
+//! hash is a clear [`IoError`], never a panic.
+
+use granpack_core::Rng;
+use granpack_md::SimulationState;
+use serde::{Deserialize, Serialize, de::DeserializeOwned};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Current checkpoint format version.
+pub const CHECKPOINT_VERSION: u32 = 1;
+const MAGIC: &[u8; 8] = b"GRANPACK";
+const HEADER: usize = 8 + 4 + 8 + 8;
+
+/// Errors reading or writing granpack files.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// Operating-system error on a path.
+    #[error("{path}: {source}")]
+    Os {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The file is not a granpack checkpoint.
+    #[error("{path}: not a granpack checkpoint (bad magic bytes)")]
+    NotCheckpoint {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The checkpoint was written by another format version.
+    #[error("{path}: checkpoint format version {found}, this granpack reads version {expected}")]
+    Version {
+        /// The file.
+        path: PathBuf,
+        /// Version in the file.
+        found: u32,
+        /// Version this code reads.
+        expected: u32,
+    },
+    /// The checkpoint is truncated or its content does not match its hash.
+    #[error("{path}: corrupted checkpoint ({what})")]
+    Corrupted {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+    /// JSON (de)serialization error.
+    #[error("{path}: {what}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+}
+
+/// A whole run state: the simulation, the random stream and free-form metadata
+/// (protocol, seed, rattler rule, stage ...).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// The MD state (cell, grains, contact histories, time, parameters).
+    pub state: SimulationState,
+    /// The random stream.
+    pub rng: Rng,
+    /// Metadata as key/value strings.
+    pub meta: BTreeMap<String, String>,
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
+    move |source| IoError::Os { path: path.to_path_buf(), source }
+}
+
+/// Write `bytes` to `path` atomically: a temporary file in the same directory, flushed,
+/// then renamed over `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(os(path))
+}
+
+/// Encode a checkpoint into bytes (header + payload).
+pub fn encode_checkpoint(ckpt: &Checkpoint) -> Vec<u8> {
+    let payload = postcard::to_allocvec(ckpt).expect("postcard encoding of plain data cannot fail");
+    let mut out = Vec::with_capacity(HEADER + payload.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
+    out.extend_from_slice(&payload);
+    out
+}
+
+/// Decode checkpoint bytes; `path` only labels errors.
+pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoError> {
+    let p = || path.to_path_buf();
+    if bytes.len() < 8 || &bytes[..8] != MAGIC {
+        return Err(IoError::NotCheckpoint { path: p() });
+    }
+    if bytes.len() < HEADER {
+        return Err(IoError::Corrupted { path: p(), what: "truncated header".into() });
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+    if version != CHECKPOINT_VERSION {
+        return Err(IoError::Version { path: p(), found: version, expected: CHECKPOINT_VERSION });
+    }
+    let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
+    let hash = u64::from_le_bytes(bytes[20..28].try_into().unwrap());
+    let payload = &bytes[HEADER..];
+    if payload.len() != len {
+        return Err(IoError::Corrupted {
+            path: p(),
+            what: format!("payload is {} bytes, header says {len}", payload.len()),
+        });
+    }
+    if fnv1a(payload) != hash {
+        return Err(IoError::Corrupted { path: p(), what: "content hash mismatch".into() });
+    }
+    postcard::from_bytes(payload).map_err(|e| IoError::Corrupted { path: p(), what: e.to_string() })
+}
+
+/// Write a checkpoint atomically.
+pub fn write_checkpoint(path: &Path, ckpt: &Checkpoint) -> Result<(), IoError> {
+    write_atomic(path, &encode_checkpoint(ckpt))
+}
+
+/// Read a checkpoint, checking magic, version, length and hash.
+pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, IoError> {
+    let bytes = std::fs::read(path).map_err(os(path))?;
+    decode_checkpoint(&bytes, path)
+}
+
+/// Write a value as pretty JSON, atomically.
+pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), IoError> {
+    let mut text = serde_json::to_string_pretty(value)
+        .map_err(|e| IoError::Format { path: path.to_path_buf(), what: e.to_string() })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
+
+/// Read a JSON value.
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, IoError> {
+    let text = std::fs::read_to_string(path).map_err(os(path))?;
+    serde_json::from_str(&text).map_err(|e| IoError::Format { path: path.to_path_buf(), what: e.to_string() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv_reference_values() {
+        // Published FNV-1a 64-bit test vectors.
+        assert_eq!(fnv1a(b""), 0xcbf29ce484222325);
+        assert_eq!(fnv1a(b"a"), 0xaf63dc4c8601ec8c);
+        assert_eq!(fnv1a(b"foobar"), 0x85944171f73967e8);
+    }
+
+    #[test]
+    fn garbage_is_a_clear_error() {
+        let p = Path::new("x.ckpt");
+        assert!(matches!(decode_checkpoint(b"hello world", p), Err(IoError::NotCheckpoint { .. })));
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&7u32.to_le_bytes());
+        bytes.extend_from_slice(&[0u8; 16]);
+        assert!(matches!(decode_checkpoint(&bytes, p), Err(IoError::Version { found: 7, .. })));
+    }
+}

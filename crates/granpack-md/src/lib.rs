@@ -1,1 +1,138 @@
-//! granpack-md (being built).
+//! # granpack-md
+//!
+//! Molecular dynamics of frictional Hertz–Mindlin grains in a periodic, stress-controlled
+//! orthorhombic cell (SPEC §3–4): velocity-Verlet integration of translations, rotations and
+//! the cell, contact bookkeeping with tangential histories kept across neighbour-list rebuilds,
+//! the measured stress tensor, the four equilibrium criteria and typed stop reasons.
+//!
+//! ```
+//! use granpack_core::{Cell, Grains, Material, DVec3};
+//! use granpack_md::{MdParams, Simulation, StressTarget};
+//!
+//! // Two touching glass beads of 1 mm in a large cell: they repel and fly apart.
+//! let m = Material::default();
+//! let grains = Grains::at_rest(
+//!     vec![DVec3::new(0.004, 0.005, 0.005), DVec3::new(0.004999, 0.005, 0.005)],
+//!     vec![0.5e-3, 0.5e-3],
+//!     &m,
+//! );
+//! let params = MdParams { material: m, ..MdParams::default() };
+//! let mut sim = Simulation::new(Cell::cubic(0.01), grains, params, StressTarget::fixed_cell(1e4)).unwrap();
+//! sim.run_steps(2000);
+//! assert!(sim.grains().velocities[1].x > 0.0);
+//! assert_eq!(sim.contact_count(), 0);
+//! ```
+//!
+//! ## Choices where SPEC is silent (documented here, tested in the crate)
+//! - **Positions** are wrapped into the primary cell after every step; the cell deforms by
+//!   changing its edge lengths and every position is scaled affinely with it, so that
+//!   `ṙ_i = v_i − diag(ε̇) r_i` holds with `v_i` the fluctuating velocity. The small
+//!   `−m ε̇ v_i` coupling term is **not** included (grains are nearly at rest in quasi-static
+//!   runs, where it is of second order).
+//! - **Integration**: velocity Verlet; damping and tangential increments use the half-step
+//!   velocities (as LAMMPS does).
+//! - **Cell**: `M_cell ε̈_α = (σ_target,αα − σ_αα) A_α − η_cell ε̇_α` with the cell mass
+//!   `M_cell = cell_mass_factor · m_total · L_α` (kg·m), so that the cell's own oscillation
+//!   period is of the order of the sound crossing time of the sample; the strain rate is then
+//!   capped at `|ε̇_α| ≤ I_max / √(m/(a P_target))`.
+//! - **Time step**: `Δt = c_Δt √(m_min / K_N,max)` where `K_N,max` is the larger of the
+//!   stiffest current contact and the Hertz stiffness of a contact carrying
+//!   `stiff_force_factor · ⟨F_N⟩(P_target)`, re-evaluated every [`DT_INTERVAL`] steps (a
+//!   fixed cadence, so that a checkpointed run restarts bit-exactly).
+//! - **Determinism**: contact forces are computed in parallel (rayon) into per-contact slots and
+//!   summed per grain serially in contact order, so results are bit-identical for any thread
+//!   count.
+
+mod equilibrium;
+mod sim;
+
+pub use equilibrium::{Criterion, EquilibriumTolerances, Residuals, StopReason};
+pub use granpack_contact::{ContactHistory, ContactParams, TangentialUpdate};
+pub use sim::{ContactView, Simulation, SimulationState, StressTarget, DT_INTERVAL};
+
+use granpack_core::{Material, ParamError, check_positive, check_range};
+use serde::{Deserialize, Serialize};
+
+/// Numerical parameters of a run; `Default` follows SPEC §4 and the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MdParams {
+    /// Bead material (E, ν, ρ, μ, ζ).
+    pub material: Material,
+    /// Tangential update: energy-consistent (Elata–Berryman rescale) or plain.
+    pub tangential: TangentialUpdate,
+    /// Time-step factor c_Δt in Δt = c_Δt √(m_min/K_N,max) (dimensionless).
+    pub time_step_factor: f64,
+    /// Expected stiffest contact as a multiple of the mean normal force at the target pressure.
+    pub stiff_force_factor: f64,
+    /// Cell mass factor: M_cell = factor · (total grain mass) · L_α (dimensionless).
+    pub cell_mass_factor: f64,
+    /// Cell viscous damping as a fraction of √(M_cell · A_α · P_target / ε_ref) with ε_ref = 1e-4
+    /// (dimensionless, 0 = none).
+    pub cell_damping: f64,
+    /// Inertia-number cap I_max on the cell strain rate (dimensionless).
+    pub max_inertia: f64,
+    /// Verlet skin as a fraction of the mean diameter (dimensionless).
+    pub skin_fraction: f64,
+    /// Equilibrium tolerances (SPEC §4).
+    pub tolerances: EquilibriumTolerances,
+    /// Steps between two equilibrium checks.
+    pub check_interval: u64,
+    /// Minimum number of contacts for parallel force evaluation (smaller systems run serially).
+    pub parallel_threshold: usize,
+}
+
+impl Default for MdParams {
+    fn default() -> Self {
+        Self {
+            material: Material::default(),
+            tangential: TangentialUpdate::EnergyConsistent,
+            time_step_factor: 0.1,
+            stiff_force_factor: 8.0,
+            cell_mass_factor: 1.0,
+            cell_damping: 0.0,
+            max_inertia: 1e-4,
+            skin_fraction: 0.05,
+            tolerances: EquilibriumTolerances::default(),
+            check_interval: 50,
+            parallel_threshold: 4096,
+        }
+    }
+}
+
+impl MdParams {
+    /// Validate every field once, at the boundary; the error names the field.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.material.validate()?;
+        check_range("time_step_factor", self.time_step_factor, 1e-6, 2.0)?;
+        check_range("stiff_force_factor", self.stiff_force_factor, 1.0, 1e6)?;
+        check_positive("cell_mass_factor", self.cell_mass_factor)?;
+        check_range("cell_damping", self.cell_damping, 0.0, 1e6)?;
+        check_range("max_inertia", self.max_inertia, 1e-9, 10.0)?;
+        check_range("skin_fraction", self.skin_fraction, 1e-4, 1.0)?;
+        self.tolerances.validate()?;
+        if self.check_interval == 0 {
+            return Err(ParamError::new("check_interval", 0, ">= 1"));
+        }
+        Ok(())
+    }
+
+    /// The contact law parameters implied by these settings.
+    pub fn contact_params(&self) -> ContactParams {
+        ContactParams { tangential: self.tangential, ..ContactParams::from_material(&self.material) }
+    }
+}
+
+/// Errors of the MD driver (bad states or parameters given to it).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MdError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The grain state is inconsistent or non-finite.
+    #[error("invalid grain state: {0}")]
+    InvalidState(String),
+    /// The cell is too small for the minimum-image convention with these grains.
+    #[error("cell too small: {0}")]
+    CellTooSmall(String),
+}

@@ -1,1 +1,417 @@
-//! granpack-protocol (being built).
+//! # granpack-protocol
+//!
+//! The paper's procedures (SPEC §5–6): the initial granular gas, the four assembly
+//! protocols A (lubricated, μ0 = 0), B (μ0 = 0.02), C ("vibrated": an A state dilated and
+//! mixed by event-driven hard-sphere dynamics) and D (direct, μ = 0.3), and the measurements
+//! of an equilibrium state (Φ, z, z*, f0, force moments, friction mobilization).
+//!
+//! ```no_run
+//! use granpack_protocol::{assemble, AssemblyParams, Protocol};
+//!
+//! let params = AssemblyParams { grains: 500, seed: 1, ..AssemblyParams::default() };
+//! let out = assemble(Protocol::A, &params, &mut |_| {}).unwrap();
+//! println!("Φ = {:.3}, z* = {:.2}", out.record.measurements.packing_fraction,
+//!          out.record.measurements.backbone_coordination);
+//! ```
+//!
+//! ## Choices where SPEC is silent
+//! - Assembly from the gas uses a larger inertia cap than the quasi-static cycle
+//!   ([`AssemblyParams::assembly_inertia`], default 10⁻³; the cycle uses 10⁻⁴).
+//! - The grains of the gas start at rest (the gas's thermal velocities are discarded): the
+//!   compression, not the gas temperature, is what the paper controls.
+//! - A and B: once in equilibrium with μ0, μ is set to 0.3 and the state is re-equilibrated;
+//!   its rattlers are counted with the frictionless rule (4 contacts) for A, since its
+//!   contacts were formed without friction, and with the frictional rule (2) otherwise.
+
+mod measure;
+
+pub use measure::{MOBILIZATION_BINS, Measurements, measure};
+
+use glam::DVec3;
+use granpack_core::{Cell, Grains, ParamError, Rng, check_positive, check_range};
+use granpack_md::{MdError, MdParams, Residuals, Simulation, StopReason, StressTarget};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// The four assembly procedures of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Protocol {
+    /// Perfect lubrication during assembly (μ0 = 0), then μ = 0.3.
+    A,
+    /// Imperfect lubrication (μ0 = 0.02), then μ = 0.3.
+    B,
+    /// "Vibrated": an A state dilated by λ, mixed by event-driven dynamics, recompressed with μ = 0.3.
+    C,
+    /// Direct compression with μ = 0.3.
+    D,
+}
+
+impl std::str::FromStr for Protocol {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, ParamError> {
+        match s.trim() {
+            "A" | "a" => Ok(Protocol::A),
+            "B" | "b" => Ok(Protocol::B),
+            "C" | "c" => Ok(Protocol::C),
+            "D" | "d" => Ok(Protocol::D),
+            other => Err(ParamError::new("protocol", other, "one of A, B, C, D")),
+        }
+    }
+}
+
+impl std::fmt::Display for Protocol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{self:?}")
+    }
+}
+
+/// How the initial gas is made.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GasMethod {
+    /// Random sequential addition (cannot reach beyond ≈ 0.38).
+    RandomSequentialAddition,
+}
+
+/// Parameters of an assembly run; `Default` = the paper (except N, which the caller sets).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AssemblyParams {
+    /// Number of grains N (≥ 2).
+    pub grains: usize,
+    /// Seed of the run's random stream.
+    pub seed: u64,
+    /// Grain diameter a (m); monodisperse as in the paper.
+    pub diameter: f64,
+    /// Confining pressure of the assembled state (Pa).
+    pub pressure: f64,
+    /// Packing fraction of the initial gas.
+    pub gas_packing_fraction: f64,
+    /// How the gas is made.
+    pub gas_method: GasMethod,
+    /// Friction coefficient after assembly (and during assembly for C and D).
+    pub friction: f64,
+    /// Friction during assembly for B.
+    pub lubricated_friction: f64,
+    /// Inertia-number cap while compressing the gas.
+    pub assembly_inertia: f64,
+    /// Step budget of each equilibration stage.
+    pub max_steps: u64,
+    /// MD parameters (material, time step, tolerances, ...); `md.material.friction` is set by
+    /// the protocol stage by stage.
+    pub md: MdParams,
+}
+
+impl Default for AssemblyParams {
+    fn default() -> Self {
+        Self {
+            grains: 4000,
+            seed: 1,
+            diameter: 1e-3,
+            pressure: 1e4,
+            gas_packing_fraction: 0.30,
+            gas_method: GasMethod::RandomSequentialAddition,
+            friction: 0.3,
+            lubricated_friction: 0.02,
+            assembly_inertia: 1e-3,
+            max_steps: 20_000_000,
+            md: MdParams::default(),
+        }
+    }
+}
+
+impl AssemblyParams {
+    /// Validate every field; the error names the field and its allowed range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        if self.grains < 2 || self.grains > 50_000_000 {
+            return Err(ParamError::new("grains", self.grains, "[2, 50000000]"));
+        }
+        check_positive("diameter", self.diameter)?;
+        check_positive("pressure", self.pressure)?;
+        let max_gas = match self.gas_method {
+            GasMethod::RandomSequentialAddition => 0.35,
+        };
+        check_range("gas_packing_fraction", self.gas_packing_fraction, 1e-3, max_gas)?;
+        check_range("friction", self.friction, 0.0, 10.0)?;
+        check_range("lubricated_friction", self.lubricated_friction, 0.0, 10.0)?;
+        check_range("assembly_inertia", self.assembly_inertia, 1e-7, 1.0)?;
+        if self.max_steps == 0 {
+            return Err(ParamError::new("max_steps", 0, ">= 1"));
+        }
+        self.md.validate()
+    }
+}
+
+/// Errors of the procedures.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ProtocolError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The MD driver refused the state or parameters.
+    #[error(transparent)]
+    Md(#[from] MdError),
+    /// A stage ended without equilibrium.
+    #[error("stage `{stage}` did not reach equilibrium: {}", reason.describe())]
+    NoEquilibrium {
+        /// The stage.
+        stage: String,
+        /// Why it stopped.
+        reason: StopReason,
+    },
+    /// The gas could not be made.
+    #[error("gas: {0}")]
+    Gas(String),
+}
+
+/// What a progress callback is told at each equilibrium check.
+#[derive(Debug, Clone)]
+pub struct Progress<'a> {
+    /// Stage name (e.g. `compress gas, mu=0`).
+    pub stage: &'a str,
+    /// Steps done in this stage.
+    pub steps: u64,
+    /// Measured mean pressure (Pa).
+    pub pressure: f64,
+    /// Target pressure (Pa).
+    pub target: f64,
+    /// Packing fraction.
+    pub packing_fraction: f64,
+    /// Equilibrium residuals.
+    pub residuals: Residuals,
+    /// Wall seconds since the stage started.
+    pub wall_seconds: f64,
+}
+
+/// One equilibrium state and how it was obtained (what `record.json` holds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Assembly protocol of the sample.
+    pub protocol: Protocol,
+    /// Number of grains N.
+    pub grains: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Target confining pressure (Pa).
+    pub pressure_pa: f64,
+    /// Friction coefficient of the state's contacts.
+    pub friction: f64,
+    /// All measurements.
+    #[serde(flatten)]
+    pub measurements: Measurements,
+    /// MD steps of the last stage.
+    pub steps: u64,
+    /// Total MD steps to obtain the state from the gas (or from the previous state).
+    pub total_steps: u64,
+    /// Wall time (s) to obtain the state.
+    pub wall_seconds: f64,
+    /// Stop reason of the last stage (`equilibrium` for a valid state).
+    pub stop_reason: String,
+    /// Final equilibrium residuals.
+    pub residuals: Residuals,
+}
+
+/// An assembled state.
+#[derive(Debug, Clone)]
+pub struct Assembled {
+    /// The simulation, in equilibrium at the requested pressure.
+    pub sim: Simulation,
+    /// Its record.
+    pub record: Record,
+    /// Whether its contacts were formed with friction (rattler rule).
+    pub frictional_rule: bool,
+    /// The random stream after assembly (saved in the checkpoint).
+    pub rng: Rng,
+}
+
+/// Make the initial gas: positions in a cubic cell, grains at rest.
+pub fn gas(params: &AssemblyParams, rng: &mut Rng) -> Result<(Cell, Grains), ProtocolError> {
+    params.validate()?;
+    let n = params.grains;
+    let a = params.diameter;
+    let radii = vec![0.5 * a; n];
+    let grains_at = |pos: Vec<DVec3>| Grains::at_rest(pos, radii.clone(), &params.md.material);
+    match params.gas_method {
+        GasMethod::RandomSequentialAddition => {
+            let (cell, pos) = random_sequential_addition(n, a, params.gas_packing_fraction, rng)?;
+            Ok((cell, grains_at(pos)))
+        }
+    }
+}
+
+/// Random sequential addition of `n` grains of diameter `a` in a cubic cell at packing
+/// fraction `phi` (use only for φ ≲ 0.35; linked cells make it O(N)).
+pub fn random_sequential_addition(n: usize, a: f64, phi: f64, rng: &mut Rng) -> Result<(Cell, Vec<DVec3>), ProtocolError> {
+    let edge = (n as f64 * std::f64::consts::PI / 6.0 * a * a * a / phi).cbrt();
+    let cell = Cell::cubic(edge);
+    let bins = ((edge / a).floor() as usize).max(1);
+    let bin_len = edge / bins as f64;
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); bins * bins * bins];
+    let mut pos: Vec<DVec3> = Vec::with_capacity(n);
+    let budget = 2000 * n as u64 + 100_000;
+    let mut tries = 0u64;
+    let bin_of = |p: DVec3| {
+        let b = |x: f64| ((x / bin_len) as usize).min(bins - 1);
+        (b(p.x), b(p.y), b(p.z))
+    };
+    while pos.len() < n {
+        tries += 1;
+        if tries > budget {
+            return Err(ProtocolError::Gas(format!(
+                "random sequential addition placed only {} of {n} grains at packing fraction {phi}",
+                pos.len()
+            )));
+        }
+        let p = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * edge;
+        let (bx, by, bz) = bin_of(p);
+        let mut free = true;
+        let span = if bins >= 3 { 1i64 } else { 0 };
+        'search: for dx in -span..=span {
+            for dy in -span..=span {
+                for dz in -span..=span {
+                    let w = |b: usize, d: i64| ((b as i64 + d).rem_euclid(bins as i64)) as usize;
+                    let cellidx = (w(bx, dx) * bins + w(by, dy)) * bins + w(bz, dz);
+                    let list = if bins >= 3 { &grid[cellidx] } else { &grid[0] };
+                    for &q in list {
+                        if cell.branch(pos[q as usize] - p).length_squared() < a * a {
+                            free = false;
+                            break 'search;
+                        }
+                    }
+                }
+            }
+        }
+        if free {
+            let idx = if bins >= 3 { (bx * bins + by) * bins + bz } else { 0 };
+            grid[idx].push(pos.len() as u32);
+            pos.push(p);
+        }
+    }
+    Ok((cell, pos))
+}
+
+/// Run a stage to equilibrium, reporting progress; an error if it does not get there.
+pub fn equilibrate(
+    sim: &mut Simulation,
+    stage: &str,
+    max_steps: u64,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(u64, f64), ProtocolError> {
+    let start = Instant::now();
+    let s0 = sim.steps();
+    let stop = sim.run_to_equilibrium(max_steps, &mut |s, r| {
+        progress(&Progress {
+            stage,
+            steps: s.steps() - s0,
+            pressure: s.pressure(),
+            target: s.target().pressure_scale,
+            packing_fraction: s.packing_fraction(),
+            residuals: *r,
+            wall_seconds: start.elapsed().as_secs_f64(),
+        })
+    });
+    match stop {
+        StopReason::Equilibrium => Ok((sim.steps() - s0, start.elapsed().as_secs_f64())),
+        reason => Err(ProtocolError::NoEquilibrium { stage: stage.to_string(), reason }),
+    }
+}
+
+/// Assemble a sample with `protocol` at `params.pressure`.
+pub fn assemble(
+    protocol: Protocol,
+    params: &AssemblyParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Assembled, ProtocolError> {
+    params.validate()?;
+    let start = Instant::now();
+    let mut rng = Rng::stream(params.seed, protocol as u64);
+    let (cell, grains) = gas(params, &mut rng)?;
+    let mu0 = match protocol {
+        Protocol::A => 0.0,
+        Protocol::B => params.lubricated_friction,
+        Protocol::C | Protocol::D => params.friction,
+    };
+    if protocol == Protocol::C {
+        return Err(ProtocolError::Gas("protocol C needs the event-driven collider (not built yet)".into()));
+    }
+    let mut md = params.md;
+    md.material.friction = mu0;
+    md.max_inertia = params.assembly_inertia;
+    let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
+    let stage = format!("compress gas, mu={mu0}");
+    let (mut steps, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
+    let mut total = steps;
+    if mu0 != params.friction {
+        sim.set_friction(params.friction)?;
+        let stage = format!("set mu={}", params.friction);
+        let (s, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
+        steps = s;
+        total += s;
+    }
+    let frictional_rule = mu0 > 0.0;
+    let record = make_record(protocol, params, &sim, frictional_rule, steps, total, start.elapsed().as_secs_f64());
+    Ok(Assembled { sim, record, frictional_rule, rng })
+}
+
+/// Build the record of an equilibrium state.
+pub fn make_record(
+    protocol: Protocol,
+    params: &AssemblyParams,
+    sim: &Simulation,
+    frictional_rule: bool,
+    steps: u64,
+    total_steps: u64,
+    wall_seconds: f64,
+) -> Record {
+    let residuals = sim.residuals();
+    let stop = match residuals.worst(&sim.params().tolerances) {
+        None => "equilibrium".to_string(),
+        Some(_) => "step_budget".to_string(),
+    };
+    Record {
+        protocol,
+        grains: sim.grains().len(),
+        seed: params.seed,
+        pressure_pa: sim.target().pressure_scale,
+        friction: sim.params().material.friction,
+        measurements: measure(sim, frictional_rule),
+        steps,
+        total_steps,
+        wall_seconds,
+        stop_reason: stop,
+        residuals,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rsa_has_no_overlaps_brute_force() {
+        let mut rng = Rng::new(4);
+        let (cell, pos) = random_sequential_addition(300, 1e-3, 0.3, &mut rng).unwrap();
+        for i in 0..pos.len() {
+            for j in 0..i {
+                assert!(cell.branch(pos[j] - pos[i]).length() >= 1e-3);
+            }
+        }
+        let phi = 300.0 * std::f64::consts::PI / 6.0 * 1e-9 / cell.volume();
+        assert!((phi - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn protocol_parsing_names_the_field() {
+        assert_eq!("C".parse::<Protocol>().unwrap(), Protocol::C);
+        let e = "E".parse::<Protocol>().unwrap_err();
+        assert_eq!(e.field, "protocol");
+    }
+
+    #[test]
+    fn bad_params_are_refused() {
+        let p = AssemblyParams { grains: 1, ..AssemblyParams::default() };
+        assert_eq!(p.validate().unwrap_err().field, "grains");
+        let p = AssemblyParams { pressure: f64::NAN, ..AssemblyParams::default() };
+        assert_eq!(p.validate().unwrap_err().field, "pressure");
+    }
+}

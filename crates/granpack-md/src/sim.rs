@@ -1,0 +1,802 @@
+//! The simulation: state, step, cell control, forces, equilibrium runs.
+
+use crate::equilibrium::{Residuals, StopReason};
+use crate::{MdError, MdParams};
+use glam::{DMat3, DVec3, IVec3};
+use granpack_contact::{ContactHistory, ContactParams, PairState, evaluate, hertz_stiffness};
+use granpack_core::{Cell, Grains, ParamError};
+use granpack_neighbors::NeighborList;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Steps between two re-evaluations of the time step (fixed cadence, for bit-exact restarts).
+pub const DT_INTERVAL: u64 = 100;
+
+/// What the cell is asked to do, axis by axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StressTarget {
+    /// Target normal stresses σ_target,αα (Pa, compression positive) on controlled axes.
+    pub stress: DVec3,
+    /// Which axes are stress-controlled; the others deform at `strain_rate`.
+    pub controlled: [bool; 3],
+    /// Imposed strain rates (1/s, compression positive) on axes that are not controlled.
+    pub strain_rate: DVec3,
+    /// Pressure scale P (Pa) for the reduced tolerances, the inertia cap and the time step.
+    pub pressure_scale: f64,
+}
+
+impl StressTarget {
+    /// Isotropic stress control `σ_target = P·1`.
+    pub fn isotropic(pressure: f64) -> Self {
+        Self { stress: DVec3::splat(pressure), controlled: [true; 3], strain_rate: DVec3::ZERO, pressure_scale: pressure }
+    }
+
+    /// Per-axis stress targets (triaxial states); the pressure scale is their mean.
+    pub fn per_axis(stress: DVec3) -> Self {
+        Self {
+            stress,
+            controlled: [true; 3],
+            strain_rate: DVec3::ZERO,
+            pressure_scale: (stress.x + stress.y + stress.z) / 3.0,
+        }
+    }
+
+    /// A fixed cell (no axis controlled, zero strain rate); `pressure_scale` (Pa) still sets
+    /// the reduced units and the time step.
+    pub fn fixed_cell(pressure_scale: f64) -> Self {
+        Self { stress: DVec3::ZERO, controlled: [false; 3], strain_rate: DVec3::ZERO, pressure_scale }
+    }
+
+    fn validate(&self) -> Result<(), ParamError> {
+        granpack_core::check_positive("pressure", self.pressure_scale)?;
+        for a in 0..3 {
+            if self.controlled[a] {
+                granpack_core::check_positive("stress target", self.stress[a])?;
+            } else if !self.strain_rate[a].is_finite() {
+                return Err(ParamError::new("strain_rate", self.strain_rate[a], "finite"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Per-contact results of the last force evaluation (one slot per neighbour pair).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+struct PairOut {
+    active: bool,
+    sliding: bool,
+    force: DVec3,
+    torque_i: DVec3,
+    torque_j: DVec3,
+    branch: DVec3,
+    normal_force: f64,
+    elastic_normal_force: f64,
+    normal_stiffness: f64,
+    tangential_stiffness: f64,
+    deflection: f64,
+}
+
+/// One contact of the current state, as measurements and the moduli need it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactView {
+    /// First grain.
+    pub i: usize,
+    /// Second grain.
+    pub j: usize,
+    /// Image shift: `branch = r_j − r_i − shift ⊙ L`.
+    pub shift: IVec3,
+    /// Branch vector r_ij (m).
+    pub branch: DVec3,
+    /// Unit normal from i to j.
+    pub normal: DVec3,
+    /// Deflection h (m).
+    pub deflection: f64,
+    /// Total normal force F_N (N), elastic + viscous, ≥ 0.
+    pub normal_force: f64,
+    /// Elastic (Hertz) normal force (N).
+    pub elastic_normal_force: f64,
+    /// Elastic tangential force exerted by i on j (N).
+    pub tangential_force: DVec3,
+    /// Normal stiffness K_N (N/m).
+    pub normal_stiffness: f64,
+    /// Tangential stiffness K_T (N/m).
+    pub tangential_stiffness: f64,
+    /// Coulomb cap reached at the last step.
+    pub sliding: bool,
+}
+
+/// Everything needed to continue a run bit-exactly (what a checkpoint stores).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimulationState {
+    /// Run parameters.
+    pub params: MdParams,
+    /// Cell.
+    pub cell: Cell,
+    /// Grains.
+    pub grains: Grains,
+    /// Cell control target.
+    pub target: StressTarget,
+    /// Cell strain rate ε̇ (1/s, compression positive).
+    pub strain_rate: DVec3,
+    /// Cell strain acceleration ε̈ from the last force evaluation (1/s²).
+    pub strain_accel: DVec3,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps done.
+    pub steps: u64,
+    /// Current time step (s).
+    pub dt: f64,
+    /// Neighbour pairs (i < j, sorted).
+    pairs: Vec<[u32; 2]>,
+    /// Tangential histories, one per pair.
+    histories: Vec<ContactHistory>,
+    /// Last per-pair outputs.
+    outputs: Vec<PairOut>,
+    /// Net contact force per grain (N).
+    forces: Vec<DVec3>,
+    /// Net contact torque per grain (N m).
+    torques: Vec<DVec3>,
+    /// Measured stress tensor (Pa).
+    stress: DMat3,
+    /// Positions and cell at the last neighbour build.
+    reference_positions: Vec<DVec3>,
+    reference_cell: Cell,
+    /// Largest deflection / pair mean diameter at the last evaluation.
+    max_overlap: f64,
+    /// Kinetic energy threshold for the runaway detector (J).
+    runaway_energy: f64,
+}
+
+/// A periodic stress-controlled MD simulation.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    s: SimulationState,
+    contact: ContactParams,
+    nlist: NeighborList,
+    mean_diameter: f64,
+    mean_mass: f64,
+    min_mass: f64,
+    total_mass: f64,
+}
+
+impl Simulation {
+    /// Start a simulation; validates parameters and state, builds the neighbour list and
+    /// evaluates the initial forces (without advancing tangential histories).
+    pub fn new(cell: Cell, mut grains: Grains, params: MdParams, target: StressTarget) -> Result<Self, MdError> {
+        params.validate()?;
+        target.validate()?;
+        grains.check_consistent().map_err(MdError::InvalidState)?;
+        if grains.len() < 2 {
+            return Err(ParamError::new("grains", grains.len(), ">= 2").into());
+        }
+        if !(cell.lengths.is_finite() && cell.lengths.min_element() > 0.0) {
+            return Err(ParamError::new("cell.lengths", cell.lengths, "finite and > 0").into());
+        }
+        for p in grains.positions.iter_mut() {
+            *p = cell.wrap(*p);
+        }
+        let n = grains.len();
+        let state = SimulationState {
+            params,
+            cell,
+            grains,
+            target,
+            strain_rate: DVec3::ZERO,
+            strain_accel: DVec3::ZERO,
+            time: 0.0,
+            steps: 0,
+            dt: 0.0,
+            pairs: Vec::new(),
+            histories: Vec::new(),
+            outputs: Vec::new(),
+            forces: vec![DVec3::ZERO; n],
+            torques: vec![DVec3::ZERO; n],
+            stress: DMat3::ZERO,
+            reference_positions: Vec::new(),
+            reference_cell: cell,
+            max_overlap: 0.0,
+            runaway_energy: 0.0,
+        };
+        let mut sim = Self::from_parts(state)?;
+        sim.rebuild_neighbors();
+        sim.compute_forces(0.0);
+        sim.s.strain_accel = sim.cell_acceleration();
+        sim.s.dt = sim.time_step();
+        sim.reset_runaway();
+        Ok(sim)
+    }
+
+    fn from_parts(s: SimulationState) -> Result<Self, MdError> {
+        let g = &s.grains;
+        let max_r = g.radii.iter().cloned().fold(0.0, f64::max);
+        let mean_diameter = g.mean_diameter();
+        let skin = s.params.skin_fraction * mean_diameter;
+        let need = 2.0 * (2.0 * max_r + skin);
+        if s.cell.lengths.min_element() <= need {
+            return Err(MdError::CellTooSmall(format!(
+                "edge {:.3e} m must exceed twice the largest cutoff, {:.3e} m",
+                s.cell.lengths.min_element(),
+                need
+            )));
+        }
+        let contact = s.params.contact_params();
+        Ok(Self {
+            nlist: NeighborList::new(skin),
+            mean_diameter,
+            mean_mass: g.mean_mass(),
+            min_mass: g.masses.iter().cloned().fold(f64::INFINITY, f64::min),
+            total_mass: g.masses.iter().sum(),
+            contact,
+            s,
+        })
+    }
+
+    /// Restore from a saved state; the neighbour list is rebuilt from the positions of its
+    /// last build, so the run continues bit-exactly.
+    pub fn from_state(state: SimulationState) -> Result<Self, MdError> {
+        state.params.validate()?;
+        state.target.validate()?;
+        state.grains.check_consistent().map_err(MdError::InvalidState)?;
+        let n = state.grains.len();
+        let np = state.pairs.len();
+        if state.forces.len() != n
+            || state.torques.len() != n
+            || state.reference_positions.len() != n
+            || state.histories.len() != np
+            || state.outputs.len() != np
+        {
+            return Err(MdError::InvalidState("saved arrays have inconsistent lengths".into()));
+        }
+        let mut sim = Self::from_parts(state)?;
+        sim.nlist.build(&sim.s.reference_cell, &sim.s.reference_positions, &sim.s.grains.radii);
+        if sim.nlist.pairs() != sim.s.pairs.as_slice() {
+            return Err(MdError::InvalidState("saved neighbour list does not match its reference positions".into()));
+        }
+        Ok(sim)
+    }
+
+    /// The full state (for checkpoints).
+    pub fn state(&self) -> &SimulationState {
+        &self.s
+    }
+
+    /// Cell.
+    pub fn cell(&self) -> &Cell {
+        &self.s.cell
+    }
+
+    /// Grains.
+    pub fn grains(&self) -> &Grains {
+        &self.s.grains
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &MdParams {
+        &self.s.params
+    }
+
+    /// Current cell target.
+    pub fn target(&self) -> &StressTarget {
+        &self.s.target
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.s.time
+    }
+
+    /// Steps done since the start.
+    pub fn steps(&self) -> u64 {
+        self.s.steps
+    }
+
+    /// Current time step (s).
+    pub fn dt(&self) -> f64 {
+        self.s.dt
+    }
+
+    /// Cell strain rate ε̇ (1/s, compression positive).
+    pub fn strain_rate(&self) -> DVec3 {
+        self.s.strain_rate
+    }
+
+    /// Measured stress tensor σ (Pa, compression positive): contact + kinetic parts.
+    pub fn stress(&self) -> DMat3 {
+        self.s.stress
+    }
+
+    /// Mean pressure tr σ / 3 (Pa).
+    pub fn pressure(&self) -> f64 {
+        (self.s.stress.x_axis.x + self.s.stress.y_axis.y + self.s.stress.z_axis.z) / 3.0
+    }
+
+    /// Packing fraction.
+    pub fn packing_fraction(&self) -> f64 {
+        self.s.grains.packing_fraction(&self.s.cell)
+    }
+
+    /// Mean grain diameter a (m).
+    pub fn mean_diameter(&self) -> f64 {
+        self.mean_diameter
+    }
+
+    /// Net contact forces per grain (N).
+    pub fn forces(&self) -> &[DVec3] {
+        &self.s.forces
+    }
+
+    /// Net contact torques per grain (N m).
+    pub fn torques(&self) -> &[DVec3] {
+        &self.s.torques
+    }
+
+    /// Number of neighbour-list rebuilds since this object was created.
+    pub fn rebuild_count(&self) -> u64 {
+        self.nlist.rebuild_count()
+    }
+
+    /// Largest deflection relative to the pair's mean diameter at the last step.
+    pub fn max_overlap(&self) -> f64 {
+        self.s.max_overlap
+    }
+
+    /// Change the cell target (e.g. a new pressure stage); the time step and the runaway
+    /// detector are re-evaluated.
+    pub fn set_target(&mut self, target: StressTarget) -> Result<(), MdError> {
+        target.validate()?;
+        self.s.target = target;
+        for a in 0..3 {
+            if !target.controlled[a] {
+                self.s.strain_rate[a] = target.strain_rate[a];
+            }
+        }
+        self.s.strain_accel = self.cell_acceleration();
+        self.s.dt = self.time_step();
+        self.reset_runaway();
+        Ok(())
+    }
+
+    /// Change the friction coefficient μ (e.g. 0 during assembly A, then 0.3).
+    pub fn set_friction(&mut self, friction: f64) -> Result<(), MdError> {
+        granpack_core::check_range("friction", friction, 0.0, 1e3)?;
+        self.s.params.material.friction = friction;
+        self.contact = self.s.params.contact_params();
+        Ok(())
+    }
+
+    /// Change the normal damping ratio ζ.
+    pub fn set_damping_ratio(&mut self, zeta: f64) -> Result<(), MdError> {
+        granpack_core::check_range("damping_ratio", zeta, 0.0, 1e3)?;
+        self.s.params.material.damping_ratio = zeta;
+        self.contact = self.s.params.contact_params();
+        Ok(())
+    }
+
+    /// Replace the numerical parameters that may change between stages (the material and
+    /// the contact law are kept); validated.
+    pub fn set_params(&mut self, params: MdParams) -> Result<(), MdError> {
+        params.validate()?;
+        self.s.params = params;
+        self.contact = params.contact_params();
+        self.s.dt = self.time_step();
+        Ok(())
+    }
+
+    /// Set all velocities and spins to zero (and the cell strain rate on controlled axes).
+    pub fn freeze(&mut self) {
+        self.s.grains.velocities.iter_mut().for_each(|v| *v = DVec3::ZERO);
+        self.s.grains.spins.iter_mut().for_each(|v| *v = DVec3::ZERO);
+        for a in 0..3 {
+            if self.s.target.controlled[a] {
+                self.s.strain_rate[a] = 0.0;
+            }
+        }
+    }
+
+    fn reset_runaway(&mut self) {
+        let p = self.s.target.pressure_scale;
+        let a3 = self.mean_diameter.powi(3);
+        let n = self.s.grains.len() as f64;
+        self.s.runaway_energy = (100.0 * self.s.grains.kinetic_energy()).max(n * p * a3);
+    }
+
+    /// Time step Δt = c_Δt √(m_min / K_N,max) (s); see the crate docs for K_N,max.
+    pub fn time_step(&self) -> f64 {
+        let p = self.s.target.pressure_scale;
+        let a = self.mean_diameter;
+        // Mean force π a² P/(z Φ) with z Φ ≈ 6·0.6 (a loose, low-coordination estimate).
+        let f_expected = self.s.params.stiff_force_factor * std::f64::consts::PI * a * a * p / 3.6;
+        let e_star = self.contact.effective_modulus;
+        let r_star = a / 4.0;
+        // Invert Hertz: F = (4/3) E* √R* h^{3/2}.
+        let h = (f_expected / (4.0 / 3.0 * e_star * r_star.sqrt())).powf(2.0 / 3.0);
+        let mut k_max = hertz_stiffness(e_star, r_star, h);
+        for o in &self.s.outputs {
+            if o.active {
+                k_max = k_max.max(o.normal_stiffness);
+            }
+        }
+        self.s.params.time_step_factor * (self.min_mass / k_max).sqrt()
+    }
+
+    fn rotations(&self) -> bool {
+        self.contact.friction > 0.0
+    }
+
+    fn strain_rate_cap(&self) -> f64 {
+        let p = self.s.target.pressure_scale;
+        granpack_core::strain_rate_for_inertia(self.s.params.max_inertia, self.mean_mass, self.mean_diameter, p)
+    }
+
+    fn cell_mass(&self, axis: usize) -> f64 {
+        self.s.params.cell_mass_factor * self.total_mass * self.s.cell.lengths[axis]
+    }
+
+    fn cell_acceleration(&self) -> DVec3 {
+        let mut acc = DVec3::ZERO;
+        let t_ref = (self.mean_mass / (self.mean_diameter * self.s.target.pressure_scale)).sqrt();
+        for a in 0..3 {
+            if self.s.target.controlled[a] {
+                let sigma = self.s.stress.col(a)[a];
+                let f = (self.s.target.stress[a] - sigma) * self.s.cell.face_area(a);
+                acc[a] = f / self.cell_mass(a) - self.s.params.cell_damping * self.s.strain_rate[a] / t_ref;
+            }
+        }
+        acc
+    }
+
+    fn kick_cell(&mut self, half_dt: f64) {
+        let cap = self.strain_rate_cap();
+        for a in 0..3 {
+            if self.s.target.controlled[a] {
+                let r = self.s.strain_rate[a] + half_dt * self.s.strain_accel[a];
+                self.s.strain_rate[a] = r.clamp(-cap, cap);
+            }
+        }
+    }
+
+    /// Advance one velocity-Verlet step. Returns `Some` if an instability was detected.
+    pub fn step(&mut self) -> Option<StopReason> {
+        let dt = self.s.dt;
+        let h = 0.5 * dt;
+        let rot = self.rotations();
+        {
+            let g = &mut self.s.grains;
+            for i in 0..g.positions.len() {
+                g.velocities[i] += self.s.forces[i] * (h / g.masses[i]);
+            }
+            if rot {
+                for i in 0..g.positions.len() {
+                    g.spins[i] += self.s.torques[i] * (h / g.inertia[i]);
+                }
+            }
+        }
+        self.kick_cell(h);
+        // Drift: fluctuating motion, then the affine deformation of the cell.
+        let scale = DVec3::ONE - self.s.strain_rate * dt;
+        let new_cell = Cell::new(self.s.cell.lengths * scale);
+        {
+            let g = &mut self.s.grains;
+            for i in 0..g.positions.len() {
+                let r = (g.positions[i] + g.velocities[i] * dt) * scale;
+                g.positions[i] = new_cell.wrap(r);
+            }
+        }
+        self.s.cell = new_cell;
+        self.s.time += dt;
+        if self.nlist.needs_rebuild(&self.s.cell, &self.s.grains.positions) {
+            self.rebuild_neighbors();
+        }
+        self.compute_forces(dt);
+        {
+            let g = &mut self.s.grains;
+            for i in 0..g.positions.len() {
+                g.velocities[i] += self.s.forces[i] * (h / g.masses[i]);
+            }
+            if rot {
+                for i in 0..g.positions.len() {
+                    g.spins[i] += self.s.torques[i] * (h / g.inertia[i]);
+                }
+            }
+        }
+        self.s.strain_accel = self.cell_acceleration();
+        self.kick_cell(h);
+        self.s.steps += 1;
+        if self.s.steps % DT_INTERVAL == 0 {
+            self.s.dt = self.time_step();
+        }
+        self.instability()
+    }
+
+    fn instability(&self) -> Option<StopReason> {
+        let st = &self.s.stress;
+        if !(st.x_axis.is_finite() && st.y_axis.is_finite() && st.z_axis.is_finite()) || !self.s.cell.lengths.is_finite() {
+            return Some(StopReason::Instability { detail: "non-finite stress or cell (NaN)".into() });
+        }
+        if self.s.max_overlap > 0.05 {
+            return Some(StopReason::Instability {
+                detail: format!("overlap {:.3} of a diameter exceeds 0.05", self.s.max_overlap),
+            });
+        }
+        None
+    }
+
+    fn runaway(&self) -> Option<StopReason> {
+        let ke = self.s.grains.kinetic_energy();
+        if !ke.is_finite() || ke > self.s.runaway_energy {
+            return Some(StopReason::Instability {
+                detail: format!("runaway kinetic energy {ke:.3e} J > {:.3e} J", self.s.runaway_energy),
+            });
+        }
+        None
+    }
+
+    /// Run exactly `steps` steps (or fewer if unstable).
+    pub fn run_steps(&mut self, steps: u64) -> StopReason {
+        for k in 0..steps {
+            if let Some(r) = self.step() {
+                return r;
+            }
+            if (k + 1) % self.s.params.check_interval == 0
+                && let Some(r) = self.runaway()
+            {
+                return r;
+            }
+        }
+        StopReason::StepsDone
+    }
+
+    /// Run until the four equilibrium criteria hold, the budget of `max_steps` is spent, or an
+    /// instability stops the run. `progress` is called at every equilibrium check.
+    pub fn run_to_equilibrium(&mut self, max_steps: u64, progress: &mut dyn FnMut(&Simulation, &Residuals)) -> StopReason {
+        let tol = self.s.params.tolerances;
+        let interval = self.s.params.check_interval;
+        let mut done = 0u64;
+        loop {
+            let r = self.residuals();
+            progress(self, &r);
+            match r.worst(&tol) {
+                None => return StopReason::Equilibrium,
+                Some((criterion, value, tolerance)) if done >= max_steps => {
+                    return StopReason::StepBudget { criterion, value, tolerance };
+                }
+                _ => {}
+            }
+            let chunk = interval.min(max_steps - done).max(1);
+            for _ in 0..chunk {
+                if let Some(r) = self.step() {
+                    return r;
+                }
+            }
+            done += chunk;
+            if let Some(r) = self.runaway() {
+                return r;
+            }
+        }
+    }
+
+    /// The equilibrium residuals of the current state (SPEC §4). Rattlers are excluded from
+    /// all four: a rattler carries no force, and one that spins or drifts freely in its cage
+    /// (no contact, so nothing damps it) does not disturb the mechanical equilibrium of the
+    /// force-carrying structure. The kinetic energy is summed over non-rattlers and divided by N.
+    pub fn residuals(&self) -> Residuals {
+        let p = self.s.target.pressure_scale;
+        let a = self.mean_diameter;
+        let tol = self.s.params.tolerances;
+        let rattler = self.rattlers(tol.force * a * a * p);
+        let mut fmax: f64 = 0.0;
+        let mut tmax: f64 = 0.0;
+        let mut kinetic = 0.0;
+        let g = &self.s.grains;
+        for i in 0..g.len() {
+            if !rattler[i] {
+                fmax = fmax.max(self.s.forces[i].length());
+                tmax = tmax.max(self.s.torques[i].length());
+                kinetic += 0.5 * g.masses[i] * g.velocities[i].length_squared()
+                    + 0.5 * g.inertia[i] * g.spins[i].length_squared();
+            }
+        }
+        let mut smax: f64 = 0.0;
+        for ax in 0..3 {
+            if self.s.target.controlled[ax] {
+                smax = smax.max((self.s.stress.col(ax)[ax] - self.s.target.stress[ax]).abs());
+            }
+        }
+        let n = self.s.grains.len() as f64;
+        Residuals {
+            force: fmax / (a * a * p),
+            torque: tmax / (a * a * a * p),
+            stress: smax / p,
+            kinetic: kinetic / n / (p * a * a * a),
+        }
+    }
+
+    /// Rattlers: grains left without enough force-carrying contacts (normal force above
+    /// `force_threshold`, N) after recursive removal; 2 contacts with friction, 4 without.
+    pub fn rattlers(&self, force_threshold: f64) -> Vec<bool> {
+        let pairs: Vec<(usize, usize)> = self
+            .s
+            .pairs
+            .iter()
+            .zip(&self.s.outputs)
+            .filter(|(_, o)| o.active && o.normal_force > force_threshold)
+            .map(|(p, _)| (p[0] as usize, p[1] as usize))
+            .collect();
+        let min = if self.contact.friction > 0.0 { 2 } else { 4 };
+        granpack_core::rattlers(self.s.grains.len(), &pairs, min)
+    }
+
+    /// Number of contacts (pairs with h > 0) at the last evaluation.
+    pub fn contact_count(&self) -> usize {
+        self.s.outputs.iter().filter(|o| o.active).count()
+    }
+
+    /// The contacts (h > 0) of the current state.
+    pub fn contacts(&self) -> Vec<ContactView> {
+        let cell = &self.s.cell;
+        let pos = &self.s.grains.positions;
+        self.s
+            .pairs
+            .iter()
+            .zip(&self.s.outputs)
+            .zip(&self.s.histories)
+            .filter(|((_, o), _)| o.active)
+            .map(|((p, o), hist)| {
+                let (i, j) = (p[0] as usize, p[1] as usize);
+                let (_, shift) = cell.minimum_image(pos[j] - pos[i]);
+                ContactView {
+                    i,
+                    j,
+                    shift,
+                    branch: o.branch,
+                    normal: o.branch.normalize(),
+                    deflection: o.deflection,
+                    normal_force: o.normal_force,
+                    elastic_normal_force: o.elastic_normal_force,
+                    tangential_force: hist.tangential_force,
+                    normal_stiffness: o.normal_stiffness,
+                    tangential_stiffness: o.tangential_stiffness,
+                    sliding: o.sliding,
+                }
+            })
+            .collect()
+    }
+
+    /// Total energy: kinetic (fluctuating) + Hertz elastic + tangential elastic
+    /// (|F_T|²/(2K_T)) (J). Meaningful without damping and with a fixed cell.
+    pub fn total_energy(&self) -> f64 {
+        let mut e = self.s.grains.kinetic_energy();
+        for (o, hist) in self.s.outputs.iter().zip(&self.s.histories) {
+            if o.active {
+                e += 0.4 * o.elastic_normal_force * o.deflection;
+                if o.tangential_stiffness > 0.0 {
+                    e += hist.tangential_force.length_squared() / (2.0 * o.tangential_stiffness);
+                }
+            }
+        }
+        e
+    }
+
+    fn rebuild_neighbors(&mut self) {
+        self.nlist.build(&self.s.cell, &self.s.grains.positions, &self.s.grains.radii);
+        let new_pairs = self.nlist.pairs();
+        // Merge the histories of pairs present in both lists (both sorted by (i, j)).
+        let mut new_hist = vec![ContactHistory::default(); new_pairs.len()];
+        let mut new_out = vec![PairOut::default(); new_pairs.len()];
+        let (mut a, mut b) = (0usize, 0usize);
+        while a < self.s.pairs.len() && b < new_pairs.len() {
+            match self.s.pairs[a].cmp(&new_pairs[b]) {
+                std::cmp::Ordering::Less => a += 1,
+                std::cmp::Ordering::Greater => b += 1,
+                std::cmp::Ordering::Equal => {
+                    new_hist[b] = self.s.histories[a];
+                    new_out[b] = self.s.outputs[a];
+                    a += 1;
+                    b += 1;
+                }
+            }
+        }
+        self.s.pairs.clear();
+        self.s.pairs.extend_from_slice(new_pairs);
+        self.s.histories = new_hist;
+        self.s.outputs = new_out;
+        self.s.reference_positions.clone_from(&self.s.grains.positions);
+        self.s.reference_cell = self.s.cell;
+    }
+
+    /// Evaluate all contact forces; `dt` is the tangential increment interval (0 at start).
+    fn compute_forces(&mut self, dt: f64) {
+        let cell = self.s.cell;
+        let g = &self.s.grains;
+        let params = self.contact;
+        let rate = self.s.strain_rate;
+        let rot = params.friction > 0.0;
+        let eval = |pair: &[u32; 2], hist: &mut ContactHistory, out: &mut PairOut| {
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let branch = cell.branch(g.positions[j] - g.positions[i]);
+            let reach = g.radii[i] + g.radii[j];
+            if branch.length_squared() >= reach * reach {
+                if out.active || hist.deflection != 0.0 {
+                    *hist = ContactHistory::default();
+                }
+                out.active = false;
+                return;
+            }
+            let (mi, mj) = (g.masses[i], g.masses[j]);
+            let ps = PairState {
+                branch,
+                radius_i: g.radii[i],
+                radius_j: g.radii[j],
+                effective_mass: mi * mj / (mi + mj),
+                relative_velocity: g.velocities[j] - g.velocities[i] - rate * branch,
+                spin_i: if rot { g.spins[i] } else { DVec3::ZERO },
+                spin_j: if rot { g.spins[j] } else { DVec3::ZERO },
+            };
+            match evaluate(&params, &ps, dt, hist) {
+                Some(c) => {
+                    *out = PairOut {
+                        active: true,
+                        sliding: c.sliding,
+                        force: c.force,
+                        torque_i: c.torque_i,
+                        torque_j: c.torque_j,
+                        branch,
+                        normal_force: c.normal_force,
+                        elastic_normal_force: c.elastic_normal_force,
+                        normal_stiffness: c.normal_stiffness,
+                        tangential_stiffness: c.tangential_stiffness,
+                        deflection: c.deflection,
+                    };
+                }
+                None => {
+                    *hist = ContactHistory::default();
+                    out.active = false;
+                }
+            }
+        };
+        if self.s.pairs.len() >= self.s.params.parallel_threshold {
+            self.s
+                .pairs
+                .par_iter()
+                .zip(self.s.histories.par_iter_mut())
+                .zip(self.s.outputs.par_iter_mut())
+                .with_min_len(256)
+                .for_each(|((p, h), o)| eval(p, h, o));
+        } else {
+            for ((p, h), o) in self.s.pairs.iter().zip(self.s.histories.iter_mut()).zip(self.s.outputs.iter_mut()) {
+                eval(p, h, o);
+            }
+        }
+        // Serial accumulation in contact order: deterministic for any thread count.
+        let forces = &mut self.s.forces;
+        let torques = &mut self.s.torques;
+        forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
+        torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
+        let mut sigma = DMat3::ZERO;
+        let mut max_overlap: f64 = 0.0;
+        for (p, o) in self.s.pairs.iter().zip(&self.s.outputs) {
+            if !o.active {
+                continue;
+            }
+            let (i, j) = (p[0] as usize, p[1] as usize);
+            forces[i] -= o.force;
+            forces[j] += o.force;
+            if rot {
+                torques[i] += o.torque_i;
+                torques[j] += o.torque_j;
+            }
+            sigma += outer(o.force, o.branch);
+            max_overlap = max_overlap.max(o.deflection / (g.radii[i] + g.radii[j]));
+        }
+        for i in 0..g.len() {
+            sigma += outer(g.velocities[i] * g.masses[i], g.velocities[i]);
+        }
+        self.s.stress = sigma * (1.0 / cell.volume());
+        self.s.max_overlap = max_overlap;
+    }
+}
+
+#[inline]
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}

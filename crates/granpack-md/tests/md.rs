@@ -1,0 +1,191 @@
+//! End-to-end tests of the MD driver: energy conservation, stress control, determinism.
+
+use glam::DVec3;
+use granpack_core::{Cell, Grains, Material, Rng};
+use granpack_md::{MdParams, Simulation, StopReason, StressTarget};
+
+const A: f64 = 1e-3;
+
+/// Random sequential addition of `n` equal grains (diameter A) at packing fraction `phi`.
+fn rsa(n: usize, phi: f64, seed: u64) -> (Cell, Vec<DVec3>) {
+    let edge = (n as f64 * std::f64::consts::PI / 6.0 * A * A * A / phi).cbrt();
+    let cell = Cell::cubic(edge);
+    let mut rng = Rng::new(seed);
+    let mut pos: Vec<DVec3> = Vec::new();
+    while pos.len() < n {
+        let p = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * edge;
+        if pos.iter().all(|q| cell.branch(*q - p).length() > A) {
+            pos.push(p);
+        }
+    }
+    (cell, pos)
+}
+
+/// A simple cubic lattice of `k³` grains compressed so that neighbours overlap by `h`.
+fn overlapping_lattice(k: usize, h: f64, material: &Material, seed: u64, speed: f64) -> (Cell, Grains) {
+    let spacing = A - h;
+    let cell = Cell::cubic(spacing * k as f64);
+    let mut rng = Rng::new(seed);
+    let mut pos = Vec::new();
+    for x in 0..k {
+        for y in 0..k {
+            for z in 0..k {
+                let jitter = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * (0.2 * h);
+                pos.push(DVec3::new(x as f64, y as f64, z as f64) * spacing + DVec3::splat(0.5 * spacing) + jitter);
+            }
+        }
+    }
+    let n = pos.len();
+    let mut g = Grains::at_rest(pos, vec![0.5 * A; n], material);
+    for v in g.velocities.iter_mut() {
+        *v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * speed;
+    }
+    (cell, g)
+}
+
+/// Relative energy drift over a fixed simulated time, fixed time step (no re-evaluation
+/// changes since the lattice stiffness bounds K_N).
+fn energy_drift(dt_factor: f64, material: Material) -> f64 {
+    let (cell, g) = overlapping_lattice(5, 2e-7, &material, 3, 0.05);
+    let params = MdParams { material, time_step_factor: dt_factor, stiff_force_factor: 400.0, ..MdParams::default() };
+    let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
+    let e0 = sim.total_energy();
+    let t_end = 2e-4;
+    let mut max_dev: f64 = 0.0;
+    while sim.time() < t_end {
+        if let Some(r) = sim.step() { panic!("{r:?} at t={}", sim.time()); }
+        max_dev = max_dev.max((sim.total_energy() - e0).abs());
+    }
+    max_dev / e0
+}
+
+#[test]
+fn energy_is_conserved_and_drift_scales_as_dt_squared() {
+    let m = Material { friction: 0.0, damping_ratio: 0.0, ..Material::default() };
+    let d1 = energy_drift(0.1, m);
+    let d2 = energy_drift(0.05, m);
+    println!("frictionless: max relative energy deviation {d1:.3e} (c=0.1), {d2:.3e} (c=0.05), ratio {:.2}", d1 / d2);
+    assert!(d1 < 1e-3, "drift {d1}");
+    let ratio = d1 / d2;
+    assert!(ratio > 3.0 && ratio < 5.5, "Verlet energy error should scale as dt^2: ratio {ratio}");
+    // Frictional, never sliding: the energy-consistent law may dissipate (the Elata–Berryman
+    // rescale removes stored tangential energy on unloading, and opening contacts drop theirs)
+    // but must never create energy beyond the integrator's own error.
+    let mf = Material { friction: 1e3, damping_ratio: 0.0, ..Material::default() };
+    let (rise, fall) = energy_excursion(0.05, mf, granpack_md::TangentialUpdate::EnergyConsistent);
+    println!("frictional, energy-consistent: max rise {rise:.3e}, max fall {fall:.3e} (relative)");
+    assert!(rise < 2.0 * d2, "energy created: {rise} vs Verlet error {d2}");
+    let (rise_p, fall_p) = energy_excursion(0.05, mf, granpack_md::TangentialUpdate::Plain);
+    println!("frictional, plain Mindlin: max rise {rise_p:.3e}, max fall {fall_p:.3e} (relative)");
+    assert!(rise_p > 1e-3, "plain Mindlin is expected to create energy in this scene: {rise_p}");
+}
+
+/// Largest relative rise and fall of the total energy over the run.
+fn energy_excursion(dt_factor: f64, material: Material, law: granpack_md::TangentialUpdate) -> (f64, f64) {
+    let (cell, g) = overlapping_lattice(5, 2e-7, &material, 3, 0.05);
+    let params =
+        MdParams { material, tangential: law, time_step_factor: dt_factor, stiff_force_factor: 400.0, ..MdParams::default() };
+    let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
+    let e0 = sim.total_energy();
+    let (mut rise, mut fall): (f64, f64) = (0.0, 0.0);
+    while sim.time() < 2e-4 {
+        if let Some(r) = sim.step() {
+            panic!("{r:?}");
+        }
+        let e = sim.total_energy();
+        rise = rise.max((e - e0) / e0);
+        fall = fall.max((e0 - e) / e0);
+    }
+    (rise, fall)
+}
+
+#[test]
+fn damping_dissipates_energy() {
+    let m = Material { friction: 0.3, ..Material::default() };
+    let (cell, g) = overlapping_lattice(4, 1e-7, &m, 5, 0.05);
+    let params = MdParams { material: m, ..MdParams::default() };
+    let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
+    let e0 = sim.total_energy();
+    let mut last = e0;
+    for _ in 0..40 {
+        sim.run_steps(100);
+        let e = sim.total_energy();
+        // Viscous damping and Coulomb sliding only remove energy (small slack for the Verlet error).
+        assert!(e < last * (1.0 + 1e-3), "energy rose from {last} to {e}");
+        last = e;
+    }
+    println!("damped: energy {e0:.3e} J -> {last:.3e} J");
+    assert!(last < 0.5 * e0, "{last} vs {e0}");
+}
+
+fn compress(target: StressTarget, n: usize, seed: u64, friction: f64) -> Simulation {
+    let material = Material { friction, ..Material::default() };
+    let (cell, pos) = rsa(n, 0.3, seed);
+    let g = Grains::at_rest(pos, vec![0.5 * A; n], &material);
+    let params = MdParams { material, max_inertia: 3e-3, ..MdParams::default() };
+    let mut sim = Simulation::new(cell, g, params, target).unwrap();
+    let stop = sim.run_to_equilibrium(3_000_000, &mut |_, _| {});
+    assert_eq!(stop, StopReason::Equilibrium, "{}", stop.describe());
+    sim
+}
+
+#[test]
+fn frictionless_gas_reaches_isotropic_equilibrium() {
+    let p = 1e4;
+    let sim = compress(StressTarget::isotropic(p), 150, 1, 0.0);
+    let s = sim.stress();
+    for a in 0..3 {
+        assert!((s.col(a)[a] - p).abs() < 1e-4 * p, "axis {a}: {}", s.col(a)[a]);
+    }
+    let phi = sim.packing_fraction();
+    println!("frictionless N=150: phi = {phi:.4}, steps = {}", sim.steps());
+    assert!(phi > 0.60 && phi < 0.67, "phi {phi}");
+}
+
+#[test]
+fn per_axis_targets_give_requested_anisotropic_stress() {
+    let t = DVec3::new(1e4, 1.25e4, 1.5e4);
+    // Frictional grains: a frictionless packing cannot carry this deviator.
+    let sim = compress(StressTarget::per_axis(t), 150, 2, 0.3);
+    let s = sim.stress();
+    for a in 0..3 {
+        assert!((s.col(a)[a] - t[a]).abs() < 1e-4 * 1.25e4, "axis {a}: {} vs {}", s.col(a)[a], t[a]);
+    }
+    // The cell is shorter along the most compressed axis.
+    assert!(sim.cell().lengths.z < sim.cell().lengths.x);
+}
+
+#[test]
+fn parallel_forces_equal_serial_bit_for_bit() {
+    let m = Material::default();
+    let (cell, g) = overlapping_lattice(8, 2e-5, &m, 9, 0.01);
+    let serial = MdParams { material: m, parallel_threshold: usize::MAX, ..MdParams::default() };
+    let parallel = MdParams { parallel_threshold: 0, ..serial };
+    let mut a = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
+    let mut b = Simulation::new(cell, g, parallel, StressTarget::isotropic(2e4)).unwrap();
+    a.run_steps(300);
+    b.run_steps(300);
+    assert_eq!(a.state().grains, b.state().grains);
+    assert_eq!(a.stress(), b.stress());
+}
+
+#[test]
+fn too_large_time_step_stops_as_instability() {
+    let m = Material { damping_ratio: 0.0, ..Material::default() };
+    let (cell, g) = overlapping_lattice(4, 2e-5, &m, 4, 0.01);
+    let params = MdParams { material: m, time_step_factor: 1.9, stiff_force_factor: 1.0, ..MdParams::default() };
+    let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
+    let stop = sim.run_steps(100_000);
+    assert!(matches!(stop, StopReason::Instability { .. }), "{stop:?}");
+}
+
+#[test]
+fn bad_parameters_are_refused_with_the_field_name() {
+    let m = Material::default();
+    let (cell, g) = overlapping_lattice(3, 1e-5, &m, 1, 0.0);
+    let bad = MdParams { time_step_factor: -1.0, ..MdParams::default() };
+    let e = Simulation::new(cell, g.clone(), bad, StressTarget::isotropic(1e4)).unwrap_err();
+    assert!(e.to_string().contains("time_step_factor"), "{e}");
+    let e = Simulation::new(cell, g, MdParams::default(), StressTarget::isotropic(-1.0)).unwrap_err();
+    assert!(e.to_string().contains("pressure"), "{e}");
+}
