@@ -1,1 +1,197 @@
-fn main() {}
+//! The `granpack` command line: parses arguments, calls the library crates, shows progress.
+//! No physics of its own. Bad input exits with status 2 and a message naming the field.
+
+mod hard_spheres;
+mod progress;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use granpack_core::ParamError;
+use granpack_io::{Checkpoint, IoError, read_checkpoint, write_checkpoint, write_json};
+use granpack_md::Simulation;
+use granpack_protocol::{AssemblyParams, Protocol, Record};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "granpack", version, about = "Mechanics of granular packings (Agnolin & Roux reproduction)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Make a gas and assemble it at 10 kPa with protocol A, B, C or D.
+    Assemble(AssembleArgs),
+    /// Print the measurements of a checkpointed state.
+    Inspect {
+        /// Checkpoint file (state.ckpt).
+        state: PathBuf,
+    },
+    /// Event-driven hard spheres: grow to a packing fraction, run collisions, compare with Carnahan–Starling.
+    HardSpheres(hard_spheres::HardSpheresArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct AssembleArgs {
+    /// Assembly protocol: A, B, C or D.
+    #[arg(long)]
+    protocol: String,
+    /// Number of grains (≥ 2).
+    #[arg(long, default_value_t = 1000)]
+    grains: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output directory (created; must be empty unless --force).
+    #[arg(long, default_value = "granpack-out")]
+    out: PathBuf,
+    /// Overwrite files in a non-empty output directory.
+    #[arg(long)]
+    force: bool,
+    /// Confining pressure (Pa).
+    #[arg(long, default_value_t = 1e4)]
+    pressure: f64,
+    /// Young modulus (Pa).
+    #[arg(long, default_value_t = 70e9)]
+    young_modulus: f64,
+    /// Poisson ratio, in (-1, 0.5).
+    #[arg(long, default_value_t = 0.3)]
+    poisson_ratio: f64,
+    /// Bead density (kg/m³).
+    #[arg(long, default_value_t = 2500.0)]
+    density: f64,
+    /// Friction coefficient after assembly.
+    #[arg(long, default_value_t = 0.3)]
+    friction: f64,
+    /// Inertia-number cap while compressing the gas.
+    #[arg(long, default_value_t = 1e-3)]
+    assembly_inertia: f64,
+}
+
+/// A user error that is not a parameter range (exit status 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub(crate) struct UsageError(pub(crate) String);
+
+fn is_user_error(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.is::<ParamError>()
+            || c.is::<UsageError>()
+            || c.is::<IoError>()
+            || c.downcast_ref::<granpack_protocol::ProtocolError>()
+                .is_some_and(|p| matches!(p, granpack_protocol::ProtocolError::Param(_)))
+            || c.downcast_ref::<granpack_md::MdError>().is_some()
+    })
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Assemble(a) => assemble(a),
+        Command::Inspect { state } => inspect(state),
+        Command::HardSpheres(a) => hard_spheres::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("granpack: error: {e:#}");
+            if is_user_error(&e) { ExitCode::from(2) } else { ExitCode::from(1) }
+        }
+    }
+}
+
+/// Create `dir` or accept it if empty (or `force`); a clear usage error otherwise.
+pub(crate) fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(UsageError(format!("--out {}: exists and is not a directory", dir.display())).into());
+        }
+        let non_empty = std::fs::read_dir(dir)
+            .map_err(|e| UsageError(format!("--out {}: cannot read directory: {e}", dir.display())))?
+            .next()
+            .is_some();
+        if non_empty && !force {
+            return Err(UsageError(format!(
+                "--out {}: directory exists and is not empty (use --force to overwrite)",
+                dir.display()
+            ))
+            .into());
+        }
+    } else {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| UsageError(format!("--out {}: cannot create directory: {e}", dir.display())))?;
+    }
+    let probe = dir.join(".granpack-write-test");
+    std::fs::write(&probe, b"")
+        .map_err(|e| UsageError(format!("--out {}: directory is not writable: {e}", dir.display())))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+fn assemble(a: &AssembleArgs) -> Result<()> {
+    let protocol: Protocol = a.protocol.parse()?;
+    let mut params = AssemblyParams { grains: a.grains, seed: a.seed, pressure: a.pressure, ..AssemblyParams::default() };
+    params.md.material.young_modulus = a.young_modulus;
+    params.md.material.poisson_ratio = a.poisson_ratio;
+    params.md.material.density = a.density;
+    params.friction = a.friction;
+    params.assembly_inertia = a.assembly_inertia;
+    params.validate()?;
+    prepare_out_dir(&a.out, a.force)?;
+    let mut bar = progress::Progress::new();
+    let out = granpack_protocol::assemble(protocol, &params, &mut |p| bar.update(p))?;
+    bar.finish();
+    let mut meta = BTreeMap::new();
+    meta.insert("protocol".to_string(), protocol.to_string());
+    meta.insert("seed".to_string(), a.seed.to_string());
+    meta.insert("frictional_rule".to_string(), out.frictional_rule.to_string());
+    meta.insert("params".to_string(), serde_json::to_string(&params)?);
+    let ckpt = Checkpoint { state: out.sim.state().clone(), rng: out.rng.clone(), meta };
+    write_checkpoint(&a.out.join("state.ckpt"), &ckpt)?;
+    write_json(&a.out.join("record.json"), &out.record)?;
+    print_summary(&out.record);
+    Ok(())
+}
+
+fn print_summary(r: &Record) {
+    let m = &r.measurements;
+    println!(
+        "protocol {} N={} seed={} P={:.3e} Pa: phi={:.4} z*={:.3} z={:.3} f0={:.2}% Z(2)={:.3} steps={} wall={:.1}s stop={}",
+        r.protocol,
+        r.grains,
+        r.seed,
+        m.measured_pressure_pa,
+        m.packing_fraction,
+        m.backbone_coordination,
+        m.coordination,
+        100.0 * m.rattler_fraction,
+        m.force_moment_z2,
+        r.total_steps,
+        r.wall_seconds,
+        r.stop_reason
+    );
+}
+
+/// Load a checkpoint and rebuild its simulation, plus its protocol metadata.
+pub(crate) fn load_state(path: &Path) -> Result<(Simulation, Checkpoint)> {
+    let ckpt = read_checkpoint(path)?;
+    let sim = Simulation::from_state(ckpt.state.clone()).with_context(|| format!("{}: invalid state", path.display()))?;
+    Ok((sim, ckpt))
+}
+
+fn inspect(path: &Path) -> Result<()> {
+    let (sim, ckpt) = load_state(path)?;
+    let frictional = ckpt.meta.get("frictional_rule").map(|s| s == "true").unwrap_or(true);
+    let protocol: Protocol = match ckpt.meta.get("protocol") {
+        Some(p) => p.parse()?,
+        None => bail!("{}: checkpoint has no protocol metadata", path.display()),
+    };
+    let seed = ckpt.meta.get("seed").and_then(|s| s.parse().ok()).unwrap_or(0);
+    let params = AssemblyParams { seed, ..AssemblyParams::default() };
+    let rec = granpack_protocol::make_record(protocol, &params, &sim, frictional, 0, sim.steps(), 0.0);
+    println!("{}", serde_json::to_string_pretty(&rec)?);
+    Ok(())
+}

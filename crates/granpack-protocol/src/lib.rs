@@ -15,6 +15,8 @@
 //! ```
 //!
 //! ## Choices where SPEC is silent
+//! - The gas is grown to Φ0 = 0.45 by Lubachevsky–Stillinger event-driven dynamics
+//!   (`granpack-ed`); random sequential addition remains available for low Φ0.
 //! - Assembly from the gas uses a larger inertia cap than the quasi-static cycle
 //!   ([`AssemblyParams::assembly_inertia`], default 10⁻³; the cycle uses 10⁻⁴).
 //! - The grains of the gas start at rest (the gas's thermal velocities are discarded): the
@@ -23,8 +25,10 @@
 //!   its rattlers are counted with the frictionless rule (4 contacts) for A, since its
 //!   contacts were formed without friction, and with the frictional rule (2) otherwise.
 
+mod elastic;
 mod measure;
 
+pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, measure};
 
 use glam::DVec3;
@@ -69,7 +73,9 @@ impl std::fmt::Display for Protocol {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GasMethod {
-    /// Random sequential addition (cannot reach beyond ≈ 0.38).
+    /// Lubachevsky–Stillinger growth with the event-driven collider (the paper's 0.45 gas).
+    Growth,
+    /// Random sequential addition (cannot reach beyond ≈ 0.38; kept for tests and comparison).
     RandomSequentialAddition,
 }
 
@@ -95,6 +101,10 @@ pub struct AssemblyParams {
     pub lubricated_friction: f64,
     /// Inertia-number cap while compressing the gas.
     pub assembly_inertia: f64,
+    /// Protocol C: dilation factor λ of the A state (coordinates and cell).
+    pub dilation: f64,
+    /// Protocol C: mean collisions per grain of the event-driven mixing.
+    pub mixing_collisions: f64,
     /// Step budget of each equilibration stage.
     pub max_steps: u64,
     /// MD parameters (material, time step, tolerances, ...); `md.material.friction` is set by
@@ -109,11 +119,13 @@ impl Default for AssemblyParams {
             seed: 1,
             diameter: 1e-3,
             pressure: 1e4,
-            gas_packing_fraction: 0.30,
-            gas_method: GasMethod::RandomSequentialAddition,
+            gas_packing_fraction: 0.45,
+            gas_method: GasMethod::Growth,
             friction: 0.3,
             lubricated_friction: 0.02,
             assembly_inertia: 1e-3,
+            dilation: 1.005,
+            mixing_collisions: 50.0,
             max_steps: 20_000_000,
             md: MdParams::default(),
         }
@@ -129,12 +141,15 @@ impl AssemblyParams {
         check_positive("diameter", self.diameter)?;
         check_positive("pressure", self.pressure)?;
         let max_gas = match self.gas_method {
+            GasMethod::Growth => 0.70,
             GasMethod::RandomSequentialAddition => 0.35,
         };
         check_range("gas_packing_fraction", self.gas_packing_fraction, 1e-3, max_gas)?;
         check_range("friction", self.friction, 0.0, 10.0)?;
         check_range("lubricated_friction", self.lubricated_friction, 0.0, 10.0)?;
         check_range("assembly_inertia", self.assembly_inertia, 1e-7, 1.0)?;
+        check_range("dilation", self.dilation, 1.0, 2.0)?;
+        check_range("mixing_collisions", self.mixing_collisions, 0.0, 1e6)?;
         if self.max_steps == 0 {
             return Err(ParamError::new("max_steps", 0, ">= 1"));
         }
@@ -232,6 +247,12 @@ pub fn gas(params: &AssemblyParams, rng: &mut Rng) -> Result<(Cell, Grains), Pro
     let radii = vec![0.5 * a; n];
     let grains_at = |pos: Vec<DVec3>| Grains::at_rest(pos, radii.clone(), &params.md.material);
     match params.gas_method {
+        GasMethod::Growth => {
+            let g = grains_at(vec![DVec3::ZERO; n]);
+            let gas = granpack_ed::grow_gas(&g.radii, &g.masses, params.gas_packing_fraction, rng)
+                .map_err(|e| ProtocolError::Gas(e.to_string()))?;
+            Ok((gas.cell, grains_at(gas.positions)))
+        }
         GasMethod::RandomSequentialAddition => {
             let (cell, pos) = random_sequential_addition(n, a, params.gas_packing_fraction, rng)?;
             Ok((cell, grains_at(pos)))
@@ -325,25 +346,29 @@ pub fn assemble(
     params.validate()?;
     let start = Instant::now();
     let mut rng = Rng::stream(params.seed, protocol as u64);
+    if protocol == Protocol::C {
+        let a = assemble(Protocol::A, params, progress)?;
+        let mut c = vibrate(&a.sim, params, &mut rng, progress)?;
+        c.record.total_steps += a.record.total_steps;
+        c.record.wall_seconds = start.elapsed().as_secs_f64();
+        return Ok(c);
+    }
     let (cell, grains) = gas(params, &mut rng)?;
     let mu0 = match protocol {
         Protocol::A => 0.0,
         Protocol::B => params.lubricated_friction,
         Protocol::C | Protocol::D => params.friction,
     };
-    if protocol == Protocol::C {
-        return Err(ProtocolError::Gas("protocol C needs the event-driven collider (not built yet)".into()));
-    }
     let mut md = params.md;
     md.material.friction = mu0;
     md.max_inertia = params.assembly_inertia;
     let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
-    let stage = format!("compress gas, mu={mu0}");
+    let stage = format!("{protocol}: compress gas, mu={mu0}");
     let (mut steps, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
     let mut total = steps;
     if mu0 != params.friction {
         sim.set_friction(params.friction)?;
-        let stage = format!("set mu={}", params.friction);
+        let stage = format!("{protocol}: set mu={}", params.friction);
         let (s, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
         steps = s;
         total += s;
@@ -351,6 +376,42 @@ pub fn assemble(
     let frictional_rule = mu0 > 0.0;
     let record = make_record(protocol, params, &sim, frictional_rule, steps, total, start.elapsed().as_secs_f64());
     Ok(Assembled { sim, record, frictional_rule, rng })
+}
+
+/// Protocol C from an equilibrated A state: scale coordinates and cell by λ
+/// ([`AssemblyParams::dilation`], every contact opens), draw Maxwellian velocities, mix with
+/// the elastic event-driven collider until [`AssemblyParams::mixing_collisions`] collisions per
+/// grain, then compress with μ = [`AssemblyParams::friction`] to equilibrium at
+/// [`AssemblyParams::pressure`].
+///
+/// "Strongly dissipative collisions" (paper) means here: the grains start the compression at
+/// rest (the hard-sphere velocities are discarded) and every contact carries the viscous normal
+/// damping at ζ = `md.material.damping_ratio` (0.98 of critical by default), for which a binary
+/// Hertz collision is nearly perfectly inelastic.
+pub fn vibrate(
+    a_state: &Simulation,
+    params: &AssemblyParams,
+    rng: &mut Rng,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Assembled, ProtocolError> {
+    params.validate()?;
+    let start = Instant::now();
+    let lambda = params.dilation;
+    let g = a_state.grains();
+    let cell = Cell::new(a_state.cell().lengths * lambda);
+    let positions: Vec<DVec3> = g.positions.iter().map(|p| cell.wrap(*p * lambda)).collect();
+    let kt = granpack_ed::reference_kt(&g.radii, &g.masses);
+    let velocities = granpack_ed::maxwellian(&g.masses, kt, rng);
+    let mixed = granpack_ed::mix(&cell, &positions, &g.radii, &g.masses, &velocities, params.mixing_collisions)
+        .map_err(|e| ProtocolError::Gas(format!("event-driven mixing: {e}")))?;
+    let grains = Grains::at_rest(mixed.positions, g.radii.clone(), &params.md.material);
+    let mut md = params.md;
+    md.material.friction = params.friction;
+    md.max_inertia = params.assembly_inertia;
+    let mut sim = Simulation::new(mixed.cell, grains, md, StressTarget::isotropic(params.pressure))?;
+    let (steps, _) = equilibrate(&mut sim, "C: dissipative compression, mu=0.3", params.max_steps, progress)?;
+    let record = make_record(Protocol::C, params, &sim, true, steps, steps, start.elapsed().as_secs_f64());
+    Ok(Assembled { sim, record, frictional_rule: true, rng: rng.clone() })
 }
 
 /// Build the record of an equilibrium state.

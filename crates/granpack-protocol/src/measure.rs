@@ -10,7 +10,7 @@ pub const MOBILIZATION_BINS: usize = 20;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Measurements {
     /// Mean pressure tr σ/3 (Pa), measured.
-    pub pressure_pa: f64,
+    pub measured_pressure_pa: f64,
     /// Packing fraction Φ.
     pub packing_fraction: f64,
     /// Total coordination z = 2 N_c*/N = z*(1 − f0).
@@ -105,7 +105,7 @@ pub fn measure(sim: &Simulation, frictional_rule: bool) -> Measurements {
     let max_h = contacts.iter().map(|c| c.deflection).fold(0.0, f64::max) / a;
     let mean_h = backbone.iter().map(|c| c.deflection).sum::<f64>() / count / a;
     Measurements {
-        pressure_pa: pressure,
+        measured_pressure_pa: pressure,
         packing_fraction: phi,
         coordination: z,
         backbone_coordination: z_star,
