@@ -19,8 +19,7 @@ fn main() {
     let radii = vec![0.5e-3; n];
     let masses = vec![1.3e-6; n];
     let mut rng = Rng::new(seed);
-    let mut p = GrowParams::default();
-    p.growth_rate = rate;
+    let p = GrowParams { growth_rate: rate, ..Default::default() };
     let c0 = cpu();
     let g = match grow_gas_with(&radii, &masses, phi, &p, &mut rng) {
         Ok(g) => g,
@@ -41,7 +40,7 @@ fn main() {
     );
     for shell in shells {
         let cp = ColliderParams {
-            shell,
+            shell: if shell > 0.0 { Some(shell) } else { None },
             ..Default::default()
         };
         let c0 = cpu();

@@ -25,8 +25,9 @@ struct Grain {
 pub struct ColliderParams {
     /// Half-width δ of the neighbour shell, as a fraction of the mean diameter. A grain's
     /// neighbour list holds every grain whose list centre lies within `σ_ij + 2δ` of its own;
-    /// the list is rebuilt when the grain strays more than δ from its centre.
-    pub shell: f64,
+    /// the list is rebuilt when the grain strays more than δ from its centre. `None` (default)
+    /// picks it from the packing fraction at full size ([`auto_shell`]).
+    pub shell: Option<f64>,
     /// Overlap accepted in the starting state, as a fraction of the contact distance `σ_ij`.
     /// Pairs that overlap less than this are treated as touching (an approaching one collides
     /// at once, a receding one is left alone).
@@ -36,11 +37,23 @@ pub struct ColliderParams {
 impl Default for ColliderParams {
     fn default() -> Self {
         Self {
-            shell: 0.1,
+            shell: None,
             overlap_tolerance: 1e-9,
         }
     }
 }
+
+/// The default neighbour-shell half-width δ, as a fraction of the mean diameter, at packing
+/// fraction `phi`: a few mean free paths `ℓ = σ / (6√2 Φ g(σ))` (Carnahan–Starling g), kept
+/// within [0.05, 0.5]. Measured optimum at N = 4000 (speed only; results do not depend on it).
+pub fn auto_shell(phi: f64) -> f64 {
+    let g = (1.0 - 0.5 * phi) / (1.0 - phi).powi(3);
+    let mfp = 1.0 / (6.0 * std::f64::consts::SQRT_2 * phi.max(1e-6) * g);
+    (AUTO_SHELL_MFP * mfp).clamp(0.05, 0.5)
+}
+
+/// Shell width in mean free paths chosen by [`auto_shell`].
+const AUTO_SHELL_MFP: f64 = 4.0;
 
 /// Why [`Collider::run`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -222,7 +235,7 @@ impl Collider {
                 "radius scale {scale} must be in [0, 1] and growth rate {rate} finite and ≥ 0"
             )));
         }
-        if !(params.shell.is_finite() && params.shell > 0.0)
+        if params.shell.is_some_and(|x| !(x.is_finite() && x > 0.0))
             || !(params.overlap_tolerance.is_finite() && params.overlap_tolerance >= 0.0)
         {
             return Err(EdError::InvalidInput(format!(
@@ -241,7 +254,11 @@ impl Collider {
                 needed: 4.0 * rmax,
             });
         }
-        let delta = (params.shell * mean_d).min(0.99 * room);
+        let phi_full = radii.iter().map(|r| r.powi(3)).sum::<f64>() * 4.0 / 3.0
+            * std::f64::consts::PI
+            / cell.volume();
+        let shell = params.shell.unwrap_or_else(|| auto_shell(phi_full));
+        let delta = (shell * mean_d).min(0.99 * room);
         let cut = 2.0 * rmax + 2.0 * delta;
         let dims = [
             ((len.x / cut).floor() as usize).max(1),
@@ -623,6 +640,7 @@ impl Collider {
             }
             budget -= 1;
             self.events += 1;
+            debug_assert!(t >= self.now, "time ran backwards: {t} < {}", self.now);
             self.now = t;
             let p = self.partner[i];
             if p == EXIT {

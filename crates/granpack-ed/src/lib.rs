@@ -66,7 +66,7 @@
 mod calendar;
 mod engine;
 
-pub use engine::{Collider, ColliderParams, Halt};
+pub use engine::{Collider, ColliderParams, Halt, auto_shell};
 
 use glam::DVec3;
 use granpack_core::{Cell, Rng};
@@ -207,6 +207,10 @@ pub struct GrowParams {
     /// Φ = 0.45–0.60 (the pressure measured right after growth is within a few per cent of the
     /// equilibrium one); ≳ 0.1 is a fast quench that jams near Φ ≈ 0.64.
     pub growth_rate: f64,
+    /// Packing fraction of the random start (random sequential addition of non-overlapping
+    /// grains at reduced size; at most half the target). Growth from points (0) works too
+    /// but spends its first collisions in a very dilute gas.
+    pub start_phi: f64,
     /// Collisions per grain at fixed size after growth (thermalization).
     pub thermalize_collisions_per_grain: f64,
     /// Event budget of the growth: at most this many collisions per grain (`2 C / N`).
@@ -222,6 +226,7 @@ impl Default for GrowParams {
     fn default() -> Self {
         Self {
             growth_rate: 0.01,
+            start_phi: 0.2,
             thermalize_collisions_per_grain: 10.0,
             max_collisions_per_grain: 20_000.0,
             jam_pressure: 1e5,
@@ -386,9 +391,8 @@ pub fn grow_gas_with(
     let edge = (solid / target_phi).cbrt();
     let cell = Cell::cubic(edge);
     let kt = reference_kt(radii, masses);
-    let positions: Vec<DVec3> = (0..n)
-        .map(|_| DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * edge)
-        .collect();
+    let s0 = (params.start_phi.min(0.5 * target_phi) / target_phi).cbrt();
+    let positions = random_sequential(radii, s0, edge, rng)?;
     let velocities = maxwellian(masses, kt, rng);
     let mean_d = 2.0 * radii.iter().sum::<f64>() / n as f64;
     let mean_m = masses.iter().sum::<f64>() / n as f64;
@@ -400,7 +404,7 @@ pub fn grow_gas_with(
         masses,
         &velocities,
         &params.collider,
-        0.0,
+        s0,
         rate,
     )?;
     let target_ke = 1.5 * n as f64 * kt;
@@ -408,11 +412,13 @@ pub fn grow_gas_with(
     let window = n as u64; // two collisions per grain
     loop {
         let t_end = c.time() + (1.0 - c.scale()) / c.growth_rate();
-        let (t0, v0) = (c.time(), c.virial());
+        let (t0, v0, ke0) = (c.time(), c.virial(), c.kinetic_energy());
         let stop = (c.collisions() + window).min(budget);
         let halt = c.run(stop, t_end, u64::MAX);
         let dt = c.time() - t0;
-        let z = 1.0 + (c.virial() - v0) / (3.0 * n as f64 * kt * dt);
+        // kT averaged over the window (growth collisions heat the gas between rescalings).
+        let kt_win = (ke0 + c.kinetic_energy()) / (3.0 * n as f64);
+        let z = 1.0 + (c.virial() - v0) / (3.0 * n as f64 * kt_win * dt);
         let fail = |reason: String, c: &Collider| EdError::TargetUnreachable {
             reached: c.packing_fraction(),
             target: target_phi,
@@ -426,7 +432,7 @@ pub fn grow_gas_with(
             c.set_growth(1.0, 0.0);
             break;
         }
-        if !(z <= params.jam_pressure) {
+        if z.is_nan() || z > params.jam_pressure {
             return Err(fail(
                 format!(
                     "jammed (reduced pressure {z:.3e} > {:.1e})",
@@ -460,6 +466,75 @@ pub fn grow_gas_with(
     rep.rebuilds += rb_g;
     rep.grain_collisions = c.grain_collisions().to_vec();
     Ok(state_of(&c, rep))
+}
+
+/// Random sequential addition: grains of radii `radii · s0` placed one after the other at
+/// uniformly random positions in a cubic cell of edge `edge`, each retried until it overlaps
+/// none placed before (largest first).
+fn random_sequential(
+    radii: &[f64],
+    s0: f64,
+    edge: f64,
+    rng: &mut Rng,
+) -> Result<Vec<DVec3>, EdError> {
+    let n = radii.len();
+    let mut pos = vec![DVec3::ZERO; n];
+    if s0 <= 0.0 {
+        for p in &mut pos {
+            *p = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * edge;
+        }
+        return Ok(pos);
+    }
+    let rmax = radii.iter().cloned().fold(0.0, f64::max) * s0;
+    let dims = ((edge / (2.0 * rmax)).floor() as usize).clamp(1, 1 << 10);
+    let dims = if dims < 3 { 1 } else { dims };
+    let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims * dims * dims];
+    let cell_of = |p: DVec3| -> [usize; 3] {
+        let f = |x: f64| (((x / edge) * dims as f64) as usize).min(dims - 1);
+        [f(p.x), f(p.y), f(p.z)]
+    };
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]));
+    let cell = Cell::cubic(edge);
+    let tries_max = 100_000;
+    for &i in &order {
+        let ri = radii[i] * s0;
+        let mut placed = false;
+        for _ in 0..tries_max {
+            let p = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * edge;
+            let c = cell_of(p);
+            let mut ok = true;
+            let span: &[usize] = if dims == 1 { &[0] } else { &[dims - 1, 0, 1] };
+            'scan: for &oa in span {
+                for &ob in span {
+                    for &oc in span {
+                        let k = (((c[0] + oa) % dims) * dims + (c[1] + ob) % dims) * dims
+                            + (c[2] + oc) % dims;
+                        for &j in &cells[k] {
+                            let j = j as usize;
+                            let sig = ri + radii[j] * s0;
+                            if cell.branch(pos[j] - p).length_squared() < sig * sig {
+                                ok = false;
+                                break 'scan;
+                            }
+                        }
+                    }
+                }
+            }
+            if ok {
+                pos[i] = p;
+                cells[(c[0] * dims + c[1]) * dims + c[2]].push(i as u32);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            return Err(EdError::InvalidInput(format!(
+                "random sequential addition could not place grain {i} in {tries_max} tries (start_phi too high)"
+            )));
+        }
+    }
+    Ok(pos)
 }
 
 /// Maxwellian velocities at temperature `kt` with zero total momentum, scaled so that the
