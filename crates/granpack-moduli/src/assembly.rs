@@ -133,7 +133,7 @@ pub(crate) fn assemble(n_grains: usize, contacts: &[StructContact], geometric: b
         for (x, ax, gx) in &maps {
             for (y, ay, gy) in &maps {
                 let want = match (x, y) {
-                    (Node::Grain(a), Node::Grain(b)) => a == b || a < b,
+                    (Node::Grain(a), Node::Grain(b)) => a <= b,
                     (Node::Grain(_), Node::Strain) => true,
                     (Node::Strain, Node::Strain) => true,
                     (Node::Strain, Node::Grain(_)) => false,

@@ -1,4 +1,5 @@
-//! Block-Jacobi preconditioned conjugate gradient on the reduced grain matrix.
+//! Block-Jacobi preconditioned conjugate gradient on the reduced grain matrix, run on the six
+//! right-hand sides at once (six independent recurrences sharing each sparse product).
 
 use crate::reduce::Reduction;
 use faer::sparse::SparseColMat;
@@ -22,72 +23,174 @@ pub(crate) fn spmv(a: &SparseColMat<usize, f64>, x: &[f64], y: &mut [f64]) {
     }
 }
 
-fn apply_precond(red: &Reduction, r: &[f64], z: &mut [f64]) {
-    for u in &red.units {
-        let o = u.offset;
-        for a in 0..u.k {
-            let mut s = 0.0;
-            for b in 0..u.k {
-                s += u.precond[(a, b)] * r[o + b];
+const W: usize = 6;
+
+/// Compressed rows of the symmetric matrix (the CSC of a symmetric matrix read as CSR).
+struct Rows {
+    ptr: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl Rows {
+    fn new(a: &SparseColMat<usize, f64>) -> Self {
+        let a = a.as_ref();
+        let sym = a.symbolic();
+        Self {
+            ptr: sym.col_ptr().to_vec(),
+            col: sym.row_idx().iter().map(|&r| r as u32).collect(),
+            val: a.val().to_vec(),
+        }
+    }
+
+    /// `Y = A X` for row-major `n × 6` blocks.
+    fn mul(&self, x: &[f64], y: &mut [f64]) {
+        let n = self.ptr.len() - 1;
+        for i in 0..n {
+            let mut acc = [0.0; W];
+            for t in self.ptr[i]..self.ptr[i + 1] {
+                let v = self.val[t];
+                let xr = &x[W * self.col[t] as usize..W * self.col[t] as usize + W];
+                for k in 0..W {
+                    acc[k] += v * xr[k];
+                }
             }
-            z[o + a] = s;
+            y[W * i..W * i + W].copy_from_slice(&acc);
         }
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// Flat block-diagonal preconditioner.
+struct Precond {
+    blocks: Vec<(usize, usize, usize)>, // (offset, k, start in data)
+    data: Vec<f64>,
 }
 
-/// Solve `A x = b`; returns `(x, iterations, relative residual ‖b − A x‖/‖b‖)`.
-pub(crate) fn pcg(
+impl Precond {
+    fn new(red: &Reduction) -> Self {
+        let mut blocks = Vec::with_capacity(red.units.len());
+        let mut data = Vec::new();
+        for u in &red.units {
+            blocks.push((u.offset, u.k, data.len()));
+            for a in 0..u.k {
+                for b in 0..u.k {
+                    data.push(u.precond[(a, b)]);
+                }
+            }
+        }
+        Self { blocks, data }
+    }
+
+    fn apply(&self, r: &[f64], z: &mut [f64]) {
+        for &(o, k, s) in &self.blocks {
+            for a in 0..k {
+                let mut acc = [0.0; W];
+                for b in 0..k {
+                    let m = self.data[s + a * k + b];
+                    let rr = &r[W * (o + b)..W * (o + b) + W];
+                    for c in 0..W {
+                        acc[c] += m * rr[c];
+                    }
+                }
+                z[W * (o + a)..W * (o + a) + W].copy_from_slice(&acc);
+            }
+        }
+    }
+}
+
+/// Solve `A X = B` for the six columns of the row-major `n × 6` matrix `b`; returns
+/// `(X row-major, largest iteration count, largest true relative residual)`.
+pub(crate) fn pcg6(
     a: &SparseColMat<usize, f64>,
     red: &Reduction,
     b: &[f64],
     tolerance: f64,
     max_iterations: usize,
 ) -> (Vec<f64>, usize, f64) {
-    let n = b.len();
-    let bnorm = dot(b, b).sqrt();
-    let mut x = vec![0.0; n];
-    if bnorm == 0.0 {
-        return (x, 0, 0.0);
-    }
-    let mut r = b.to_vec();
-    let mut z = vec![0.0; n];
-    apply_precond(red, &r, &mut z);
-    let mut p = z.clone();
-    let mut ap = vec![0.0; n];
-    let mut rz = dot(&r, &z);
-    let mut it = 0;
-    let mut rel = 1.0;
-    while it < max_iterations {
-        spmv(a, &p, &mut ap);
-        let pap = dot(&p, &ap);
-        if pap <= 0.0 || !pap.is_finite() {
-            break;
-        }
-        let alpha = rz / pap;
+    let n = b.len() / W;
+    let rows = Rows::new(a);
+    let pre = Precond::new(red);
+    let col_dot = |x: &[f64], y: &[f64]| {
+        let mut s = [0.0; W];
         for i in 0..n {
-            x[i] += alpha * p[i];
-            r[i] -= alpha * ap[i];
+            for k in 0..W {
+                s[k] += x[W * i + k] * y[W * i + k];
+            }
+        }
+        s
+    };
+    let bnorm = col_dot(b, b).map(f64::sqrt);
+    let mut x = vec![0.0; n * W];
+    let mut r = b.to_vec();
+    let mut z = vec![0.0; n * W];
+    pre.apply(&r, &mut z);
+    let mut p = z.clone();
+    let mut ap = vec![0.0; n * W];
+    let mut rz = col_dot(&r, &z);
+    let mut active = [true; W];
+    let mut iters = [0usize; W];
+    for k in 0..W {
+        if bnorm[k] == 0.0 {
+            active[k] = false;
+        }
+    }
+    let mut it = 0;
+    while it < max_iterations && active.iter().any(|&a| a) {
+        rows.mul(&p, &mut ap);
+        let pap = col_dot(&p, &ap);
+        let mut alpha = [0.0; W];
+        for k in 0..W {
+            if active[k] {
+                if pap[k] > 0.0 && pap[k].is_finite() {
+                    alpha[k] = rz[k] / pap[k];
+                } else {
+                    active[k] = false;
+                }
+            }
+        }
+        for i in 0..n {
+            for k in 0..W {
+                x[W * i + k] += alpha[k] * p[W * i + k];
+                r[W * i + k] -= alpha[k] * ap[W * i + k];
+            }
         }
         it += 1;
-        rel = dot(&r, &r).sqrt() / bnorm;
-        if rel <= tolerance {
-            break;
+        let rr = col_dot(&r, &r);
+        for k in 0..W {
+            if active[k] {
+                iters[k] = it;
+                if rr[k].sqrt() <= tolerance * bnorm[k] {
+                    active[k] = false;
+                }
+            }
         }
-        apply_precond(red, &r, &mut z);
-        let rz_new = dot(&r, &z);
-        let beta = rz_new / rz;
-        rz = rz_new;
+        pre.apply(&r, &mut z);
+        let rz_new = col_dot(&r, &z);
+        let mut beta = [0.0; W];
+        for k in 0..W {
+            if active[k] {
+                beta[k] = rz_new[k] / rz[k];
+                rz[k] = rz_new[k];
+            }
+        }
         for i in 0..n {
-            p[i] = z[i] + beta * p[i];
+            for k in 0..W {
+                if active[k] {
+                    p[W * i + k] = z[W * i + k] + beta[k] * p[W * i + k];
+                } else {
+                    p[W * i + k] = 0.0;
+                }
+            }
         }
     }
-    // True residual.
-    spmv(a, &x, &mut ap);
-    let true_rel = (0..n).map(|i| (b[i] - ap[i]).powi(2)).sum::<f64>().sqrt() / bnorm;
-    let _ = rel;
-    (x, it, true_rel)
+    // True residuals.
+    rows.mul(&x, &mut ap);
+    let mut worst: f64 = 0.0;
+    for k in 0..W {
+        if bnorm[k] > 0.0 {
+            let s: f64 = (0..n).map(|i| (b[W * i + k] - ap[W * i + k]).powi(2)).sum();
+            worst = worst.max(s.sqrt() / bnorm[k]);
+        }
+    }
+    (x, iters.into_iter().max().unwrap_or(0), worst)
 }
