@@ -19,7 +19,10 @@ fn main() {
     let radii = vec![0.5e-3; n];
     let masses = vec![1.3e-6; n];
     let mut rng = Rng::new(seed);
-    let p = GrowParams { growth_rate: rate, ..Default::default() };
+    let p = GrowParams {
+        growth_rate: rate,
+        ..Default::default()
+    };
     let c0 = cpu();
     let g = match grow_gas_with(&radii, &masses, phi, &p, &mut rng) {
         Ok(g) => g,

@@ -37,15 +37,21 @@ impl Calendar {
     /// Schedule grain `i`'s next event at time `t` (replacing the previous one).
     #[inline]
     pub(crate) fn set(&mut self, i: usize, t: f64) {
-        let mut k = self.leaves + i;
-        self.time[k] = t;
+        // Indices are masked with `len − 1` (len a power of two): always in bounds, so the
+        // compiler drops the bounds checks from this hot loop.
+        let mask = self.time.len() - 1;
+        debug_assert!(self.time.len().is_power_of_two() && self.who.len() == self.time.len());
+        let time = &mut self.time[..=mask];
+        let who = &mut self.who[..=mask];
+        let mut k = (self.leaves + i) & mask;
+        time[k] = t;
         while k > 1 {
             let left = k & !1;
             // Branch-free: the comparison outcome is unpredictable.
-            let pick = left + usize::from(self.time[left + 1] < self.time[left]);
+            let pick = (left + usize::from(time[(left + 1) & mask] < time[left & mask])) & mask;
             let parent = k >> 1;
-            self.time[parent] = self.time[pick];
-            self.who[parent] = self.who[pick];
+            time[parent & mask] = time[pick];
+            who[parent & mask] = who[pick];
             k = parent;
         }
     }

@@ -89,6 +89,9 @@ pub struct Collider {
     count: Vec<u32>,
     partner: Vec<u32>,
     pcount: Vec<u32>,
+    /// Runner-up of the last full prediction: (absolute time, partner or EXIT or NONE, its
+    /// counter). Used when the best prediction turns out stale.
+    second: Vec<(f64, u32, u32)>,
     cal: Calendar,
     now: f64,
     s_ref: f64,
@@ -112,6 +115,8 @@ pub struct Collider {
 }
 
 const NIL: u32 = u32::MAX;
+/// Marker in the runner-up slot: nothing usable.
+const NONE: u32 = u32::MAX - 1;
 
 #[inline(always)]
 fn min_image(mut d: DVec3, len: DVec3, half: DVec3) -> DVec3 {
@@ -176,23 +181,27 @@ pub(crate) fn pair_time(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> f64 {
     f0 / (disc.sqrt() - b)
 }
 
-/// [`pair_time`] without data-dependent branches (same results; faster in the hot loop).
+/// [`pair_time`] without data-dependent branches, as the bit pattern of the (non-negative)
+/// time: the same result for every input where [`pair_time`] is finite or +∞ (a NaN from the
+/// measure-zero case `f0 = +0, b ≥ 0` sorts above +∞ and is never chosen).
+///
+/// Conditions are read from sign bits and combined with masks: comparisons here have
+/// unpredictable outcomes and the compiler would turn them into branches.
 #[inline(always)]
-fn pair_time_branchless(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> f64 {
+fn pair_time_bits(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> u64 {
     let b = d.dot(v) - sig * sigp;
     let a = v.dot(v) - sigp * sigp;
     let f0 = d.dot(d) - sig * sig;
     let disc = b * b - a * f0;
     let root = f0 / (disc.max(0.0).sqrt() - b);
-    let hit = (f0 > 0.0) & ((b < 0.0) | (a < 0.0)) & (disc >= 0.0);
-    let now = (f0 <= 0.0) & (b < 0.0);
-    if hit {
-        root
-    } else if now {
-        0.0
-    } else {
-        f64::INFINITY
-    }
+    let neg = |x: f64| x.to_bits() >> 63; // 1 if x < 0 (or −0)
+    let (sf0, sb, sa, sd) = (neg(f0), neg(b), neg(a), neg(disc));
+    // hit: f0 ≥ 0, approaching (b < 0 or a < 0), real root. now: overlapping and b < 0.
+    let hit = (1 - sf0) & (sb | sa) & (1 - sd);
+    let now = sf0 & sb;
+    let m_hit = hit.wrapping_neg();
+    let m_now = now.wrapping_neg();
+    ((root.to_bits() & m_hit) | (f64::INFINITY.to_bits() & !m_hit)) & !m_now
 }
 
 impl Collider {
@@ -293,6 +302,7 @@ impl Collider {
             count: vec![0; n],
             partner: vec![EXIT; n],
             pcount: vec![0; n],
+            second: vec![(f64::INFINITY, NONE, 0); n],
             cal: Calendar::new(n),
             now: 0.0,
             s_ref: scale,
@@ -506,7 +516,7 @@ impl Collider {
         // Shell exit: |p + v τ| = δ with p the offset from the list centre.
         let p = min_image(ri - self.center[i], len, half);
         let room = self.delta * self.delta - p.length_squared();
-        let mut best = if room <= 0.0 {
+        let best = if room <= 0.0 {
             0.0
         } else {
             let pv = p.dot(gi.v);
@@ -514,6 +524,10 @@ impl Collider {
             if den > 0.0 { room / den } else { f64::INFINITY }
         };
         let mut who = EXIT;
+        // Times ≥ 0 (and +∞) order like their bit patterns: integer min/compare, no branches.
+        let mut best = best.to_bits();
+        let mut t2 = f64::INFINITY.to_bits();
+        let mut who2 = NONE;
         let s = self.scale_at(now);
         let rate = self.rate;
         let base = i * self.cap;
@@ -522,15 +536,43 @@ impl Collider {
             let gj = &self.g[j as usize];
             let d = min_image(gj.r + gj.v * (now - gj.t) - ri, len, half);
             let rs = gi.rad + gj.rad;
-            let t = pair_time_branchless(d, gj.v - gi.v, rs * s, rs * rate);
-            who = if t < best { j } else { who };
+            let t = pair_time_bits(d, gj.v - gi.v, rs * s, rs * rate);
+            let (lt1, lt2) = (t < best, t < t2);
+            let m1 = u32::from(lt1).wrapping_neg();
+            let m2 = u32::from(lt2 & !lt1).wrapping_neg();
+            who2 = (who & m1) | (j & m2) | (who2 & !(m1 | m2));
+            who = (j & m1) | (who & !m1);
+            t2 = t2.min(t.max(best));
             best = best.min(t);
         }
+        let (best, t2) = (f64::from_bits(best), f64::from_bits(t2));
         self.partner[i] = who;
         if who != EXIT {
             self.pcount[i] = self.count[who as usize];
         }
+        let c2 = if who2 < NONE {
+            self.count[who2 as usize]
+        } else {
+            0
+        };
+        self.second[i] = (now + t2, who2, c2);
         self.cal.set(i, now + best);
+    }
+
+    /// Grain i's best prediction went stale: fall back on the runner-up of its last full
+    /// prediction if that is still valid (every other pair owned by i was predicted later, and
+    /// pairs whose partner moved since are owned by that partner), else predict afresh.
+    #[inline]
+    fn repredict_stale(&mut self, i: usize) {
+        let (t2, who2, c2) = self.second[i];
+        if who2 == EXIT || (who2 < NONE && self.count[who2 as usize] == c2) {
+            self.partner[i] = who2;
+            self.pcount[i] = c2;
+            self.second[i] = (f64::INFINITY, NONE, 0);
+            self.cal.set(i, t2);
+        } else {
+            self.predict(i);
+        }
     }
 
     fn predict_all(&mut self) {
@@ -652,7 +694,7 @@ impl Collider {
                 self.predict(i);
                 self.predict(j);
             } else {
-                self.predict(i);
+                self.repredict_stale(i);
             }
         }
     }
