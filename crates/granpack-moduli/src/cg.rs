@@ -43,20 +43,36 @@ impl Rows {
         }
     }
 
-    /// `Y = A X` for row-major `n × 6` blocks.
-    fn mul(&self, x: &[f64], y: &mut [f64]) {
+    /// `Y = A X` for row-major `n × 6` blocks, rows split over `threads` scoped threads
+    /// (deterministic: every row is summed in the same order whatever the thread count).
+    fn mul(&self, x: &[f64], y: &mut [f64], threads: usize) {
         let n = self.ptr.len() - 1;
-        for i in 0..n {
-            let mut acc = [0.0; W];
-            for t in self.ptr[i]..self.ptr[i + 1] {
-                let v = self.val[t];
-                let xr = &x[W * self.col[t] as usize..W * self.col[t] as usize + W];
-                for k in 0..W {
-                    acc[k] += v * xr[k];
+        let rows = |first: usize, out: &mut [f64]| {
+            for (t, yr) in out.chunks_exact_mut(W).enumerate() {
+                let i = first + t;
+                let mut acc = [0.0; W];
+                for s in self.ptr[i]..self.ptr[i + 1] {
+                    let v = self.val[s];
+                    let c = W * self.col[s] as usize;
+                    let xr = &x[c..c + W];
+                    for k in 0..W {
+                        acc[k] += v * xr[k];
+                    }
                 }
+                yr.copy_from_slice(&acc);
             }
-            y[W * i..W * i + W].copy_from_slice(&acc);
+        };
+        if threads <= 1 || n < 4096 {
+            rows(0, y);
+            return;
         }
+        let chunk = n.div_ceil(threads);
+        std::thread::scope(|scope| {
+            for (c, out) in y.chunks_mut(W * chunk).enumerate() {
+                let rows = &rows;
+                scope.spawn(move || rows(c * chunk, out));
+            }
+        });
     }
 }
 
@@ -109,6 +125,9 @@ pub(crate) fn pcg6(
 ) -> (Vec<f64>, usize, f64) {
     let n = b.len() / W;
     let rows = Rows::new(a);
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |t| t.get())
+        .min(8);
     let pre = Precond::new(red);
     let col_dot = |x: &[f64], y: &[f64]| {
         let mut s = [0.0; W];
@@ -136,7 +155,7 @@ pub(crate) fn pcg6(
     }
     let mut it = 0;
     while it < max_iterations && active.iter().any(|&a| a) {
-        rows.mul(&p, &mut ap);
+        rows.mul(&p, &mut ap, threads);
         let pap = col_dot(&p, &ap);
         let mut alpha = [0.0; W];
         for k in 0..W {
@@ -184,7 +203,7 @@ pub(crate) fn pcg6(
         }
     }
     // True residuals.
-    rows.mul(&x, &mut ap);
+    rows.mul(&x, &mut ap, threads);
     let mut worst: f64 = 0.0;
     for k in 0..W {
         if bnorm[k] > 0.0 {

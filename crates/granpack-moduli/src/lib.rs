@@ -58,12 +58,18 @@
 //! unit) preconditioned CG with a relative tolerance; the iteration count is reported (the
 //! six right-hand sides run as six recurrences sharing each sparse product).
 //!
-//! Measured (release, 2 shared cores under load ≈ 5, `benches/solve.rs`, jittered FCC with
-//! 20 % of the contacts removed, N = 4000, 24 003 dof): direct AMD 8.4 s (nnz(L) = 53 M),
-//! direct geometric nested dissection 6.8 s (nnz(L) = 48 M), CG to 1e-10 2.1 s (209
-//! iterations). At z* ≈ 6.7 (45 % removed): AMD and geometric ≈ 3.4 s numeric factorization
-//! each (nnz(L) 30 M vs 37 M), CG 1e-10 ≈ 1 s (311 iterations). The 3D periodic separators make
-//! the direct solve cost O(N²); CG is the fast option, the direct solve the accurate one
+//! Measured (release, 2 cores shared with other builds, load ≈ 5, so ±50 % noise;
+//! `benches/solve.rs` and `tests/timing.rs`), jittered FCC networks of N = 4000 grains
+//! (≈ 24 000 dof):
+//!
+//! | network | AMD | geometric ND | CG 1e-10 | CG 1e-6 |
+//! |---|---|---|---|---|
+//! | 20 % contacts removed, z* = 9.6 | 5–8 s, nnz(L) 53 M | 3–7 s, nnz(L) 48 M | 1–2 s, 209 it. | 0.7–1.2 s, 128 it. |
+//! | 45 % removed, z* = 6.7 | 3.5–4.4 s, nnz(L) 30 M | 4.1–4.3 s, nnz(L) 37 M | 1–2 s, 311 it. | 0.8–2 s, 247 it. |
+//!
+//! Neither ordering wins everywhere, so the default [`Ordering::Auto`] runs both symbolic
+//! analyses (~0.1 s each) and keeps the smaller factor. 3D periodic separators make the direct
+//! solve cost grow like N²; CG is the fast option, the direct solve the accurate one
 //! (residual ≈ 1e-15) and the one that checks for hidden mechanisms.
 //!
 //! # Example
@@ -139,11 +145,14 @@ pub struct NetworkContact {
 /// Fill-reducing ordering for the direct solver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum Ordering {
+    /// Run the symbolic analysis with both orderings and keep the one with the smaller
+    /// Cholesky factor (default; the symbolic step costs ~0.1 s at N = 4000, the numeric one
+    /// seconds). [`Moduli::ordering`] reports the one used.
+    #[default]
+    Auto,
     /// faer's approximate minimum degree.
     Amd,
-    /// Geometric nested dissection: recursive coordinate bisection of the grains in the cell
-    /// (default: 10–60 % faster than AMD on 3D periodic networks, see the crate docs).
-    #[default]
+    /// Geometric nested dissection: recursive coordinate bisection of the grains in the cell.
     Geometric,
 }
 
@@ -320,7 +329,7 @@ pub struct Moduli {
     pub contacts: usize,
     /// Cell volume (m³).
     pub volume: f64,
-    /// Ordering used (direct solver).
+    /// Ordering used (direct solver; never `Auto`).
     pub ordering: Option<Ordering>,
     /// Non-zeros of the Cholesky factor (direct solver).
     pub factor_nonzeros: Option<usize>,
@@ -653,6 +662,7 @@ struct SolveOutput {
     probe_residual: Option<f64>,
     iterations: Option<usize>,
     factor_nonzeros: Option<usize>,
+    ordering: Option<Ordering>,
     symbolic: f64,
     factorization: f64,
     solve: f64,
@@ -706,22 +716,39 @@ fn solve_direct(
 ) -> Result<SolveOutput, ModuliError> {
     let n = a.nrows();
     let t0 = Instant::now();
-    let perm_storage;
-    let ord = match ordering {
-        Ordering::Amd => SymmetricOrdering::Amd,
-        Ordering::Geometric => {
-            let fwd = dof_permutation(red, st, network);
-            let mut inv = vec![0usize; n];
-            for (new, &old) in fwd.iter().enumerate() {
-                inv[old] = new;
+    let symbolic_for = |ordering: Ordering| {
+        let perm_storage;
+        let ord = match ordering {
+            Ordering::Geometric => {
+                let fwd = dof_permutation(red, st, network);
+                let mut inv = vec![0usize; n];
+                for (new, &old) in fwd.iter().enumerate() {
+                    inv[old] = new;
+                }
+                perm_storage = faer::perm::Perm::new_checked(
+                    fwd.into_boxed_slice(),
+                    inv.into_boxed_slice(),
+                    n,
+                );
+                SymmetricOrdering::Custom(perm_storage.as_ref())
             }
-            perm_storage =
-                faer::perm::Perm::new_checked(fwd.into_boxed_slice(), inv.into_boxed_slice(), n);
-            SymmetricOrdering::Custom(perm_storage.as_ref())
-        }
+            _ => SymmetricOrdering::Amd,
+        };
+        factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ord, Default::default())
+            .map_err(|e| ModuliError::LinearAlgebra(format!("{e:?}")))
     };
-    let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ord, Default::default())
-        .map_err(|e| ModuliError::LinearAlgebra(format!("{e:?}")))?;
+    let (symbolic, used) = match ordering {
+        Ordering::Auto => {
+            let amd = symbolic_for(Ordering::Amd)?;
+            let geo = symbolic_for(Ordering::Geometric)?;
+            if geo.len_val() < amd.len_val() {
+                (geo, Ordering::Geometric)
+            } else {
+                (amd, Ordering::Amd)
+            }
+        }
+        o => (symbolic_for(o)?, o),
+    };
     let t1 = Instant::now();
     let par = faer::get_global_parallelism();
     let mut values = vec![0.0f64; symbolic.len_val()];
@@ -780,6 +807,7 @@ fn solve_direct(
         probe_residual: Some(probe_residual),
         iterations: None,
         factor_nonzeros: Some(symbolic.len_val()),
+        ordering: Some(used),
         symbolic: (t1 - t0).as_secs_f64(),
         factorization: (t2 - t1).as_secs_f64(),
         solve: (t3 - t2).as_secs_f64(),
@@ -811,6 +839,7 @@ fn solve_cg(
         probe_residual: None,
         iterations: Some(iterations),
         factor_nonzeros: None,
+        ordering: None,
         symbolic: 0.0,
         factorization: 0.0,
         solve: t0.elapsed().as_secs_f64(),
@@ -874,6 +903,7 @@ pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, Mod
             probe_residual: None,
             iterations: None,
             factor_nonzeros: None,
+            ordering: None,
             symbolic: 0.0,
             factorization: 0.0,
             solve: 0.0,
@@ -950,10 +980,7 @@ pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, Mod
         grains: n,
         contacts: st.contacts.len(),
         volume,
-        ordering: match options.solver {
-            Solver::Direct { ordering } if nr > 0 => Some(ordering),
-            _ => None,
-        },
+        ordering: out.ordering,
         factor_nonzeros: out.factor_nonzeros,
         wall_seconds: start.elapsed().as_secs_f64(),
         timings: Timings {

@@ -69,7 +69,29 @@ fn fcc_matches_closed_form_reference() {
                         && rel(c[0][2], c12) < 1e-9
                         && rel(c[1][2], c12) < 1e-9
                 );
+                println!(
+                    "FCC P={p:e} cells={cells} {solver:?}: rel err C11 {:.1e} C12 {:.1e} C44 {:.1e} B {:.1e} G {:.1e}",
+                    rel(c[0][0], c11),
+                    rel(c[0][1], c12),
+                    rel(c[3][3], c44),
+                    rel(m.bulk, bulk),
+                    rel(m.shear, shear)
+                );
                 assert!(rel(m.bulk, bulk) < 1e-9, "B {} vs {bulk}", m.bulk);
+                // Tighter: the README's closed form evaluated here (no CSV rounding).
+                let d0 = A - h;
+                let kn_c = plane_modulus() * A.sqrt() / 2.0 * h.sqrt();
+                let kt_c = alpha_t() * kn_c;
+                let c11_c = 2f64.sqrt() * (kn_c + kt_c) / d0;
+                let c12_c = (kn_c - kt_c) / (2f64.sqrt() * d0);
+                let c44_c = (kn_c + kt_c) / (2f64.sqrt() * d0);
+                assert!(
+                    rel(c[0][0], c11_c) < 1e-12
+                        && rel(c[1][2], c12_c) < 1e-12
+                        && rel(c[4][4], c44_c) < 1e-12
+                );
+                assert!(rel(m.bulk, (c11_c + 2.0 * c12_c) / 3.0) < 1e-12);
+                assert!(rel(m.shear, (c11_c - c12_c + 3.0 * c44_c) / 5.0) < 1e-12);
                 assert!(rel(m.shear, shear) < 1e-9, "G {} vs {shear}", m.shear);
                 assert!(rel(m.shear / m.bulk, (6.0 + 9.0 * alpha_t()) / 10.0) < 1e-12);
                 assert_eq!(m.rattlers, 0);
@@ -154,6 +176,7 @@ fn sparse_matches_dense_on_random_networks() {
                 let grains: Vec<usize> = (0..net.positions.len()).collect();
                 let d = dense_stiffness(&net, &grains, m.pinned_grain.unwrap(), geometric);
                 let err = rel_diff(&m.stiffness, &d);
+                println!("sparse vs dense seed {seed} geometric {geometric} {solver:?}: {err:.2e}");
                 let tol = if matches!(solver, Solver::ConjugateGradient { .. }) {
                     1e-9
                 } else {
@@ -489,7 +512,7 @@ fn solvers_agree_and_geometric_terms_are_small() {
     let db = with_geo.bulk / direct.bulk - 1.0;
     let dg = with_geo.shear / direct.shear - 1.0;
     println!(
-        "jittered FCC N={}: B {:.6e} G {:.6e}; geometric terms change B by {:+.3e}, G by {:+.3e} (F_N/(K_N a) ~ 0.025)",
+        "jittered FCC N={}: B {:.6e} G {:.6e}; geometric terms change B by {:+.3e}, G by {:+.3e} (F_N/(K_N a) ~ 2.5e-5)",
         net.positions.len(),
         direct.bulk,
         direct.shear,
