@@ -57,8 +57,11 @@ pub struct Residuals {
     pub torque: f64,
     /// max |σ_αα − target| / P over controlled axes.
     pub stress: f64,
-    /// (kinetic energy per grain) / (P a³).
+    /// (translational kinetic energy of non-rattlers per grain) / (P a³).
     pub kinetic: f64,
+    /// (rotational kinetic energy of non-rattlers per grain) / (P a³): reported, not a criterion.
+    #[serde(default)]
+    pub rotational_kinetic: f64,
 }
 
 impl Residuals {
@@ -138,9 +141,9 @@ mod tests {
     #[test]
     fn worst_picks_largest_ratio_and_nan() {
         let tol = EquilibriumTolerances::default();
-        let r = Residuals { force: 5e-4, torque: 1e-5, stress: 3e-3, kinetic: 0.0 };
+        let r = Residuals { force: 5e-4, torque: 1e-5, stress: 3e-3, kinetic: 0.0, rotational_kinetic: 1.0 };
         assert_eq!(r.worst(&tol).unwrap().0, Criterion::Stress);
-        let ok = Residuals { force: 1e-5, torque: 1e-5, stress: 1e-5, kinetic: 1e-9 };
+        let ok = Residuals { force: 1e-5, torque: 1e-5, stress: 1e-5, kinetic: 1e-9, rotational_kinetic: 0.0 };
         assert!(ok.worst(&tol).is_none());
         let nan = Residuals { force: f64::NAN, ..ok };
         assert_eq!(nan.worst(&tol).unwrap().0, Criterion::Force);

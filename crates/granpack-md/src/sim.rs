@@ -578,7 +578,12 @@ impl Simulation {
     /// The equilibrium residuals of the current state (SPEC §4). Rattlers are excluded from
     /// all four: a rattler carries no force, and one that spins or drifts freely in its cage
     /// (no contact, so nothing damps it) does not disturb the mechanical equilibrium of the
-    /// force-carrying structure. The kinetic energy is summed over non-rattlers and divided by N.
+    /// force-carrying structure. The kinetic criterion counts the *translational* kinetic energy
+    /// of non-rattlers, divided by N (the stated equivalent of SPEC §4): rotational equilibrium is
+    /// the torque criterion's job, and a grain held by two frictional contacts can spin freely
+    /// about the line through them (a floppy mode: no force, no torque, and nothing in the
+    /// paper's model damps it), so its spin would otherwise block equilibrium forever. The
+    /// rotational part is still reported in [`Residuals::rotational_kinetic`].
     pub fn residuals(&self) -> Residuals {
         let p = self.s.target.pressure_scale;
         let a = self.mean_diameter;
@@ -586,14 +591,14 @@ impl Simulation {
         let rattler = self.rattlers(tol.force * a * a * p);
         let mut fmax: f64 = 0.0;
         let mut tmax: f64 = 0.0;
-        let mut kinetic = 0.0;
+        let (mut kinetic, mut rotational) = (0.0, 0.0);
         let g = &self.s.grains;
         for i in 0..g.len() {
             if !rattler[i] {
                 fmax = fmax.max(self.s.forces[i].length());
                 tmax = tmax.max(self.s.torques[i].length());
-                kinetic += 0.5 * g.masses[i] * g.velocities[i].length_squared()
-                    + 0.5 * g.inertia[i] * g.spins[i].length_squared();
+                kinetic += 0.5 * g.masses[i] * g.velocities[i].length_squared();
+                rotational += 0.5 * g.inertia[i] * g.spins[i].length_squared();
             }
         }
         let mut smax: f64 = 0.0;
@@ -608,6 +613,7 @@ impl Simulation {
             torque: tmax / (a * a * a * p),
             stress: smax / p,
             kinetic: kinetic / n / (p * a * a * a),
+            rotational_kinetic: rotational / n / (p * a * a * a),
         }
     }
 

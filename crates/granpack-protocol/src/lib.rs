@@ -25,8 +25,13 @@
 //!   its rattlers are counted with the frictionless rule (4 contacts) for A, since its
 //!   contacts were formed without friction, and with the frictional rule (2) otherwise.
 
+mod cycle;
 mod elastic;
+mod ensemble;
 mod measure;
+
+pub use cycle::{Branch, CycleParams, CycleRecord, ModuliWhen, run_cycle};
+pub use ensemble::{EnsembleParams, JobProgress, SampleResult, mean_rms, run_ensemble};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, measure};

@@ -1,0 +1,106 @@
+//! The command line as a user meets it: bad input exits with status 2 and names the field,
+//! and a small assembly runs end to end.
+
+use std::process::Command;
+
+fn granpack() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_granpack"))
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = granpack().args(args).output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bad_inputs_exit_2_and_name_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = out.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["assemble", "--protocol", "E", "--out", o], "protocol"),
+        (&["assemble", "--protocol", "A", "--grains", "1", "--out", o], "grains"),
+        (&["assemble", "--protocol", "A", "--poisson-ratio", "0.7", "--out", o], "poisson_ratio"),
+        (&["assemble", "--protocol", "A", "--young-modulus=-5", "--out", o], "young_modulus"),
+        (&["assemble", "--protocol", "D", "--pressure", "nan", "--out", o], "pressure"),
+        (&["assemble", "--protocol", "A", "--grains", "abc", "--out", o], "grains"),
+        (&["hard-spheres", "--grains", "100", "--phi", "0.8"], "phi"),
+        (&["hard-spheres", "--grains", "1", "--phi", "0.3"], "grains"),
+        (&["hard-spheres", "--grains", "100", "--phi", "0.3", "--collisions-per-grain", "-1"], "collisions"),
+    ];
+    for (args, field) in cases {
+        let (code, _, err) = run(args);
+        assert_eq!(code, 2, "{args:?}: exit {code}, stderr {err}");
+        assert!(err.contains(field), "{args:?}: stderr should name `{field}`: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!out.exists(), "no output directory may be created for refused input");
+}
+
+#[test]
+fn non_empty_output_directory_needs_force() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("keep.txt"), b"x").unwrap();
+    let (code, _, err) = run(&["assemble", "--protocol", "A", "--grains", "50", "--out", dir.path().to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--force"), "{err}");
+}
+
+#[test]
+fn damaged_checkpoint_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("state.ckpt");
+    std::fs::write(&p, b"GRANPACK\x01\x00\x00\x00garbage").unwrap();
+    let (code, _, err) = run(&["inspect", p.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("corrupted"), "{err}");
+    let (code, _, err) = run(&["inspect", dir.path().join("missing.ckpt").to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn small_assembly_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a");
+    let (code, stdout, err) = run(&["assemble", "--protocol", "A", "--grains", "80", "--seed", "3", "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("stop=equilibrium"), "{stdout}");
+    let rec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("record.json")).unwrap()).unwrap();
+    for key in [
+        "protocol",
+        "grains",
+        "seed",
+        "pressure_pa",
+        "packing_fraction",
+        "coordination",
+        "backbone_coordination",
+        "rattler_fraction",
+        "mean_normal_force_n",
+        "force_moment_z2",
+        "sliding_fraction",
+        "stiffness_number",
+        "steps",
+        "wall_seconds",
+        "stop_reason",
+    ] {
+        assert!(rec.get(key).is_some(), "record.json lacks `{key}`");
+    }
+    assert_eq!(rec["stop_reason"], "equilibrium");
+    let phi = rec["packing_fraction"].as_f64().unwrap();
+    assert!(phi > 0.55 && phi < 0.70, "phi {phi}");
+    // Inspecting the checkpoint reproduces the record's measurements.
+    let (code, text, err) = run(&["inspect", out.join("state.ckpt").to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let again: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(again["packing_fraction"], rec["packing_fraction"]);
+    assert_eq!(again["backbone_coordination"], rec["backbone_coordination"]);
+    // No temporary files are left behind.
+    for e in std::fs::read_dir(&out).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        assert!(!name.ends_with(".tmp"), "left-over {name}");
+    }
+}
