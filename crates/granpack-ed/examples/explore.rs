@@ -1,9 +1,20 @@
-//! Scratch: grow and mix, print numbers (CPU time from /proc/self/schedstat).
+//! Grow a monodisperse gas and time elastic runs at several neighbour-shell widths.
+//!
+//! `cargo run --release -p granpack-ed --example explore -- N PHI K GROWTH_RATE SHELLS SEED`
+//! e.g. `-- 4000 0.63 1000 0.03 0,0.05,0.1 1` (shell 0 = automatic). Prints collisions per
+//! CPU-second, events and rebuilds per collision, and the pressure against Carnahan–Starling.
 use granpack_core::Rng;
 use granpack_ed::*;
+/// CPU time of this process (s) from /proc/self/schedstat (Linux); NaN elsewhere.
 fn cpu() -> f64 {
-    let s = std::fs::read_to_string("/proc/self/schedstat").unwrap();
-    s.split_whitespace().next().unwrap().parse::<f64>().unwrap() * 1e-9
+    std::fs::read_to_string("/proc/self/schedstat")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|x| x.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |ns| ns * 1e-9)
 }
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -49,9 +49,14 @@ impl Calendar {
             let left = k & !1;
             // Branch-free: the comparison outcome is unpredictable.
             let pick = (left + usize::from(time[(left + 1) & mask] < time[left & mask])) & mask;
-            let parent = k >> 1;
-            time[parent & mask] = time[pick];
-            who[parent & mask] = who[pick];
+            let parent = (k >> 1) & mask;
+            let (tp, wp) = (time[pick], who[pick]);
+            // Unchanged node: nothing above it changes either.
+            if tp.to_bits() == time[parent].to_bits() && wp == who[parent] {
+                break;
+            }
+            time[parent] = tp;
+            who[parent] = wp;
             k = parent;
         }
     }

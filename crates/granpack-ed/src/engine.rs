@@ -82,7 +82,8 @@ pub enum Halt {
 pub struct Collider {
     cell: Cell,
     len: DVec3,
-    half: DVec3,
+    /// 1/L per axis.
+    inv_len: DVec3,
     g: Vec<Grain>,
     mass: Vec<f64>,
     inv_mass: Vec<f64>,
@@ -118,24 +119,15 @@ const NIL: u32 = u32::MAX;
 /// Marker in the runner-up slot: nothing usable.
 const NONE: u32 = u32::MAX - 1;
 
+/// Minimum image of a separation `d` with |d_α| < 1.5 L_α, given `inv` = 1/L: subtracts
+/// `round(d/L) L`, rounding by the branch-free magic-number trick (SSE2 has no `round`
+/// instruction, and branches on the image would mispredict).
 #[inline(always)]
-fn min_image(mut d: DVec3, len: DVec3, half: DVec3) -> DVec3 {
-    if d.x > half.x {
-        d.x -= len.x;
-    } else if d.x < -half.x {
-        d.x += len.x;
-    }
-    if d.y > half.y {
-        d.y -= len.y;
-    } else if d.y < -half.y {
-        d.y += len.y;
-    }
-    if d.z > half.z {
-        d.z -= len.z;
-    } else if d.z < -half.z {
-        d.z += len.z;
-    }
-    d
+fn min_image(d: DVec3, len: DVec3, inv: DVec3) -> DVec3 {
+    const MAGIC: f64 = 6755399441055744.0; // 1.5 · 2^52
+    let q = d * inv;
+    let k = (q + DVec3::splat(MAGIC)) - DVec3::splat(MAGIC);
+    d - k * len
 }
 
 #[inline(always)]
@@ -294,7 +286,7 @@ impl Collider {
         let mut c = Self {
             cell: *cell,
             len,
-            half: 0.5 * len,
+            inv_len: DVec3::ONE / len,
             center: g.iter().map(|x| x.r).collect(),
             g,
             mass: masses.to_vec(),
@@ -401,7 +393,7 @@ impl Collider {
     }
 
     fn listed(&self, i: usize, j: usize) -> bool {
-        let d = min_image(self.center[j] - self.center[i], self.len, self.half);
+        let d = min_image(self.center[j] - self.center[i], self.len, self.inv_len);
         let cut = self.g[i].rad + self.g[j].rad + 2.0 * self.delta;
         d.length_squared() < cut * cut
     }
@@ -421,7 +413,7 @@ impl Collider {
         let mut worst: Option<(usize, usize, f64, f64)> = None;
         for &(i, j) in &pairs {
             let (i, j) = (i as usize, j as usize);
-            let d = min_image(self.g[j].r - self.g[i].r, self.len, self.half).length();
+            let d = min_image(self.g[j].r - self.g[i].r, self.len, self.inv_len).length();
             let sig = (self.g[i].rad + self.g[j].rad) * s;
             if d < sig * (1.0 - tol) && worst.is_none_or(|w| sig - d > w.3 - w.2) {
                 worst = Some((i, j, d, sig));
@@ -477,14 +469,17 @@ impl Collider {
     fn remove_nb(&mut self, j: usize, i: u32) {
         let base = j * self.cap;
         let l = self.nb_len[j] as usize;
-        for k in 0..l {
-            if self.nb[base + k] == i {
-                self.nb[base + k] = self.nb[base + l - 1];
-                self.nb_len[j] = l as u32 - 1;
-                return;
-            }
+        let list = &mut self.nb[base..base + l];
+        // Branch-free search (the position is unpredictable); lists are short.
+        let mut at = usize::MAX;
+        for (k, &x) in list.iter().enumerate() {
+            at = if x == i { k } else { at };
         }
-        debug_assert!(false, "neighbour lists out of symmetry");
+        debug_assert!(at != usize::MAX, "neighbour lists out of symmetry");
+        if at != usize::MAX {
+            list[at] = list[l - 1];
+            self.nb_len[j] = l as u32 - 1;
+        }
     }
 
     /// Radius scale s at time t.
@@ -512,9 +507,9 @@ impl Collider {
         let now = self.now;
         let gi = self.g[i];
         let ri = gi.r + gi.v * (now - gi.t);
-        let (len, half) = (self.len, self.half);
+        let (len, inv_len) = (self.len, self.inv_len);
         // Shell exit: |p + v τ| = δ with p the offset from the list centre.
-        let p = min_image(ri - self.center[i], len, half);
+        let p = min_image(ri - self.center[i], len, inv_len);
         let room = self.delta * self.delta - p.length_squared();
         let best = if room <= 0.0 {
             0.0
@@ -534,7 +529,7 @@ impl Collider {
         let l = self.nb_len[i] as usize;
         for &j in &self.nb[base..base + l] {
             let gj = &self.g[j as usize];
-            let d = min_image(gj.r + gj.v * (now - gj.t) - ri, len, half);
+            let d = min_image(gj.r + gj.v * (now - gj.t) - ri, len, inv_len);
             let rs = gi.rad + gj.rad;
             let t = pair_time_bits(d, gj.v - gi.v, rs * s, rs * rate);
             let (lt1, lt2) = (t < best, t < t2);
@@ -585,7 +580,7 @@ impl Collider {
         self.advance(i);
         self.advance(j);
         let (gi, gj) = (self.g[i], self.g[j]);
-        let d = min_image(gj.r - gi.r, self.len, self.half);
+        let d = min_image(gj.r - gi.r, self.len, self.inv_len);
         let rs = gi.rad + gj.rad;
         let sig = rs * self.scale_at(self.now);
         let sigp = rs * self.rate;
@@ -620,21 +615,20 @@ impl Collider {
         // Candidates are gathered first (the cell walk borrows self immutably).
         let ci = self.center[i];
         let ri = self.g[i].rad + 2.0 * self.delta;
-        let (len, half) = (self.len, self.half);
-        let mut found = [0u32; 64];
+        let (len, inv_len) = (self.len, self.inv_len);
+        let mut found = [0u32; 128];
         let mut nf = 0usize;
         let mut overflow = false;
         self.for_candidates(i, |j| {
-            let d = min_image(self.center[j] - ci, len, half);
-            let cut = ri + self.g[j].rad;
-            if d.length_squared() < cut * cut {
-                if nf < found.len() {
-                    found[nf] = j as u32;
-                    nf += 1;
-                } else {
-                    overflow = true;
-                }
+            if nf == found.len() {
+                overflow = true;
+                return;
             }
+            let d = min_image(self.center[j] - ci, len, inv_len);
+            let cut = ri + self.g[j].rad;
+            // Branch-free append: write always, advance only when inside the cutoff.
+            found[nf] = j as u32;
+            nf += usize::from(d.length_squared() < cut * cut);
         });
         if overflow {
             self.rebuild_slow(i);
@@ -832,7 +826,7 @@ impl Collider {
             let base = i * self.cap;
             for &j in &self.nb[base..base + self.nb_len[i] as usize] {
                 let j = j as usize;
-                let d = min_image(pos[j] - pos[i], self.len, self.half).length();
+                let d = min_image(pos[j] - pos[i], self.len, self.inv_len).length();
                 let sig = (self.g[i].rad + self.g[j].rad) * s;
                 worst = worst.max((sig - d) / sig);
             }
