@@ -123,12 +123,30 @@ pub(crate) fn pcg6(
     tolerance: f64,
     max_iterations: usize,
 ) -> (Vec<f64>, usize, f64) {
+    let pre = Precond::new(red);
+    pcg6_with(
+        a,
+        &mut |r: &[f64], z: &mut [f64]| pre.apply(r, z),
+        b,
+        tolerance,
+        max_iterations,
+    )
+}
+
+/// [`pcg6`] with any symmetric positive definite preconditioner `z = M⁻¹ r` on row-major
+/// `n × 6` blocks.
+pub(crate) fn pcg6_with(
+    a: &SparseColMat<usize, f64>,
+    precond: &mut dyn FnMut(&[f64], &mut [f64]),
+    b: &[f64],
+    tolerance: f64,
+    max_iterations: usize,
+) -> (Vec<f64>, usize, f64) {
     let n = b.len() / W;
     let rows = Rows::new(a);
     let threads = std::thread::available_parallelism()
         .map_or(1, |t| t.get())
         .min(8);
-    let pre = Precond::new(red);
     let col_dot = |x: &[f64], y: &[f64]| {
         let mut s = [0.0; W];
         for i in 0..n {
@@ -142,7 +160,7 @@ pub(crate) fn pcg6(
     let mut x = vec![0.0; n * W];
     let mut r = b.to_vec();
     let mut z = vec![0.0; n * W];
-    pre.apply(&r, &mut z);
+    precond(&r, &mut z);
     let mut p = z.clone();
     let mut ap = vec![0.0; n * W];
     let mut rz = col_dot(&r, &z);
@@ -183,7 +201,7 @@ pub(crate) fn pcg6(
                 }
             }
         }
-        pre.apply(&r, &mut z);
+        precond(&r, &mut z);
         let rz_new = col_dot(&r, &z);
         let mut beta = [0.0; W];
         for k in 0..W {

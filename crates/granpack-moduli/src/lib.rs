@@ -44,8 +44,14 @@
 //! 4. Anything left (a non-local mechanism, a disconnected cluster) is **detected, not hidden**:
 //!    faer's sparse Cholesky stops only on non-positive pivots, so the direct solver also solves
 //!    for a pseudo-random probe right-hand side. A singular matrix cannot fit a random vector,
-//!    so its relative residual is `O(n^{-1/2})` instead of round-off; above
-//!    [`ModuliOptions::singularity_tolerance`] the solve fails with [`ModuliError::FloppyModes`].
+//!    so its relative residual is `O(n^{-1/2})` instead of round-off. When the factorization
+//!    fails or the probe residual exceeds [`ModuliOptions::singularity_tolerance`], a non-local
+//!    mechanism is present: with [`FloppyPolicy::Error`] this is [`ModuliError::FloppyModes`];
+//!    by default the matrix is factorized again shifted, `K + 10⁻⁹ diag(K)`, and that factor
+//!    preconditions CG on `K` itself, which converges on the range of `K` (the mechanisms are
+//!    null vectors orthogonal to the load, so the strain response is exact) and
+//!    [`Moduli::nonlocal_mechanisms`] is set. If the load has a component on a mechanism (it
+//!    deforms the cell), CG cannot converge and the result is [`ModuliError::NoRigidity`].
 //! 5. A matrix singular on the strain dofs (no macroscopic rigidity: `S` has an eigenvalue below
 //!    `1e-8` of the largest eigenvalue of `K_εε`) gives [`ModuliError::NoRigidity`].
 //!
@@ -319,6 +325,10 @@ pub struct Moduli {
     pub floppy_grains: Vec<usize>,
     /// CG iterations (largest over the six right-hand sides); `None` for the direct solver.
     pub iterations: Option<usize>,
+    /// `true` when the direct solver found non-local mechanisms (zero modes spread over several
+    /// grains, not coupled to the strain) and solved through the shifted factorization
+    /// `K + 10⁻⁹ diag(K)` used as the preconditioner of CG on `K` (their number is not counted).
+    pub nonlocal_mechanisms: bool,
     /// Input index of the grain whose translation was pinned.
     pub pinned_grain: Option<usize>,
     /// Unknowns of the solved system: reduced grain dofs + 6 strains.
@@ -663,6 +673,7 @@ struct SolveOutput {
     iterations: Option<usize>,
     factor_nonzeros: Option<usize>,
     ordering: Option<Ordering>,
+    mechanisms: bool,
     symbolic: f64,
     factorization: f64,
     solve: f64,
@@ -754,10 +765,94 @@ fn solve_direct(
     let mut values = vec![0.0f64; symbolic.len_val()];
     let mut mem =
         MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));
-    let llt = symbolic
+    let plain = symbolic
         .factorize_numeric_llt(
             &mut values,
             a.as_ref(),
+            Side::Lower,
+            Default::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .map(|_| ())
+        .map_err(|e| format!("the grain stiffness matrix is not positive definite ({e:?})"));
+    let t2 = Instant::now();
+    let mut factorization = (t2 - t1).as_secs_f64();
+    let mut solve_mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(7, par));
+    let mechanism: String;
+    if let Err(msg) = plain {
+        mechanism = msg;
+    } else {
+        let llt = faer::sparse::linalg::cholesky::LltRef::new(&symbolic, &values);
+        // Right-hand sides: the six strain columns and the probe.
+        let probe = probe_vector(n);
+        let b = Mat::from_fn(n, 7, |i, k| if k < 6 { kqe[(i, k)] } else { probe[i] });
+        let mut x = b.clone();
+        llt.solve_in_place_with_conj(Conj::No, x.as_mut(), par, MemStack::new(&mut solve_mem));
+        // One step of iterative refinement.
+        let (mut r, _) = residuals(a, &x, &b);
+        llt.solve_in_place_with_conj(Conj::No, r.as_mut(), par, MemStack::new(&mut solve_mem));
+        for k in 0..7 {
+            for i in 0..n {
+                x[(i, k)] += r[(i, k)];
+            }
+        }
+        let (_, rel) = residuals(a, &x, &b);
+        let residual = rel[..6].iter().cloned().fold(0.0, f64::max);
+        let probe_residual = rel[6];
+        let regular = probe_residual <= options.singularity_tolerance
+            && residual <= options.singularity_tolerance;
+        if regular {
+            return Ok(SolveOutput {
+                x: Mat::from_fn(n, 6, |i, k| x[(i, k)]),
+                residual,
+                probe_residual: Some(probe_residual),
+                iterations: None,
+                factor_nonzeros: Some(symbolic.len_val()),
+                ordering: Some(used),
+                mechanisms: false,
+                symbolic: (t1 - t0).as_secs_f64(),
+                factorization,
+                solve: t2.elapsed().as_secs_f64(),
+            });
+        }
+        mechanism = format!(
+            "the factorized grain matrix is numerically singular (probe residual {probe_residual:.3e}, strain residual {residual:.3e})"
+        );
+    }
+    // A non-local mechanism (or a disconnected cluster) remains.
+    let msg = mechanism;
+    if options.floppy == FloppyPolicy::Error {
+        return Err(floppy_error(
+            red,
+            st,
+            format!("{msg}: a non-local mechanism remains"),
+        ));
+    }
+    // Shifted factorization M = K + τ diag(K) as the preconditioner of CG on K itself: the
+    // mechanisms are exact null vectors orthogonal to the load, CG converges on the range and
+    // the strain response is exact; if the load is not in the range, a mechanism deforms the
+    // cell and there is no rigidity.
+    let t3 = Instant::now();
+    let tau = 1e-9;
+    let mut shifted = a.clone();
+    {
+        let (sym, val) = shifted.parts_mut();
+        let col_ptr = sym.col_ptr();
+        let row_idx = sym.row_idx();
+        for j in 0..n {
+            for t in col_ptr[j]..col_ptr[j + 1] {
+                if row_idx[t] == j {
+                    val[t] *= 1.0 + tau;
+                }
+            }
+        }
+    }
+    symbolic
+        .factorize_numeric_llt(
+            &mut values,
+            shifted.as_ref(),
             Side::Lower,
             Default::default(),
             par,
@@ -768,49 +863,47 @@ fn solve_direct(
             floppy_error(
                 red,
                 st,
-                format!("the grain stiffness matrix is not positive definite ({e:?}): a mechanism remains"),
+                format!("{msg}; the shifted matrix K + τ diag(K) is not positive definite either ({e:?})"),
             )
         })?;
-    let t2 = Instant::now();
-    // Right-hand sides: the six strain columns and the probe.
-    let probe = probe_vector(n);
-    let b = Mat::from_fn(n, 7, |i, k| if k < 6 { kqe[(i, k)] } else { probe[i] });
-    let mut x = b.clone();
-    let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(7, par));
-    llt.solve_in_place_with_conj(Conj::No, x.as_mut(), par, MemStack::new(&mut mem));
-    // One step of iterative refinement.
-    let (mut r, _) = residuals(a, &x, &b);
-    llt.solve_in_place_with_conj(Conj::No, r.as_mut(), par, MemStack::new(&mut mem));
-    for k in 0..7 {
+    factorization += t3.elapsed().as_secs_f64();
+    let llt = faer::sparse::linalg::cholesky::LltRef::new(&symbolic, &values);
+    let t4 = Instant::now();
+    let mut tmp = Mat::<f64>::zeros(n, 6);
+    let mut precond = |r: &[f64], z: &mut [f64]| {
         for i in 0..n {
-            x[(i, k)] += r[(i, k)];
+            for k in 0..6 {
+                tmp[(i, k)] = r[6 * i + k];
+            }
         }
-    }
-    let (_, rel) = residuals(a, &x, &b);
-    let t3 = Instant::now();
-    let residual = rel[..6].iter().cloned().fold(0.0, f64::max);
-    let probe_residual = rel[6];
-    if !(probe_residual <= options.singularity_tolerance
-        && residual <= options.singularity_tolerance)
-    {
-        return Err(floppy_error(
-            red,
-            st,
-            format!(
-                "the factorized grain matrix is numerically singular (probe residual {probe_residual:.3e}, strain residual {residual:.3e}): a non-local mechanism or a disconnected cluster remains"
-            ),
-        ));
+        llt.solve_in_place_with_conj(Conj::No, tmp.as_mut(), par, MemStack::new(&mut solve_mem));
+        for i in 0..n {
+            for k in 0..6 {
+                z[6 * i + k] = tmp[(i, k)];
+            }
+        }
+    };
+    let b: Vec<f64> = (0..n * 6).map(|t| kqe[(t / 6, t % 6)]).collect();
+    let (xv, _iterations, residual) = cg::pcg6_with(a, &mut precond, &b, 1e-14, 300);
+    if residual > options.singularity_tolerance {
+        return Err(ModuliError::NoRigidity {
+            ratio: 0.0,
+            direction: [0.0; 6],
+            grains: st.grains.len(),
+            contacts: st.contacts.len(),
+        });
     }
     Ok(SolveOutput {
-        x: Mat::from_fn(n, 6, |i, k| x[(i, k)]),
+        x: Mat::from_fn(n, 6, |i, k| xv[6 * i + k]),
         residual,
-        probe_residual: Some(probe_residual),
+        probe_residual: None,
         iterations: None,
         factor_nonzeros: Some(symbolic.len_val()),
         ordering: Some(used),
+        mechanisms: true,
         symbolic: (t1 - t0).as_secs_f64(),
-        factorization: (t2 - t1).as_secs_f64(),
-        solve: (t3 - t2).as_secs_f64(),
+        factorization,
+        solve: t4.elapsed().as_secs_f64(),
     })
 }
 
@@ -840,6 +933,7 @@ fn solve_cg(
         iterations: Some(iterations),
         factor_nonzeros: None,
         ordering: None,
+        mechanisms: false,
         symbolic: 0.0,
         factorization: 0.0,
         solve: t0.elapsed().as_secs_f64(),
@@ -904,6 +998,7 @@ pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, Mod
             iterations: None,
             factor_nonzeros: None,
             ordering: None,
+            mechanisms: false,
             symbolic: 0.0,
             factorization: 0.0,
             solve: 0.0,
@@ -976,6 +1071,7 @@ pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, Mod
         floppy_grains: red.floppy_grains.iter().map(|&g| st.grains[g]).collect(),
         iterations: out.iterations,
         pinned_grain: red.pinned.map(|g| st.grains[g]),
+        nonlocal_mechanisms: out.mechanisms,
         dof: nr + 6,
         grains: n,
         contacts: st.contacts.len(),

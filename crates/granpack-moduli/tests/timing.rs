@@ -67,3 +67,41 @@ fn timing_report_n4000() {
         }
     }
 }
+
+#[test]
+#[ignore = "report, run in release"]
+fn low_coordination_report() {
+    for keep in [0.5, 0.45, 0.4, 0.35] {
+        for seed in 0..3 {
+            let net = jittered_fcc(5, seed, 0.05, keep);
+            let d = compute(&net, &ModuliOptions::default());
+            let cg = compute(
+                &net,
+                &ModuliOptions {
+                    solver: Solver::ConjugateGradient {
+                        tolerance: 1e-10,
+                        max_iterations: 100_000,
+                    },
+                    ..Default::default()
+                },
+            );
+            match (&d, &cg) {
+                (Ok(m), Ok(c)) => println!(
+                    "keep {keep} seed {seed}: z*={:.2} rattlers {} floppy {} B {:.4e} G {:.4e} CG iters {:?} |dG|/G {:.1e}",
+                    2.0 * m.contacts as f64 / m.grains as f64,
+                    m.rattlers,
+                    m.floppy_modes,
+                    m.bulk,
+                    m.shear,
+                    c.iterations,
+                    (c.shear - m.shear).abs() / m.shear
+                ),
+                _ => println!(
+                    "keep {keep} seed {seed}: direct {:?} | CG {:?}",
+                    d.as_ref().map(|m| m.shear).map_err(|e| e.to_string()),
+                    cg.as_ref().map(|m| m.shear).map_err(|e| e.to_string())
+                ),
+            }
+        }
+    }
+}

@@ -310,7 +310,7 @@ fn rattler_left_in_is_detected() {
 }
 
 /// (c) A non-local mechanism (a rigid tetrahedron of grains floating free) is not hidden by
-/// the factorization: the probe solve reports it.
+/// the factorization: the probe solve detects it; it is reported and solved around exactly.
 #[test]
 fn floating_cluster_is_detected() {
     let mut net = jittered_fcc(2, 6, 0.05, 0.85);
@@ -343,12 +343,29 @@ fn floating_cluster_is_detected() {
             });
         }
     }
+    // Reference: the same network without the floating cluster (which follows any strain
+    // for free, so it adds nothing to the relaxed moduli).
+    let mut without = net.clone();
+    without.positions.truncate(base);
+    without.radii.truncate(base);
+    without.contacts.retain(|c| c.i < base && c.j < base);
+    let reference = compute(&without, &ModuliOptions::default()).unwrap();
+    assert!(!reference.nonlocal_mechanisms);
     for ordering in [Ordering::Amd, Ordering::Geometric] {
         let o = ModuliOptions {
             solver: Solver::Direct { ordering },
             ..Default::default()
         };
-        match compute(&net, &o) {
+        let m = compute(&net, &o).unwrap();
+        assert!(m.nonlocal_mechanisms, "the mechanism must be reported");
+        let err = rel_diff(&m.stiffness, &reference.stiffness);
+        println!("floating cluster: moduli vs network without it {err:.2e}");
+        assert!(err < 1e-9, "{err:e}");
+        let strict = ModuliOptions {
+            floppy: FloppyPolicy::Error,
+            ..o
+        };
+        match compute(&net, &strict) {
             Err(ModuliError::FloppyModes { detail, .. }) => {
                 assert!(detail.contains("mechanism"), "{detail}")
             }
@@ -535,4 +552,65 @@ fn solvers_agree_and_geometric_terms_are_small() {
     let dg = m1.shear / m0.shear - 1.0;
     println!("FCC Hertz-Mindlin 10 kPa: geometric terms change B by {db:+.3e}, G by {dg:+.3e}");
     assert!(db.abs() < 1e-3 && dg.abs() < 1e-3);
+}
+
+/// Simple cubic 2×2×2, frictionless: planes slide freely (non-local mechanisms) and nothing
+/// resists shear, so the answer is NoRigidity, not numbers.
+#[test]
+fn sliding_planes_without_shear_rigidity_are_refused() {
+    let d = A * (1.0 - 1e-4);
+    let mut positions = Vec::new();
+    for x in 0..2 {
+        for y in 0..2 {
+            for z in 0..2 {
+                positions.push(DVec3::new(x as f64, y as f64, z as f64) * d);
+            }
+        }
+    }
+    let idx = |x: i32, y: i32, z: i32| {
+        ((x.rem_euclid(2)) * 4 + (y.rem_euclid(2)) * 2 + z.rem_euclid(2)) as usize
+    };
+    let mut contacts = Vec::new();
+    for x in 0..2 {
+        for y in 0..2 {
+            for z in 0..2 {
+                for a in 0..3 {
+                    let mut p = [x, y, z];
+                    p[a] += 1;
+                    let mut shift = IVec3::ZERO;
+                    if p[a] == 2 {
+                        shift[a] = -1;
+                    }
+                    let mut n = DVec3::ZERO;
+                    n[a] = 1.0;
+                    contacts.push(NetworkContact {
+                        i: idx(x, y, z),
+                        j: idx(p[0], p[1], p[2]),
+                        shift,
+                        normal: n,
+                        normal_stiffness: 1e5,
+                        tangential_stiffness: 0.0,
+                        normal_force: 1e-3,
+                        tangential_force: DVec3::ZERO,
+                    });
+                }
+            }
+        }
+    }
+    let net = Network {
+        cell_lengths: DVec3::splat(2.0 * d),
+        positions,
+        radii: vec![0.5 * A; 8],
+        contacts,
+    };
+    // Branches must match the positions: check one.
+    assert!((net.branch(&net.contacts[0]).length() - d).abs() < 1e-15);
+    let r = compute(
+        &net,
+        &ModuliOptions {
+            min_contacts: 4,
+            ..Default::default()
+        },
+    );
+    assert!(matches!(r, Err(ModuliError::NoRigidity { .. })), "{r:?}");
 }
