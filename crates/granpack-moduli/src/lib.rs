@@ -204,6 +204,11 @@ pub struct ModuliOptions {
     /// branch vector rotates, `−(1/ℓ)[F_N (1 − n⊗n) − ½(n⊗F_T + F_T⊗n)]` on the relative
     /// displacement of the centres (affine part included), symmetrized; lever-arm and twist
     /// terms of the rotations are neglected. Off by default (the paper's moduli have none).
+    /// Measured effect: 0 on B and −1.2·10⁻⁵ on G for the FCC crystal at 10 kPa (O(h/a));
+    /// −(0.2–3)·10⁻³ on B and G for disordered networks at z* ≈ 5.3–6. Limitation: prestress
+    /// gives mechanisms a small negative curvature, so local zero modes are removed when their
+    /// eigenvalue is ≤ `null_tolerance` (negative included), and a network with non-local
+    /// mechanisms makes the matrix indefinite and yields [`ModuliError::FloppyModes`].
     pub geometric_terms: bool,
     /// Linear solver.
     pub solver: Solver,

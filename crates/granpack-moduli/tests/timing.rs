@@ -85,12 +85,32 @@ fn low_coordination_report() {
                     ..Default::default()
                 },
             );
+            let geo = compute(
+                &net,
+                &ModuliOptions {
+                    geometric_terms: true,
+                    ..Default::default()
+                },
+            );
+            if let (Ok(m), Ok(g)) = (&d, &geo) {
+                println!(
+                    "keep {keep} seed {seed}: geometric terms dB/B {:+.2e} dG/G {:+.2e}",
+                    g.bulk / m.bulk - 1.0,
+                    g.shear / m.shear - 1.0
+                );
+            } else if let Err(e) = &geo {
+                println!(
+                    "keep {keep} seed {seed}: with geometric terms: {}",
+                    &e.to_string()[..e.to_string().len().min(160)]
+                );
+            }
             match (&d, &cg) {
                 (Ok(m), Ok(c)) => println!(
-                    "keep {keep} seed {seed}: z*={:.2} rattlers {} floppy {} B {:.4e} G {:.4e} CG iters {:?} |dG|/G {:.1e}",
+                    "keep {keep} seed {seed}: z*={:.2} rattlers {} floppy {} nonlocal {} B {:.4e} G {:.4e} CG iters {:?} |dG|/G {:.1e}",
                     2.0 * m.contacts as f64 / m.grains as f64,
                     m.rattlers,
                     m.floppy_modes,
+                    m.nonlocal_mechanisms,
                     m.bulk,
                     m.shear,
                     c.iterations,
