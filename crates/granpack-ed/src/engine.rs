@@ -180,9 +180,13 @@ pub(crate) fn pair_time(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> f64 {
 /// Conditions are read from sign bits and combined with masks: comparisons here have
 /// unpredictable outcomes and the compiler would turn them into branches.
 #[inline(always)]
-fn pair_time_bits(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> u64 {
-    let b = d.dot(v) - sig * sigp;
-    let a = v.dot(v) - sigp * sigp;
+fn pair_time_bits<const GROW: bool>(d: DVec3, v: DVec3, sig: f64, sigp: f64) -> u64 {
+    // Without growth σ' = 0 and these are bit-for-bit the same as the general expressions.
+    let (b, a) = if GROW {
+        (d.dot(v) - sig * sigp, v.dot(v) - sigp * sigp)
+    } else {
+        (d.dot(v), v.dot(v))
+    };
     let f0 = d.dot(d) - sig * sig;
     let disc = b * b - a * f0;
     let root = f0 / (disc.max(0.0).sqrt() - b);
@@ -504,6 +508,15 @@ impl Collider {
     /// Predict grain i's next event from the current time and schedule it.
     #[inline]
     fn predict(&mut self, i: usize) {
+        if self.rate == 0.0 {
+            self.predict_impl::<false>(i)
+        } else {
+            self.predict_impl::<true>(i)
+        }
+    }
+
+    #[inline(always)]
+    fn predict_impl<const GROW: bool>(&mut self, i: usize) {
         let now = self.now;
         let gi = self.g[i];
         let ri = gi.r + gi.v * (now - gi.t);
@@ -531,7 +544,7 @@ impl Collider {
             let gj = &self.g[j as usize];
             let d = min_image(gj.r + gj.v * (now - gj.t) - ri, len, inv_len);
             let rs = gi.rad + gj.rad;
-            let t = pair_time_bits(d, gj.v - gi.v, rs * s, rs * rate);
+            let t = pair_time_bits::<GROW>(d, gj.v - gi.v, rs * s, rs * rate);
             let (lt1, lt2) = (t < best, t < t2);
             let m1 = u32::from(lt1).wrapping_neg();
             let m2 = u32::from(lt2 & !lt1).wrapping_neg();
