@@ -1,10 +1,11 @@
 //! The `granpack` command line: parses arguments, calls the library crates, shows progress.
 //! No physics of its own. Bad input exits with status 2 and a message naming the field.
 
+mod cycle;
 mod hard_spheres;
 mod progress;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use granpack_core::ParamError;
 use granpack_io::{Checkpoint, IoError, read_checkpoint, write_checkpoint, write_json};
@@ -15,7 +16,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "granpack", version, about = "Mechanics of granular packings (Agnolin & Roux reproduction)")]
+#[command(
+    name = "granpack",
+    version,
+    about = "Mechanics of granular packings (Agnolin & Roux reproduction)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -32,6 +37,10 @@ enum Command {
     },
     /// Event-driven hard spheres: grow to a packing fraction, run collisions, compare with Carnahan–Starling.
     HardSpheres(hard_spheres::HardSpheresArgs),
+    /// Compression cycle 10 kPa -> P_max -> 10 kPa from an assembled state (resumable).
+    Cycle(cycle::CycleArgs),
+    /// Stiffness-matrix elastic moduli of a checkpointed state, with the affine estimate and bounds.
+    Moduli(cycle::ModuliArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -93,12 +102,18 @@ fn main() -> ExitCode {
         Command::Assemble(a) => assemble(a),
         Command::Inspect { state } => inspect(state),
         Command::HardSpheres(a) => hard_spheres::run(a),
+        Command::Cycle(a) => cycle::run_cycle_command(a),
+        Command::Moduli(a) => cycle::run_moduli_command(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("granpack: error: {e:#}");
-            if is_user_error(&e) { ExitCode::from(2) } else { ExitCode::from(1) }
+            if is_user_error(&e) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
         }
     }
 }
@@ -107,10 +122,19 @@ fn main() -> ExitCode {
 pub(crate) fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
     if dir.exists() {
         if !dir.is_dir() {
-            return Err(UsageError(format!("--out {}: exists and is not a directory", dir.display())).into());
+            return Err(UsageError(format!(
+                "--out {}: exists and is not a directory",
+                dir.display()
+            ))
+            .into());
         }
         let non_empty = std::fs::read_dir(dir)
-            .map_err(|e| UsageError(format!("--out {}: cannot read directory: {e}", dir.display())))?
+            .map_err(|e| {
+                UsageError(format!(
+                    "--out {}: cannot read directory: {e}",
+                    dir.display()
+                ))
+            })?
             .next()
             .is_some();
         if non_empty && !force {
@@ -121,19 +145,32 @@ pub(crate) fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
             .into());
         }
     } else {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| UsageError(format!("--out {}: cannot create directory: {e}", dir.display())))?;
+        std::fs::create_dir_all(dir).map_err(|e| {
+            UsageError(format!(
+                "--out {}: cannot create directory: {e}",
+                dir.display()
+            ))
+        })?;
     }
     let probe = dir.join(".granpack-write-test");
-    std::fs::write(&probe, b"")
-        .map_err(|e| UsageError(format!("--out {}: directory is not writable: {e}", dir.display())))?;
+    std::fs::write(&probe, b"").map_err(|e| {
+        UsageError(format!(
+            "--out {}: directory is not writable: {e}",
+            dir.display()
+        ))
+    })?;
     let _ = std::fs::remove_file(probe);
     Ok(())
 }
 
 fn assemble(a: &AssembleArgs) -> Result<()> {
     let protocol: Protocol = a.protocol.parse()?;
-    let mut params = AssemblyParams { grains: a.grains, seed: a.seed, pressure: a.pressure, ..AssemblyParams::default() };
+    let mut params = AssemblyParams {
+        grains: a.grains,
+        seed: a.seed,
+        pressure: a.pressure,
+        ..AssemblyParams::default()
+    };
     params.md.material.young_modulus = a.young_modulus;
     params.md.material.poisson_ratio = a.poisson_ratio;
     params.md.material.density = a.density;
@@ -147,16 +184,23 @@ fn assemble(a: &AssembleArgs) -> Result<()> {
     let mut meta = BTreeMap::new();
     meta.insert("protocol".to_string(), protocol.to_string());
     meta.insert("seed".to_string(), a.seed.to_string());
-    meta.insert("frictional_rule".to_string(), out.frictional_rule.to_string());
+    meta.insert(
+        "frictional_rule".to_string(),
+        out.frictional_rule.to_string(),
+    );
     meta.insert("params".to_string(), serde_json::to_string(&params)?);
-    let ckpt = Checkpoint { state: out.sim.state().clone(), rng: out.rng.clone(), meta };
+    let ckpt = Checkpoint {
+        state: out.sim.state().clone(),
+        rng: out.rng.clone(),
+        meta,
+    };
     write_checkpoint(&a.out.join("state.ckpt"), &ckpt)?;
     write_json(&a.out.join("record.json"), &out.record)?;
     print_summary(&out.record);
     Ok(())
 }
 
-fn print_summary(r: &Record) {
+pub(crate) fn print_summary(r: &Record) {
     let m = &r.measurements;
     println!(
         "protocol {} N={} seed={} P={:.3e} Pa: phi={:.4} z*={:.3} z={:.3} f0={:.2}% Z(2)={:.3} steps={} wall={:.1}s stop={}",
@@ -178,20 +222,45 @@ fn print_summary(r: &Record) {
 /// Load a checkpoint and rebuild its simulation, plus its protocol metadata.
 pub(crate) fn load_state(path: &Path) -> Result<(Simulation, Checkpoint)> {
     let ckpt = read_checkpoint(path)?;
-    let sim = Simulation::from_state(ckpt.state.clone()).with_context(|| format!("{}: invalid state", path.display()))?;
+    let sim = Simulation::from_state(ckpt.state.clone())
+        .with_context(|| format!("{}: invalid state", path.display()))?;
     Ok((sim, ckpt))
+}
+
+/// Protocol, seed and rattler rule stored in a checkpoint's metadata.
+pub(crate) fn meta_of(path: &Path, ckpt: &Checkpoint) -> Result<(Protocol, u64, bool)> {
+    let frictional = ckpt
+        .meta
+        .get("frictional_rule")
+        .map(|s| s == "true")
+        .unwrap_or(true);
+    let protocol: Protocol = match ckpt.meta.get("protocol") {
+        Some(p) => p.parse()?,
+        None => {
+            return Err(UsageError(format!(
+                "{}: checkpoint has no protocol metadata",
+                path.display()
+            ))
+            .into());
+        }
+    };
+    let seed = ckpt
+        .meta
+        .get("seed")
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    Ok((protocol, seed, frictional))
 }
 
 fn inspect(path: &Path) -> Result<()> {
     let (sim, ckpt) = load_state(path)?;
-    let frictional = ckpt.meta.get("frictional_rule").map(|s| s == "true").unwrap_or(true);
-    let protocol: Protocol = match ckpt.meta.get("protocol") {
-        Some(p) => p.parse()?,
-        None => bail!("{}: checkpoint has no protocol metadata", path.display()),
+    let (protocol, seed, frictional) = meta_of(path, &ckpt)?;
+    let params = AssemblyParams {
+        seed,
+        ..AssemblyParams::default()
     };
-    let seed = ckpt.meta.get("seed").and_then(|s| s.parse().ok()).unwrap_or(0);
-    let params = AssemblyParams { seed, ..AssemblyParams::default() };
-    let rec = granpack_protocol::make_record(protocol, &params, &sim, frictional, 0, sim.steps(), 0.0);
+    let rec =
+        granpack_protocol::make_record(protocol, &params, &sim, frictional, 0, sim.steps(), 0.0);
     println!("{}", serde_json::to_string_pretty(&rec)?);
     Ok(())
 }
