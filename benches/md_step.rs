@@ -22,7 +22,13 @@ fn jammed(n: usize, pressure: f64) -> Simulation {
     {
         return sim;
     }
-    let params = AssemblyParams { grains: n, seed: 42, pressure: 1e4, assembly_inertia: 1e-2, ..AssemblyParams::default() };
+    let params = AssemblyParams {
+        grains: n,
+        seed: 42,
+        pressure: 1e4,
+        assembly_inertia: 1e-2,
+        ..AssemblyParams::default()
+    };
     let mut rng = Rng::new(42);
     let (cell, grains) = gas(&params, &mut rng).unwrap();
     let mut md = params.md;
@@ -38,7 +44,14 @@ fn jammed(n: usize, pressure: f64) -> Simulation {
         sim.set_target(StressTarget::isotropic(pressure)).unwrap();
         equilibrate(&mut sim, "bench: raise pressure", 50_000_000, &mut |_| {}).unwrap();
     }
-    let _ = write_checkpoint(&path, &Checkpoint { state: sim.state().clone(), rng, meta: Default::default() });
+    let _ = write_checkpoint(
+        &path,
+        &Checkpoint {
+            state: sim.state().clone(),
+            rng,
+            meta: Default::default(),
+        },
+    );
     sim
 }
 
@@ -48,9 +61,14 @@ fn main() {
     let mut c = Criterion::default().configure_from_args();
     for pressure in [1e4, 1e6] {
         let base = jammed(n, pressure);
-        let threads = std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1);
+        let threads = std::thread::available_parallelism()
+            .map(|t| t.get())
+            .unwrap_or(1);
         for t in [1usize, threads] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap();
             let mut sim = base.clone();
             let mut p = *sim.params();
             p.parallel_threshold = if t == 1 { usize::MAX } else { 0 };

@@ -16,7 +16,13 @@ pub struct Progress {
 impl Progress {
     /// A reporter on standard error.
     pub fn new() -> Self {
-        Self { tty: std::io::stderr().is_terminal(), start: Instant::now(), last: -1e9, last_steps: 0, last_stage: String::new() }
+        Self {
+            tty: std::io::stderr().is_terminal(),
+            start: Instant::now(),
+            last: -1e9,
+            last_steps: 0,
+            last_stage: String::new(),
+        }
     }
 
     /// Show one update (throttled).
@@ -27,11 +33,26 @@ impl Progress {
         if !new_stage && now - self.last < interval {
             return;
         }
-        let rate = if new_stage || now <= self.last { 0.0 } else { (p.steps.saturating_sub(self.last_steps)) as f64 / (now - self.last) };
+        let rate = if new_stage || now <= self.last {
+            0.0
+        } else {
+            (p.steps.saturating_sub(self.last_steps)) as f64 / (now - self.last)
+        };
         let r = &p.residuals;
         let line = format!(
             "[{:7.1}s] {} | P={:.3e}/{:.1e} Pa phi={:.4} | steps={} ({:.0}/s) | res F={:.1e} T={:.1e} S={:.1e} K={:.1e} Krot={:.1e}",
-            now, p.stage, p.pressure, p.target, p.packing_fraction, p.steps, rate, r.force, r.torque, r.stress, r.kinetic, r.rotational_kinetic
+            now,
+            p.stage,
+            p.pressure,
+            p.target,
+            p.packing_fraction,
+            p.steps,
+            rate,
+            r.force,
+            r.torque,
+            r.stress,
+            r.kinetic,
+            r.rotational_kinetic
         );
         let mut err = std::io::stderr();
         if self.tty {

@@ -23,29 +23,92 @@ fn bad_inputs_exit_2_and_name_the_field() {
     let o = out.to_str().unwrap();
     let cases: &[(&[&str], &str)] = &[
         (&["assemble", "--protocol", "E", "--out", o], "protocol"),
-        (&["assemble", "--protocol", "A", "--grains", "1", "--out", o], "grains"),
-        (&["assemble", "--protocol", "A", "--poisson-ratio", "0.7", "--out", o], "poisson_ratio"),
-        (&["assemble", "--protocol", "A", "--young-modulus=-5", "--out", o], "young_modulus"),
-        (&["assemble", "--protocol", "D", "--pressure", "nan", "--out", o], "pressure"),
-        (&["assemble", "--protocol", "A", "--grains", "abc", "--out", o], "grains"),
+        (
+            &["assemble", "--protocol", "A", "--grains", "1", "--out", o],
+            "grains",
+        ),
+        (
+            &[
+                "assemble",
+                "--protocol",
+                "A",
+                "--poisson-ratio",
+                "0.7",
+                "--out",
+                o,
+            ],
+            "poisson_ratio",
+        ),
+        (
+            &[
+                "assemble",
+                "--protocol",
+                "A",
+                "--young-modulus=-5",
+                "--out",
+                o,
+            ],
+            "young_modulus",
+        ),
+        (
+            &[
+                "assemble",
+                "--protocol",
+                "D",
+                "--pressure",
+                "nan",
+                "--out",
+                o,
+            ],
+            "pressure",
+        ),
+        (
+            &["assemble", "--protocol", "A", "--grains", "abc", "--out", o],
+            "grains",
+        ),
         (&["hard-spheres", "--grains", "100", "--phi", "0.8"], "phi"),
         (&["hard-spheres", "--grains", "1", "--phi", "0.3"], "grains"),
-        (&["hard-spheres", "--grains", "100", "--phi", "0.3", "--collisions-per-grain", "-1"], "collisions"),
+        (
+            &[
+                "hard-spheres",
+                "--grains",
+                "100",
+                "--phi",
+                "0.3",
+                "--collisions-per-grain",
+                "-1",
+            ],
+            "collisions",
+        ),
     ];
     for (args, field) in cases {
         let (code, _, err) = run(args);
         assert_eq!(code, 2, "{args:?}: exit {code}, stderr {err}");
-        assert!(err.contains(field), "{args:?}: stderr should name `{field}`: {err}");
+        assert!(
+            err.contains(field),
+            "{args:?}: stderr should name `{field}`: {err}"
+        );
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
-    assert!(!out.exists(), "no output directory may be created for refused input");
+    assert!(
+        !out.exists(),
+        "no output directory may be created for refused input"
+    );
 }
 
 #[test]
 fn non_empty_output_directory_needs_force() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("keep.txt"), b"x").unwrap();
-    let (code, _, err) = run(&["assemble", "--protocol", "A", "--grains", "50", "--out", dir.path().to_str().unwrap()]);
+    let (code, _, err) = run(&[
+        "assemble",
+        "--protocol",
+        "A",
+        "--grains",
+        "50",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--force"), "{err}");
 }
@@ -66,10 +129,21 @@ fn damaged_checkpoint_is_refused() {
 fn small_assembly_end_to_end() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("a");
-    let (code, stdout, err) = run(&["assemble", "--protocol", "A", "--grains", "80", "--seed", "3", "--out", out.to_str().unwrap()]);
+    let (code, stdout, err) = run(&[
+        "assemble",
+        "--protocol",
+        "A",
+        "--grains",
+        "80",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("stop=equilibrium"), "{stdout}");
-    let rec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("record.json")).unwrap()).unwrap();
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("record.json")).unwrap()).unwrap();
     for key in [
         "protocol",
         "grains",

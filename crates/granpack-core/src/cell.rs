@@ -25,7 +25,9 @@ impl Cell {
 
     /// A cubic cell of edge `edge` (m).
     pub fn cubic(edge: f64) -> Self {
-        Self { lengths: DVec3::splat(edge) }
+        Self {
+            lengths: DVec3::splat(edge),
+        }
     }
 
     /// Volume L_1 L_2 L_3 (m³).
@@ -43,7 +45,10 @@ impl Cell {
     #[inline]
     pub fn minimum_image(&self, d: DVec3) -> (DVec3, ImageShift) {
         let s = (d / self.lengths).round();
-        (d - s * self.lengths, IVec3::new(s.x as i32, s.y as i32, s.z as i32))
+        (
+            d - s * self.lengths,
+            IVec3::new(s.x as i32, s.y as i32, s.z as i32),
+        )
     }
 
     /// Minimum-image branch vector only (see [`Cell::minimum_image`]).

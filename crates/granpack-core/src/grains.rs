@@ -28,11 +28,28 @@ impl Grains {
     /// Grains at rest at `positions` with `radii`, masses from the `material` density.
     pub fn at_rest(positions: Vec<DVec3>, radii: Vec<f64>, material: &Material) -> Self {
         let n = positions.len();
-        assert_eq!(n, radii.len(), "positions and radii must have the same length");
-        let masses: Vec<f64> =
-            radii.iter().map(|r| material.density * 4.0 / 3.0 * std::f64::consts::PI * r * r * r).collect();
-        let inertia = masses.iter().zip(&radii).map(|(m, r)| 0.4 * m * r * r).collect();
-        Self { positions, velocities: vec![DVec3::ZERO; n], spins: vec![DVec3::ZERO; n], radii, masses, inertia }
+        assert_eq!(
+            n,
+            radii.len(),
+            "positions and radii must have the same length"
+        );
+        let masses: Vec<f64> = radii
+            .iter()
+            .map(|r| material.density * 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+            .collect();
+        let inertia = masses
+            .iter()
+            .zip(&radii)
+            .map(|(m, r)| 0.4 * m * r * r)
+            .collect();
+        Self {
+            positions,
+            velocities: vec![DVec3::ZERO; n],
+            spins: vec![DVec3::ZERO; n],
+            radii,
+            masses,
+            inertia,
+        }
     }
 
     /// Number of grains.
@@ -47,7 +64,10 @@ impl Grains {
 
     /// Total solid volume Σ (4/3) π R_i³ (m³).
     pub fn solid_volume(&self) -> f64 {
-        self.radii.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r).sum()
+        self.radii
+            .iter()
+            .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+            .sum()
     }
 
     /// Packing fraction Φ = solid volume / cell volume.
@@ -77,7 +97,11 @@ impl Grains {
 
     /// Total momentum Σ m_i v_i (kg m/s).
     pub fn momentum(&self) -> DVec3 {
-        self.velocities.iter().zip(&self.masses).map(|(v, m)| *v * *m).sum()
+        self.velocities
+            .iter()
+            .zip(&self.masses)
+            .map(|(v, m)| *v * *m)
+            .sum()
     }
 
     /// Check that every array has length N and every number is finite; the error says what.
@@ -92,11 +116,18 @@ impl Grains {
             return Err("grain arrays have different lengths".into());
         }
         for i in 0..n {
-            if !(self.positions[i].is_finite() && self.velocities[i].is_finite() && self.spins[i].is_finite()) {
-                return Err(format!("grain {i} has a non-finite position, velocity or spin"));
+            if !(self.positions[i].is_finite()
+                && self.velocities[i].is_finite()
+                && self.spins[i].is_finite())
+            {
+                return Err(format!(
+                    "grain {i} has a non-finite position, velocity or spin"
+                ));
             }
             if !(self.radii[i] > 0.0 && self.masses[i] > 0.0 && self.inertia[i] > 0.0) {
-                return Err(format!("grain {i} has a non-positive radius, mass or inertia"));
+                return Err(format!(
+                    "grain {i} has a non-positive radius, mass or inertia"
+                ));
             }
         }
         Ok(())
@@ -109,11 +140,18 @@ mod tests {
 
     #[test]
     fn masses_and_fraction() {
-        let g = Grains::at_rest(vec![DVec3::ZERO, DVec3::ONE], vec![0.5e-3, 0.5e-3], &Material::default());
+        let g = Grains::at_rest(
+            vec![DVec3::ZERO, DVec3::ONE],
+            vec![0.5e-3, 0.5e-3],
+            &Material::default(),
+        );
         let m = 2500.0 * std::f64::consts::PI / 6.0 * 1e-9;
         assert!((g.masses[0] - m).abs() < 1e-20);
         let cell = Cell::cubic(1e-2);
-        assert!((g.packing_fraction(&cell) - 2.0 * std::f64::consts::PI / 6.0 * 1e-9 / 1e-6).abs() < 1e-15);
+        assert!(
+            (g.packing_fraction(&cell) - 2.0 * std::f64::consts::PI / 6.0 * 1e-9 / 1e-6).abs()
+                < 1e-15
+        );
         assert!(g.check_consistent().is_ok());
     }
 }

@@ -53,7 +53,11 @@ pub struct ParamError {
 impl ParamError {
     /// Build an error for `field` with value `value` and allowed range `allowed`.
     pub fn new(field: impl Into<String>, value: impl ToString, allowed: impl Into<String>) -> Self {
-        Self { field: field.into(), value: value.to_string(), allowed: allowed.into() }
+        Self {
+            field: field.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
     }
 }
 

@@ -24,7 +24,13 @@ pub struct Material {
 
 impl Default for Material {
     fn default() -> Self {
-        Self { young_modulus: 70e9, poisson_ratio: 0.3, density: 2500.0, friction: 0.3, damping_ratio: 0.98 }
+        Self {
+            young_modulus: 70e9,
+            poisson_ratio: 0.3,
+            density: 2500.0,
+            friction: 0.3,
+            damping_ratio: 0.98,
+        }
     }
 }
 
@@ -47,8 +53,15 @@ impl Material {
     /// Validate every field; the error names the first field out of range.
     pub fn validate(&self) -> Result<(), ParamError> {
         check_positive("young_modulus", self.young_modulus)?;
-        if !(self.poisson_ratio.is_finite() && self.poisson_ratio > -1.0 && self.poisson_ratio < 0.5) {
-            return Err(ParamError::new("poisson_ratio", self.poisson_ratio, "(-1, 0.5)"));
+        if !(self.poisson_ratio.is_finite()
+            && self.poisson_ratio > -1.0
+            && self.poisson_ratio < 0.5)
+        {
+            return Err(ParamError::new(
+                "poisson_ratio",
+                self.poisson_ratio,
+                "(-1, 0.5)",
+            ));
         }
         check_positive("density", self.density)?;
         check_range("friction", self.friction, 0.0, 1e3)?;
@@ -66,9 +79,15 @@ mod tests {
         let m = Material::default();
         assert!((m.stiffness_ratio() - 0.823_529_411_764_705_9).abs() < 1e-15);
         assert!(m.validate().is_ok());
-        let bad = Material { poisson_ratio: 0.5, ..m };
+        let bad = Material {
+            poisson_ratio: 0.5,
+            ..m
+        };
         assert_eq!(bad.validate().unwrap_err().field, "poisson_ratio");
-        let bad = Material { young_modulus: -1.0, ..m };
+        let bad = Material {
+            young_modulus: -1.0,
+            ..m
+        };
         assert_eq!(bad.validate().unwrap_err().field, "young_modulus");
     }
 

@@ -32,7 +32,9 @@ pub fn rattlers(n_grains: usize, contacts: &[(usize, usize)], min_contacts: usiz
         fill[j] += 1;
     }
     let mut removed = vec![false; n_grains];
-    let mut stack: Vec<usize> = (0..n_grains).filter(|&i| degree[i] < min_contacts).collect();
+    let mut stack: Vec<usize> = (0..n_grains)
+        .filter(|&i| degree[i] < min_contacts)
+        .collect();
     for &i in &stack {
         removed[i] = true;
     }

@@ -21,7 +21,14 @@ impl Rng {
     /// Generator seeded from `seed` (any value, including 0).
     pub fn new(seed: u64) -> Self {
         let mut x = seed;
-        Self { s: [splitmix(&mut x), splitmix(&mut x), splitmix(&mut x), splitmix(&mut x)] }
+        Self {
+            s: [
+                splitmix(&mut x),
+                splitmix(&mut x),
+                splitmix(&mut x),
+                splitmix(&mut x),
+            ],
+        }
     }
 
     /// An independent stream for sub-task `index` of a run seeded with `seed` (e.g. sample k).

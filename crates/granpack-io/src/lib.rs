@@ -99,13 +99,19 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
-    move |source| IoError::Os { path: path.to_path_buf(), source }
+    move |source| IoError::Os {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// Write `bytes` to `path` atomically: a temporary file in the same directory, flushed,
 /// then renamed over `path`.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -138,11 +144,18 @@ pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoErro
         return Err(IoError::NotCheckpoint { path: p() });
     }
     if bytes.len() < HEADER {
-        return Err(IoError::Corrupted { path: p(), what: "truncated header".into() });
+        return Err(IoError::Corrupted {
+            path: p(),
+            what: "truncated header".into(),
+        });
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
     if version != CHECKPOINT_VERSION {
-        return Err(IoError::Version { path: p(), found: version, expected: CHECKPOINT_VERSION });
+        return Err(IoError::Version {
+            path: p(),
+            found: version,
+            expected: CHECKPOINT_VERSION,
+        });
     }
     let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
     let hash = u64::from_le_bytes(bytes[20..28].try_into().unwrap());
@@ -154,9 +167,15 @@ pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoErro
         });
     }
     if fnv1a(payload) != hash {
-        return Err(IoError::Corrupted { path: p(), what: "content hash mismatch".into() });
+        return Err(IoError::Corrupted {
+            path: p(),
+            what: "content hash mismatch".into(),
+        });
     }
-    postcard::from_bytes(payload).map_err(|e| IoError::Corrupted { path: p(), what: e.to_string() })
+    postcard::from_bytes(payload).map_err(|e| IoError::Corrupted {
+        path: p(),
+        what: e.to_string(),
+    })
 }
 
 /// Write a checkpoint atomically.
@@ -172,8 +191,10 @@ pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, IoError> {
 
 /// Write a value as pretty JSON, atomically.
 pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), IoError> {
-    let mut text = serde_json::to_string_pretty(value)
-        .map_err(|e| IoError::Format { path: path.to_path_buf(), what: e.to_string() })?;
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| IoError::Format {
+        path: path.to_path_buf(),
+        what: e.to_string(),
+    })?;
     text.push('\n');
     write_atomic(path, text.as_bytes())
 }
@@ -181,7 +202,10 @@ pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), I
 /// Read a JSON value.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, IoError> {
     let text = std::fs::read_to_string(path).map_err(os(path))?;
-    serde_json::from_str(&text).map_err(|e| IoError::Format { path: path.to_path_buf(), what: e.to_string() })
+    serde_json::from_str(&text).map_err(|e| IoError::Format {
+        path: path.to_path_buf(),
+        what: e.to_string(),
+    })
 }
 
 #[cfg(test)]
@@ -199,10 +223,16 @@ mod tests {
     #[test]
     fn garbage_is_a_clear_error() {
         let p = Path::new("x.ckpt");
-        assert!(matches!(decode_checkpoint(b"hello world", p), Err(IoError::NotCheckpoint { .. })));
+        assert!(matches!(
+            decode_checkpoint(b"hello world", p),
+            Err(IoError::NotCheckpoint { .. })
+        ));
         let mut bytes = MAGIC.to_vec();
         bytes.extend_from_slice(&7u32.to_le_bytes());
         bytes.extend_from_slice(&[0u8; 16]);
-        assert!(matches!(decode_checkpoint(&bytes, p), Err(IoError::Version { found: 7, .. })));
+        assert!(matches!(
+            decode_checkpoint(&bytes, p),
+            Err(IoError::Version { found: 7, .. })
+        ));
     }
 }

@@ -28,7 +28,12 @@ fn sample() -> Simulation {
     for v in g.velocities.iter_mut() {
         *v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.01;
     }
-    let params = MdParams { material: m, max_inertia: 1e-2, check_interval: 7, ..MdParams::default() };
+    let params = MdParams {
+        material: m,
+        max_inertia: 1e-2,
+        check_interval: 7,
+        ..MdParams::default()
+    };
     Simulation::new(cell, g, params, StressTarget::isotropic(5e4)).unwrap()
 }
 
@@ -42,7 +47,11 @@ fn restart_is_bit_exact() {
     first.run_steps(k);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("state.ckpt");
-    let ckpt = Checkpoint { state: first.state().clone(), rng: Rng::new(5), meta: Default::default() };
+    let ckpt = Checkpoint {
+        state: first.state().clone(),
+        rng: Rng::new(5),
+        meta: Default::default(),
+    };
     write_checkpoint(&path, &ckpt).unwrap();
     drop(first);
     let back = read_checkpoint(&path).unwrap();
@@ -50,7 +59,10 @@ fn restart_is_bit_exact() {
     let mut resumed = Simulation::from_state(back.state).unwrap();
     resumed.run_steps(k);
 
-    assert!(straight.rebuild_count() > 1, "test should cross neighbour rebuilds");
+    assert!(
+        straight.rebuild_count() > 1,
+        "test should cross neighbour rebuilds"
+    );
     assert_eq!(resumed.state().grains, straight.state().grains);
     assert_eq!(resumed.state(), straight.state());
 }
@@ -60,7 +72,11 @@ fn damaged_checkpoints_are_refused() {
     let sim = sample();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("state.ckpt");
-    let ckpt = Checkpoint { state: sim.state().clone(), rng: Rng::new(1), meta: Default::default() };
+    let ckpt = Checkpoint {
+        state: sim.state().clone(),
+        rng: Rng::new(1),
+        meta: Default::default(),
+    };
     write_checkpoint(&path, &ckpt).unwrap();
     let mut bytes = std::fs::read(&path).unwrap();
     // Flip one payload byte.
@@ -72,12 +88,18 @@ fn damaged_checkpoints_are_refused() {
     // Truncate.
     bytes[mid] ^= 0x40;
     std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
-    assert!(matches!(read_checkpoint(&path).unwrap_err(), IoError::Corrupted { .. }));
+    assert!(matches!(
+        read_checkpoint(&path).unwrap_err(),
+        IoError::Corrupted { .. }
+    ));
     // Wrong version.
     bytes[8] = 99;
     std::fs::write(&path, &bytes).unwrap();
     let e = read_checkpoint(&path).unwrap_err();
     assert!(e.to_string().contains("version 99"), "{e}");
     // Missing file.
-    assert!(matches!(read_checkpoint(&dir.path().join("nope")).unwrap_err(), IoError::Os { .. }));
+    assert!(matches!(
+        read_checkpoint(&dir.path().join("nope")).unwrap_err(),
+        IoError::Os { .. }
+    ));
 }

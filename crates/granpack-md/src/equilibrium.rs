@@ -19,7 +19,12 @@ pub struct EquilibriumTolerances {
 
 impl Default for EquilibriumTolerances {
     fn default() -> Self {
-        Self { force: 1e-4, torque: 1e-4, stress: 1e-4, kinetic: 1e-8 }
+        Self {
+            force: 1e-4,
+            torque: 1e-4,
+            stress: 1e-4,
+            kinetic: 1e-8,
+        }
     }
 }
 
@@ -125,7 +130,11 @@ impl StopReason {
         match self {
             StopReason::Equilibrium => "equilibrium reached".into(),
             StopReason::StepsDone => "requested steps done".into(),
-            StopReason::StepBudget { criterion, value, tolerance } => format!(
+            StopReason::StepBudget {
+                criterion,
+                value,
+                tolerance,
+            } => format!(
                 "step budget exhausted: {criterion:?} criterion fails, residual {value:.3e} > tolerance {tolerance:.1e} ({:.1}x)",
                 value / tolerance
             ),
@@ -141,11 +150,26 @@ mod tests {
     #[test]
     fn worst_picks_largest_ratio_and_nan() {
         let tol = EquilibriumTolerances::default();
-        let r = Residuals { force: 5e-4, torque: 1e-5, stress: 3e-3, kinetic: 0.0, rotational_kinetic: 1.0 };
+        let r = Residuals {
+            force: 5e-4,
+            torque: 1e-5,
+            stress: 3e-3,
+            kinetic: 0.0,
+            rotational_kinetic: 1.0,
+        };
         assert_eq!(r.worst(&tol).unwrap().0, Criterion::Stress);
-        let ok = Residuals { force: 1e-5, torque: 1e-5, stress: 1e-5, kinetic: 1e-9, rotational_kinetic: 0.0 };
+        let ok = Residuals {
+            force: 1e-5,
+            torque: 1e-5,
+            stress: 1e-5,
+            kinetic: 1e-9,
+            rotational_kinetic: 0.0,
+        };
         assert!(ok.worst(&tol).is_none());
-        let nan = Residuals { force: f64::NAN, ..ok };
+        let nan = Residuals {
+            force: f64::NAN,
+            ..ok
+        };
         assert_eq!(nan.worst(&tol).unwrap().0, Criterion::Force);
     }
 }

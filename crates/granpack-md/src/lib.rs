@@ -48,7 +48,7 @@ mod sim;
 
 pub use equilibrium::{Criterion, EquilibriumTolerances, Residuals, StopReason};
 pub use granpack_contact::{ContactHistory, ContactParams, TangentialUpdate};
-pub use sim::{ContactView, Simulation, SimulationState, StressTarget, DT_INTERVAL};
+pub use sim::{ContactView, DT_INTERVAL, Simulation, SimulationState, StressTarget};
 
 use granpack_core::{Material, ParamError, check_positive, check_range};
 use serde::{Deserialize, Serialize};
@@ -119,7 +119,10 @@ impl MdParams {
 
     /// The contact law parameters implied by these settings.
     pub fn contact_params(&self) -> ContactParams {
-        ContactParams { tangential: self.tangential, ..ContactParams::from_material(&self.material) }
+        ContactParams {
+            tangential: self.tangential,
+            ..ContactParams::from_material(&self.material)
+        }
     }
 }
 

@@ -28,7 +28,12 @@ pub struct StressTarget {
 impl StressTarget {
     /// Isotropic stress control `σ_target = P·1`.
     pub fn isotropic(pressure: f64) -> Self {
-        Self { stress: DVec3::splat(pressure), controlled: [true; 3], strain_rate: DVec3::ZERO, pressure_scale: pressure }
+        Self {
+            stress: DVec3::splat(pressure),
+            controlled: [true; 3],
+            strain_rate: DVec3::ZERO,
+            pressure_scale: pressure,
+        }
     }
 
     /// Per-axis stress targets (triaxial states); the pressure scale is their mean.
@@ -44,7 +49,12 @@ impl StressTarget {
     /// A fixed cell (no axis controlled, zero strain rate); `pressure_scale` (Pa) still sets
     /// the reduced units and the time step.
     pub fn fixed_cell(pressure_scale: f64) -> Self {
-        Self { stress: DVec3::ZERO, controlled: [false; 3], strain_rate: DVec3::ZERO, pressure_scale }
+        Self {
+            stress: DVec3::ZERO,
+            controlled: [false; 3],
+            strain_rate: DVec3::ZERO,
+            pressure_scale,
+        }
     }
 
     fn validate(&self) -> Result<(), ParamError> {
@@ -53,7 +63,11 @@ impl StressTarget {
             if self.controlled[a] {
                 granpack_core::check_positive("stress target", self.stress[a])?;
             } else if !self.strain_rate[a].is_finite() {
-                return Err(ParamError::new("strain_rate", self.strain_rate[a], "finite"));
+                return Err(ParamError::new(
+                    "strain_rate",
+                    self.strain_rate[a],
+                    "finite",
+                ));
             }
         }
         Ok(())
@@ -162,7 +176,12 @@ pub struct Simulation {
 impl Simulation {
     /// Start a simulation; validates parameters and state, builds the neighbour list and
     /// evaluates the initial forces (without advancing tangential histories).
-    pub fn new(cell: Cell, mut grains: Grains, params: MdParams, target: StressTarget) -> Result<Self, MdError> {
+    pub fn new(
+        cell: Cell,
+        mut grains: Grains,
+        params: MdParams,
+        target: StressTarget,
+    ) -> Result<Self, MdError> {
         params.validate()?;
         target.validate()?;
         grains.check_consistent().map_err(MdError::InvalidState)?;
@@ -236,7 +255,10 @@ impl Simulation {
     pub fn from_state(state: SimulationState) -> Result<Self, MdError> {
         state.params.validate()?;
         state.target.validate()?;
-        state.grains.check_consistent().map_err(MdError::InvalidState)?;
+        state
+            .grains
+            .check_consistent()
+            .map_err(MdError::InvalidState)?;
         let n = state.grains.len();
         let np = state.pairs.len();
         if state.forces.len() != n
@@ -245,12 +267,20 @@ impl Simulation {
             || state.histories.len() != np
             || state.outputs.len() != np
         {
-            return Err(MdError::InvalidState("saved arrays have inconsistent lengths".into()));
+            return Err(MdError::InvalidState(
+                "saved arrays have inconsistent lengths".into(),
+            ));
         }
         let mut sim = Self::from_parts(state)?;
-        sim.nlist.build(&sim.s.reference_cell, &sim.s.reference_positions, &sim.s.grains.radii);
+        sim.nlist.build(
+            &sim.s.reference_cell,
+            &sim.s.reference_positions,
+            &sim.s.grains.radii,
+        );
         if sim.nlist.pairs() != sim.s.pairs.as_slice() {
-            return Err(MdError::InvalidState("saved neighbour list does not match its reference positions".into()));
+            return Err(MdError::InvalidState(
+                "saved neighbour list does not match its reference positions".into(),
+            ));
         }
         Ok(sim)
     }
@@ -384,8 +414,16 @@ impl Simulation {
 
     /// Set all velocities and spins to zero (and the cell strain rate on controlled axes).
     pub fn freeze(&mut self) {
-        self.s.grains.velocities.iter_mut().for_each(|v| *v = DVec3::ZERO);
-        self.s.grains.spins.iter_mut().for_each(|v| *v = DVec3::ZERO);
+        self.s
+            .grains
+            .velocities
+            .iter_mut()
+            .for_each(|v| *v = DVec3::ZERO);
+        self.s
+            .grains
+            .spins
+            .iter_mut()
+            .for_each(|v| *v = DVec3::ZERO);
         for a in 0..3 {
             if self.s.target.controlled[a] {
                 self.s.strain_rate[a] = 0.0;
@@ -425,7 +463,12 @@ impl Simulation {
 
     fn strain_rate_cap(&self) -> f64 {
         let p = self.s.target.pressure_scale;
-        granpack_core::strain_rate_for_inertia(self.s.params.max_inertia, self.mean_mass, self.mean_diameter, p)
+        granpack_core::strain_rate_for_inertia(
+            self.s.params.max_inertia,
+            self.mean_mass,
+            self.mean_diameter,
+            p,
+        )
     }
 
     fn cell_mass(&self, axis: usize) -> f64 {
@@ -439,7 +482,8 @@ impl Simulation {
             if self.s.target.controlled[a] {
                 let sigma = self.s.stress.col(a)[a];
                 let f = (self.s.target.stress[a] - sigma) * self.s.cell.face_area(a);
-                acc[a] = f / self.cell_mass(a) - self.s.params.cell_damping * self.s.strain_rate[a] / t_ref;
+                acc[a] = f / self.cell_mass(a)
+                    - self.s.params.cell_damping * self.s.strain_rate[a] / t_ref;
             }
         }
         acc
@@ -484,7 +528,10 @@ impl Simulation {
         }
         self.s.cell = new_cell;
         self.s.time += dt;
-        if self.nlist.needs_rebuild(&self.s.cell, &self.s.grains.positions) {
+        if self
+            .nlist
+            .needs_rebuild(&self.s.cell, &self.s.grains.positions)
+        {
             self.rebuild_neighbors();
         }
         self.compute_forces(dt);
@@ -510,12 +557,19 @@ impl Simulation {
 
     fn instability(&self) -> Option<StopReason> {
         let st = &self.s.stress;
-        if !(st.x_axis.is_finite() && st.y_axis.is_finite() && st.z_axis.is_finite()) || !self.s.cell.lengths.is_finite() {
-            return Some(StopReason::Instability { detail: "non-finite stress or cell (NaN)".into() });
+        if !(st.x_axis.is_finite() && st.y_axis.is_finite() && st.z_axis.is_finite())
+            || !self.s.cell.lengths.is_finite()
+        {
+            return Some(StopReason::Instability {
+                detail: "non-finite stress or cell (NaN)".into(),
+            });
         }
         if self.s.max_overlap > 0.05 {
             return Some(StopReason::Instability {
-                detail: format!("overlap {:.3} of a diameter exceeds 0.05", self.s.max_overlap),
+                detail: format!(
+                    "overlap {:.3} of a diameter exceeds 0.05",
+                    self.s.max_overlap
+                ),
             });
         }
         None
@@ -525,7 +579,10 @@ impl Simulation {
         let ke = self.s.grains.kinetic_energy();
         if !ke.is_finite() || ke > self.s.runaway_energy {
             return Some(StopReason::Instability {
-                detail: format!("runaway kinetic energy {ke:.3e} J > {:.3e} J", self.s.runaway_energy),
+                detail: format!(
+                    "runaway kinetic energy {ke:.3e} J > {:.3e} J",
+                    self.s.runaway_energy
+                ),
             });
         }
         None
@@ -548,7 +605,11 @@ impl Simulation {
 
     /// Run until the four equilibrium criteria hold, the budget of `max_steps` is spent, or an
     /// instability stops the run. `progress` is called at every equilibrium check.
-    pub fn run_to_equilibrium(&mut self, max_steps: u64, progress: &mut dyn FnMut(&Simulation, &Residuals)) -> StopReason {
+    pub fn run_to_equilibrium(
+        &mut self,
+        max_steps: u64,
+        progress: &mut dyn FnMut(&Simulation, &Residuals),
+    ) -> StopReason {
         let tol = self.s.params.tolerances;
         let interval = self.s.params.check_interval;
         let mut done = 0u64;
@@ -558,7 +619,11 @@ impl Simulation {
             match r.worst(&tol) {
                 None => return StopReason::Equilibrium,
                 Some((criterion, value, tolerance)) if done >= max_steps => {
-                    return StopReason::StepBudget { criterion, value, tolerance };
+                    return StopReason::StepBudget {
+                        criterion,
+                        value,
+                        tolerance,
+                    };
                 }
                 _ => {}
             }
@@ -684,7 +749,8 @@ impl Simulation {
     }
 
     fn rebuild_neighbors(&mut self) {
-        self.nlist.build(&self.s.cell, &self.s.grains.positions, &self.s.grains.radii);
+        self.nlist
+            .build(&self.s.cell, &self.s.grains.positions, &self.s.grains.radii);
         let new_pairs = self.nlist.pairs();
         // Merge the histories of pairs present in both lists (both sorted by (i, j)).
         let mut new_hist = vec![ContactHistory::default(); new_pairs.len()];
@@ -706,7 +772,9 @@ impl Simulation {
         self.s.pairs.extend_from_slice(new_pairs);
         self.s.histories = new_hist;
         self.s.outputs = new_out;
-        self.s.reference_positions.clone_from(&self.s.grains.positions);
+        self.s
+            .reference_positions
+            .clone_from(&self.s.grains.positions);
         self.s.reference_cell = self.s.cell;
     }
 
@@ -769,7 +837,13 @@ impl Simulation {
                 .with_min_len(256)
                 .for_each(|((p, h), o)| eval(p, h, o));
         } else {
-            for ((p, h), o) in self.s.pairs.iter().zip(self.s.histories.iter_mut()).zip(self.s.outputs.iter_mut()) {
+            for ((p, h), o) in self
+                .s
+                .pairs
+                .iter()
+                .zip(self.s.histories.iter_mut())
+                .zip(self.s.outputs.iter_mut())
+            {
                 eval(p, h, o);
             }
         }

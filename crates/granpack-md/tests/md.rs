@@ -22,7 +22,13 @@ fn rsa(n: usize, phi: f64, seed: u64) -> (Cell, Vec<DVec3>) {
 }
 
 /// A simple cubic lattice of `k³` grains compressed so that neighbours overlap by `h`.
-fn overlapping_lattice(k: usize, h: f64, material: &Material, seed: u64, speed: f64) -> (Cell, Grains) {
+fn overlapping_lattice(
+    k: usize,
+    h: f64,
+    material: &Material,
+    seed: u64,
+    speed: f64,
+) -> (Cell, Grains) {
     let spacing = A - h;
     let cell = Cell::cubic(spacing * k as f64);
     let mut rng = Rng::new(seed);
@@ -30,8 +36,16 @@ fn overlapping_lattice(k: usize, h: f64, material: &Material, seed: u64, speed: 
     for x in 0..k {
         for y in 0..k {
             for z in 0..k {
-                let jitter = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * (0.2 * h);
-                pos.push(DVec3::new(x as f64, y as f64, z as f64) * spacing + DVec3::splat(0.5 * spacing) + jitter);
+                let jitter = DVec3::new(
+                    rng.uniform() - 0.5,
+                    rng.uniform() - 0.5,
+                    rng.uniform() - 0.5,
+                ) * (0.2 * h);
+                pos.push(
+                    DVec3::new(x as f64, y as f64, z as f64) * spacing
+                        + DVec3::splat(0.5 * spacing)
+                        + jitter,
+                );
             }
         }
     }
@@ -47,13 +61,20 @@ fn overlapping_lattice(k: usize, h: f64, material: &Material, seed: u64, speed: 
 /// changes since the lattice stiffness bounds K_N).
 fn energy_drift(dt_factor: f64, material: Material) -> f64 {
     let (cell, g) = overlapping_lattice(5, 2e-7, &material, 3, 0.05);
-    let params = MdParams { material, time_step_factor: dt_factor, stiff_force_factor: 400.0, ..MdParams::default() };
+    let params = MdParams {
+        material,
+        time_step_factor: dt_factor,
+        stiff_force_factor: 400.0,
+        ..MdParams::default()
+    };
     let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
     let e0 = sim.total_energy();
     let t_end = 2e-4;
     let mut max_dev: f64 = 0.0;
     while sim.time() < t_end {
-        if let Some(r) = sim.step() { panic!("{r:?} at t={}", sim.time()); }
+        if let Some(r) = sim.step() {
+            panic!("{r:?} at t={}", sim.time());
+        }
         max_dev = max_dev.max((sim.total_energy() - e0).abs());
     }
     max_dev / e0
@@ -61,30 +82,59 @@ fn energy_drift(dt_factor: f64, material: Material) -> f64 {
 
 #[test]
 fn energy_is_conserved_and_drift_scales_as_dt_squared() {
-    let m = Material { friction: 0.0, damping_ratio: 0.0, ..Material::default() };
+    let m = Material {
+        friction: 0.0,
+        damping_ratio: 0.0,
+        ..Material::default()
+    };
     let d1 = energy_drift(0.1, m);
     let d2 = energy_drift(0.05, m);
-    println!("frictionless: max relative energy deviation {d1:.3e} (c=0.1), {d2:.3e} (c=0.05), ratio {:.2}", d1 / d2);
+    println!(
+        "frictionless: max relative energy deviation {d1:.3e} (c=0.1), {d2:.3e} (c=0.05), ratio {:.2}",
+        d1 / d2
+    );
     assert!(d1 < 1e-3, "drift {d1}");
     let ratio = d1 / d2;
-    assert!(ratio > 3.0 && ratio < 5.5, "Verlet energy error should scale as dt^2: ratio {ratio}");
+    assert!(
+        ratio > 3.0 && ratio < 5.5,
+        "Verlet energy error should scale as dt^2: ratio {ratio}"
+    );
     // Frictional, never sliding: the energy-consistent law may dissipate (the Elata–Berryman
     // rescale removes stored tangential energy on unloading, and opening contacts drop theirs)
     // but must never create energy beyond the integrator's own error.
-    let mf = Material { friction: 1e3, damping_ratio: 0.0, ..Material::default() };
+    let mf = Material {
+        friction: 1e3,
+        damping_ratio: 0.0,
+        ..Material::default()
+    };
     let (rise, fall) = energy_excursion(0.05, mf, granpack_md::TangentialUpdate::EnergyConsistent);
     println!("frictional, energy-consistent: max rise {rise:.3e}, max fall {fall:.3e} (relative)");
-    assert!(rise < 2.0 * d2, "energy created: {rise} vs Verlet error {d2}");
+    assert!(
+        rise < 2.0 * d2,
+        "energy created: {rise} vs Verlet error {d2}"
+    );
     let (rise_p, fall_p) = energy_excursion(0.05, mf, granpack_md::TangentialUpdate::Plain);
     println!("frictional, plain Mindlin: max rise {rise_p:.3e}, max fall {fall_p:.3e} (relative)");
-    assert!(rise_p > 1e-3, "plain Mindlin is expected to create energy in this scene: {rise_p}");
+    assert!(
+        rise_p > 1e-3,
+        "plain Mindlin is expected to create energy in this scene: {rise_p}"
+    );
 }
 
 /// Largest relative rise and fall of the total energy over the run.
-fn energy_excursion(dt_factor: f64, material: Material, law: granpack_md::TangentialUpdate) -> (f64, f64) {
+fn energy_excursion(
+    dt_factor: f64,
+    material: Material,
+    law: granpack_md::TangentialUpdate,
+) -> (f64, f64) {
     let (cell, g) = overlapping_lattice(5, 2e-7, &material, 3, 0.05);
-    let params =
-        MdParams { material, tangential: law, time_step_factor: dt_factor, stiff_force_factor: 400.0, ..MdParams::default() };
+    let params = MdParams {
+        material,
+        tangential: law,
+        time_step_factor: dt_factor,
+        stiff_force_factor: 400.0,
+        ..MdParams::default()
+    };
     let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
     let e0 = sim.total_energy();
     let (mut rise, mut fall): (f64, f64) = (0.0, 0.0);
@@ -101,9 +151,15 @@ fn energy_excursion(dt_factor: f64, material: Material, law: granpack_md::Tangen
 
 #[test]
 fn damping_dissipates_energy() {
-    let m = Material { friction: 0.3, ..Material::default() };
+    let m = Material {
+        friction: 0.3,
+        ..Material::default()
+    };
     let (cell, g) = overlapping_lattice(4, 1e-7, &m, 5, 0.05);
-    let params = MdParams { material: m, ..MdParams::default() };
+    let params = MdParams {
+        material: m,
+        ..MdParams::default()
+    };
     let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
     let e0 = sim.total_energy();
     let mut last = e0;
@@ -119,10 +175,17 @@ fn damping_dissipates_energy() {
 }
 
 fn compress(target: StressTarget, n: usize, seed: u64, friction: f64) -> Simulation {
-    let material = Material { friction, ..Material::default() };
+    let material = Material {
+        friction,
+        ..Material::default()
+    };
     let (cell, pos) = rsa(n, 0.3, seed);
     let g = Grains::at_rest(pos, vec![0.5 * A; n], &material);
-    let params = MdParams { material, max_inertia: 3e-3, ..MdParams::default() };
+    let params = MdParams {
+        material,
+        max_inertia: 3e-3,
+        ..MdParams::default()
+    };
     let mut sim = Simulation::new(cell, g, params, target).unwrap();
     let stop = sim.run_to_equilibrium(3_000_000, &mut |_, _| {});
     assert_eq!(stop, StopReason::Equilibrium, "{}", stop.describe());
@@ -135,10 +198,17 @@ fn frictionless_gas_reaches_isotropic_equilibrium() {
     let sim = compress(StressTarget::isotropic(p), 150, 1, 0.0);
     let s = sim.stress();
     for a in 0..3 {
-        assert!((s.col(a)[a] - p).abs() < 1e-4 * p, "axis {a}: {}", s.col(a)[a]);
+        assert!(
+            (s.col(a)[a] - p).abs() < 1e-4 * p,
+            "axis {a}: {}",
+            s.col(a)[a]
+        );
     }
     let phi = sim.packing_fraction();
-    println!("frictionless N=150: phi = {phi:.4}, steps = {}", sim.steps());
+    println!(
+        "frictionless N=150: phi = {phi:.4}, steps = {}",
+        sim.steps()
+    );
     assert!(phi > 0.60 && phi < 0.67, "phi {phi}");
 }
 
@@ -149,7 +219,12 @@ fn per_axis_targets_give_requested_anisotropic_stress() {
     let sim = compress(StressTarget::per_axis(t), 150, 2, 0.3);
     let s = sim.stress();
     for a in 0..3 {
-        assert!((s.col(a)[a] - t[a]).abs() < 1e-4 * 1.25e4, "axis {a}: {} vs {}", s.col(a)[a], t[a]);
+        assert!(
+            (s.col(a)[a] - t[a]).abs() < 1e-4 * 1.25e4,
+            "axis {a}: {} vs {}",
+            s.col(a)[a],
+            t[a]
+        );
     }
     // The cell is shorter along the most compressed axis.
     assert!(sim.cell().lengths.z < sim.cell().lengths.x);
@@ -159,8 +234,15 @@ fn per_axis_targets_give_requested_anisotropic_stress() {
 fn parallel_forces_equal_serial_bit_for_bit() {
     let m = Material::default();
     let (cell, g) = overlapping_lattice(8, 2e-5, &m, 9, 0.01);
-    let serial = MdParams { material: m, parallel_threshold: usize::MAX, ..MdParams::default() };
-    let parallel = MdParams { parallel_threshold: 0, ..serial };
+    let serial = MdParams {
+        material: m,
+        parallel_threshold: usize::MAX,
+        ..MdParams::default()
+    };
+    let parallel = MdParams {
+        parallel_threshold: 0,
+        ..serial
+    };
     let mut a = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
     let mut b = Simulation::new(cell, g, parallel, StressTarget::isotropic(2e4)).unwrap();
     a.run_steps(300);
@@ -171,9 +253,17 @@ fn parallel_forces_equal_serial_bit_for_bit() {
 
 #[test]
 fn too_large_time_step_stops_as_instability() {
-    let m = Material { damping_ratio: 0.0, ..Material::default() };
+    let m = Material {
+        damping_ratio: 0.0,
+        ..Material::default()
+    };
     let (cell, g) = overlapping_lattice(4, 2e-5, &m, 4, 0.01);
-    let params = MdParams { material: m, time_step_factor: 1.9, stiff_force_factor: 1.0, ..MdParams::default() };
+    let params = MdParams {
+        material: m,
+        time_step_factor: 1.9,
+        stiff_force_factor: 1.0,
+        ..MdParams::default()
+    };
     let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
     let stop = sim.run_steps(100_000);
     assert!(matches!(stop, StopReason::Instability { .. }), "{stop:?}");
@@ -183,9 +273,13 @@ fn too_large_time_step_stops_as_instability() {
 fn bad_parameters_are_refused_with_the_field_name() {
     let m = Material::default();
     let (cell, g) = overlapping_lattice(3, 1e-5, &m, 1, 0.0);
-    let bad = MdParams { time_step_factor: -1.0, ..MdParams::default() };
+    let bad = MdParams {
+        time_step_factor: -1.0,
+        ..MdParams::default()
+    };
     let e = Simulation::new(cell, g.clone(), bad, StressTarget::isotropic(1e4)).unwrap_err();
     assert!(e.to_string().contains("time_step_factor"), "{e}");
-    let e = Simulation::new(cell, g, MdParams::default(), StressTarget::isotropic(-1.0)).unwrap_err();
+    let e =
+        Simulation::new(cell, g, MdParams::default(), StressTarget::isotropic(-1.0)).unwrap_err();
     assert!(e.to_string().contains("pressure"), "{e}");
 }

@@ -2,7 +2,7 @@
 //! quasi-static (I ≤ 10⁻⁴), μ = 0.3, one equilibrium state recorded per pressure.
 
 use crate::elastic::{ModuliRecord, moduli, options_for};
-use crate::{AssemblyParams, Protocol, ProtocolError, Progress, Record, equilibrate, make_record};
+use crate::{AssemblyParams, Progress, Protocol, ProtocolError, Record, equilibrate, make_record};
 use granpack_core::{ParamError, check_range};
 use granpack_md::{Simulation, StressTarget};
 use serde::{Deserialize, Serialize};
@@ -41,7 +41,14 @@ pub struct CycleParams {
 
 impl Default for CycleParams {
     fn default() -> Self {
-        Self { p_min: 1e4, p_max: 1e8, steps_per_decade: 2, max_inertia: 1e-4, max_steps: 20_000_000, moduli: ModuliWhen::Ascending }
+        Self {
+            p_min: 1e4,
+            p_max: 1e8,
+            steps_per_decade: 2,
+            max_inertia: 1e-4,
+            max_steps: 20_000_000,
+            moduli: ModuliWhen::Ascending,
+        }
     }
 }
 
@@ -51,7 +58,11 @@ impl CycleParams {
         check_range("p_min", self.p_min, 1e-3, 1e12)?;
         check_range("p_max", self.p_max, self.p_min, 1e12)?;
         if self.steps_per_decade == 0 || self.steps_per_decade > 100 {
-            return Err(ParamError::new("steps_per_decade", self.steps_per_decade, "[1, 100]"));
+            return Err(ParamError::new(
+                "steps_per_decade",
+                self.steps_per_decade,
+                "[1, 100]",
+            ));
         }
         check_range("max_inertia", self.max_inertia, 1e-9, 1.0)?;
         if self.max_steps == 0 {
@@ -114,7 +125,12 @@ pub fn run_cycle(
     params.validate()?;
     let schedule = params.schedule();
     if start_index >= schedule.len() {
-        return Err(ParamError::new("start_index", start_index, format!("[0, {}]", schedule.len() - 1)).into());
+        return Err(ParamError::new(
+            "start_index",
+            start_index,
+            format!("[0, {}]", schedule.len() - 1),
+        )
+        .into());
     }
     let mut md = *sim.params();
     md.max_inertia = params.max_inertia;
@@ -122,12 +138,26 @@ pub fn run_cycle(
     let mut out = Vec::new();
     for (index, &(pressure, branch)) in schedule.iter().enumerate().skip(start_index) {
         let start = Instant::now();
-        let steps = if index == start_index && (sim.target().pressure_scale - pressure).abs() <= 1e-9 * pressure {
+        let steps = if index == start_index
+            && (sim.target().pressure_scale - pressure).abs() <= 1e-9 * pressure
+        {
             // The starting state: check it is (still) in equilibrium under the cycle's settings.
-            equilibrate(sim, &format!("{protocol}: state {index} at {pressure:.3e} Pa"), params.max_steps, progress)?.0
+            equilibrate(
+                sim,
+                &format!("{protocol}: state {index} at {pressure:.3e} Pa"),
+                params.max_steps,
+                progress,
+            )?
+            .0
         } else {
             sim.set_target(StressTarget::isotropic(pressure))?;
-            equilibrate(sim, &format!("{protocol}: state {index} at {pressure:.3e} Pa"), params.max_steps, progress)?.0
+            equilibrate(
+                sim,
+                &format!("{protocol}: state {index} at {pressure:.3e} Pa"),
+                params.max_steps,
+                progress,
+            )?
+            .0
         };
         let wall = start.elapsed().as_secs_f64();
         let record = make_record(protocol, assembly, sim, frictional_rule, steps, steps, wall);
@@ -137,14 +167,24 @@ pub fn run_cycle(
             ModuliWhen::Always => true,
         };
         let (moduli, moduli_error) = if want {
-            match moduli(sim, &record.measurements, &options_for(sim, frictional_rule)) {
+            match moduli(
+                sim,
+                &record.measurements,
+                &options_for(sim, frictional_rule),
+            ) {
                 Ok(m) => (Some(m), None),
                 Err(e) => (None, Some(e.to_string())),
             }
         } else {
             (None, None)
         };
-        let rec = CycleRecord { index, branch, record, moduli, moduli_error };
+        let rec = CycleRecord {
+            index,
+            branch,
+            record,
+            moduli,
+            moduli_error,
+        };
         on_state(sim, &rec)?;
         out.push(rec);
     }
@@ -169,7 +209,10 @@ mod tests {
 
     #[test]
     fn bad_cycle_params_name_the_field() {
-        let p = CycleParams { p_max: 1.0, ..CycleParams::default() };
+        let p = CycleParams {
+            p_max: 1.0,
+            ..CycleParams::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "p_max");
     }
 }

@@ -52,12 +52,21 @@ pub fn network(sim: &Simulation) -> Network {
             shift: c.shift,
             normal: c.normal,
             normal_stiffness: c.normal_stiffness,
-            tangential_stiffness: if sim.params().material.friction > 0.0 { c.tangential_stiffness } else { 0.0 },
+            tangential_stiffness: if sim.params().material.friction > 0.0 {
+                c.tangential_stiffness
+            } else {
+                0.0
+            },
             normal_force: c.normal_force,
             tangential_force: c.tangential_force,
         })
         .collect();
-    Network { cell_lengths: sim.cell().lengths, positions: g.positions.clone(), radii: g.radii.clone(), contacts }
+    Network {
+        cell_lengths: sim.cell().lengths,
+        positions: g.positions.clone(),
+        radii: g.radii.clone(),
+        contacts,
+    }
 }
 
 /// Options matching a state's measurements: the same force threshold and rattler rule.
@@ -72,13 +81,21 @@ pub fn options_for(sim: &Simulation, frictional_rule: bool) -> ModuliOptions {
 
 fn spread(v: [f64; 3]) -> f64 {
     let mean = (v[0] + v[1] + v[2]) / 3.0;
-    let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)));
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        });
     (hi - lo) / mean
 }
 
 /// Moduli of a state with the given solver options, plus the affine and paper estimates
 /// computed from the state's measurements `m`.
-pub fn moduli(sim: &Simulation, m: &Measurements, options: &ModuliOptions) -> Result<ModuliRecord, ModuliError> {
+pub fn moduli(
+    sim: &Simulation,
+    m: &Measurements,
+    options: &ModuliOptions,
+) -> Result<ModuliRecord, ModuliError> {
     let net = network(sim);
     let r = granpack_moduli::compute(&net, options)?;
     let affine = granpack_moduli::affine_moduli(&net, options);

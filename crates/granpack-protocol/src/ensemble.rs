@@ -2,7 +2,9 @@
 //! seed stream), and the paper's mean ± r.m.s. over samples.
 
 use crate::cycle::{CycleParams, CycleRecord, run_cycle};
-use crate::{Assembled, AssemblyParams, Progress, Protocol, ProtocolError, Record, assemble, vibrate};
+use crate::{
+    Assembled, AssemblyParams, Progress, Protocol, ProtocolError, Record, assemble, vibrate,
+};
 use granpack_core::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -55,7 +57,16 @@ fn cycle_of(
 ) -> Result<Vec<CycleRecord>, ProtocolError> {
     match cycle {
         None => Ok(Vec::new()),
-        Some(c) => run_cycle(&mut a.sim, protocol, params, a.frictional_rule, c, 0, progress, &mut |_, _| Ok(())),
+        Some(c) => run_cycle(
+            &mut a.sim,
+            protocol,
+            params,
+            a.frictional_rule,
+            c,
+            0,
+            progress,
+            &mut |_, _| Ok(()),
+        ),
     }
 }
 
@@ -76,7 +87,13 @@ pub fn run_ensemble(
     let mut jobs: Vec<(usize, Vec<Protocol>)> = Vec::new();
     for k in 0..params.samples {
         if want(Protocol::A) || want(Protocol::C) {
-            jobs.push((k, [Protocol::A, Protocol::C].into_iter().filter(|p| want(*p)).collect()));
+            jobs.push((
+                k,
+                [Protocol::A, Protocol::C]
+                    .into_iter()
+                    .filter(|p| want(*p))
+                    .collect(),
+            ));
         }
         for p in [Protocol::B, Protocol::D] {
             if want(p) {
@@ -94,24 +111,50 @@ pub fn run_ensemble(
             let mut out = Vec::new();
             let first = chain[0];
             let label = format!("{first}#{k}");
-            let mut report = |p: &Progress| progress(&JobProgress { job: &label, progress: p });
-            let base_protocol = if first == Protocol::C { Protocol::A } else { first };
+            let mut report = |p: &Progress| {
+                progress(&JobProgress {
+                    job: &label,
+                    progress: p,
+                })
+            };
+            let base_protocol = if first == Protocol::C {
+                Protocol::A
+            } else {
+                first
+            };
             let mut a = assemble(base_protocol, &ap, &mut report)?;
             let a_state = a.sim.clone();
             if chain.contains(&base_protocol) {
                 let assembly = a.record.clone();
                 let cycle = cycle_of(&mut a, base_protocol, &ap, &params.cycle, &mut report)?;
-                out.push(SampleResult { protocol: base_protocol, sample: *k, seed, assembly, cycle });
+                out.push(SampleResult {
+                    protocol: base_protocol,
+                    sample: *k,
+                    seed,
+                    assembly,
+                    cycle,
+                });
             }
             if chain.contains(&Protocol::C) {
                 let label_c = format!("C#{k}");
-                let mut report_c = |p: &Progress| progress(&JobProgress { job: &label_c, progress: p });
+                let mut report_c = |p: &Progress| {
+                    progress(&JobProgress {
+                        job: &label_c,
+                        progress: p,
+                    })
+                };
                 let mut rng = Rng::stream(seed, Protocol::C as u64);
                 let mut c = vibrate(&a_state, &ap, &mut rng, &mut report_c)?;
                 c.record.total_steps += a.record.total_steps;
                 let assembly = c.record.clone();
                 let cycle = cycle_of(&mut c, Protocol::C, &ap, &params.cycle, &mut report_c)?;
-                out.push(SampleResult { protocol: Protocol::C, sample: *k, seed, assembly, cycle });
+                out.push(SampleResult {
+                    protocol: Protocol::C,
+                    sample: *k,
+                    seed,
+                    assembly,
+                    cycle,
+                });
             }
             Ok(out)
         })

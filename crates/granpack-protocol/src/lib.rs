@@ -149,7 +149,12 @@ impl AssemblyParams {
             GasMethod::Growth => 0.70,
             GasMethod::RandomSequentialAddition => 0.35,
         };
-        check_range("gas_packing_fraction", self.gas_packing_fraction, 1e-3, max_gas)?;
+        check_range(
+            "gas_packing_fraction",
+            self.gas_packing_fraction,
+            1e-3,
+            max_gas,
+        )?;
         check_range("friction", self.friction, 0.0, 10.0)?;
         check_range("lubricated_friction", self.lubricated_friction, 0.0, 10.0)?;
         check_range("assembly_inertia", self.assembly_inertia, 1e-7, 1.0)?;
@@ -267,7 +272,12 @@ pub fn gas(params: &AssemblyParams, rng: &mut Rng) -> Result<(Cell, Grains), Pro
 
 /// Random sequential addition of `n` grains of diameter `a` in a cubic cell at packing
 /// fraction `phi` (use only for φ ≲ 0.35; linked cells make it O(N)).
-pub fn random_sequential_addition(n: usize, a: f64, phi: f64, rng: &mut Rng) -> Result<(Cell, Vec<DVec3>), ProtocolError> {
+pub fn random_sequential_addition(
+    n: usize,
+    a: f64,
+    phi: f64,
+    rng: &mut Rng,
+) -> Result<(Cell, Vec<DVec3>), ProtocolError> {
     let edge = (n as f64 * std::f64::consts::PI / 6.0 * a * a * a / phi).cbrt();
     let cell = Cell::cubic(edge);
     let bins = ((edge / a).floor() as usize).max(1);
@@ -308,7 +318,11 @@ pub fn random_sequential_addition(n: usize, a: f64, phi: f64, rng: &mut Rng) -> 
             }
         }
         if free {
-            let idx = if bins >= 3 { (bx * bins + by) * bins + bz } else { 0 };
+            let idx = if bins >= 3 {
+                (bx * bins + by) * bins + bz
+            } else {
+                0
+            };
             grid[idx].push(pos.len() as u32);
             pos.push(p);
         }
@@ -338,7 +352,10 @@ pub fn equilibrate(
     });
     match stop {
         StopReason::Equilibrium => Ok((sim.steps() - s0, start.elapsed().as_secs_f64())),
-        reason => Err(ProtocolError::NoEquilibrium { stage: stage.to_string(), reason }),
+        reason => Err(ProtocolError::NoEquilibrium {
+            stage: stage.to_string(),
+            reason,
+        }),
     }
 }
 
@@ -379,8 +396,21 @@ pub fn assemble(
         total += s;
     }
     let frictional_rule = mu0 > 0.0;
-    let record = make_record(protocol, params, &sim, frictional_rule, steps, total, start.elapsed().as_secs_f64());
-    Ok(Assembled { sim, record, frictional_rule, rng })
+    let record = make_record(
+        protocol,
+        params,
+        &sim,
+        frictional_rule,
+        steps,
+        total,
+        start.elapsed().as_secs_f64(),
+    );
+    Ok(Assembled {
+        sim,
+        record,
+        frictional_rule,
+        rng,
+    })
 }
 
 /// Protocol C from an equilibrated A state: scale coordinates and cell by λ
@@ -407,16 +437,46 @@ pub fn vibrate(
     let positions: Vec<DVec3> = g.positions.iter().map(|p| cell.wrap(*p * lambda)).collect();
     let kt = granpack_ed::reference_kt(&g.radii, &g.masses);
     let velocities = granpack_ed::maxwellian(&g.masses, kt, rng);
-    let mixed = granpack_ed::mix(&cell, &positions, &g.radii, &g.masses, &velocities, params.mixing_collisions)
-        .map_err(|e| ProtocolError::Gas(format!("event-driven mixing: {e}")))?;
+    let mixed = granpack_ed::mix(
+        &cell,
+        &positions,
+        &g.radii,
+        &g.masses,
+        &velocities,
+        params.mixing_collisions,
+    )
+    .map_err(|e| ProtocolError::Gas(format!("event-driven mixing: {e}")))?;
     let grains = Grains::at_rest(mixed.positions, g.radii.clone(), &params.md.material);
     let mut md = params.md;
     md.material.friction = params.friction;
     md.max_inertia = params.assembly_inertia;
-    let mut sim = Simulation::new(mixed.cell, grains, md, StressTarget::isotropic(params.pressure))?;
-    let (steps, _) = equilibrate(&mut sim, "C: dissipative compression, mu=0.3", params.max_steps, progress)?;
-    let record = make_record(Protocol::C, params, &sim, true, steps, steps, start.elapsed().as_secs_f64());
-    Ok(Assembled { sim, record, frictional_rule: true, rng: rng.clone() })
+    let mut sim = Simulation::new(
+        mixed.cell,
+        grains,
+        md,
+        StressTarget::isotropic(params.pressure),
+    )?;
+    let (steps, _) = equilibrate(
+        &mut sim,
+        "C: dissipative compression, mu=0.3",
+        params.max_steps,
+        progress,
+    )?;
+    let record = make_record(
+        Protocol::C,
+        params,
+        &sim,
+        true,
+        steps,
+        steps,
+        start.elapsed().as_secs_f64(),
+    );
+    Ok(Assembled {
+        sim,
+        record,
+        frictional_rule: true,
+        rng: rng.clone(),
+    })
 }
 
 /// Build the record of an equilibrium state.
@@ -475,9 +535,15 @@ mod tests {
 
     #[test]
     fn bad_params_are_refused() {
-        let p = AssemblyParams { grains: 1, ..AssemblyParams::default() };
+        let p = AssemblyParams {
+            grains: 1,
+            ..AssemblyParams::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "grains");
-        let p = AssemblyParams { pressure: f64::NAN, ..AssemblyParams::default() };
+        let p = AssemblyParams {
+            pressure: f64::NAN,
+            ..AssemblyParams::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "pressure");
     }
 }

@@ -61,14 +61,24 @@ pub fn measure(sim: &Simulation, frictional_rule: bool) -> Measurements {
     let min_contacts = if frictional_rule { 2 } else { 4 };
     let contacts = sim.contacts();
     let n = sim.grains().len();
-    let carrying: Vec<_> = contacts.iter().filter(|c| c.normal_force > threshold).collect();
+    let carrying: Vec<_> = contacts
+        .iter()
+        .filter(|c| c.normal_force > threshold)
+        .collect();
     let pairs: Vec<(usize, usize)> = carrying.iter().map(|c| (c.i, c.j)).collect();
     let rattler = granpack_core::rattlers(n, &pairs, min_contacts);
-    let backbone: Vec<_> = carrying.iter().filter(|c| !rattler[c.i] && !rattler[c.j]).collect();
+    let backbone: Vec<_> = carrying
+        .iter()
+        .filter(|c| !rattler[c.i] && !rattler[c.j])
+        .collect();
     let n_rattlers = rattler.iter().filter(|&&r| r).count();
     let n_star = n - n_rattlers;
     let nc = backbone.len();
-    let z_star = if n_star > 0 { 2.0 * nc as f64 / n_star as f64 } else { 0.0 };
+    let z_star = if n_star > 0 {
+        2.0 * nc as f64 / n_star as f64
+    } else {
+        0.0
+    };
     let f0 = n_rattlers as f64 / n as f64;
     let z = z_star * (1.0 - f0);
     let s = sim.stress();
@@ -79,7 +89,14 @@ pub fn measure(sim: &Simulation, frictional_rule: bool) -> Measurements {
     let mu = material.friction;
     let count = nc.max(1) as f64;
     let mean_f = backbone.iter().map(|c| c.normal_force).sum::<f64>() / count;
-    let moment = |alpha: f64| backbone.iter().map(|c| c.normal_force.powf(alpha)).sum::<f64>() / count / mean_f.powf(alpha);
+    let moment = |alpha: f64| {
+        backbone
+            .iter()
+            .map(|c| c.normal_force.powf(alpha))
+            .sum::<f64>()
+            / count
+            / mean_f.powf(alpha)
+    };
     let tilde = backbone
         .iter()
         .map(|c| {
@@ -93,7 +110,9 @@ pub fn measure(sim: &Simulation, frictional_rule: bool) -> Measurements {
     let (mut sliding, mut mob_sum) = (0usize, 0.0);
     if mu > 0.0 {
         for c in &backbone {
-            let m = (c.tangential_force.length() / (mu * c.elastic_normal_force.max(f64::MIN_POSITIVE))).min(1.0);
+            let m = (c.tangential_force.length()
+                / (mu * c.elastic_normal_force.max(f64::MIN_POSITIVE)))
+            .min(1.0);
             mob_sum += m;
             if m > 0.98 {
                 sliding += 1;
