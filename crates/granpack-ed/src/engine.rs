@@ -76,8 +76,9 @@ pub enum Halt {
 /// collision counter that invalidates stale predictions lazily. Radii may grow linearly in time
 /// (Lubachevsky–Stillinger): radius `R_i s(t)` with `s(t) = s_ref + ṡ (t − t_ref) ≤ 1`.
 ///
-/// The event loop does not allocate, except when a neighbour list outgrows its capacity (the
-/// capacity then doubles, a bounded number of times).
+/// The event loop does not allocate, except in two cold paths: when a neighbour list outgrows
+/// its capacity (the capacity then doubles, a bounded number of times) and when more than 128
+/// grains lie within the cutoff of one grain (extreme size ratios).
 #[derive(Debug, Clone)]
 pub struct Collider {
     cell: Cell,

@@ -30,10 +30,18 @@
 //!   velocity becomes `u' = 2σ' − u` (plain reflection `u' = −u` without growth); momentum is
 //!   conserved exactly, energy too without growth.
 //!
-//! [`grow_gas`] grows all diameters from points (Lubachevsky–Stillinger) until the target
-//! packing fraction, rescaling the velocities to the reference temperature every two
-//! collisions per grain, then thermalizes at fixed size. [`mix`] runs a given state until the
-//! mean number of collisions per grain reaches a target.
+//! [`grow_gas`] starts from a random dilute state (random sequential addition at reduced size,
+//! Φ = 0.2 or half the target) and grows all diameters in proportion (Lubachevsky–Stillinger)
+//! until the target packing fraction, rescaling the velocities to the reference temperature
+//! every two collisions per grain, then thermalizes at fixed size. [`mix`] runs a given state
+//! until the mean number of collisions per grain reaches a target.
+//!
+//! ## Performance
+//!
+//! Single thread, N = 4000, on this project's 2-core Xeon while it was shared with other jobs
+//! (load ≈ 5): criterion wall clock 0.68 M collisions/s at Φ = 0.45 and 1.32 M/s at Φ = 0.63;
+//! per CPU-second (the `explore` example) 0.89 M/s and 1.47 M/s. Run
+//! `cargo bench -p granpack-ed` to measure again.
 //!
 //! ## Units and conventions
 //!
@@ -203,9 +211,12 @@ pub struct GasState {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GrowParams {
     /// Growth rate γ of the diameters relative to the thermal speed: `dσ_i/dt = γ (σ_i/σ̄) √(kT/m̄)`
-    /// (σ̄, m̄ mean diameter and mass). 0.01 grows slowly enough for a near-equilibrium fluid at
-    /// Φ = 0.45–0.60 (the pressure measured right after growth is within a few per cent of the
-    /// equilibrium one); ≳ 0.1 is a fast quench that jams near Φ ≈ 0.64.
+    /// (σ̄, m̄ mean diameter and mass). The default 0.01 is slow compared with the fluid's
+    /// relaxation at Φ ≤ 0.45 (≈ 330 collisions per grain of growth to 0.45, after which the
+    /// pressure is within ~1 % of equilibrium and the thermalization removes the rest) and
+    /// still fast enough to avoid crystallization on the way to 0.60. Faster growth jams
+    /// earlier (measured at N = 4000: 0.05 reaches 0.63 nearly jammed, Z ≈ 500; 0.1 jams at
+    /// Φ ≈ 0.62; 0.3 at ≈ 0.58); 0.01 towards an unreachable target jams at Φ ≈ 0.64.
     pub growth_rate: f64,
     /// Packing fraction of the random start (random sequential addition of non-overlapping
     /// grains at reduced size; at most half the target). Growth from points (0) works too
@@ -338,8 +349,9 @@ pub fn grow_gas(
 /// Lubachevsky–Stillinger growth from a random dilute state in a cubic cell.
 ///
 /// The cell edge is chosen so that the grains at their final radii `radii` (m, exactly) fill
-/// the fraction `target_phi`. Grains start as points at uniformly random positions with
-/// Maxwellian velocities at the reference temperature [`reference_kt`] (zero total momentum),
+/// the fraction `target_phi`. Grains start at random non-overlapping positions (random
+/// sequential addition at radii `R_i s0`, packing fraction `min(start_phi, target_phi / 2)`)
+/// with Maxwellian velocities at the reference temperature [`reference_kt`] (zero total momentum),
 /// and all radii grow in proportion, at the rate `params.growth_rate` relative to the thermal
 /// speed. Every two collisions per grain the velocities are rescaled back to the reference
 /// temperature (growth collisions heat the gas). At full size the growth stops, velocities are
