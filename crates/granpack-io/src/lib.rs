@@ -20,6 +20,13 @@
 //! payload · payload = postcard encoding of [`Checkpoint`]. A wrong magic, version, length or
 //! hash is a clear [`IoError`], never a panic.
 
+pub mod exchange;
+pub mod lammps;
+pub mod vtk;
+pub mod xyz;
+
+pub use exchange::{Format, ImportError, Particles, export, export_text, import};
+
 use granpack_core::Rng;
 use granpack_md::SimulationState;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};

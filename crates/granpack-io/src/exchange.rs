@@ -1,0 +1,271 @@
+//! Grain data shared by the exchange formats (LAMMPS data and dump, extended XYZ, VTK), and
+//! the format selector used by `granpack export` / `granpack import`.
+//!
+//! The exchange formats carry grains only — cell, positions, radii, velocities, spins and (LAMMPS
+//! data) densities. **Contact histories (the tangential forces) are not in any of them**: a state
+//! imported from one of these files starts with fresh contacts (`F_T = 0`), so it is not a
+//! bit-exact restart; use a checkpoint for that.
+//!
+//! Numbers are written with Rust's shortest round-trip representation (`{:e}`), so an export
+//! followed by an import gives back every position, radius, velocity and spin bit for bit.
+
+use crate::IoError;
+use glam::DVec3;
+use granpack_core::{Cell, Grains, Material};
+use granpack_md::{MdError, MdParams, Simulation, StressTarget};
+use std::path::{Path, PathBuf};
+
+/// The grain data an exchange format carries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Particles {
+    /// Orthorhombic periodic cell `[0, L_1) × [0, L_2) × [0, L_3)`.
+    pub cell: Cell,
+    /// Grain centres (m), in the primary cell.
+    pub positions: Vec<DVec3>,
+    /// Radii (m).
+    pub radii: Vec<f64>,
+    /// Velocities (m/s).
+    pub velocities: Vec<DVec3>,
+    /// Angular velocities (rad/s); zero when the format has none.
+    pub spins: Vec<DVec3>,
+    /// Per-grain densities (kg/m³) when the format carries them (LAMMPS data), else `None`.
+    pub densities: Option<Vec<f64>>,
+}
+
+impl Particles {
+    /// The grains of a simulation. Densities are the material's when every mass is the
+    /// material's sphere mass (bit for bit), else `m / (4/3 π R³)` per grain.
+    pub fn from_simulation(sim: &Simulation) -> Self {
+        let g = sim.grains();
+        let m = sim.params().material;
+        let reference = Grains::at_rest(vec![DVec3::ZERO; g.len()], g.radii.clone(), &m);
+        let densities = if reference.masses == g.masses {
+            vec![m.density; g.len()]
+        } else {
+            g.masses
+                .iter()
+                .zip(&g.radii)
+                .map(|(m, r)| m / (4.0 / 3.0 * std::f64::consts::PI * r * r * r))
+                .collect()
+        };
+        Self {
+            cell: *sim.cell(),
+            positions: g.positions.clone(),
+            radii: g.radii.clone(),
+            velocities: g.velocities.clone(),
+            spins: g.spins.clone(),
+            densities: Some(densities),
+        }
+    }
+
+    /// Number of grains.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// True if there are no grains.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+
+    /// The material of an imported state: `base` (normally [`Material::default`]) with the file's
+    /// density if it carries one. Mixed densities are refused (granpack has one material).
+    pub fn material(&self, base: Material, path: &Path) -> Result<Material, IoError> {
+        let mut m = base;
+        if let Some(d) = &self.densities
+            && let Some(&first) = d.first()
+        {
+            if let Some(other) = d.iter().find(|&&x| x != first) {
+                return Err(IoError::Format {
+                    path: path.to_path_buf(),
+                    what: format!(
+                        "grains have different densities ({first:e} and {other:e} kg/m³); granpack has one material"
+                    ),
+                });
+            }
+            m.density = first;
+        }
+        Ok(m)
+    }
+
+    /// Grains with masses and moments of inertia from `material`, and the file's velocities and spins.
+    pub fn grains(&self, material: &Material) -> Grains {
+        let mut g = Grains::at_rest(self.positions.clone(), self.radii.clone(), material);
+        g.velocities = self.velocities.clone();
+        g.spins = self.spins.clone();
+        g
+    }
+
+    /// Build a fixed-cell simulation (fresh contacts, no history) with `params`, whose material
+    /// density is replaced by the file's if it has one; `pressure_scale` (Pa) sets the reduced
+    /// units and the time step.
+    pub fn to_simulation(
+        &self,
+        mut params: MdParams,
+        pressure_scale: f64,
+        path: &Path,
+    ) -> Result<Simulation, ImportError> {
+        params.material = self.material(params.material, path)?;
+        let grains = self.grains(&params.material);
+        Ok(Simulation::new(
+            self.cell,
+            grains,
+            params,
+            StressTarget::fixed_cell(pressure_scale),
+        )?)
+    }
+}
+
+/// Why an import failed: a bad file, or a state the MD driver refuses.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    /// The file could not be read or parsed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// The grains do not make a valid simulation state.
+    #[error(transparent)]
+    Md(#[from] MdError),
+}
+
+/// An exchange format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// LAMMPS data file, `atom_style sphere` (read by `read_data`).
+    LammpsData,
+    /// LAMMPS text dump (`dump custom`), read by OVITO and by `granpack import`.
+    LammpsDump,
+    /// Extended XYZ (OVITO, ASE).
+    Xyz,
+    /// Legacy VTK polydata (ParaView): grains and the contact network. Export only.
+    Vtk,
+}
+
+impl Format {
+    /// The names accepted on the command line.
+    pub const NAMES: &'static str = "lammps-data, lammps-dump, xyz, vtk";
+
+    /// True if the format carries enough to build a state.
+    pub fn importable(self) -> bool {
+        !matches!(self, Format::Vtk)
+    }
+}
+
+impl std::str::FromStr for Format {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "lammps-data" => Ok(Format::LammpsData),
+            "lammps-dump" => Ok(Format::LammpsDump),
+            "xyz" | "extxyz" => Ok(Format::Xyz),
+            "vtk" => Ok(Format::Vtk),
+            _ => Err(format!(
+                "unknown format `{s}` (expected one of: {})",
+                Format::NAMES
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Format::LammpsData => "lammps-data",
+            Format::LammpsDump => "lammps-dump",
+            Format::Xyz => "xyz",
+            Format::Vtk => "vtk",
+        })
+    }
+}
+
+/// The text of `sim` in `format`.
+pub fn export_text(sim: &Simulation, format: Format) -> String {
+    match format {
+        Format::LammpsData => crate::lammps::write_data(&Particles::from_simulation(sim)),
+        Format::LammpsDump => {
+            crate::lammps::write_dump(&Particles::from_simulation(sim), sim.steps())
+        }
+        Format::Xyz => crate::xyz::write_xyz(&Particles::from_simulation(sim)),
+        Format::Vtk => crate::vtk::write_vtk(sim),
+    }
+}
+
+/// Export `sim` to `path` in `format`, atomically (no half-written file on failure).
+pub fn export(sim: &Simulation, format: Format, path: &Path) -> Result<(), IoError> {
+    crate::write_atomic(path, export_text(sim, format).as_bytes())
+}
+
+/// Read grains from a file in an importable `format`.
+pub fn import(path: &Path, format: Format) -> Result<Particles, IoError> {
+    let text = std::fs::read_to_string(path).map_err(|source| IoError::Os {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    match format {
+        Format::LammpsData => crate::lammps::parse_data(&text, path),
+        Format::LammpsDump => crate::lammps::parse_dump(&text, path),
+        Format::Xyz => crate::xyz::parse_xyz(&text, path),
+        Format::Vtk => Err(IoError::Format {
+            path: path.to_path_buf(),
+            what: "VTK files are export-only (no velocities or spins); import a lammps-data, lammps-dump or xyz file".into(),
+        }),
+    }
+}
+
+/// A format error at 1-based `line` of `path`.
+pub(crate) fn at_line(path: &Path, line: usize, what: impl std::fmt::Display) -> IoError {
+    IoError::Format {
+        path: PathBuf::from(path),
+        what: format!("line {line}: {what}"),
+    }
+}
+
+/// A format error not tied to one line.
+pub(crate) fn bad(path: &Path, what: impl std::fmt::Display) -> IoError {
+    IoError::Format {
+        path: PathBuf::from(path),
+        what: what.to_string(),
+    }
+}
+
+/// Parse a finite float, or a format error naming `field` at `line`.
+pub(crate) fn num(tok: &str, field: &str, path: &Path, line: usize) -> Result<f64, IoError> {
+    match tok.parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(at_line(
+            path,
+            line,
+            format!("{field}: `{tok}` is not a finite number"),
+        )),
+    }
+}
+
+/// Check grains read from a file: at least one, positive radii, inside the box once wrapped.
+pub(crate) fn finish(mut p: Particles, path: &Path) -> Result<Particles, IoError> {
+    if p.is_empty() {
+        return Err(bad(path, "no grains in the file"));
+    }
+    if !(p.cell.lengths.is_finite() && p.cell.lengths.min_element() > 0.0) {
+        return Err(bad(
+            path,
+            format!("box lengths {} must be finite and > 0", p.cell.lengths),
+        ));
+    }
+    if let Some(i) = p.radii.iter().position(|&r| r <= 0.0) {
+        return Err(bad(
+            path,
+            format!("grain {} has radius {:e} (must be > 0)", i + 1, p.radii[i]),
+        ));
+    }
+    if let Some(d) = &p.densities
+        && let Some(i) = d.iter().position(|&x| x <= 0.0)
+    {
+        return Err(bad(
+            path,
+            format!("grain {} has density {:e} (must be > 0)", i + 1, d[i]),
+        ));
+    }
+    for r in p.positions.iter_mut() {
+        *r = p.cell.wrap(*r);
+    }
+    Ok(p)
+}
