@@ -110,7 +110,9 @@ pub struct CycleRecord {
 }
 
 /// Run (or resume) the cycle on `sim`, which must be in equilibrium at the pressure of schedule
-/// entry `start_index` (0 for a freshly assembled state). `on_state` is called after each
+/// entry `start_index` (0 for a freshly assembled state). State 0 is measured with the rattler
+/// rule of its assembly (`frictional_rule`); later states with the frictional rule when μ > 0,
+/// since their contacts formed or rearranged with friction (SPEC §6). `on_state` is called after each
 /// recorded state (to checkpoint it); an error from it stops the cycle.
 pub fn run_cycle(
     sim: &mut Simulation,
@@ -160,7 +162,10 @@ pub fn run_cycle(
             .0
         };
         let wall = start.elapsed().as_secs_f64();
-        let record = make_record(protocol, assembly, sim, frictional_rule, steps, steps, wall);
+        // The assembled state keeps the rattler rule of its assembly (A: contacts formed without
+        // friction); every later state has rearranged under μ = 0.3, so the frictional rule holds.
+        let rule = if index == 0 { frictional_rule } else { sim.params().material.friction > 0.0 };
+        let record = make_record(protocol, assembly, sim, rule, steps, steps, wall);
         let want = match params.moduli {
             ModuliWhen::Never => false,
             ModuliWhen::Ascending => branch == Branch::Ascending,
