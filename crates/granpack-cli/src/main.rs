@@ -2,8 +2,10 @@
 //! No physics of its own. Bad input exits with status 2 and a message naming the field.
 
 mod cycle;
+mod export;
 mod hard_spheres;
 mod progress;
+mod step;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -41,6 +43,12 @@ enum Command {
     Cycle(cycle::CycleArgs),
     /// Stiffness-matrix elastic moduli of a checkpointed state, with the affine estimate and bounds.
     Moduli(cycle::ModuliArgs),
+    /// Export a checkpointed state as a LAMMPS data file, LAMMPS dump, extended XYZ or legacy VTK.
+    Export(export::ExportArgs),
+    /// Build a checkpoint from a LAMMPS data file, LAMMPS dump or extended XYZ (fresh contacts).
+    Import(export::ImportArgs),
+    /// Run K plain MD steps on a state (fixed cell), timed; writes the final state.
+    Step(step::StepArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -104,6 +112,9 @@ fn main() -> ExitCode {
         Command::HardSpheres(a) => hard_spheres::run(a),
         Command::Cycle(a) => cycle::run_cycle_command(a),
         Command::Moduli(a) => cycle::run_moduli_command(a),
+        Command::Export(a) => export::run_export(a),
+        Command::Import(a) => export::run_import(a),
+        Command::Step(a) => step::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

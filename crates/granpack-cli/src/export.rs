@@ -1,0 +1,99 @@
+//! `granpack export` and `granpack import`: exchange files (LAMMPS data and dump, extended XYZ,
+//! legacy VTK) from and to checkpoints. Contact histories are not in these formats: an imported
+//! state starts with fresh contacts.
+
+use crate::{UsageError, load_state};
+use anyhow::Result;
+use granpack_core::Rng;
+use granpack_io::{Checkpoint, Format, ImportError, write_checkpoint};
+use granpack_md::MdParams;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Arguments of `granpack export`.
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    /// Checkpoint file (state.ckpt).
+    pub state: PathBuf,
+    /// Output format: lammps-data, lammps-dump, xyz or vtk.
+    #[arg(long)]
+    pub format: String,
+    /// Output file (written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `granpack import`.
+#[derive(clap::Args, Debug)]
+pub struct ImportArgs {
+    /// Exchange file to read.
+    pub file: PathBuf,
+    /// Its format: lammps-data, lammps-dump or xyz.
+    #[arg(long)]
+    pub format: String,
+    /// Output checkpoint (written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Pressure scale (Pa) of the state, for its reduced units and time step.
+    #[arg(long, default_value_t = 1e4)]
+    pub pressure: f64,
+}
+
+fn parse_format(s: &str) -> Result<Format> {
+    s.parse::<Format>()
+        .map_err(|e| UsageError(format!("--format: {e}")).into())
+}
+
+/// Run `granpack export`.
+pub fn run_export(a: &ExportArgs) -> Result<()> {
+    let format = parse_format(&a.format)?;
+    let (sim, _) = load_state(&a.state)?;
+    granpack_io::export(&sim, format, &a.out)?;
+    println!(
+        "exported {} grains and {} contacts of {} as {format} to {}",
+        sim.grains().len(),
+        sim.contact_count(),
+        a.state.display(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// Run `granpack import`.
+pub fn run_import(a: &ImportArgs) -> Result<()> {
+    let format = parse_format(&a.format)?;
+    if !format.importable() {
+        return Err(UsageError(format!(
+            "--format {format} is export-only; import lammps-data, lammps-dump or xyz"
+        ))
+        .into());
+    }
+    granpack_core::check_positive("pressure", a.pressure)?;
+    let particles = granpack_io::import(&a.file, format)?;
+    let sim = match particles.to_simulation(MdParams::default(), a.pressure, &a.file) {
+        Ok(s) => s,
+        Err(ImportError::Io(e)) => return Err(e.into()),
+        Err(ImportError::Md(e)) => {
+            return Err(
+                anyhow::Error::new(e).context(format!("{}: not a valid state", a.file.display()))
+            );
+        }
+    };
+    let mut meta = BTreeMap::new();
+    meta.insert("imported_from".to_string(), a.file.display().to_string());
+    meta.insert("import_format".to_string(), format.to_string());
+    let ckpt = Checkpoint {
+        state: sim.state().clone(),
+        rng: Rng::new(0),
+        meta,
+    };
+    write_checkpoint(&a.out, &ckpt)?;
+    println!(
+        "imported {} grains ({} contacts, no tangential history) from {} to {}",
+        sim.grains().len(),
+        sim.contact_count(),
+        a.file.display(),
+        a.out.display()
+    );
+    Ok(())
+}
