@@ -108,10 +108,10 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
                 meta: meta.clone(),
             };
             write_checkpoint(&state_path(&out_dir, r.index), &c)
-                .map_err(|e| ProtocolError::Gas(e.to_string()))?;
+                .map_err(|e| ProtocolError::Output(e.to_string()))?;
             records.push(r.clone());
             write_json(&out_dir.join("cycle.json"), &records)
-                .map_err(|e| ProtocolError::Gas(e.to_string()))?;
+                .map_err(|e| ProtocolError::Output(e.to_string()))?;
             print_summary(&r.record);
             if let Some(m) = &r.moduli {
                 println!(

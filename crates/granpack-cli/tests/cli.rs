@@ -178,3 +178,55 @@ fn small_assembly_end_to_end() {
         assert!(!name.ends_with(".tmp"), "left-over {name}");
     }
 }
+
+#[test]
+fn interrupted_cycle_resumes_at_the_last_finished_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let (code, _, err) = run(&["assemble", "--protocol", "D", "--grains", "80", "--seed", "4", "--out", a.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let from = a.join("state.ckpt");
+    let full = dir.path().join("full");
+    let args = |out: &std::path::Path| {
+        vec![
+            "cycle".to_string(),
+            "--from".into(),
+            from.to_str().unwrap().into(),
+            "--p-max".into(),
+            "1e5".into(),
+            "--moduli".into(),
+            "never".into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let argv: Vec<String> = args(&full);
+    let (code, _, err) = run(&argv.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{err}");
+    let journal: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(full.join("cycle.json")).unwrap()).unwrap();
+    assert_eq!(journal.len(), 5, "1e4 -> 1e5 -> 1e4 in steps of sqrt(10) has 5 states");
+
+    // Simulate an interruption after state 2: keep its checkpoint and the first three records.
+    let cut = dir.path().join("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    for k in 0..3 {
+        let name = format!("state-{k:02}.ckpt");
+        std::fs::copy(full.join(&name), cut.join(&name)).unwrap();
+    }
+    std::fs::write(cut.join("cycle.json"), serde_json::to_string(&journal[..3]).unwrap()).unwrap();
+    let argv: Vec<String> = args(&cut);
+    let (code, _, err) = run(&argv.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("resuming the cycle after state 2"), "{err}");
+    let resumed: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(cut.join("cycle.json")).unwrap()).unwrap();
+    assert_eq!(resumed.len(), 5);
+    for (x, y) in journal.iter().zip(&resumed) {
+        for key in ["packing_fraction", "backbone_coordination", "measured_pressure_pa", "steps", "force_moment_z2"] {
+            assert_eq!(x[key], y[key], "state {}: {key} differs after resume", x["index"]);
+        }
+    }
+    // The final checkpoints are bit-identical.
+    assert_eq!(std::fs::read(full.join("state-04.ckpt")).unwrap(), std::fs::read(cut.join("state-04.ckpt")).unwrap());
+}

@@ -187,6 +187,9 @@ pub enum ProtocolError {
     /// The gas could not be made.
     #[error("gas: {0}")]
     Gas(String),
+    /// Writing a result (checkpoint, record) failed.
+    #[error("output: {0}")]
+    Output(String),
 }
 
 /// What a progress callback is told at each equilibrium check.
