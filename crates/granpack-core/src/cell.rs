@@ -57,9 +57,45 @@ impl Cell {
         d - (d / self.lengths).round() * self.lengths
     }
 
-    /// Wrap a position into the primary cell `[0, L)`.
+    /// Minimum-image branch vector of `d = r_j − r_i` for two positions that are both wrapped
+    /// into the primary cell (so each component of `d` lies in `(−L, L)`): one compare and
+    /// select per axis instead of a division and a rounding. Equal to [`Cell::branch`] under
+    /// that precondition (up to the choice at exactly ±L/2).
+    #[inline]
+    pub fn branch_wrapped(&self, d: DVec3) -> DVec3 {
+        let l = self.lengths;
+        let half = 0.5 * l;
+        let mut b = d;
+        for a in 0..3 {
+            if b[a] > half[a] {
+                b[a] -= l[a];
+            } else if b[a] < -half[a] {
+                b[a] += l[a];
+            }
+        }
+        b
+    }
+
+    /// Wrap a position into the primary cell `[0, L)`; positions at most one period outside
+    /// (the case of every MD step) take a compare-and-add path, others the general one.
     #[inline]
     pub fn wrap(&self, r: DVec3) -> DVec3 {
+        let l = self.lengths;
+        let mut w = r;
+        let mut near = true;
+        for a in 0..3 {
+            if w[a] < 0.0 {
+                w[a] += l[a];
+            } else if w[a] >= l[a] {
+                w[a] -= l[a];
+            }
+            near &= w[a] >= 0.0 && w[a] < l[a];
+        }
+        if near { w } else { self.wrap_far(r) }
+    }
+
+    #[inline(never)]
+    fn wrap_far(&self, r: DVec3) -> DVec3 {
         let mut w = r - (r / self.lengths).floor() * self.lengths;
         // floor can return L itself for tiny negative inputs through round-off.
         for a in 0..3 {
@@ -95,9 +131,26 @@ mod tests {
     }
 
     #[test]
+    fn branch_wrapped_equals_branch_for_wrapped_positions() {
+        let c = Cell::new(DVec3::new(1.0, 2.0, 3.0));
+        let mut x = 0.123_f64;
+        for _ in 0..10_000 {
+            // Deterministic pseudo-random positions in the cell.
+            let mut next = || {
+                x = (x * 9301.0 + 49297.0) % 233280.0;
+                x / 233280.0
+            };
+            let ri = DVec3::new(next(), next() * 2.0, next() * 3.0);
+            let rj = DVec3::new(next(), next() * 2.0, next() * 3.0);
+            let d = rj - ri;
+            assert!((c.branch_wrapped(d) - c.branch(d)).length() < 1e-12);
+        }
+    }
+
+    #[test]
     fn wrap_stays_inside() {
         let c = Cell::cubic(1.0);
-        for x in [-1e-17, -0.3, 1.0, 2.5, 1.0 - 1e-17] {
+        for x in [-1e-17, -0.3, 1.0, 2.5, 1.0 - 1e-17, -7.2, 1e6, 0.0] {
             let w = c.wrap(DVec3::splat(x));
             assert!(w.x >= 0.0 && w.x < 1.0, "{x} -> {}", w.x);
         }

@@ -787,7 +787,7 @@ impl Simulation {
         let rot = params.friction > 0.0;
         let eval = |pair: &[u32; 2], hist: &mut ContactHistory, out: &mut PairOut| {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let branch = cell.branch(g.positions[j] - g.positions[i]);
+            let branch = cell.branch_wrapped(g.positions[j] - g.positions[i]);
             let reach = g.radii[i] + g.radii[j];
             if branch.length_squared() >= reach * reach {
                 if out.active || hist.deflection != 0.0 {
