@@ -80,6 +80,9 @@ pub struct MdParams {
     pub check_interval: u64,
     /// Minimum number of contacts for parallel force evaluation (smaller systems run serially).
     pub parallel_threshold: usize,
+    /// A fixed time step (s) instead of the Δt rule (for benchmarks and comparisons with other
+    /// codes at equal Δt); `None` (default) uses `time_step_factor`.
+    pub fixed_time_step: Option<f64>,
 }
 
 impl Default for MdParams {
@@ -96,6 +99,7 @@ impl Default for MdParams {
             tolerances: EquilibriumTolerances::default(),
             check_interval: 50,
             parallel_threshold: 4096,
+            fixed_time_step: None,
         }
     }
 }
@@ -111,6 +115,9 @@ impl MdParams {
         check_range("max_inertia", self.max_inertia, 1e-9, 10.0)?;
         check_range("skin_fraction", self.skin_fraction, 1e-4, 1.0)?;
         self.tolerances.validate()?;
+        if let Some(dt) = self.fixed_time_step {
+            check_positive("fixed_time_step", dt)?;
+        }
         if self.check_interval == 0 {
             return Err(ParamError::new("check_interval", 0, ">= 1"));
         }

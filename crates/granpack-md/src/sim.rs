@@ -440,6 +440,9 @@ impl Simulation {
 
     /// Time step Δt = c_Δt √(m_min / K_N,max) (s); see the crate docs for K_N,max.
     pub fn time_step(&self) -> f64 {
+        if let Some(dt) = self.s.params.fixed_time_step {
+            return dt;
+        }
         let p = self.s.target.pressure_scale;
         let a = self.mean_diameter;
         // Mean force π a² P/(z Φ) with z Φ ≈ 6·0.6 (a loose, low-coordination estimate).
