@@ -1,19 +1,46 @@
 //! granpack's task runner: `cargo xtask <task>`.
 
+mod aggregate;
+mod ensemble;
+mod paper;
+mod peers;
+mod plots;
+mod report;
+
 use anyhow::{Result, bail};
 
 const TASKS: &[(&str, &str, bool)] = &[
-    ("paper-figures", "reproduce the paper: protocols A-D, the pressure cycle, Table 1, Figures 1-3, REPORT.md", false),
-    ("speed-accuracy", "cost against error for each numerical knob", false),
-    ("stability", "where each method breaks, with the guards that refuse it", false),
-    ("bench-peers", "granpack against LAMMPS on the same state", false),
+    (
+        "paper-figures",
+        "reproduce the paper: protocols A-D, the pressure cycle, Table 1, Figures 1-3, REPORT.md",
+        true,
+    ),
+    (
+        "speed-accuracy",
+        "cost against error for each numerical knob",
+        false,
+    ),
+    (
+        "stability",
+        "where each method breaks, with the guards that refuse it",
+        false,
+    ),
+    (
+        "bench-peers",
+        "granpack against LAMMPS on the same state",
+        true,
+    ),
 ];
 
 fn list() {
     println!("cargo xtask <task>; tasks:");
     for (name, what, built) in TASKS {
-        println!("  {name:16} {what}{}", if *built { "" } else { "  [not built yet]" });
+        println!(
+            "  {name:16} {what}{}",
+            if *built { "" } else { "  [not built yet]" }
+        );
     }
+    println!("`cargo xtask <task> --help` for a task's options.");
 }
 
 fn main() -> Result<()> {
@@ -23,8 +50,12 @@ fn main() -> Result<()> {
         return Ok(());
     };
     match TASKS.iter().find(|t| t.0 == task.as_str()) {
+        Some(("paper-figures", _, true)) => paper::main(&args),
+        Some(("bench-peers", _, true)) => peers::main(&args),
         Some((name, _, false)) => bail!("task `{name}` is not built yet"),
-        Some(_) => unreachable!(),
+        Some((name, _, true)) => {
+            unreachable!("task `{name}` is marked built but has no entry point")
+        }
         None => {
             list();
             bail!("unknown task `{task}`")

@@ -1,0 +1,262 @@
+//! Output files of `paper-figures`: table1.{md,csv}, records.{csv,json}, figures, REPORT.md.
+
+use crate::aggregate::{self, Claim, Row, TableRow, Verdict, sigmas};
+use crate::paper::RunInfo;
+use anyhow::{Context, Result};
+use granpack_io::{write_atomic, write_json};
+use granpack_protocol::SampleResult;
+use std::path::{Path, PathBuf};
+
+/// File names of the figures.
+pub const FIG1: &str = "fig1-density-coordination.svg";
+/// Figure 2.
+pub const FIG2: &str = "fig2-moduli.svg";
+/// Figure 3.
+pub const FIG3: &str = "fig3-force-moments.svg";
+
+/// `shared/reference` next to the workspace.
+pub fn reference_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference")
+}
+
+/// The paper's Table 1, or `None` with a note on standard error when the file is absent/unreadable.
+pub fn paper_table(
+    reference: &Path,
+) -> Option<Vec<(granpack_protocol::Protocol, aggregate::PaperRow)>> {
+    let path = reference.join("paper-table1.csv");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => match aggregate::parse_paper_table(&text) {
+            Ok(t) => Some(t),
+            Err(e) => {
+                eprintln!(
+                    "note: {} unreadable ({e}); Table 1 is written without the paper's columns",
+                    path.display()
+                );
+                None
+            }
+        },
+        Err(e) => {
+            eprintln!(
+                "note: {} not found ({e}); Table 1 is written without the paper's columns",
+                path.display()
+            );
+            None
+        }
+    }
+}
+
+fn pm(v: (f64, f64), digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, v.0, digits, v.1)
+}
+
+/// Table 1 as markdown.
+pub fn table_md(t: &[TableRow]) -> String {
+    let with_paper = t.iter().any(|r| r.paper.is_some());
+    let mut s = String::new();
+    if with_paper {
+        s.push_str("| state | n | Φ | Φ (paper) | Δ/σ | z* | z* (paper) | Δ/σ | f0 (%) | f0 (%) (paper) | Δ/σ |\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    } else {
+        s.push_str("| state | n | Φ | z* | f0 (%) |\n|---|---|---|---|---|\n");
+    }
+    for r in t {
+        if with_paper {
+            let (pp, pz, pf, sp, sz, sf) = match &r.paper {
+                Some(p) => (
+                    pm(p.phi, 4),
+                    pm(p.z_star, 3),
+                    pm(p.f0_percent, 2),
+                    format!("{:.1}", sigmas(r.phi, p.phi)),
+                    format!("{:.1}", sigmas(r.z_star, p.z_star)),
+                    format!("{:.1}", sigmas(r.f0_percent, p.f0_percent)),
+                ),
+                None => Default::default(),
+            };
+            s.push_str(&format!(
+                "| {} | {} | {} | {pp} | {sp} | {} | {pz} | {sz} | {} | {pf} | {sf} |\n",
+                r.protocol,
+                r.n,
+                pm(r.phi, 4),
+                pm(r.z_star, 3),
+                pm(r.f0_percent, 2)
+            ));
+        } else {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} |\n",
+                r.protocol,
+                r.n,
+                pm(r.phi, 4),
+                pm(r.z_star, 3),
+                pm(r.f0_percent, 2)
+            ));
+        }
+    }
+    s
+}
+
+/// Table 1 as CSV.
+pub fn table_csv(t: &[TableRow]) -> String {
+    let with_paper = t.iter().any(|r| r.paper.is_some());
+    let mut s =
+        String::from("state,samples,phi,phi_rms,z_star,z_star_rms,f0_percent,f0_rms_percent");
+    if with_paper {
+        s.push_str(",paper_phi,paper_phi_rms,phi_sigmas,paper_z_star,paper_z_star_rms,z_star_sigmas,paper_f0_percent,paper_f0_rms_percent,f0_sigmas");
+    }
+    s.push('\n');
+    for r in t {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{}",
+            r.protocol,
+            r.n,
+            r.phi.0,
+            r.phi.1,
+            r.z_star.0,
+            r.z_star.1,
+            r.f0_percent.0,
+            r.f0_percent.1
+        ));
+        if with_paper {
+            match &r.paper {
+                Some(p) => s.push_str(&format!(
+                    ",{},{},{},{},{},{},{},{},{}",
+                    p.phi.0,
+                    p.phi.1,
+                    sigmas(r.phi, p.phi),
+                    p.z_star.0,
+                    p.z_star.1,
+                    sigmas(r.z_star, p.z_star),
+                    p.f0_percent.0,
+                    p.f0_percent.1,
+                    sigmas(r.f0_percent, p.f0_percent)
+                )),
+                None => s.push_str(",,,,,,,,,"),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The claims as a markdown list.
+pub fn claims_md(claims: &[Claim]) -> String {
+    let mut s = String::new();
+    for c in claims {
+        s.push_str(&format!(
+            "- **{}** — paper: {}.\n  Test: {}.\n  Data: {}.\n",
+            c.verdict, c.paper, c.test, c.numbers
+        ));
+    }
+    let count = |v| claims.iter().filter(|c| c.verdict == v).count();
+    s.push_str(&format!(
+        "\n{} PASS, {} FAIL, {} NO DATA of {} claims.\n",
+        count(Verdict::Pass),
+        count(Verdict::Fail),
+        count(Verdict::NoData),
+        claims.len()
+    ));
+    s
+}
+
+/// REPORT.md.
+pub fn report_md(
+    info: &RunInfo,
+    table: &[TableRow],
+    claims: &[Claim],
+    cycle: &[Row],
+    paper_found: bool,
+) -> String {
+    let mut s = String::from(
+        "# granpack: reproduction of Agnolin & Roux (2005), Table 1 and Figures 1–3\n\n",
+    );
+    s.push_str("## Run\n\n");
+    s.push_str(&format!(
+        "- command: `{}`\n- preset: {}\n- grains N = {}, samples per protocol = {}, protocols A, B, C, D\n- cycle: 10 kPa → 100 MPa → 10 kPa, ratio √10, 17 states, I ≤ 10⁻⁴, μ = 0.3; moduli on the ascending branch\n- threads = {}, machine cores = {}, seed of sample 0 = {} (sample k uses seed + k)\n- wall time of the ensemble: {:.1} s ({:.1} min)\n",
+        info.command,
+        info.preset,
+        info.grains,
+        info.samples,
+        info.threads,
+        info.cores,
+        info.seed,
+        info.wall_seconds,
+        info.wall_seconds / 60.0
+    ));
+    let failed_moduli = cycle.iter().filter(|r| r.moduli_error.is_some()).count();
+    let not_eq = cycle
+        .iter()
+        .filter(|r| r.stop_reason != "equilibrium")
+        .count();
+    s.push_str(&format!(
+        "- states recorded: {} ({} not flagged `equilibrium`); moduli failures: {}\n\n",
+        cycle.len(),
+        not_eq,
+        failed_moduli
+    ));
+    s.push_str(
+        "Deviation from `granpack_protocol::run_ensemble` (see `xtask/src/ensemble.rs`): A's contacts are formed with μ = 0, so the \
+engine counts A's rattlers with the frictionless rule (4 contacts) through the whole cycle; after the load to 100 MPa with μ = 0.3 \
+that rule makes the recursive removal cascade (z* = 0, f0 = 1 at low P on the way down). Here A's descending branch is measured with \
+the frictional rule (2 contacts); the rule used is in `records.csv` (`rattler_min_contacts`).\n\n",
+    );
+    s.push_str("## Table 1 (10 kPa, assembled states, mean ± r.m.s. over samples)\n\n");
+    if !paper_found {
+        s.push_str("_The paper's reference table (`shared/reference/paper-table1.csv`) was not found: no comparison columns._\n\n");
+    } else {
+        s.push_str("Δ/σ = |ours − paper| / sqrt(σ_ours² + σ_paper²).\n\n");
+    }
+    s.push_str(&table_md(table));
+    s.push_str("\nAlso in [table1.csv](table1.csv).\n\n## Figures\n\n");
+    s.push_str(&format!(
+        "- [Figure 1: Φ and z* over the cycle]({FIG1})\n- [Figure 2: bulk and shear moduli with Voigt/Reuss bounds]({FIG2})\n- [Figure 3: Z(2) and friction mobilization]({FIG3})\n\n![fig1]({FIG1})\n\n![fig2]({FIG2})\n\n![fig3]({FIG3})\n\n"
+    ));
+    s.push_str("## Qualitative results of the paper (SPEC §7), tested on the data\n\n");
+    s.push_str("Means over samples unless stated; thresholds come from the paper's statements, not from these results.\n\n");
+    s.push_str(&claims_md(claims));
+    s.push_str("\n## Data\n\n- [records.csv](records.csv): one line per (protocol, sample, stage, state index); `stage = assembly` lines are the Table 1 states, `stage = cycle` the 17 states of the cycle (index 0 = the assembled state re-checked at I ≤ 10⁻⁴); moduli columns empty where not computed.\n- [records.json](records.json): every `SampleResult` in full.\n");
+    s
+}
+
+/// Write every output file into `out`; returns the paths written.
+pub fn write_all(
+    out: &Path,
+    results: &[SampleResult],
+    info: &RunInfo,
+    reference: &Path,
+) -> Result<Vec<PathBuf>> {
+    let (assembly, cycle) = aggregate::rows(results);
+    let paper = paper_table(reference);
+    let table = aggregate::table(&assembly, paper.as_deref());
+    let claims = aggregate::claims(&cycle);
+    let mut written = Vec::new();
+    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
+        let p = out.join(name);
+        write_atomic(&p, bytes).with_context(|| format!("writing {}", p.display()))?;
+        written.push(p);
+        Ok(())
+    };
+    put("table1.md", table_md(&table).as_bytes())?;
+    put("table1.csv", table_csv(&table).as_bytes())?;
+    let mut all = assembly.clone();
+    all.extend(cycle.iter().cloned());
+    put("records.csv", aggregate::csv(&all).as_bytes())?;
+    put(
+        "REPORT.md",
+        report_md(info, &table, &claims, &cycle, paper.is_some()).as_bytes(),
+    )?;
+    let p = out.join("run.json");
+    write_json(&p, info).with_context(|| format!("writing {}", p.display()))?;
+    written.push(p);
+    let p = out.join("records.json");
+    write_json(&p, results).with_context(|| format!("writing {}", p.display()))?;
+    written.push(p);
+    for (name, f) in [
+        (FIG1, crate::plots::fig1 as fn(&Path, &[Row]) -> Result<()>),
+        (FIG2, crate::plots::fig2),
+        (FIG3, crate::plots::fig3),
+    ] {
+        let p = out.join(name);
+        f(&p, &cycle).with_context(|| format!("writing {}", p.display()))?;
+        written.push(p);
+    }
+    Ok(written)
+}
