@@ -6,6 +6,7 @@ mod paper;
 mod peers;
 mod plots;
 mod report;
+mod stability;
 
 use anyhow::{Result, bail};
 
@@ -23,7 +24,7 @@ const TASKS: &[(&str, &str, bool)] = &[
     (
         "stability",
         "where each method breaks, with the guards that refuse it",
-        false,
+        true,
     ),
     (
         "bench-peers",
@@ -52,7 +53,13 @@ fn main() -> Result<()> {
     match TASKS.iter().find(|t| t.0 == task.as_str()) {
         Some(("paper-figures", _, true)) => paper::main(&args),
         Some(("bench-peers", _, true)) => peers::main(&args),
-        Some((name, _, false)) => bail!("task `{name}` is not built yet"),
+        Some(("stability", _, true)) => stability::main(&args),
+        Some((name, _, false)) => {
+            eprintln!(
+                "cargo xtask {name}: not built yet (see `cargo xtask` for the tasks that are)"
+            );
+            std::process::exit(2)
+        }
         Some((name, _, true)) => {
             unreachable!("task `{name}` is marked built but has no entry point")
         }

@@ -28,10 +28,10 @@ impl Preset {
     }
 }
 
-/// Grains of the quick preset (chosen by measurement, see docs/paper-figures.md).
-pub const QUICK_GRAINS: usize = 300;
+/// Grains of the quick preset (chosen by measurement, see xtask/paper-figures.md).
+pub const QUICK_GRAINS: usize = 400;
 /// Samples per protocol of the quick preset.
-pub const QUICK_SAMPLES: usize = 2;
+pub const QUICK_SAMPLES: usize = 3;
 
 /// Reproduce the paper's Table 1 and Figures 1–3.
 #[derive(Debug, Parser)]
@@ -82,7 +82,7 @@ pub struct RunInfo {
     pub command: String,
 }
 
-/// Throttled progress lines: one when a job enters a new stage, else at most every 5 s per job.
+/// Throttled progress lines per job: a new stage at most once a second, else every 5 s.
 struct Ticker {
     start: Instant,
     last: Mutex<HashMap<String, (String, f64)>>,
@@ -96,7 +96,9 @@ impl Ticker {
         let entry = last
             .entry(jp.job.to_string())
             .or_insert_with(|| (String::new(), -1e9));
-        if entry.0 == p.stage && now - entry.1 < 5.0 {
+        // New stage: at most one line a second per job; same stage: one line every 5 s.
+        let interval = if entry.0 == p.stage { 5.0 } else { 1.0 };
+        if now - entry.1 < interval {
             return;
         }
         *entry = (p.stage.to_string(), now);
