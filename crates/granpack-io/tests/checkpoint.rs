@@ -6,11 +6,11 @@ use granpack_io::{Checkpoint, IoError, read_checkpoint, write_checkpoint};
 use granpack_md::{MdParams, Simulation, StressTarget};
 
 fn sample() -> Simulation {
-    // A compressed, jittered simple cubic lattice with friction, stress-controlled.
+    // A loose jittered simple cubic lattice of fast frictional grains under stress control:
+    // grains fly, collide (building tangential histories) and cross the skin.
     let a = 1e-3;
-    let h = 3e-5;
     let k = 5;
-    let spacing = a - h;
+    let spacing = 1.1 * a;
     let cell = Cell::cubic(spacing * k as f64);
     let mut rng = Rng::new(11);
     let mut pos = Vec::new();
@@ -18,7 +18,7 @@ fn sample() -> Simulation {
         for y in 0..k {
             for z in 0..k {
                 let j = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) - 0.5;
-                pos.push((DVec3::new(x as f64, y as f64, z as f64) + 0.5) * spacing + j * 0.3 * h);
+                pos.push((DVec3::new(x as f64, y as f64, z as f64) + 0.5) * spacing + j * 0.05 * a);
             }
         }
     }
@@ -26,7 +26,7 @@ fn sample() -> Simulation {
     let n = pos.len();
     let mut g = Grains::at_rest(pos, vec![0.5 * a; n], &m);
     for v in g.velocities.iter_mut() {
-        *v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.01;
+        *v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.5;
     }
     let params = MdParams {
         material: m,
@@ -41,10 +41,13 @@ fn sample() -> Simulation {
 fn restart_is_bit_exact() {
     let k = 450; // crosses several time-step re-evaluations and neighbour rebuilds
     let mut straight = sample();
-    straight.run_steps(2 * k);
+    assert_eq!(
+        straight.run_steps(2 * k),
+        granpack_md::StopReason::StepsDone
+    );
 
     let mut first = sample();
-    first.run_steps(k);
+    assert_eq!(first.run_steps(k), granpack_md::StopReason::StepsDone);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("state.ckpt");
     let ckpt = Checkpoint {
@@ -59,6 +62,10 @@ fn restart_is_bit_exact() {
     let mut resumed = Simulation::from_state(back.state).unwrap();
     resumed.run_steps(k);
 
+    assert!(
+        straight.contact_count() > 0,
+        "test should carry contact histories across the restart"
+    );
     assert!(
         straight.rebuild_count() > 1,
         "test should cross neighbour rebuilds"
