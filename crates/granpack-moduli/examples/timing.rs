@@ -1,10 +1,9 @@
-//! Timing report at N = 4000 (run with `cargo test --release -p granpack-moduli --test timing -- --ignored --nocapture`).
+//! Timing report at N = 4000 and a low-coordination report (CG iterations near isostaticity):
+//! `cargo run --release -p granpack-moduli --example timing`.
 
 use granpack_moduli::networks::jittered_fcc;
 use granpack_moduli::{ModuliOptions, Ordering, Solver, compute};
 
-#[test]
-#[ignore = "timing report, run in release"]
 fn timing_report_n4000() {
     for keep in [0.8, 0.55] {
         let net = jittered_fcc(10, 1, 0.05, keep);
@@ -68,8 +67,6 @@ fn timing_report_n4000() {
     }
 }
 
-#[test]
-#[ignore = "report, run in release"]
 fn low_coordination_report() {
     for keep in [0.5, 0.45, 0.4, 0.35] {
         for seed in 0..3 {
@@ -124,4 +121,9 @@ fn low_coordination_report() {
             }
         }
     }
+}
+
+fn main() {
+    timing_report_n4000();
+    low_coordination_report();
 }

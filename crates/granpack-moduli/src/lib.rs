@@ -65,7 +65,7 @@
 //! six right-hand sides run as six recurrences sharing each sparse product).
 //!
 //! Measured (release, 2 cores shared with other builds, load ≈ 5, so ±50 % noise;
-//! `benches/solve.rs` and `tests/timing.rs`), jittered FCC networks of N = 4000 grains
+//! `benches/solve.rs` and `examples/timing.rs`), jittered FCC networks of N = 4000 grains
 //! (≈ 24 000 dof):
 //!
 //! | network | AMD | geometric ND | CG 1e-10 | CG 1e-6 |
