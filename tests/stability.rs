@@ -1,0 +1,277 @@
+//! Regression tests for the stability boundaries of SPEC §8 (`cargo xtask stability` maps them):
+//! each fails if a method silently stops refusing what it cannot do.
+
+use glam::DVec3;
+use granpack::contact::{
+    ContactHistory, ContactParams, PairState, TangentialUpdate, evaluate, tangential_energy,
+};
+use granpack::core::{Cell, Grains, Material, Rng};
+use granpack::ed::{EdError, GrowParams, grow_gas_with};
+use granpack::md::{MdParams, Simulation, StopReason, StressTarget};
+use granpack::moduli::{FloppyPolicy, ModuliError, ModuliOptions, compute, networks::jittered_fcc};
+
+const A: f64 = 1e-3;
+
+fn grain_mass() -> f64 {
+    2500.0 * std::f64::consts::PI / 6.0 * A * A * A
+}
+
+/// A simple cubic lattice of `k³` grains compressed so that neighbours overlap by `h`.
+fn overlapping_lattice(
+    k: usize,
+    h: f64,
+    material: &Material,
+    seed: u64,
+    speed: f64,
+) -> (Cell, Grains) {
+    let spacing = A - h;
+    let cell = Cell::cubic(spacing * k as f64);
+    let mut rng = Rng::new(seed);
+    let mut pos = Vec::new();
+    for x in 0..k {
+        for y in 0..k {
+            for z in 0..k {
+                let jitter = DVec3::new(
+                    rng.uniform() - 0.5,
+                    rng.uniform() - 0.5,
+                    rng.uniform() - 0.5,
+                ) * (0.2 * h);
+                pos.push(
+                    DVec3::new(x as f64, y as f64, z as f64) * spacing
+                        + DVec3::splat(0.5 * spacing)
+                        + jitter,
+                );
+            }
+        }
+    }
+    let n = pos.len();
+    let mut g = Grains::at_rest(pos, vec![0.5 * A; n], material);
+    for v in g.velocities.iter_mut() {
+        *v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * speed;
+    }
+    (cell, g)
+}
+
+/// The Δt map's run: 4³ lattice, h = 2e-3 a, μ = 0.3, fixed cell, K_N,max from the contacts,
+/// 300 √(m/K) of simulated time. Returns (stop reason, max |ΔE|/E0).
+fn dt_run(c: f64, zeta: f64) -> (StopReason, f64) {
+    let material = Material {
+        damping_ratio: zeta,
+        ..Material::default()
+    };
+    let (cell, g) = overlapping_lattice(4, 2e-6, &material, 1, 0.01);
+    let params = MdParams {
+        material,
+        time_step_factor: c,
+        stiff_force_factor: 1.0,
+        ..MdParams::default()
+    };
+    let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
+    let t_end = 300.0 * sim.dt() / c;
+    let e0 = sim.total_energy();
+    let mut drift: f64 = 0.0;
+    while sim.time() < t_end {
+        let stop = sim.run_steps(10);
+        drift = drift.max((sim.total_energy() - e0).abs() / e0);
+        if stop != StopReason::StepsDone {
+            return (stop, drift);
+        }
+    }
+    (StopReason::StepsDone, drift)
+}
+
+#[test]
+fn time_step_beyond_the_stability_limit_ends_as_instability() {
+    for zeta in [0.0, 0.98] {
+        let (stop, drift) = dt_run(0.1, zeta);
+        assert_eq!(stop, StopReason::StepsDone, "ζ = {zeta}");
+        if zeta == 0.0 {
+            assert!(drift < 1e-3, "c = 0.1 should conserve energy: {drift}");
+        }
+        for c in [1.4, 2.0] {
+            let (stop, drift) = dt_run(c, zeta);
+            assert!(
+                matches!(stop, StopReason::Instability { .. }),
+                "c_Δt = {c}, ζ = {zeta}: expected the instability stop, got {stop:?} with drift {drift:e}"
+            );
+        }
+    }
+}
+
+/// Pressure step P0 → 1.5 P0 on the 4³ lattice; returns (stop, overshoot max p/P_t − 1).
+fn pressure_step(mass_factor: f64, max_inertia: f64, t_end: f64) -> (StopReason, f64) {
+    let material = Material::default();
+    let (cell, g) = overlapping_lattice(4, 1e-6, &material, 1, 0.0);
+    let probe = Simulation::new(
+        cell,
+        g.clone(),
+        MdParams::default(),
+        StressTarget::fixed_cell(1e4),
+    )
+    .unwrap();
+    let target = 1.5 * probe.pressure();
+    let params = MdParams {
+        cell_mass_factor: mass_factor,
+        max_inertia,
+        ..MdParams::default()
+    };
+    let mut sim = Simulation::new(cell, g, params, StressTarget::isotropic(target)).unwrap();
+    let mut over = f64::NEG_INFINITY;
+    while sim.time() < t_end {
+        let stop = sim.run_steps(5);
+        over = over.max(sim.pressure() / target - 1.0);
+        if stop != StopReason::StepsDone {
+            return (stop, over);
+        }
+    }
+    (StopReason::StepsDone, over)
+}
+
+#[test]
+fn stress_control_default_cell_mass_does_not_overshoot() {
+    // The default (cell mass factor 1, I_max 1e-4): the capped strain rate reaches the target
+    // without overshooting it by more than 1 %.
+    let (stop, over) = pressure_step(1.0, 1e-4, 4e-4);
+    assert_eq!(stop, StopReason::StepsDone);
+    assert!(over > -0.01, "target not reached: {over}");
+    assert!(over < 0.01, "overshoot {over}");
+}
+
+/// Energy created per cycle (relative to the Hertz energy at h0) on the loop
+/// h = h0 (1 + A sin φ), u_T = u0 (1 − cos φ)/2.
+fn loop_energy(law: TangentialUpdate, amplitude: f64) -> f64 {
+    let m = Material {
+        friction: 1e3,
+        damping_ratio: 0.0,
+        ..Material::default()
+    };
+    let params = ContactParams::from_material(&m).with_tangential(law);
+    let (h0, u0, dt, steps, cycles) = (1e-6, 1e-7, 1e-8, 1000usize, 4usize);
+    let pair = |phi: f64, vy: f64| PairState {
+        branch: DVec3::new(
+            A - h0 * (1.0 + amplitude * phi.sin()),
+            u0 * 0.5 * (1.0 - phi.cos()),
+            0.0,
+        ),
+        radius_i: 0.5 * A,
+        radius_j: 0.5 * A,
+        effective_mass: 0.5 * grain_mass(),
+        relative_velocity: DVec3::new(0.0, vy, 0.0),
+        spin_i: DVec3::ZERO,
+        spin_j: DVec3::ZERO,
+    };
+    let mut hist = ContactHistory::default();
+    let o = evaluate(&params, &pair(0.0, 0.0), dt, &mut hist).unwrap();
+    let mut ft_prev = (o.force - o.normal_force * o.normal).y;
+    let (mut work, mut kt) = (0.0, o.tangential_stiffness);
+    for s in 1..=steps * cycles {
+        let tau = std::f64::consts::TAU / steps as f64;
+        let (phi0, phi) = (tau * (s - 1) as f64, tau * s as f64);
+        let du = u0 * 0.5 * (phi0.cos() - phi.cos());
+        let o = evaluate(&params, &pair(phi, du / dt), dt, &mut hist).unwrap();
+        assert!(!o.sliding);
+        let ft = (o.force - o.normal_force * o.normal).y;
+        work -= 0.5 * (ft_prev + ft) * du;
+        ft_prev = ft;
+        kt = o.tangential_stiffness;
+    }
+    let e_n = granpack::contact::hertz_energy(
+        params.effective_modulus,
+        granpack::contact::effective_radius(0.5 * A, 0.5 * A),
+        h0,
+    );
+    (tangential_energy(hist.tangential_force, kt) - work) / cycles as f64 / e_n
+}
+
+#[test]
+fn plain_mindlin_creates_energy_on_the_eb_loop_and_the_consistent_law_does_not() {
+    for amp in [0.05, 0.3] {
+        let plain = loop_energy(TangentialUpdate::Plain, amp);
+        let consistent = loop_energy(TangentialUpdate::EnergyConsistent, amp);
+        assert!(
+            plain > 1e-6,
+            "A = {amp}: the plain law should create energy: {plain:e}"
+        );
+        assert!(
+            consistent <= 1e-12,
+            "A = {amp}: the energy-consistent law created energy: {consistent:e}"
+        );
+    }
+}
+
+#[test]
+fn event_driven_growth_beyond_jamming_ends_with_target_unreachable() {
+    let n = 250;
+    let radii = vec![0.5 * A; n];
+    let masses = vec![grain_mass(); n];
+    let mut rng = Rng::new(3);
+    let err = grow_gas_with(&radii, &masses, 0.70, &GrowParams::default(), &mut rng)
+        .expect_err("Φ = 0.70 is beyond random close packing");
+    match err {
+        EdError::TargetUnreachable {
+            reached, reason, ..
+        } => {
+            assert!(reached > 0.58 && reached < 0.70, "jammed at {reached}");
+            assert!(reason.contains("jammed"), "{reason}");
+        }
+        e => panic!("expected TargetUnreachable, got {e}"),
+    }
+    // The event budget is a guard too: a growth that cannot finish in it is refused.
+    let tight = GrowParams {
+        max_collisions_per_grain: 50.0,
+        ..GrowParams::default()
+    };
+    let err = grow_gas_with(&radii, &masses, 0.60, &tight, &mut Rng::new(3)).unwrap_err();
+    assert!(
+        matches!(err, EdError::TargetUnreachable { ref reason, .. } if reason.contains("budget")),
+        "{err}"
+    );
+}
+
+#[test]
+fn event_driven_growth_below_jamming_has_no_overlaps() {
+    let n = 250;
+    let radii = vec![0.5 * A; n];
+    let masses = vec![grain_mass(); n];
+    let gas = grow_gas_with(&radii, &masses, 0.60, &GrowParams::default(), &mut Rng::new(4))
+        .expect("Φ = 0.60 is reachable");
+    let mut gap = f64::INFINITY;
+    for i in 0..n {
+        for j in i + 1..n {
+            let d = gas.cell.branch(gas.positions[j] - gas.positions[i]).length();
+            gap = gap.min(d / A - 1.0);
+        }
+    }
+    assert!(gap > -1e-9, "overlap {gap:e} of a diameter at Φ = 0.60");
+}
+
+#[test]
+fn floppy_network_is_refused_with_the_error_policy() {
+    // A sparse network keeps grains with two contacts: their spin about the line through the
+    // contacts is a floppy mode. Removed by default, refused with FloppyPolicy::Error.
+    let net = jittered_fcc(3, 1, 0.05, 0.5);
+    let removed = compute(&net, &ModuliOptions::default()).expect("removed exactly");
+    assert!(removed.floppy_modes > 0);
+    let strict = ModuliOptions {
+        floppy: FloppyPolicy::Error,
+        ..ModuliOptions::default()
+    };
+    let e = compute(&net, &strict).unwrap_err();
+    assert!(matches!(e, ModuliError::FloppyModes { .. }), "{e}");
+    // Rattlers left in (rattler rule off) are floppy too, and refused the same way.
+    let net = jittered_fcc(3, 1, 0.05, 0.8);
+    let rattlers_in = ModuliOptions {
+        floppy: FloppyPolicy::Error,
+        min_contacts: 0,
+        ..ModuliOptions::default()
+    };
+    let e = compute(&net, &rattlers_in).unwrap_err();
+    assert!(matches!(e, ModuliError::FloppyModes { .. }), "{e}");
+}
+
+#[test]
+fn network_without_rigidity_is_refused() {
+    let net = jittered_fcc(3, 1, 0.05, 0.3);
+    let e = compute(&net, &ModuliOptions::default()).unwrap_err();
+    assert!(matches!(e, ModuliError::NoRigidity { .. }), "{e}");
+}
