@@ -164,7 +164,11 @@ pub fn run_cycle(
         let wall = start.elapsed().as_secs_f64();
         // The assembled state keeps the rattler rule of its assembly (A: contacts formed without
         // friction); every later state has rearranged under μ = 0.3, so the frictional rule holds.
-        let rule = if index == 0 { frictional_rule } else { sim.params().material.friction > 0.0 };
+        let rule = if index == 0 {
+            frictional_rule
+        } else {
+            sim.params().material.friction > 0.0
+        };
         let record = make_record(protocol, assembly, sim, rule, steps, steps, wall);
         let want = match params.moduli {
             ModuliWhen::Never => false,

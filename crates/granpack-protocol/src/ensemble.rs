@@ -101,6 +101,13 @@ pub fn run_ensemble(
             }
         }
     }
+    let in_job = |job: &str| {
+        let job = job.to_string();
+        move |e: ProtocolError| ProtocolError::InJob {
+            job,
+            error: Box::new(e),
+        }
+    };
     let results: Vec<Result<Vec<SampleResult>, ProtocolError>> = jobs
         .par_iter()
         .map(|(k, chain)| {
@@ -108,34 +115,48 @@ pub fn run_ensemble(
             let mut ap = params.assembly.clone();
             ap.seed = seed;
             ap.md.parallel_threshold = usize::MAX; // parallel across samples, serial inside
-            let mut out = Vec::new();
             let first = chain[0];
-            let label = format!("{first}#{k}");
+            let base_protocol = if first == Protocol::C {
+                Protocol::A
+            } else {
+                first
+            };
+            let label = format!("{base_protocol}#{k}");
             let mut report = |p: &Progress| {
                 progress(&JobProgress {
                     job: &label,
                     progress: p,
                 })
             };
-            let base_protocol = if first == Protocol::C {
-                Protocol::A
-            } else {
-                first
-            };
-            let mut a = assemble(base_protocol, &ap, &mut report)?;
+            let mut a = assemble(base_protocol, &ap, &mut report).map_err(in_job(&label))?;
             let a_state = a.sim.clone();
-            if chain.contains(&base_protocol) {
+            let a_steps = a.record.total_steps;
+            // A's cycle and the C chain made from A's assembled state run as two parallel tasks.
+            let run_base = || -> Result<Option<SampleResult>, ProtocolError> {
+                if !chain.contains(&base_protocol) {
+                    return Ok(None);
+                }
+                let mut report = |p: &Progress| {
+                    progress(&JobProgress {
+                        job: &label,
+                        progress: p,
+                    })
+                };
                 let assembly = a.record.clone();
-                let cycle = cycle_of(&mut a, base_protocol, &ap, &params.cycle, &mut report)?;
-                out.push(SampleResult {
+                let cycle = cycle_of(&mut a, base_protocol, &ap, &params.cycle, &mut report)
+                    .map_err(in_job(&label))?;
+                Ok(Some(SampleResult {
                     protocol: base_protocol,
                     sample: *k,
                     seed,
                     assembly,
                     cycle,
-                });
-            }
-            if chain.contains(&Protocol::C) {
+                }))
+            };
+            let run_c = || -> Result<Option<SampleResult>, ProtocolError> {
+                if !chain.contains(&Protocol::C) {
+                    return Ok(None);
+                }
                 let label_c = format!("C#{k}");
                 let mut report_c = |p: &Progress| {
                     progress(&JobProgress {
@@ -144,19 +165,22 @@ pub fn run_ensemble(
                     })
                 };
                 let mut rng = Rng::stream(seed, Protocol::C as u64);
-                let mut c = vibrate(&a_state, &ap, &mut rng, &mut report_c)?;
-                c.record.total_steps += a.record.total_steps;
+                let mut c =
+                    vibrate(&a_state, &ap, &mut rng, &mut report_c).map_err(in_job(&label_c))?;
+                c.record.total_steps += a_steps;
                 let assembly = c.record.clone();
-                let cycle = cycle_of(&mut c, Protocol::C, &ap, &params.cycle, &mut report_c)?;
-                out.push(SampleResult {
+                let cycle = cycle_of(&mut c, Protocol::C, &ap, &params.cycle, &mut report_c)
+                    .map_err(in_job(&label_c))?;
+                Ok(Some(SampleResult {
                     protocol: Protocol::C,
                     sample: *k,
                     seed,
                     assembly,
                     cycle,
-                });
-            }
-            Ok(out)
+                }))
+            };
+            let (ra, rc) = rayon::join(run_base, run_c);
+            Ok([ra?, rc?].into_iter().flatten().collect())
         })
         .collect();
     let mut all = Vec::new();

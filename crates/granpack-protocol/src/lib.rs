@@ -190,6 +190,14 @@ pub enum ProtocolError {
     /// Writing a result (checkpoint, record) failed.
     #[error("output: {0}")]
     Output(String),
+    /// An error inside one job of an ensemble (e.g. `C#1`).
+    #[error("job {job}: {error}")]
+    InJob {
+        /// The job label: protocol and sample.
+        job: String,
+        /// What went wrong.
+        error: Box<ProtocolError>,
+    },
 }
 
 /// What a progress callback is told at each equilibrium check.
