@@ -887,7 +887,16 @@ fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
         let stable: Vec<(f64, f64)> = pts
             .iter()
             .filter(|p| p.stop == "steps_done")
-            .map(|p| (p.c, lg(if *z == 0.0 { p.drift } else { p.rise.max(1e-16) })))
+            .map(|p| {
+                (
+                    p.c,
+                    lg(if *z == 0.0 {
+                        p.drift
+                    } else {
+                        p.rise.max(1e-16)
+                    }),
+                )
+            })
             .collect();
         let unstable: Vec<(f64, f64)> = pts
             .iter()
@@ -908,7 +917,10 @@ fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
             line: true,
         });
         series.push(Series {
-            label: format!("ζ = {z}: stopped as Instability (plotted at {})", 1.0 + k as f64 * 0.3),
+            label: format!(
+                "ζ = {z}: stopped as Instability (plotted at {})",
+                1.0 + k as f64 * 0.3
+            ),
             points: unstable,
             color: COLORS[2 * k + 1],
             line: false,
@@ -945,7 +957,16 @@ fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
     for z in [0.0, 0.98] {
         let pts: Vec<&DtPoint> = dt.iter().filter(|p| p.zeta == z).collect();
         let first_unstable = pts.iter().find(|p| p.stop == "instability");
-        let err = |p: &DtPoint| if z == 0.0 { p.drift } else { p.rise };
+        // ζ = 0 with μ = 0.3: the Elata–Berryman rescale dissipates a little energy whatever
+        // Δt, so the Δt error is the departure from the smallest c_Δt's value.
+        let reference = pts.first().map(|p| p.drift).unwrap_or(0.0);
+        let err = |p: &DtPoint| {
+            if z == 0.0 {
+                (p.drift - reference).abs()
+            } else {
+                p.rise
+            }
+        };
         let last_good = pts
             .iter()
             .filter(|p| p.stop == "steps_done" && err(p) < 1e-3)
@@ -958,10 +979,17 @@ fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
             .collect();
         writeln!(
             md,
-            "- ζ = {z}: largest c_Δt with energy error < 10⁻³: **{last_good}**; smallest c_Δt stopped as \
+            "- ζ = {z}: largest c_Δt with energy error < 10⁻³{}: **{last_good}**; smallest c_Δt stopped as \
              `Instability`: **{}**{}; runs that finished with an energy error > 10 % without a stop \
              (silent garbage): {}.",
-            first_unstable.map(|p| format!("{}", p.c)).unwrap_or("none".into()),
+            if z == 0.0 {
+                " (as departure from the c_Δt = 0.02 value: with μ = 0.3 the energy-consistent law dissipates ≈ 0.8 % whatever Δt)"
+            } else {
+                ""
+            },
+            first_unstable
+                .map(|p| format!("{}", p.c))
+                .unwrap_or("none".into()),
             first_unstable
                 .map(|p| format!(" (\"{}\" after {} steps)", p.detail, p.steps))
                 .unwrap_or_default(),
@@ -1000,7 +1028,13 @@ fn section_cell(md: &mut String, cell: &[CellPoint], imax: &[f64], out: &Path) -
         &[(lg(0.01), "1 % overshoot")],
     )?;
     // time series of a few runs
-    let picks = [(1e-5, 1e-1), (1e-2, 1e-1), (1.0, 1e-1), (1.0, 1e-3), (1.0, 1e-4)];
+    let picks = [
+        (1e-5, 1e-1),
+        (1e-2, 1e-1),
+        (1.0, 1e-1),
+        (1.0, 1e-3),
+        (1.0, 1e-4),
+    ];
     let ts: Vec<Series> = picks
         .iter()
         .enumerate()
@@ -1230,10 +1264,7 @@ fn section_ed(
         .map(|p| p.target)
         .fold(f64::NAN, f64::min);
     let jam = mon.last();
-    let worst_gap = mon
-        .iter()
-        .map(|w| w.min_gap)
-        .fold(f64::INFINITY, f64::min);
+    let worst_gap = mon.iter().map(|w| w.min_gap).fold(f64::INFINITY, f64::min);
     writeln!(
         md,
         "\n**Boundaries found:** highest target reached: {last_ok}; lowest target refused with \
@@ -1308,9 +1339,7 @@ fn section_moduli(md: &mut String, m: &[ModuliPoint], cells: usize, out: &Path) 
             p.z_star - 4.0,
             p.rattlers,
             p.cg_outcome,
-            p.cg_iterations
-                .map(|i| i.to_string())
-                .unwrap_or("—".into()),
+            p.cg_iterations.map(|i| i.to_string()).unwrap_or("—".into()),
             p.floppy_modes.map(|i| i.to_string()).unwrap_or("—".into()),
             p.direct_outcome,
             p.strict_outcome,
