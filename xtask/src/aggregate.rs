@@ -766,8 +766,9 @@ pub fn claims(cycle: &[Row]) -> Vec<Claim> {
         .collect();
     {
         let paper = "B_Reuss ≤ B ≤ B_Voigt (paper eq. 5–6)";
-        let test = "B_Reuss (1 − ε) ≤ B ≤ B_Voigt (1 + ε) in every sample and state with moduli, ε = 10⁻⁶ + 2⟨h⟩/a \
-                    (the bound formulas take branch length a and neglect O(h/a) terms)"
+        let test = "B_Reuss (1 − ε) ≤ B ≤ B_Voigt (1 + ε) in every sample and state with moduli, ε = 10⁻⁶ \
+                    (strict; the count within an O(h/a) allowance of 2⟨h⟩/a is reported beside it, since the \
+                    formulas take branch length a; the exact affine bound is checked separately)"
             .to_string();
         if with_moduli.is_empty() {
             out.push(no_data(paper, test));
@@ -777,7 +778,7 @@ pub fn claims(cycle: &[Row]) -> Vec<Claim> {
             };
             let bad: Vec<String> = with_moduli
                 .iter()
-                .filter(|(r, m)| outside(r, m, 1e-6 + 2.0 * r.mean_deflection))
+                .filter(|(r, m)| outside(r, m, 1e-6))
                 .map(|(r, m)| {
                     format!(
                         "{}#{} state {}: {:.4e} ≤ {:.4e} ≤ {:.4e}",
@@ -785,9 +786,9 @@ pub fn claims(cycle: &[Row]) -> Vec<Claim> {
                     )
                 })
                 .collect();
-            let strict = with_moduli
+            let allowed = with_moduli
                 .iter()
-                .filter(|(r, m)| outside(r, m, 1e-6))
+                .filter(|(r, m)| outside(r, m, 1e-6 + 2.0 * r.mean_deflection))
                 .count();
             let (lo, hi) = with_moduli
                 .iter()
@@ -799,10 +800,35 @@ pub fn claims(cycle: &[Row]) -> Vec<Claim> {
                 test,
                 verdict: verdict(bad.is_empty()),
                 numbers: format!(
-                    "{} of {} states outside{}; without the O(h/a) allowance {strict} outside; min B/B_Voigt = {lo:.4}, max B_Reuss/B = {hi:.4}",
+                    "{} of {} states outside{}; with the O(h/a) allowance {allowed} outside; min B/B_Voigt = {lo:.4}, max B_Reuss/B = {hi:.4}",
                     bad.len(),
                     with_moduli.len(),
                     if bad.is_empty() { String::new() } else { format!(" ({})", bad.iter().take(4).cloned().collect::<Vec<_>>().join("; ")) }
+                ),
+            });
+        }
+    }
+    // 11b. The exact upper bound: the affine moduli from the contact list (a theorem).
+    {
+        let paper = "the relaxed moduli never exceed the affine (Voigt-type) ones computed from the contact list";
+        let test = "B ≤ B_affine (1 + 10⁻⁹) and G ≤ G_affine (1 + 10⁻⁹) in every state with moduli"
+            .to_string();
+        if with_moduli.is_empty() {
+            out.push(no_data(paper, test));
+        } else {
+            let bad = with_moduli
+                .iter()
+                .filter(|(_, m)| {
+                    m.bulk > m.affine_bulk * (1.0 + 1e-9) || m.shear > m.affine_shear * (1.0 + 1e-9)
+                })
+                .count();
+            out.push(Claim {
+                paper,
+                test,
+                verdict: verdict(bad == 0),
+                numbers: format!(
+                    "{bad} of {} states above the affine moduli",
+                    with_moduli.len()
                 ),
             });
         }

@@ -1,7 +1,6 @@
 //! granpack's task runner: `cargo xtask <task>`.
 
 mod aggregate;
-mod ensemble;
 mod paper;
 mod peers;
 mod plots;

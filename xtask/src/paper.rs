@@ -165,13 +165,13 @@ pub fn main(args: &[String]) -> Result<()> {
         last: Mutex::new(HashMap::new()),
     };
     let start = Instant::now();
-    let results = pool.install(|| crate::ensemble::run(&params, &|jp| ticker.tick(jp)));
+    let results = pool.install(|| granpack_protocol::run_ensemble(&params, &|jp| ticker.tick(jp)));
     let wall_seconds = start.elapsed().as_secs_f64();
     let results = match results {
         Ok(r) => r,
-        Err((job, e)) => bail!(
-            "paper-figures: job {job} failed after {wall_seconds:.0} s: {e} (no output files written)"
-        ),
+        Err(e) => {
+            bail!("paper-figures: failed after {wall_seconds:.0} s: {e} (no output files written)")
+        }
     };
     eprintln!(
         "paper-figures: ensemble done in {wall_seconds:.1} s; writing {}",
