@@ -65,7 +65,9 @@ pub fn run(a: &StepArgs) -> Result<()> {
         p.fixed_time_step = a.dt;
     }
     sim.set_params(p)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads)
+        .build()?;
     let n = sim.grains().len();
     let dt0 = sim.dt();
     let start = Instant::now();

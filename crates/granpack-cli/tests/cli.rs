@@ -183,7 +183,17 @@ fn small_assembly_end_to_end() {
 fn interrupted_cycle_resumes_at_the_last_finished_state() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let (code, _, err) = run(&["assemble", "--protocol", "D", "--grains", "80", "--seed", "4", "--out", a.to_str().unwrap()]);
+    let (code, _, err) = run(&[
+        "assemble",
+        "--protocol",
+        "D",
+        "--grains",
+        "80",
+        "--seed",
+        "4",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     let from = a.join("state.ckpt");
     let full = dir.path().join("full");
@@ -205,7 +215,11 @@ fn interrupted_cycle_resumes_at_the_last_finished_state() {
     assert_eq!(code, 0, "{err}");
     let journal: Vec<serde_json::Value> =
         serde_json::from_str(&std::fs::read_to_string(full.join("cycle.json")).unwrap()).unwrap();
-    assert_eq!(journal.len(), 5, "1e4 -> 1e5 -> 1e4 in steps of sqrt(10) has 5 states");
+    assert_eq!(
+        journal.len(),
+        5,
+        "1e4 -> 1e5 -> 1e4 in steps of sqrt(10) has 5 states"
+    );
 
     // Simulate an interruption after state 2: keep its checkpoint and the first three records.
     let cut = dir.path().join("cut");
@@ -214,7 +228,11 @@ fn interrupted_cycle_resumes_at_the_last_finished_state() {
         let name = format!("state-{k:02}.ckpt");
         std::fs::copy(full.join(&name), cut.join(&name)).unwrap();
     }
-    std::fs::write(cut.join("cycle.json"), serde_json::to_string(&journal[..3]).unwrap()).unwrap();
+    std::fs::write(
+        cut.join("cycle.json"),
+        serde_json::to_string(&journal[..3]).unwrap(),
+    )
+    .unwrap();
     let argv: Vec<String> = args(&cut);
     let (code, _, err) = run(&argv.iter().map(|s| s.as_str()).collect::<Vec<_>>());
     assert_eq!(code, 0, "{err}");
@@ -223,10 +241,23 @@ fn interrupted_cycle_resumes_at_the_last_finished_state() {
         serde_json::from_str(&std::fs::read_to_string(cut.join("cycle.json")).unwrap()).unwrap();
     assert_eq!(resumed.len(), 5);
     for (x, y) in journal.iter().zip(&resumed) {
-        for key in ["packing_fraction", "backbone_coordination", "measured_pressure_pa", "steps", "force_moment_z2"] {
-            assert_eq!(x[key], y[key], "state {}: {key} differs after resume", x["index"]);
+        for key in [
+            "packing_fraction",
+            "backbone_coordination",
+            "measured_pressure_pa",
+            "steps",
+            "force_moment_z2",
+        ] {
+            assert_eq!(
+                x[key], y[key],
+                "state {}: {key} differs after resume",
+                x["index"]
+            );
         }
     }
     // The final checkpoints are bit-identical.
-    assert_eq!(std::fs::read(full.join("state-04.ckpt")).unwrap(), std::fs::read(cut.join("state-04.ckpt")).unwrap());
+    assert_eq!(
+        std::fs::read(full.join("state-04.ckpt")).unwrap(),
+        std::fs::read(cut.join("state-04.ckpt")).unwrap()
+    );
 }
