@@ -86,6 +86,10 @@ struct AssembleArgs {
     /// Inertia-number cap while compressing the gas.
     #[arg(long, default_value_t = 1e-3)]
     assembly_inertia: f64,
+    /// Protocol C only: the A state to dilate and mix (DIR/state.ckpt of an A assembly);
+    /// without it, C assembles its own A state first.
+    #[arg(long)]
+    from: Option<PathBuf>,
 }
 
 /// A user error that is not a parameter range (exit status 2).
@@ -190,7 +194,28 @@ fn assemble(a: &AssembleArgs) -> Result<()> {
     params.validate()?;
     prepare_out_dir(&a.out, a.force)?;
     let mut bar = progress::Progress::new();
-    let out = granpack_protocol::assemble(protocol, &params, &mut |p| bar.update(p))?;
+    let out = match &a.from {
+        None => granpack_protocol::assemble(protocol, &params, &mut |p| bar.update(p))?,
+        Some(from) => {
+            if protocol != Protocol::C {
+                return Err(UsageError(
+                    "--from: only protocol C starts from an existing (A) state".into(),
+                )
+                .into());
+            }
+            let (a_state, ckpt) = load_state(from)?;
+            let (p0, _, _) = meta_of(from, &ckpt)?;
+            if p0 != Protocol::A {
+                return Err(UsageError(format!(
+                    "--from {}: protocol C needs an A state, got {p0}",
+                    from.display()
+                ))
+                .into());
+            }
+            let mut rng = granpack_core::Rng::stream(a.seed, Protocol::C as u64);
+            granpack_protocol::vibrate(&a_state, &params, &mut rng, &mut |p| bar.update(p))?
+        }
+    };
     bar.finish();
     let mut meta = BTreeMap::new();
     meta.insert("protocol".to_string(), protocol.to_string());

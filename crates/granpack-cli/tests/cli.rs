@@ -172,6 +172,36 @@ fn small_assembly_end_to_end() {
     let again: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(again["packing_fraction"], rec["packing_fraction"]);
     assert_eq!(again["backbone_coordination"], rec["backbone_coordination"]);
+    // Protocol C from this A state (--from), and refusals of a wrong --from.
+    let c = dir.path().join("c");
+    let from = out.join("state.ckpt");
+    let (code, stdout, err) = run(&[
+        "assemble",
+        "--protocol",
+        "C",
+        "--from",
+        from.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--out",
+        c.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("protocol C") && stdout.contains("stop=equilibrium"),
+        "{stdout}"
+    );
+    let (code, _, err) = run(&[
+        "assemble",
+        "--protocol",
+        "D",
+        "--from",
+        from.to_str().unwrap(),
+        "--out",
+        dir.path().join("d").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--from"), "{err}");
     // No temporary files are left behind.
     for e in std::fs::read_dir(&out).unwrap() {
         let name = e.unwrap().file_name().into_string().unwrap();
