@@ -24,32 +24,7 @@ fn overlapping_lattice(
     seed: u64,
     speed: f64,
 ) -> (Cell, Grains) {
-    let spacing = A - h;
-    let cell = Cell::cubic(spacing * k as f64);
-    let mut rng = Rng::new(seed);
-    let mut pos = Vec::new();
-    for x in 0..k {
-        for y in 0..k {
-            for z in 0..k {
-                let jitter = DVec3::new(
-                    rng.uniform() - 0.5,
-                    rng.uniform() - 0.5,
-                    rng.uniform() - 0.5,
-                ) * (0.2 * h);
-                pos.push(
-                    DVec3::new(x as f64, y as f64, z as f64) * spacing
-                        + DVec3::splat(0.5 * spacing)
-                        + jitter,
-                );
-            }
-        }
-    }
-    let n = pos.len();
-    let mut g = Grains::at_rest(pos, vec![0.5 * A; n], material);
-    for v in g.velocities.iter_mut() {
-        *v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * speed;
-    }
-    (cell, g)
+    granpack_core::scenes::overlapping_lattice(k, A, h, material, seed, speed)
 }
 
 /// The Δt map's run: 4³ lattice, h = 2e-3 a, μ = 0.3, fixed cell, K_N,max from the contacts,

@@ -29,6 +29,7 @@ mod grains;
 mod material;
 mod rattlers;
 mod rng;
+pub mod scenes;
 
 pub use cell::{Cell, ImageShift};
 pub use grains::Grains;
