@@ -102,10 +102,18 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
     let rng = ckpt.rng.clone();
     let mut on_state =
         |s: &granpack_md::Simulation, r: &CycleRecord| -> Result<(), ProtocolError> {
+            // Record the rattler rule this state was measured with (the cycle switches A to the
+            // frictional rule after its assembled state), so `inspect` and `moduli` agree with
+            // the journal.
+            let mut meta = meta.clone();
+            meta.insert(
+                "frictional_rule".into(),
+                (r.record.measurements.rattler_min_contacts == 2).to_string(),
+            );
             let c = Checkpoint {
                 state: s.state().clone(),
                 rng: rng.clone(),
-                meta: meta.clone(),
+                meta,
             };
             write_checkpoint(&state_path(&out_dir, r.index), &c)
                 .map_err(|e| ProtocolError::Output(e.to_string()))?;
