@@ -16,7 +16,7 @@ use std::path::PathBuf;
 fn jammed(n: usize, pressure: f64) -> Simulation {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-states");
     let _ = std::fs::create_dir_all(&dir);
-    let path = dir.join(format!("jammed-n{n}-p{pressure:e}-v1.ckpt"));
+    let path = dir.join(format!("jammed-n{n}-p{pressure:e}-v2.ckpt"));
     if let Ok(c) = read_checkpoint(&path)
         && let Ok(sim) = Simulation::from_state(c.state)
     {
@@ -26,14 +26,14 @@ fn jammed(n: usize, pressure: f64) -> Simulation {
         grains: n,
         seed: 42,
         pressure: 1e4,
-        assembly_inertia: 1e-2,
+        assembly_inertia: 1e-3,
         ..AssemblyParams::default()
     };
     let mut rng = Rng::new(42);
     let (cell, grains) = gas(&params, &mut rng).unwrap();
     let mut md = params.md;
     md.material.friction = 0.0;
-    md.max_inertia = 1e-2;
+    md.max_inertia = 1e-3; // 1e-2 makes the stress control oscillate (docs/stability)
     md.tolerances.force = 1e-3;
     md.tolerances.stress = 1e-3;
     md.tolerances.kinetic = 1e-6;
