@@ -140,27 +140,15 @@ pub fn run_cycle(
     let mut out = Vec::new();
     for (index, &(pressure, branch)) in schedule.iter().enumerate().skip(start_index) {
         let start = Instant::now();
-        let steps = if index == start_index
-            && (sim.target().pressure_scale - pressure).abs() <= 1e-9 * pressure
-        {
-            // The starting state: check it is (still) in equilibrium under the cycle's settings.
-            equilibrate(
-                sim,
-                &format!("{protocol}: state {index} at {pressure:.3e} Pa"),
-                params.max_steps,
-                progress,
-            )?
-            .0
-        } else {
+        // The starting state is only re-checked (it may already be in equilibrium at this
+        // pressure under the cycle's settings); every other state gets its new target first.
+        let at_start = index == start_index
+            && (sim.target().pressure_scale - pressure).abs() <= 1e-9 * pressure;
+        if !at_start {
             sim.set_target(StressTarget::isotropic(pressure))?;
-            equilibrate(
-                sim,
-                &format!("{protocol}: state {index} at {pressure:.3e} Pa"),
-                params.max_steps,
-                progress,
-            )?
-            .0
-        };
+        }
+        let stage = format!("{protocol}: state {index} at {pressure:.3e} Pa");
+        let steps = equilibrate(sim, &stage, params.max_steps, progress)?.0;
         let wall = start.elapsed().as_secs_f64();
         // The assembled state keeps the rattler rule of its assembly (A: contacts formed without
         // friction); every later state has rearranged under μ = 0.3, so the frictional rule holds.
