@@ -210,7 +210,7 @@ pub fn cell_run(mass_factor: f64, max_inertia: f64, seed: u64) -> CellPoint {
         stop = sim.run_steps(5);
         let p = sim.pressure() / target;
         k += 1;
-        if k % 4 == 0 {
+        if k.is_multiple_of(4) {
             series.push((sim.time() / t_cap, p));
         }
         if !p.is_finite() {
@@ -499,7 +499,7 @@ pub fn ed_monitor(
             event_rate: (c.events() - e0) as f64 / dt,
             min_gap: -c.max_overlap(),
         });
-        if halt == Halt::Time || !(z <= jam_pressure) || c.collisions() >= budget {
+        if halt == Halt::Time || z.is_nan() || z > jam_pressure || c.collisions() >= budget {
             break;
         }
         let s = c.scale();

@@ -77,7 +77,7 @@ mod tests {
     #[test]
     fn glass_defaults() {
         let m = Material::default();
-        assert!((m.stiffness_ratio() - 0.823_529_411_764_705_9).abs() < 1e-15);
+        assert!((m.stiffness_ratio() - 14.0 / 17.0).abs() < 1e-15);
         assert!(m.validate().is_ok());
         let bad = Material {
             poisson_ratio: 0.5,

@@ -81,7 +81,7 @@ impl Residuals {
         ];
         let mut worst: Option<(Criterion, f64, f64)> = None;
         for (c, v, t) in all {
-            let failing = !(v < t); // NaN counts as failing
+            let failing = v.is_nan() || v >= t;
             if failing && worst.is_none_or(|(_, wv, wt)| v / t > wv / wt || v.is_nan()) {
                 worst = Some((c, v, t));
             }

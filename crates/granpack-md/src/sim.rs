@@ -552,7 +552,7 @@ impl Simulation {
         self.s.strain_accel = self.cell_acceleration();
         self.kick_cell(h);
         self.s.steps += 1;
-        if self.s.steps % DT_INTERVAL == 0 {
+        if self.s.steps.is_multiple_of(DT_INTERVAL) {
             self.s.dt = self.time_step();
         }
         self.instability()
@@ -560,9 +560,11 @@ impl Simulation {
 
     fn instability(&self) -> Option<StopReason> {
         let st = &self.s.stress;
-        if !(st.x_axis.is_finite() && st.y_axis.is_finite() && st.z_axis.is_finite())
-            || !self.s.cell.lengths.is_finite()
-        {
+        let finite = st.x_axis.is_finite()
+            && st.y_axis.is_finite()
+            && st.z_axis.is_finite()
+            && self.s.cell.lengths.is_finite();
+        if !finite {
             return Some(StopReason::Instability {
                 detail: "non-finite stress or cell (NaN)".into(),
             });
