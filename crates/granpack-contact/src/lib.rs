@@ -152,6 +152,10 @@ pub struct ContactParams {
     pub damping_ratio: f64,
     /// Tangential update rule (default: energy consistent).
     pub tangential: TangentialUpdate,
+    /// Model no more than the scene needs (default `true`): while `μ = 0` the tangential law
+    /// is skipped (no history, no torques). `false` runs the full law even at `μ = 0` (it then
+    /// gives the same forces, `F_T` capped at 0); kept to measure what the skip saves.
+    pub reduced_model: bool,
 }
 
 impl ContactParams {
@@ -164,7 +168,15 @@ impl ContactParams {
             friction: m.friction,
             damping_ratio: m.damping_ratio,
             tangential: TangentialUpdate::EnergyConsistent,
+            reduced_model: true,
         }
+    }
+
+    /// True when the tangential law (and hence the torques and the spins) must be evaluated:
+    /// `μ > 0`, or the reduced model is switched off.
+    #[inline]
+    pub fn tangential_active(&self) -> bool {
+        self.friction > 0.0 || !self.reduced_model
     }
 
     /// The same parameters with another friction coefficient `μ` (dimensionless), e.g. for
@@ -363,7 +375,7 @@ pub fn evaluate(
         sliding: false,
     };
 
-    if params.friction > 0.0 {
+    if params.tangential_active() {
         // 1. carry the stored force with the contact frame (objectivity) and
         // 2. rescale it when K_T decreased (Elata–Berryman).
         let mut ft = DVec3::ZERO;

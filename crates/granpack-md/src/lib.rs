@@ -83,6 +83,10 @@ pub struct MdParams {
     /// A fixed time step (s) instead of the Δt rule (for benchmarks and comparisons with other
     /// codes at equal Δt); `None` (default) uses `time_step_factor`.
     pub fixed_time_step: Option<f64>,
+    /// Model no more than the scene needs (default `true`): while μ = 0, skip the tangential
+    /// law, the torques and the rotational degrees of freedom. `false` integrates them anyway
+    /// (same trajectories to round-off; kept to measure the saving).
+    pub reduced_model: bool,
 }
 
 impl Default for MdParams {
@@ -100,6 +104,7 @@ impl Default for MdParams {
             check_interval: 50,
             parallel_threshold: 4096,
             fixed_time_step: None,
+            reduced_model: true,
         }
     }
 }
@@ -128,6 +133,7 @@ impl MdParams {
     pub fn contact_params(&self) -> ContactParams {
         ContactParams {
             tangential: self.tangential,
+            reduced_model: self.reduced_model,
             ..ContactParams::from_material(&self.material)
         }
     }

@@ -461,7 +461,7 @@ impl Simulation {
     }
 
     fn rotations(&self) -> bool {
-        self.contact.friction > 0.0
+        self.contact.tangential_active()
     }
 
     fn strain_rate_cap(&self) -> f64 {
@@ -789,7 +789,7 @@ impl Simulation {
         let g = &self.s.grains;
         let params = self.contact;
         let rate = self.s.strain_rate;
-        let rot = params.friction > 0.0;
+        let rot = params.tangential_active();
         let eval = |pair: &[u32; 2], hist: &mut ContactHistory, out: &mut PairOut| {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
             let branch = cell.branch_wrapped(g.positions[j] - g.positions[i]);
