@@ -272,22 +272,24 @@ pub fn lever_arms(radius_i: f64, radius_j: f64, deflection: f64) -> (f64, f64) {
 }
 
 /// Hertz normal force `F_N = (4/3) E* √R* h^{3/2}` (N) for the effective modulus `E*` (Pa),
-/// effective radius `R*` (m) and deflection `h` (m); 0 for `h ≤ 0`.
+/// effective radius `R*` (m) and deflection `h` (m); 0 for `h ≤ 0`. Evaluated as
+/// `(2/3) K_N h` with [`hertz_stiffness`], exactly as [`evaluate`] does (bit-identical).
 #[inline]
 pub fn hertz_force(effective_modulus: f64, effective_radius: f64, deflection: f64) -> f64 {
     if deflection > 0.0 {
-        (4.0 / 3.0) * effective_modulus * (effective_radius * deflection).sqrt() * deflection
+        (2.0 / 3.0) * hertz_stiffness(effective_modulus, effective_radius, deflection) * deflection
     } else {
         0.0
     }
 }
 
 /// Hertz normal stiffness `K_N = dF_N/dh = 2 E* √(R* h)` (N/m) for `E*` (Pa), `R*` (m) and
-/// deflection `h` (m); 0 for `h ≤ 0`.
+/// deflection `h` (m); 0 for `h ≤ 0`. Evaluated as `(2 E* √R*) · √h`, the per-pair
+/// coefficient of [`PairConstants`] times `√h`, exactly as [`evaluate`] does.
 #[inline]
 pub fn hertz_stiffness(effective_modulus: f64, effective_radius: f64, deflection: f64) -> f64 {
     if deflection > 0.0 {
-        2.0 * effective_modulus * (effective_radius * deflection).sqrt()
+        (2.0 * effective_modulus * effective_radius.sqrt()) * deflection.sqrt()
     } else {
         0.0
     }
@@ -312,6 +314,40 @@ pub fn tangential_energy(tangential_force: DVec3, tangential_stiffness: f64) -> 
     }
 }
 
+/// The per-pair constants of the law, which depend only on the two grains and the material:
+/// a driver computes them once per neighbour-list build instead of at every step (two
+/// divisions and a square root saved per contact and step).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PairConstants {
+    /// `2 E* √R*` (N/m^{3/2}): `K_N = stiffness_coefficient · √h`.
+    pub stiffness_coefficient: f64,
+    /// `√(m* · 2E*√R*)` (kg^{1/2} N^{1/2} m^{-3/4}): the viscous normal force is
+    /// `2ζ · damping_coefficient · h^{1/4} · ḣ = 2ζ √(m* K_N) ḣ`.
+    pub damping_coefficient: f64,
+}
+
+impl PairConstants {
+    /// Constants for grains of radii `R_i`, `R_j` (m) and masses `m_i`, `m_j` (kg).
+    #[inline]
+    pub fn new(params: &ContactParams, radius_i: f64, radius_j: f64, mass_i: f64, mass_j: f64) -> Self {
+        Self::from_effective(
+            params,
+            effective_radius(radius_i, radius_j),
+            mass_i * mass_j / (mass_i + mass_j),
+        )
+    }
+
+    /// Constants from the effective radius `R*` (m) and effective mass `m*` (kg).
+    #[inline]
+    pub fn from_effective(params: &ContactParams, effective_radius: f64, effective_mass: f64) -> Self {
+        let stiffness_coefficient = 2.0 * params.effective_modulus * effective_radius.sqrt();
+        Self {
+            stiffness_coefficient,
+            damping_coefficient: (effective_mass * stiffness_coefficient).sqrt(),
+        }
+    }
+}
+
 /// Evaluate the contact law for one pair over one time step `dt` (s) and update its `history`.
 ///
 /// Returns `None` when the contact is open (`h ≤ 0`); the history is then reset to
@@ -320,9 +356,28 @@ pub fn tangential_energy(tangential_force: DVec3, tangential_stiffness: f64) -> 
 /// See the crate docs for the conventions and the four stages of the tangential update.
 /// Coincident centres (`d = 0`) keep the previous normal (or use `+z` for a new contact).
 /// Non-finite input is not hidden: a NaN branch gives NaN forces, for the caller to detect.
+/// This computes the [`PairConstants`] of the pair and calls [`evaluate_with`].
 #[inline]
 pub fn evaluate(
     params: &ContactParams,
+    pair: &PairState,
+    dt: f64,
+    history: &mut ContactHistory,
+) -> Option<ContactOutput> {
+    let constants = PairConstants::from_effective(
+        params,
+        effective_radius(pair.radius_i, pair.radius_j),
+        pair.effective_mass,
+    );
+    evaluate_with(params, &constants, pair, dt, history)
+}
+
+/// [`evaluate`] with precomputed [`PairConstants`] (the driver's hot path; `pair.effective_mass`
+/// is not read). The same arithmetic as [`evaluate`], bit for bit.
+#[inline(always)]
+pub fn evaluate_with(
+    params: &ContactParams,
+    constants: &PairConstants,
     pair: &PairState,
     dt: f64,
     history: &mut ContactHistory,
@@ -340,23 +395,24 @@ pub fn evaluate(
         return None;
     }
     let n = if d > 0.0 {
-        pair.branch / d
+        pair.branch * (1.0 / d)
     } else if history.is_new() {
         DVec3::Z
     } else {
         history.normal
     };
 
-    // Normal part: one square root for K_N and F_N^el, evaluated exactly as `hertz_stiffness`
-    // and `hertz_force` do (bit-identical results).
-    let r_eff = pair.radius_i * pair.radius_j / radius_sum;
-    let sqrt_rh = (r_eff * h).sqrt();
-    let kn = 2.0 * params.effective_modulus * sqrt_rh;
-    let f_el = (4.0 / 3.0) * params.effective_modulus * sqrt_rh * h;
+    // Normal part: K_N = (2E*√R*)·√h and F_N^el = (2/3) K_N h, exactly as `hertz_stiffness`
+    // and `hertz_force` evaluate them (bit-identical results).
+    let sqrt_h = h.sqrt();
+    let kn = constants.stiffness_coefficient * sqrt_h;
+    let f_el = (2.0 / 3.0) * kn * h;
     let kt = params.stiffness_ratio * kn;
     let f_n = if params.damping_ratio > 0.0 {
+        // 2ζ √(m* K_N) ḣ with √(m* K_N) = damping_coefficient · h^{1/4}
         let h_dot = -pair.relative_velocity.dot(n);
-        let f_visc = 2.0 * params.damping_ratio * (pair.effective_mass * kn).sqrt() * h_dot;
+        let f_visc =
+            2.0 * params.damping_ratio * constants.damping_coefficient * sqrt_h.sqrt() * h_dot;
         (f_el + f_visc).max(0.0)
     } else {
         f_el
@@ -389,13 +445,14 @@ pub fn evaluate(
                 let rot2 = rot.length_squared();
                 if rot2 > 0.0 {
                     // restore |F_T|, and multiply by K_T(h)/K_T(h_old) = √(h/h_old) when
-                    // the stiffness decreased: one square root for both
-                    let mut scale2 = old2 / rot2;
-                    if params.tangential == TangentialUpdate::EnergyConsistent
+                    // the stiffness decreased: one division and one square root for both
+                    let scale2 = if params.tangential == TangentialUpdate::EnergyConsistent
                         && h < history.deflection
                     {
-                        scale2 *= h / history.deflection;
-                    }
+                        (old2 * h) / (rot2 * history.deflection)
+                    } else {
+                        old2 / rot2
+                    };
                     ft = rot * scale2.sqrt();
                 }
             }

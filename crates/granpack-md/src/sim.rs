@@ -3,7 +3,9 @@
 use crate::equilibrium::{Residuals, StopReason};
 use crate::{MdError, MdParams};
 use glam::{DMat3, DVec3, IVec3};
-use granpack_contact::{ContactHistory, ContactParams, PairState, evaluate, hertz_stiffness};
+use granpack_contact::{
+    ContactHistory, ContactParams, PairConstants, PairState, evaluate_with, hertz_stiffness,
+};
 use granpack_core::{Cell, Grains, ParamError};
 use granpack_neighbors::NeighborList;
 use rayon::prelude::*;
@@ -11,6 +13,13 @@ use serde::{Deserialize, Serialize};
 
 /// Steps between two re-evaluations of the time step (fixed cadence, for bit-exact restarts).
 pub const DT_INTERVAL: u64 = 100;
+
+/// Largest deflection `h/(R_i + R_j)` before a run is stopped as unstable (dimensionless).
+pub const MAX_OVERLAP: f64 = 0.05;
+
+/// Pairs per block of the stress sum: the contact stress is summed block by block, then over
+/// blocks in order, on one thread or many, so that it is bit-identical for any thread count.
+const STRESS_BLOCK: usize = 512;
 
 /// What the cell is asked to do, axis by axis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -74,20 +83,134 @@ impl StressTarget {
     }
 }
 
-/// Per-contact results of the last force evaluation (one slot per neighbour pair).
+/// Per-contact results of the last force evaluation (one slot per neighbour pair) that cannot
+/// be recomputed from the positions and the history: everything else (branch, deflection,
+/// stiffnesses, elastic force) is recomputed on demand with the same arithmetic, bit for bit.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 struct PairOut {
+    /// Total normal force F_N (N), elastic + viscous, at the last evaluation.
+    normal_force: f64,
+    /// Contact closed (h > 0) at the last evaluation.
     active: bool,
+    /// Coulomb cap reached at the last evaluation.
     sliding: bool,
+}
+
+/// What one closed contact contributes at one step (scratch of the parallel path).
+#[derive(Debug, Clone, Copy, Default)]
+struct PairForce {
+    force: DVec3,
+    torque_i: DVec3,
+    torque_j: DVec3,
+}
+
+/// Partial sums of one block of pairs.
+#[derive(Debug, Clone, Copy)]
+struct BlockSum {
+    /// Σ f ⊗ r over the block (N m).
+    sigma: DMat3,
+    /// max(h − MAX_OVERLAP (R_i + R_j)) over the block's contacts (m).
+    overlap_excess: f64,
+}
+
+impl Default for BlockSum {
+    fn default() -> Self {
+        Self {
+            sigma: DMat3::ZERO,
+            overlap_excess: f64::NEG_INFINITY,
+        }
+    }
+}
+
+impl BlockSum {
+    #[inline(always)]
+    fn add(&mut self, force: DVec3, branch: DVec3, deflection: f64, reach: f64) {
+        self.sigma += outer(force, branch);
+        self.overlap_excess = self.overlap_excess.max(deflection - MAX_OVERLAP * reach);
+    }
+
+    #[inline]
+    fn merge(&mut self, other: &BlockSum) {
+        self.sigma += other.sigma;
+        self.overlap_excess = self.overlap_excess.max(other.overlap_excess);
+    }
+}
+
+/// Read-only inputs of the force loop.
+struct ForceInputs<'a> {
+    cell: Cell,
+    positions: &'a [DVec3],
+    velocities: &'a [DVec3],
+    spins: &'a [DVec3],
+    radii: &'a [f64],
+    params: ContactParams,
+    rate: DVec3,
+    rot: bool,
+    dt: f64,
+}
+
+/// One closed contact at this step.
+struct Contribution {
     force: DVec3,
     torque_i: DVec3,
     torque_j: DVec3,
     branch: DVec3,
-    normal_force: f64,
-    elastic_normal_force: f64,
-    normal_stiffness: f64,
-    tangential_stiffness: f64,
     deflection: f64,
+    reach: f64,
+}
+
+impl ForceInputs<'_> {
+    /// Evaluate pair `pair` (constants `k`), updating its history and output slot.
+    #[inline(always)]
+    fn pair(
+        &self,
+        pair: [u32; 2],
+        k: &PairConstants,
+        hist: &mut ContactHistory,
+        out: &mut PairOut,
+    ) -> Option<Contribution> {
+        let (i, j) = (pair[0] as usize, pair[1] as usize);
+        let branch = self.cell.branch_wrapped(self.positions[j] - self.positions[i]);
+        let (ri, rj) = (self.radii[i], self.radii[j]);
+        let reach = ri + rj;
+        if branch.length_squared() >= reach * reach {
+            if out.active || hist.deflection != 0.0 {
+                *hist = ContactHistory::default();
+                *out = PairOut::default();
+            }
+            return None;
+        }
+        let ps = PairState {
+            branch,
+            radius_i: ri,
+            radius_j: rj,
+            effective_mass: 0.0, // in the pair constants
+            relative_velocity: self.velocities[j] - self.velocities[i] - self.rate * branch,
+            spin_i: if self.rot { self.spins[i] } else { DVec3::ZERO },
+            spin_j: if self.rot { self.spins[j] } else { DVec3::ZERO },
+        };
+        match evaluate_with(&self.params, k, &ps, self.dt, hist) {
+            Some(c) => {
+                *out = PairOut {
+                    normal_force: c.normal_force,
+                    active: true,
+                    sliding: c.sliding,
+                };
+                Some(Contribution {
+                    force: c.force,
+                    torque_i: c.torque_i,
+                    torque_j: c.torque_j,
+                    branch,
+                    deflection: c.deflection,
+                    reach,
+                })
+            }
+            None => {
+                *out = PairOut::default();
+                None
+            }
+        }
+    }
 }
 
 /// One contact of the current state, as measurements and the moduli need it.
@@ -155,8 +278,8 @@ pub struct SimulationState {
     /// Positions and cell at the last neighbour build.
     reference_positions: Vec<DVec3>,
     reference_cell: Cell,
-    /// Largest deflection / pair mean diameter at the last evaluation.
-    max_overlap: f64,
+    /// max over contacts of h − MAX_OVERLAP (R_i + R_j) at the last evaluation (m).
+    overlap_excess: f64,
     /// Kinetic energy threshold for the runaway detector (J).
     runaway_energy: f64,
 }
@@ -167,6 +290,19 @@ pub struct Simulation {
     s: SimulationState,
     contact: ContactParams,
     nlist: NeighborList,
+    /// Per-pair constants of the law (from radii, masses, E*), one per pair.
+    constants: Vec<PairConstants>,
+    /// For each grain g, `incident[incident_start[g]..incident_start[g + 1]]` lists the pairs
+    /// that contain g in ascending order (the order of the serial sum).
+    incident_start: Vec<u32>,
+    incident: Vec<u32>,
+    incident_fill: Vec<u32>,
+    /// Scratch of the parallel force path.
+    pair_forces: Vec<PairForce>,
+    block_sums: Vec<BlockSum>,
+    /// Spare buffers for the history merge at a rebuild.
+    spare_histories: Vec<ContactHistory>,
+    spare_outputs: Vec<PairOut>,
     mean_diameter: f64,
     mean_mass: f64,
     min_mass: f64,
@@ -213,7 +349,7 @@ impl Simulation {
             stress: DMat3::ZERO,
             reference_positions: Vec::new(),
             reference_cell: cell,
-            max_overlap: 0.0,
+            overlap_excess: f64::NEG_INFINITY,
             runaway_energy: 0.0,
         };
         let mut sim = Self::from_parts(state)?;
@@ -241,6 +377,14 @@ impl Simulation {
         let contact = s.params.contact_params();
         Ok(Self {
             nlist: NeighborList::new(skin),
+            constants: Vec::new(),
+            incident_start: Vec::new(),
+            incident: Vec::new(),
+            incident_fill: Vec::new(),
+            pair_forces: Vec::new(),
+            block_sums: Vec::new(),
+            spare_histories: Vec::new(),
+            spare_outputs: Vec::new(),
             mean_diameter,
             mean_mass: g.mean_mass(),
             min_mass: g.masses.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -282,6 +426,7 @@ impl Simulation {
                 "saved neighbour list does not match its reference positions".into(),
             ));
         }
+        sim.refresh_pair_data();
         Ok(sim)
     }
 
@@ -365,9 +510,23 @@ impl Simulation {
         self.nlist.rebuild_count()
     }
 
-    /// Largest deflection relative to the pair's mean diameter at the last step.
+    /// Largest deflection relative to the pair's radius sum, h/(R_i + R_j), at the last step
+    /// (0 without contacts).
     pub fn max_overlap(&self) -> f64 {
-        self.s.max_overlap
+        let r = &self.s.grains.radii;
+        let mut worst: f64 = 0.0;
+        for ((p, o), hist) in self.s.pairs.iter().zip(&self.s.outputs).zip(&self.s.histories) {
+            if o.active {
+                worst = worst.max(hist.deflection / (r[p[0] as usize] + r[p[1] as usize]));
+            }
+        }
+        worst
+    }
+
+    /// Normal stiffness K_N (N/m) of pair `p` at deflection `h` (m): the expression of the law.
+    #[inline]
+    fn normal_stiffness(&self, p: usize, h: f64) -> f64 {
+        self.constants[p].stiffness_coefficient * h.sqrt()
     }
 
     /// Change the cell target (e.g. a new pressure stage); the time step and the runaway
@@ -408,6 +567,7 @@ impl Simulation {
         params.validate()?;
         self.s.params = params;
         self.contact = params.contact_params();
+        self.refresh_pair_data();
         self.s.dt = self.time_step();
         Ok(())
     }
@@ -452,9 +612,9 @@ impl Simulation {
         // Invert Hertz: F = (4/3) E* √R* h^{3/2}.
         let h = (f_expected / (4.0 / 3.0 * e_star * r_star.sqrt())).powf(2.0 / 3.0);
         let mut k_max = hertz_stiffness(e_star, r_star, h);
-        for o in &self.s.outputs {
+        for (p, (o, hist)) in self.s.outputs.iter().zip(&self.s.histories).enumerate() {
             if o.active {
-                k_max = k_max.max(o.normal_stiffness);
+                k_max = k_max.max(self.normal_stiffness(p, hist.deflection));
             }
         }
         self.s.params.time_step_factor * (self.min_mass / k_max).sqrt()
@@ -569,11 +729,11 @@ impl Simulation {
                 detail: "non-finite stress or cell (NaN)".into(),
             });
         }
-        if self.s.max_overlap > 0.05 {
+        if self.s.overlap_excess > 0.0 {
             return Some(StopReason::Instability {
                 detail: format!(
-                    "overlap {:.3} of a diameter exceeds 0.05",
-                    self.s.max_overlap
+                    "overlap {:.3} of a diameter exceeds {MAX_OVERLAP}",
+                    self.max_overlap()
                 ),
             });
         }
@@ -711,27 +871,31 @@ impl Simulation {
     pub fn contacts(&self) -> Vec<ContactView> {
         let cell = &self.s.cell;
         let pos = &self.s.grains.positions;
+        let alpha = self.contact.stiffness_ratio;
         self.s
             .pairs
             .iter()
             .zip(&self.s.outputs)
             .zip(&self.s.histories)
-            .filter(|((_, o), _)| o.active)
-            .map(|((p, o), hist)| {
+            .enumerate()
+            .filter(|(_, ((_, o), _))| o.active)
+            .map(|(k, ((p, o), hist))| {
                 let (i, j) = (p[0] as usize, p[1] as usize);
                 let (_, shift) = cell.minimum_image(pos[j] - pos[i]);
+                let h = hist.deflection;
+                let kn = self.normal_stiffness(k, h);
                 ContactView {
                     i,
                     j,
                     shift,
-                    branch: o.branch,
-                    normal: o.branch.normalize(),
-                    deflection: o.deflection,
+                    branch: cell.branch_wrapped(pos[j] - pos[i]),
+                    normal: hist.normal,
+                    deflection: h,
                     normal_force: o.normal_force,
-                    elastic_normal_force: o.elastic_normal_force,
+                    elastic_normal_force: (2.0 / 3.0) * kn * h,
                     tangential_force: hist.tangential_force,
-                    normal_stiffness: o.normal_stiffness,
-                    tangential_stiffness: o.tangential_stiffness,
+                    normal_stiffness: kn,
+                    tangential_stiffness: alpha * kn,
                     sliding: o.sliding,
                 }
             })
@@ -742,11 +906,15 @@ impl Simulation {
     /// (|F_T|²/(2K_T)) (J). Meaningful without damping and with a fixed cell.
     pub fn total_energy(&self) -> f64 {
         let mut e = self.s.grains.kinetic_energy();
-        for (o, hist) in self.s.outputs.iter().zip(&self.s.histories) {
+        let alpha = self.contact.stiffness_ratio;
+        for (k, (o, hist)) in self.s.outputs.iter().zip(&self.s.histories).enumerate() {
             if o.active {
-                e += 0.4 * o.elastic_normal_force * o.deflection;
-                if o.tangential_stiffness > 0.0 {
-                    e += hist.tangential_force.length_squared() / (2.0 * o.tangential_stiffness);
+                let h = hist.deflection;
+                let kn = self.normal_stiffness(k, h);
+                e += 0.4 * ((2.0 / 3.0) * kn * h) * h;
+                let kt = alpha * kn;
+                if kt > 0.0 {
+                    e += hist.tangential_force.length_squared() / (2.0 * kt);
                 }
             }
         }
@@ -757,9 +925,14 @@ impl Simulation {
         self.nlist
             .build(&self.s.cell, &self.s.grains.positions, &self.s.grains.radii);
         let new_pairs = self.nlist.pairs();
-        // Merge the histories of pairs present in both lists (both sorted by (i, j)).
-        let mut new_hist = vec![ContactHistory::default(); new_pairs.len()];
-        let mut new_out = vec![PairOut::default(); new_pairs.len()];
+        // Merge the histories of pairs present in both lists (both sorted by (i, j)), into the
+        // spare buffers (no allocation once they are warm).
+        let mut new_hist = std::mem::take(&mut self.spare_histories);
+        let mut new_out = std::mem::take(&mut self.spare_outputs);
+        new_hist.clear();
+        new_hist.resize(new_pairs.len(), ContactHistory::default());
+        new_out.clear();
+        new_out.resize(new_pairs.len(), PairOut::default());
         let (mut a, mut b) = (0usize, 0usize);
         while a < self.s.pairs.len() && b < new_pairs.len() {
             match self.s.pairs[a].cmp(&new_pairs[b]) {
@@ -775,109 +948,173 @@ impl Simulation {
         }
         self.s.pairs.clear();
         self.s.pairs.extend_from_slice(new_pairs);
-        self.s.histories = new_hist;
-        self.s.outputs = new_out;
+        self.spare_histories = std::mem::replace(&mut self.s.histories, new_hist);
+        self.spare_outputs = std::mem::replace(&mut self.s.outputs, new_out);
         self.s
             .reference_positions
             .clone_from(&self.s.grains.positions);
         self.s.reference_cell = self.s.cell;
+        self.refresh_pair_data();
+    }
+
+    /// Recompute what is derived from the pair list: the pair constants, the incidence lists
+    /// and the scratch sizes.
+    fn refresh_pair_data(&mut self) {
+        let g = &self.s.grains;
+        let params = self.contact;
+        self.constants.clear();
+        self.constants.extend(self.s.pairs.iter().map(|p| {
+            let (i, j) = (p[0] as usize, p[1] as usize);
+            PairConstants::new(&params, g.radii[i], g.radii[j], g.masses[i], g.masses[j])
+        }));
+        let n = g.len();
+        // Counting sort of the pair indices by grain; a pass in pair order keeps each grain's
+        // list ascending.
+        self.incident_start.clear();
+        self.incident_start.resize(n + 1, 0);
+        for p in &self.s.pairs {
+            self.incident_start[p[0] as usize + 1] += 1;
+            self.incident_start[p[1] as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.incident_start[k + 1] += self.incident_start[k];
+        }
+        self.incident.clear();
+        self.incident.resize(2 * self.s.pairs.len(), 0);
+        let fill = &mut self.incident_fill;
+        fill.clear();
+        fill.extend_from_slice(&self.incident_start[..n]);
+        for (k, p) in self.s.pairs.iter().enumerate() {
+            for &g in p {
+                let slot = &mut fill[g as usize];
+                self.incident[*slot as usize] = k as u32;
+                *slot += 1;
+            }
+        }
+        self.pair_forces.resize(self.s.pairs.len(), PairForce::default());
+        self.block_sums
+            .resize(self.s.pairs.len().div_ceil(STRESS_BLOCK), BlockSum::default());
     }
 
     /// Evaluate all contact forces; `dt` is the tangential increment interval (0 at start).
+    ///
+    /// Serial path: one fused loop evaluates each pair and adds its force to both grains.
+    /// Parallel path: the pairs are evaluated in parallel into one slot each, then every grain
+    /// gathers its pairs in ascending order. Both add the same terms in the same order, so the
+    /// forces are bit-identical for any thread count; the stress is summed per block of
+    /// [`STRESS_BLOCK`] pairs, then over blocks in order, in both paths.
     fn compute_forces(&mut self, dt: f64) {
-        let cell = self.s.cell;
         let g = &self.s.grains;
-        let params = self.contact;
-        let rate = self.s.strain_rate;
-        let rot = params.tangential_active();
-        let eval = |pair: &[u32; 2], hist: &mut ContactHistory, out: &mut PairOut| {
-            let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let branch = cell.branch_wrapped(g.positions[j] - g.positions[i]);
-            let reach = g.radii[i] + g.radii[j];
-            if branch.length_squared() >= reach * reach {
-                if out.active || hist.deflection != 0.0 {
-                    *hist = ContactHistory::default();
-                }
-                out.active = false;
-                return;
-            }
-            let (mi, mj) = (g.masses[i], g.masses[j]);
-            let ps = PairState {
-                branch,
-                radius_i: g.radii[i],
-                radius_j: g.radii[j],
-                effective_mass: mi * mj / (mi + mj),
-                relative_velocity: g.velocities[j] - g.velocities[i] - rate * branch,
-                spin_i: if rot { g.spins[i] } else { DVec3::ZERO },
-                spin_j: if rot { g.spins[j] } else { DVec3::ZERO },
-            };
-            match evaluate(&params, &ps, dt, hist) {
-                Some(c) => {
-                    *out = PairOut {
-                        active: true,
-                        sliding: c.sliding,
-                        force: c.force,
-                        torque_i: c.torque_i,
-                        torque_j: c.torque_j,
-                        branch,
-                        normal_force: c.normal_force,
-                        elastic_normal_force: c.elastic_normal_force,
-                        normal_stiffness: c.normal_stiffness,
-                        tangential_stiffness: c.tangential_stiffness,
-                        deflection: c.deflection,
-                    };
-                }
-                None => {
-                    *hist = ContactHistory::default();
-                    out.active = false;
-                }
-            }
+        let inputs = ForceInputs {
+            cell: self.s.cell,
+            positions: &g.positions,
+            velocities: &g.velocities,
+            spins: &g.spins,
+            radii: &g.radii,
+            params: self.contact,
+            rate: self.s.strain_rate,
+            rot: self.contact.tangential_active(),
+            dt,
         };
-        if self.s.pairs.len() >= self.s.params.parallel_threshold {
-            self.s
-                .pairs
-                .par_iter()
-                .zip(self.s.histories.par_iter_mut())
-                .zip(self.s.outputs.par_iter_mut())
-                .with_min_len(256)
-                .for_each(|((p, h), o)| eval(p, h, o));
-        } else {
-            for ((p, h), o) in self
-                .s
-                .pairs
-                .iter()
-                .zip(self.s.histories.iter_mut())
-                .zip(self.s.outputs.iter_mut())
-            {
-                eval(p, h, o);
-            }
-        }
-        // Serial accumulation in contact order: deterministic for any thread count.
+        let rot = inputs.rot;
+        let pairs = &self.s.pairs;
+        let constants = &self.constants;
+        let histories = &mut self.s.histories;
+        let outputs = &mut self.s.outputs;
         let forces = &mut self.s.forces;
         let torques = &mut self.s.torques;
-        forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
-        torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
-        let mut sigma = DMat3::ZERO;
-        let mut max_overlap: f64 = 0.0;
-        for (p, o) in self.s.pairs.iter().zip(&self.s.outputs) {
-            if !o.active {
-                continue;
+        let mut total = BlockSum::default();
+        if pairs.len() >= self.s.params.parallel_threshold {
+            let pair_forces = &mut self.pair_forces;
+            pairs
+                .par_chunks(STRESS_BLOCK)
+                .zip(constants.par_chunks(STRESS_BLOCK))
+                .zip(histories.par_chunks_mut(STRESS_BLOCK))
+                .zip(outputs.par_chunks_mut(STRESS_BLOCK))
+                .zip(pair_forces.par_chunks_mut(STRESS_BLOCK))
+                .zip(self.block_sums.par_iter_mut())
+                .for_each(|(((((pc, kc), hc), oc), fc), sum)| {
+                    let mut part = BlockSum::default();
+                    for ((((p, k), hist), out), slot) in
+                        pc.iter().zip(kc).zip(hc.iter_mut()).zip(oc.iter_mut()).zip(fc)
+                    {
+                        if let Some(c) = inputs.pair(*p, k, hist, out) {
+                            *slot = PairForce {
+                                force: c.force,
+                                torque_i: c.torque_i,
+                                torque_j: c.torque_j,
+                            };
+                            part.add(c.force, c.branch, c.deflection, c.reach);
+                        }
+                    }
+                    *sum = part;
+                });
+            for b in &self.block_sums {
+                total.merge(b);
             }
-            let (i, j) = (p[0] as usize, p[1] as usize);
-            forces[i] -= o.force;
-            forces[j] += o.force;
-            if rot {
-                torques[i] += o.torque_i;
-                torques[j] += o.torque_j;
+            let (start, incident) = (&self.incident_start, &self.incident);
+            let (outputs, pair_forces) = (&*outputs, &*pair_forces);
+            forces
+                .par_iter_mut()
+                .zip(torques.par_iter_mut())
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(k, (f, t))| {
+                    let mut acc_f = DVec3::ZERO;
+                    let mut acc_t = DVec3::ZERO;
+                    for &p in &incident[start[k] as usize..start[k + 1] as usize] {
+                        let p = p as usize;
+                        if !outputs[p].active {
+                            continue;
+                        }
+                        let pf = &pair_forces[p];
+                        if pairs[p][0] as usize == k {
+                            acc_f -= pf.force;
+                            if rot {
+                                acc_t += pf.torque_i;
+                            }
+                        } else {
+                            acc_f += pf.force;
+                            if rot {
+                                acc_t += pf.torque_j;
+                            }
+                        }
+                    }
+                    *f = acc_f;
+                    *t = acc_t;
+                });
+        } else {
+            forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
+            torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
+            for (((pc, kc), hc), oc) in pairs
+                .chunks(STRESS_BLOCK)
+                .zip(constants.chunks(STRESS_BLOCK))
+                .zip(histories.chunks_mut(STRESS_BLOCK))
+                .zip(outputs.chunks_mut(STRESS_BLOCK))
+            {
+                let mut part = BlockSum::default();
+                for (((p, k), hist), out) in pc.iter().zip(kc).zip(hc.iter_mut()).zip(oc.iter_mut())
+                {
+                    if let Some(c) = inputs.pair(*p, k, hist, out) {
+                        let (i, j) = (p[0] as usize, p[1] as usize);
+                        forces[i] -= c.force;
+                        forces[j] += c.force;
+                        if rot {
+                            torques[i] += c.torque_i;
+                            torques[j] += c.torque_j;
+                        }
+                        part.add(c.force, c.branch, c.deflection, c.reach);
+                    }
+                }
+                total.merge(&part);
             }
-            sigma += outer(o.force, o.branch);
-            max_overlap = max_overlap.max(o.deflection / (g.radii[i] + g.radii[j]));
         }
+        let mut sigma = total.sigma;
         for i in 0..g.len() {
             sigma += outer(g.velocities[i] * g.masses[i], g.velocities[i]);
         }
-        self.s.stress = sigma * (1.0 / cell.volume());
-        self.s.max_overlap = max_overlap;
+        self.s.stress = sigma * (1.0 / self.s.cell.volume());
+        self.s.overlap_excess = total.overlap_excess;
     }
 }
 

@@ -219,11 +219,23 @@ fn parallel_forces_equal_serial_bit_for_bit() {
         ..serial
     };
     let mut a = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
-    let mut b = Simulation::new(cell, g, parallel, StressTarget::isotropic(2e4)).unwrap();
     a.run_steps(300);
-    b.run_steps(300);
-    assert_eq!(a.state().grains, b.state().grains);
-    assert_eq!(a.stress(), b.stress());
+    // Several stress blocks and several threads (1, 2, 3), on explicit pools.
+    assert!(a.contact_count() > 1024, "{}", a.contact_count());
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut b =
+            Simulation::new(cell, g.clone(), parallel, StressTarget::isotropic(2e4)).unwrap();
+        pool.install(|| b.run_steps(300));
+        assert_eq!(a.state().grains, b.state().grains, "{threads} threads");
+        assert_eq!(a.forces(), b.forces(), "{threads} threads");
+        assert_eq!(a.torques(), b.torques(), "{threads} threads");
+        assert_eq!(a.stress(), b.stress(), "{threads} threads");
+        assert_eq!(a.cell(), b.cell(), "{threads} threads");
+    }
 }
 
 #[test]
