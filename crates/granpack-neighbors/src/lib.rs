@@ -107,13 +107,20 @@
 //! assert_eq!(list.rebuild_count(), 1);
 //! ```
 
+mod cells;
+
 use glam::DVec3;
 use granpack_core::Cell;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Below this many grains [`NeighborList::build`] uses the O(N²) loop instead of linked cells
 /// (same output; see [`NeighborList::set_brute_force_below`]).
 pub const DEFAULT_BRUTE_FORCE_BELOW: usize = 48;
+
+/// From this many grains [`NeighborList::build`] splits its linked-cell search into rayon tasks on
+/// the current pool (same output; see [`NeighborList::set_parallel_above`]).
+pub const DEFAULT_PARALLEL_ABOVE: usize = 2048;
 
 /// Relative margin by which a bin edge exceeds the largest cutoff, so that round-off in the
 /// bin assignment can never put two grains closer than the cutoff into non-adjacent bins.
@@ -264,13 +271,6 @@ fn within(d2: f64, cutoff: f64) -> bool {
     (cutoff > 0.0) & (d2 < cutoff * cutoff)
 }
 
-/// A grain as stored in bin order: wrapped position and radius (32 bytes).
-#[derive(Debug, Clone, Copy, Default)]
-struct Binned {
-    pos: DVec3,
-    radius: f64,
-}
-
 /// Diagnostics of the last [`NeighborList::build`] (serializable, e.g. for run records).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct BuildStats {
@@ -287,32 +287,31 @@ pub struct BuildStats {
 /// A Verlet neighbour list with skin, rebuilt by linked cells in a periodic orthorhombic cell.
 ///
 /// All buffers are kept between builds, so once warmed up a rebuild does not allocate (unless
-/// the system or the list grows). See the crate docs for the pair convention and the rebuild
-/// criterion.
+/// the system or the list grows). See the crate docs for the pair convention, the rebuild
+/// criterion and the parallel build.
 #[derive(Debug, Clone)]
 pub struct NeighborList {
     skin: f64,
     brute_force_below: usize,
+    parallel_above: usize,
+    track_incidence: bool,
     pairs: Vec<[u32; 2]>,
     rebuilds: u64,
     built: bool,
     stats: BuildStats,
-    /// Cell lengths at the last build.
+    /// Cell lengths at the last build, and their inverses.
     ref_lengths: DVec3,
+    inv_ref_lengths: DVec3,
     /// Wrapped positions at the last build.
     ref_positions: Vec<DVec3>,
-    /// `bin_start[b]..bin_start[b + 1]` are the slots of bin `b` in `binned` / `binned_index`.
-    bin_start: Vec<u32>,
-    /// Flat bin index of each grain.
-    grain_bin: Vec<u32>,
-    /// Wrapped positions and radii in bin order.
-    binned: Vec<Binned>,
-    /// Grain index of each slot of `binned`.
-    binned_index: Vec<u32>,
-    /// Unsorted accepted pairs (a scratch buffer; only a prefix is meaningful).
-    raw: Vec<[u32; 2]>,
-    /// Per-grain pair counts / offsets for the final counting sort.
-    pair_count: Vec<u32>,
+    /// The same in reduced coordinates, `r⁰ ⊙ (1 / L⁰)` (for `needs_rebuild`).
+    ref_reduced: Vec<DVec3>,
+    /// `pairs[pair_start[i]..pair_start[i + 1]]` are the pairs whose first index is `i`.
+    pair_start: Vec<u32>,
+    /// Incidence CSR (when tracked): `incidence[incidence_start[g]..incidence_start[g + 1]]`.
+    incidence_start: Vec<u32>,
+    incidence: Vec<u32>,
+    scratch: cells::Scratch,
 }
 
 impl NeighborList {
@@ -324,18 +323,20 @@ impl NeighborList {
         Self {
             skin,
             brute_force_below: DEFAULT_BRUTE_FORCE_BELOW,
+            parallel_above: DEFAULT_PARALLEL_ABOVE,
+            track_incidence: false,
             pairs: Vec::new(),
             rebuilds: 0,
             built: false,
             stats: BuildStats::default(),
             ref_lengths: DVec3::ZERO,
+            inv_ref_lengths: DVec3::ZERO,
             ref_positions: Vec::new(),
-            bin_start: Vec::new(),
-            grain_bin: Vec::new(),
-            binned: Vec::new(),
-            binned_index: Vec::new(),
-            raw: Vec::new(),
-            pair_count: Vec::new(),
+            ref_reduced: Vec::new(),
+            pair_start: Vec::new(),
+            incidence_start: Vec::new(),
+            incidence: Vec::new(),
+            scratch: cells::Scratch::default(),
         }
     }
 
@@ -349,6 +350,26 @@ impl NeighborList {
     /// not depend on this choice, only the speed.
     pub fn set_brute_force_below(&mut self, n: usize) {
         self.brute_force_below = n;
+    }
+
+    /// Split a linked-cell build into rayon tasks (on the current pool: [`rayon::ThreadPool::install`]
+    /// picks it) when there are at least `n` grains (default [`DEFAULT_PARALLEL_ABOVE`];
+    /// `usize::MAX` keeps every build on the calling thread, `0` splits whenever the pool has
+    /// more than one thread). The output does not depend on this choice nor on the number of
+    /// threads, only the speed.
+    pub fn set_parallel_above(&mut self, n: usize) {
+        self.parallel_above = n;
+    }
+
+    /// Also build, at every [`NeighborList::build`], the per-grain incidence lists returned by
+    /// [`NeighborList::incident_pairs`] and [`NeighborList::incidence`] (off by default: it
+    /// costs one more pass over the pairs). Takes effect from the next build.
+    pub fn set_track_incidence(&mut self, on: bool) {
+        self.track_incidence = on;
+        if !on {
+            self.incidence_start.clear();
+            self.incidence.clear();
+        }
     }
 
     /// Rebuild from scratch: all pairs `i < j` whose minimum-image distance is
@@ -371,9 +392,7 @@ impl NeighborList {
         self.rebuilds += 1;
         self.built = true;
         self.ref_lengths = cell.lengths;
-        self.ref_positions.clear();
-        self.ref_positions
-            .extend(positions.iter().map(|r| wrap(cell, *r)));
+        self.inv_ref_lengths = 1.0 / cell.lengths;
         self.pairs.clear();
         let cutoff = max_cutoff(radii, self.skin);
         self.stats = BuildStats {
@@ -382,201 +401,330 @@ impl NeighborList {
             bins: [0; 3],
             max_cutoff: cutoff,
         };
-
         // No positive cutoff: `within` accepts nothing. NaN cutoff cannot happen (NaN radii are
         // ignored by the max) unless the skin is NaN, and then nothing is accepted either.
-        if n < 2 || cutoff.is_nan() || cutoff <= 0.0 {
-            return;
-        }
-        if n < self.brute_force_below {
-            brute_force_into(cell, &self.ref_positions, radii, self.skin, &mut self.pairs);
+        let searchable = n >= 2 && !cutoff.is_nan() && cutoff > 0.0;
+        let linked = searchable && n >= self.brute_force_below;
+        let tasks = if linked && n >= self.parallel_above && n <= u32::MAX as usize {
+            rayon::current_num_threads()
+                .min(cells::MAX_TASKS)
+                .min(n / cells::MIN_GRAINS_PER_TASK)
+                .max(1)
         } else {
-            self.build_linked_cells(cell, radii, cutoff);
+            1
+        };
+        if linked && tasks > 1 {
+            self.build_parallel(cell, positions, radii, cutoff, tasks);
+        } else {
+            self.wrap_reference(cell, positions);
+            if linked {
+                self.build_serial(cell, radii, cutoff);
+            } else {
+                if searchable {
+                    brute_force_into(cell, &self.ref_positions, radii, self.skin, &mut self.pairs);
+                }
+                offsets_of_sorted(&self.pairs, n, &mut self.pair_start);
+            }
         }
         self.stats.pairs = self.pairs.len();
+        if self.track_incidence {
+            self.build_incidence();
+        }
     }
 
-    fn build_linked_cells(&mut self, cell: &Cell, radii: &[f64], cutoff: f64) {
+    /// Wrapped and reduced reference positions, on the calling thread.
+    fn wrap_reference(&mut self, cell: &Cell, positions: &[DVec3]) {
+        let inv = self.inv_ref_lengths;
+        self.ref_positions.clear();
+        self.ref_reduced.clear();
+        for r in positions {
+            let w = wrap(cell, *r);
+            self.ref_positions.push(w);
+            self.ref_reduced.push(w * inv);
+        }
+    }
+
+    /// Linked cells on the calling thread (the reference positions are already wrapped).
+    fn build_serial(&mut self, cell: &Cell, radii: &[f64], cutoff: f64) {
         let n = self.ref_positions.len();
         let dims = grid_dims(cell.lengths, cutoff, n);
         self.stats.bins = dims;
         let [nx, ny, nz] = dims;
         let nbins = nx * ny * nz;
-        // Bin index from a wrapped coordinate: floor(x n / L), clamped (NaN and negative
-        // lengths map to bin 0 through the saturating cast).
-        let scale = DVec3::new(nx as f64, ny as f64, nz as f64) / cell.lengths;
+        let scale = bin_scale(dims, cell.lengths);
+        let sc = &mut self.scratch;
 
         // 1. Counting sort of the grains into bins.
-        self.bin_start.clear();
-        self.bin_start.resize(nbins + 1, 0);
-        self.grain_bin.clear();
+        sc.bin_start.clear();
+        sc.bin_start.resize(nbins + 1, 0);
+        sc.grain_bin.clear();
         for p in &self.ref_positions {
-            let s = *p * scale;
-            let bx = (s.x as usize).min(nx - 1);
-            let by = (s.y as usize).min(ny - 1);
-            let bz = (s.z as usize).min(nz - 1);
-            let fb = bx + nx * (by + ny * bz);
-            self.grain_bin.push(fb as u32);
-            self.bin_start[fb + 1] += 1;
+            let fb = bin_of(*p, scale, dims);
+            sc.grain_bin.push(fb as u32);
+            sc.bin_start[fb + 1] += 1;
         }
         for b in 0..nbins {
-            self.bin_start[b + 1] += self.bin_start[b];
+            sc.bin_start[b + 1] += sc.bin_start[b];
         }
-        self.binned.clear();
-        self.binned.resize(n, Binned::default());
-        self.binned_index.clear();
-        self.binned_index.resize(n, 0);
+        sc.binned.resize(n, [0.0; 4]);
+        sc.index.resize(n, 0);
         // Fill using bin_start[b] as the cursor of bin b (it ends as the start of b + 1), then
         // shift back.
-        for (i, &fb) in self.grain_bin.iter().enumerate() {
+        for (i, &fb) in sc.grain_bin.iter().enumerate() {
             let fb = fb as usize;
-            let slot = self.bin_start[fb] as usize;
-            self.bin_start[fb] += 1;
-            self.binned[slot] = Binned {
-                pos: self.ref_positions[i],
-                radius: radii[i],
-            };
-            self.binned_index[slot] = i as u32;
+            let slot = sc.bin_start[fb] as usize;
+            sc.bin_start[fb] += 1;
+            let p = self.ref_positions[i];
+            sc.binned[slot] = [p.x, p.y, p.z, radii[i]];
+            sc.index[slot] = i as u32;
         }
         for b in (1..=nbins).rev() {
-            self.bin_start[b] = self.bin_start[b - 1];
+            sc.bin_start[b] = sc.bin_start[b - 1];
         }
-        self.bin_start[0] = 0;
+        sc.bin_start[0] = 0;
 
-        // 2. Candidate pairs, bin by bin, each unordered pair of grains met once: the rest of
-        // the own bin, the neighbour bins of the own row with a larger x index, and the whole
-        // neighbour rows with a larger row index (bins of a row are contiguous in the sorted
-        // arrays, so a row is at most two runs of slots). Neighbour bins are de-duplicated
-        // along axes with fewer than 3 bins, so every unordered pair of distinct neighbour bins
-        // is visited from its lower-indexed bin only. Accepted pairs are written branch-free as
-        // [min, max] into `raw`.
-        //
-        // Minimum image: with at least 5 bins along every axis, a neighbour bin reached across
-        // the periodic boundary always holds grains farther than 3L/5 along that axis and any
-        // other neighbour grain is closer than 2L/5, so the fold of `min_image_d2` is known per
-        // run of slots: the kernel adds that run's image shift (`d + (∓L)` is bit-identical to
-        // the fold's `d ∓ L`). Smaller grids use the fold itself.
-        let l = cell.lengths;
-        let half = 0.5 * l;
-        let skin = self.skin;
-        // Locals (not fields of `self`) so that the hot loop keeps them in registers.
-        let bin_start: &[u32] = &self.bin_start;
-        let binned: &[Binned] = &self.binned;
-        let index: &[u32] = &self.binned_index;
-        let mut raw = std::mem::take(&mut self.raw);
-        let mut m = 0usize;
-        let shifted = nx >= 5 && ny >= 5 && nz >= 5;
-        // interior bins (no wrap): the 13 forward bins are 5 fixed runs of slots
-        let forward_rows = [nx, nx * (ny - 1), nx * ny, nx * (ny + 1)];
-        let mut runs = [Run::default(); 18];
-        let slots = |b0: usize, b1: usize, shift: DVec3| Run {
-            k0: bin_start[b0] as usize,
-            k1: bin_start[b1] as usize,
-            shift,
-        };
-        for bz in 0..nz {
-            let (zs, nzs) = axis_neighbours(bz, nz);
-            for by in 0..ny {
-                let (ys, nys) = axis_neighbours(by, ny);
-                let row = by + ny * bz;
-                let interior_row = shifted && by >= 1 && by + 1 < ny && bz >= 1 && bz + 1 < nz;
-                for bx in 0..nx {
-                    let b = bx + nx * row;
-                    let (s0, s1) = (bin_start[b] as usize, bin_start[b + 1] as usize);
-                    if s0 == s1 {
-                        continue;
-                    }
-                    let mut nr = 0;
-                    if interior_row && bx >= 1 && bx + 1 < nx {
-                        runs[0] = slots(b + 1, b + 2, DVec3::ZERO);
-                        for (q, off) in forward_rows.iter().enumerate() {
-                            runs[q + 1] = slots(b + off - 1, b + off + 2, DVec3::ZERO);
-                        }
-                        nr = 5;
-                    } else {
-                        let (xs, nxs) = axis_neighbours(bx, nx);
-                        for &x2 in &xs[..nxs] {
-                            if x2 > bx {
-                                let b2 = x2 + nx * row;
-                                let sx = image_shift(bx, x2, nx, l.x);
-                                runs[nr] = slots(b2, b2 + 1, DVec3::new(sx, 0.0, 0.0));
-                                nr += 1;
-                            }
-                        }
-                        let (xr, nxr) = x_ranges(bx, nx);
-                        for &z2 in &zs[..nzs] {
-                            let sz = image_shift(bz, z2, nz, l.z);
-                            for &y2 in &ys[..nys] {
-                                let row2 = y2 + ny * z2;
-                                if row2 <= row {
-                                    continue;
-                                }
-                                let sy = image_shift(by, y2, ny, l.y);
-                                for &(lo, hi) in &xr[..nxr] {
-                                    let sx = image_shift(bx, lo, nx, l.x);
-                                    let shift = DVec3::new(sx, sy, sz);
-                                    runs[nr] = slots(lo + nx * row2, hi + nx * row2, shift);
-                                    nr += 1;
-                                }
-                            }
-                        }
-                    }
-                    let runs = &runs[..nr];
-                    let total: usize = runs.iter().map(|r| r.k1 - r.k0).sum();
-                    for k in s0..s1 {
-                        // room for every candidate of this grain (written before being judged)
-                        let need = m + (s1 - k) + total;
-                        if raw.len() < need {
-                            raw.resize(need.max(2 * raw.len()), [0, 0]);
-                        }
-                        let (gi, ik) = (binned[k], index[k]);
-                        let own = Run {
-                            k0: k + 1,
-                            k1: s1,
-                            shift: DVec3::ZERO,
-                        };
-                        for r in std::iter::once(&own).chain(runs) {
-                            let cand = &binned[r.k0..r.k1];
-                            let idx = &index[r.k0..r.k1];
-                            m = if shifted {
-                                scan_shifted(gi, ik, cand, idx, r.shift, skin, &mut raw, m)
-                            } else {
-                                scan_folded(gi, ik, cand, idx, l, half, skin, &mut raw, m)
-                            };
-                        }
-                    }
-                }
-            }
+        // 2. Candidate pairs, bin by bin (see `cells::search`).
+        if sc.raws.is_empty() {
+            sc.raws.push(Vec::new());
         }
+        let grid = cells::Grid {
+            dims,
+            l: cell.lengths,
+            half: 0.5 * cell.lengths,
+            skin: self.skin,
+            shifted: nx >= 5 && ny >= 5 && nz >= 5,
+            bin_start: &sc.bin_start,
+            binned: &sc.binned,
+            index: &sc.index,
+        };
+        let m = cells::search(&grid, 0, nbins, &mut sc.raws[0]);
 
         // 3. Counting sort of the pairs by i, then each grain's few partners by j.
-        let counts = &mut self.pair_count;
-        counts.clear();
-        counts.resize(n + 1, 0);
-        let raw_pairs = &raw[..m];
-        for p in raw_pairs {
-            counts[p[0] as usize + 1] += 1;
+        self.pairs.resize(m, [0, 0]);
+        self.pair_start.resize(n + 1, 0);
+        sc.cursor.resize(n, 0);
+        cells::sort_range(
+            std::iter::once(&sc.raws[0][..m]),
+            0,
+            0,
+            &mut self.pair_start[..n],
+            &mut sc.cursor[..n],
+            &mut self.pairs,
+        );
+        self.pair_start[n] = m as u32;
+    }
+
+    /// Linked cells split into `tasks ≥ 2` rayon tasks (see the crate docs, "Parallel build").
+    fn build_parallel(
+        &mut self,
+        cell: &Cell,
+        positions: &[DVec3],
+        radii: &[f64],
+        cutoff: f64,
+        tasks: usize,
+    ) {
+        let tt = tasks;
+        let n = positions.len();
+        let dims = grid_dims(cell.lengths, cutoff, n);
+        self.stats.bins = dims;
+        let [nx, ny, nz] = dims;
+        let nbins = nx * ny * nz;
+        let scale = bin_scale(dims, cell.lengths);
+        let inv = self.inv_ref_lengths;
+        let cells::Scratch {
+            bin_start,
+            binned,
+            index,
+            cursor,
+            outboxes,
+            hists,
+            raws,
+            buckets,
+            ..
+        } = &mut self.scratch;
+        if outboxes.len() < tt * tt {
+            outboxes.resize_with(tt * tt, Vec::new);
+            buckets.resize_with(tt * tt, Vec::new);
         }
-        for i in 0..n {
-            counts[i + 1] += counts[i];
+        if raws.len() < tt {
+            raws.resize_with(tt, Vec::new);
+            hists.resize_with(tt, Vec::new);
         }
-        let pairs = &mut self.pairs;
-        pairs.resize(m, [0, 0]);
-        for p in raw_pairs {
-            let c = &mut counts[p[0] as usize];
-            pairs[*c as usize] = *p;
-            *c += 1;
+        // Task t owns the rows (by, bz) of `rows.of(row) == t`, a contiguous range of bins.
+        let rows = cells::Ranges::new(ny * nz, tt);
+        let mut bin_bounds = [0usize; cells::MAX_TASKS + 1];
+        rows.bounds(ny * nz, &mut bin_bounds[..=tt]);
+        for b in &mut bin_bounds[..=tt] {
+            *b *= nx;
         }
-        // now counts[i] is the end of grain i's segment, i.e. the start of grain i + 1's
-        let mut start = 0;
-        for &end in &counts[..n] {
-            let end = end as usize;
-            if end - start > 1 {
-                pairs[start..end].sort_unstable_by_key(|p| p[1]);
+
+        // A. Wrap, reduce and bin the grains, chunk c of grains on task c; each grain goes to
+        // the outbox of the task that owns its bin.
+        let chunk = n.div_ceil(tt);
+        let chunks = n.div_ceil(chunk);
+        self.ref_positions.resize(n, DVec3::ZERO);
+        self.ref_reduced.resize(n, DVec3::ZERO);
+        positions
+            .par_chunks(chunk)
+            .zip(self.ref_positions.par_chunks_mut(chunk))
+            .zip(self.ref_reduced.par_chunks_mut(chunk))
+            .zip(outboxes[..chunks * tt].par_chunks_mut(tt))
+            .enumerate()
+            .for_each(|(c, (((p, rp), rr), ob))| {
+                for o in ob.iter_mut() {
+                    o.clear();
+                }
+                for (k, (r, (rp, rr))) in p.iter().zip(rp.iter_mut().zip(rr)).enumerate() {
+                    let w = wrap(cell, *r);
+                    *rp = w;
+                    *rr = w * inv;
+                    let fb = bin_of(w, scale, dims);
+                    let t = rows.of(fb / nx);
+                    ob[t].push([(c * chunk + k) as u32, fb as u32]);
+                }
+            });
+
+        // B. Each task counting-sorts its grains into its bins, in its range of slots.
+        let mut slot_bounds = [0usize; cells::MAX_TASKS + 1];
+        for t in 0..tt {
+            let cnt: usize = (0..chunks).map(|c| outboxes[c * tt + t].len()).sum();
+            slot_bounds[t + 1] = slot_bounds[t] + cnt;
+        }
+        bin_start.resize(nbins + 1, 0);
+        binned.resize(n, [0.0; 4]);
+        index.resize(n, 0);
+        {
+            let ref_positions = &self.ref_positions;
+            let outboxes = &*outboxes;
+            let mut bs = cells::split_at_bounds(&mut bin_start[..nbins], &bin_bounds[..=tt]);
+            let mut bd = cells::split_at_bounds(&mut binned[..], &slot_bounds[..=tt]);
+            let mut ix = cells::split_at_bounds(&mut index[..], &slot_bounds[..=tt]);
+            bs[..tt]
+                .par_iter_mut()
+                .zip(bd[..tt].par_iter_mut())
+                .zip(ix[..tt].par_iter_mut())
+                .zip(hists[..tt].par_iter_mut())
+                .enumerate()
+                .for_each(|(t, (((bs, bd), ix), h))| {
+                    let (blo, nb, base) = (bin_bounds[t], bs.len(), slot_bounds[t]);
+                    h.clear();
+                    h.resize(nb + 1, 0);
+                    let inbox = (0..chunks).map(|c| outboxes[c * tt + t].as_slice());
+                    for src in inbox.clone() {
+                        for &[_, fb] in src {
+                            h[fb as usize - blo + 1] += 1;
+                        }
+                    }
+                    for k in 0..nb {
+                        h[k + 1] += h[k];
+                        bs[k] = base as u32 + h[k];
+                    }
+                    for src in inbox {
+                        for &[i, fb] in src {
+                            let s = &mut h[fb as usize - blo];
+                            let slot = *s as usize;
+                            *s += 1;
+                            let p = ref_positions[i as usize];
+                            bd[slot] = [p.x, p.y, p.z, radii[i as usize]];
+                            ix[slot] = i;
+                        }
+                    }
+                });
+        }
+        bin_start[nbins] = n as u32;
+
+        // C. Each task searches its bins; its pairs go, as [min, max], to the bucket of the
+        // task that owns the first index.
+        let owners = cells::Ranges::new(n, tt);
+        {
+            let grid = cells::Grid {
+                dims,
+                l: cell.lengths,
+                half: 0.5 * cell.lengths,
+                skin: self.skin,
+                shifted: nx >= 5 && ny >= 5 && nz >= 5,
+                bin_start,
+                binned,
+                index,
+            };
+            raws[..tt]
+                .par_iter_mut()
+                .zip(buckets[..tt * tt].par_chunks_mut(tt))
+                .enumerate()
+                .for_each(|(t, (raw, bk))| {
+                    let m = cells::search(&grid, bin_bounds[t], bin_bounds[t + 1], raw);
+                    for b in bk.iter_mut() {
+                        b.clear();
+                    }
+                    for p in &raw[..m] {
+                        let (i, j) = (p[0].min(p[1]), p[0].max(p[1]));
+                        bk[owners.of(i as usize)].push([i, j]);
+                    }
+                });
+        }
+
+        // D. Each task counting-sorts the pairs of its range of first indices into its range
+        // of the output.
+        let mut grain_bounds = [0usize; cells::MAX_TASKS + 1];
+        owners.bounds(n, &mut grain_bounds[..=tt]);
+        let mut pair_bounds = [0usize; cells::MAX_TASKS + 1];
+        for u in 0..tt {
+            let cnt: usize = (0..tt).map(|t| buckets[t * tt + u].len()).sum();
+            pair_bounds[u + 1] = pair_bounds[u] + cnt;
+        }
+        let m = pair_bounds[tt];
+        self.pairs.resize(m, [0, 0]);
+        self.pair_start.resize(n + 1, 0);
+        cursor.resize(n, 0);
+        {
+            let buckets = &*buckets;
+            let mut ps = cells::split_at_bounds(&mut self.pair_start[..n], &grain_bounds[..=tt]);
+            let mut cs = cells::split_at_bounds(&mut cursor[..n], &grain_bounds[..=tt]);
+            let mut os = cells::split_at_bounds(&mut self.pairs[..], &pair_bounds[..=tt]);
+            ps[..tt]
+                .par_iter_mut()
+                .zip(cs[..tt].par_iter_mut())
+                .zip(os[..tt].par_iter_mut())
+                .enumerate()
+                .for_each(|(u, ((ps, cs), os))| {
+                    cells::sort_range(
+                        (0..tt).map(|t| buckets[t * tt + u].as_slice()),
+                        grain_bounds[u],
+                        pair_bounds[u],
+                        ps,
+                        cs,
+                        os,
+                    );
+                });
+        }
+        self.pair_start[n] = m as u32;
+    }
+
+    /// The incidence CSR from the sorted pairs: each pair index is appended to the lists of
+    /// both its grains, in ascending order of pair index.
+    fn build_incidence(&mut self) {
+        let n = self.stats.grains;
+        let start = &mut self.incidence_start;
+        start.clear();
+        start.resize(n + 1, 0);
+        for p in &self.pairs {
+            start[p[0] as usize + 1] += 1;
+            start[p[1] as usize + 1] += 1;
+        }
+        for g in 0..n {
+            start[g + 1] += start[g];
+        }
+        let cursor = &mut self.scratch.cursor;
+        cursor.clear();
+        cursor.extend_from_slice(&start[..n]);
+        self.incidence.resize(2 * self.pairs.len(), 0);
+        for (k, p) in self.pairs.iter().enumerate() {
+            for g in *p {
+                let c = &mut cursor[g as usize];
+                self.incidence[*c as usize] = k as u32;
+                *c += 1;
             }
-            start = end;
         }
-        self.raw = raw;
     }
 
     /// True when some pair not in the list might now be in contact (`distance < R_i + R_j`),
@@ -586,7 +734,10 @@ impl NeighborList {
     /// skin, where `u_max` is the largest non-affine displacement since the last build measured
     /// in reduced coordinates with minimum image (see the crate docs for the derivation). Also
     /// `true` before the first build, when the number of grains changed, or on NaN input.
-    /// O(N), stops at the first grain that moved too far, never allocates.
+    /// O(N), never allocates; the scan is branch-free over blocks of grains and stops after
+    /// the first block that holds a grain which moved too far (the answer does not depend on
+    /// where it stops). Above [`NEEDS_REBUILD_PARALLEL_ABOVE`] grains the blocks are scanned
+    /// by rayon tasks (same answer).
     pub fn needs_rebuild(&self, cell: &Cell, positions: &[DVec3]) -> bool {
         if !self.built || positions.len() != self.ref_positions.len() {
             return true;
@@ -605,23 +756,70 @@ impl NeighborList {
         if allowed.is_nan() || allowed < 0.0 {
             return true;
         }
-        let allowed2 = allowed * allowed;
-        let inv_l = 1.0 / l;
-        let inv_l0 = 1.0 / l0;
-        for (r, r0) in positions.iter().zip(&self.ref_positions) {
-            let ds = *r * inv_l - *r0 * inv_l0;
-            let u = l * DVec3::new(reduce(ds.x), reduce(ds.y), reduce(ds.z));
-            let u2 = u.length_squared();
-            if u2 > allowed2 || u2.is_nan() {
-                return true;
-            }
+        let moved = Displacement {
+            l,
+            inv_l: 1.0 / l,
+            allowed2: allowed * allowed,
+        };
+        let refs = &self.ref_reduced;
+        // The fast test is exact when no admissible displacement reaches half an edge.
+        if !(allowed < 0.5 * l.min_element()) {
+            return positions
+                .iter()
+                .zip(refs)
+                .any(|(r, s0)| moved.exceeds_exact(*r, *s0));
         }
-        false
+        let block_moved = |(p, s): (&[DVec3], &[DVec3])| {
+            !moved.block_within(p, s) && p.iter().zip(s).any(|(r, s0)| moved.exceeds_exact(*r, *s0))
+        };
+        if positions.len() >= NEEDS_REBUILD_PARALLEL_ABOVE && rayon::current_num_threads() > 1 {
+            positions
+                .par_chunks(4 * NEEDS_REBUILD_BLOCK)
+                .zip(refs.par_chunks(4 * NEEDS_REBUILD_BLOCK))
+                .any(|(p, s)| {
+                    p.chunks(NEEDS_REBUILD_BLOCK)
+                        .zip(s.chunks(NEEDS_REBUILD_BLOCK))
+                        .any(block_moved)
+                })
+        } else {
+            positions
+                .chunks(NEEDS_REBUILD_BLOCK)
+                .zip(refs.chunks(NEEDS_REBUILD_BLOCK))
+                .any(block_moved)
+        }
     }
 
     /// The listed pairs `[i, j]`, `i < j`, sorted by `(i, j)`.
     pub fn pairs(&self) -> &[[u32; 2]] {
         &self.pairs
+    }
+
+    /// Offsets of the pairs by first index (length `N + 1`, empty before the first build):
+    /// `pairs()[off[i]..off[i + 1]]` are the pairs `[i, j]` of grain `i` with `j > i`, sorted by
+    /// `j`. Comes free with every build.
+    pub fn pair_offsets(&self) -> &[u32] {
+        &self.pair_start
+    }
+
+    /// The indices (into [`NeighborList::pairs`]) of the pairs grain `g` belongs to, as first or
+    /// second index, in ascending order: first those where `g` is the second index (all below
+    /// `pair_offsets()[g]`), then `pair_offsets()[g]..pair_offsets()[g + 1]`. Summing per-pair
+    /// quantities over this list gives a result independent of any threading of the caller.
+    ///
+    /// Empty unless [`NeighborList::set_track_incidence`] was on at the last build; an empty
+    /// slice for `g` out of range.
+    pub fn incident_pairs(&self, g: usize) -> &[u32] {
+        match self.incidence_start.get(g..g + 2) {
+            Some(&[a, b]) => &self.incidence[a as usize..b as usize],
+            _ => &[],
+        }
+    }
+
+    /// The whole incidence CSR `(offsets, indices)`: grain `g`'s list of
+    /// [`NeighborList::incident_pairs`] is `indices[offsets[g]..offsets[g + 1]]`; `offsets` has
+    /// length `N + 1` and `indices` length `2 · pairs().len()` (both empty unless tracked).
+    pub fn incidence(&self) -> (&[u32], &[u32]) {
+        (&self.incidence_start, &self.incidence)
     }
 
     /// Number of calls to [`NeighborList::build`] so far.
@@ -643,71 +841,82 @@ impl NeighborList {
     }
 }
 
-/// A run of consecutive slots `k0..k1` of the sorted arrays, with the periodic image shift to
-/// add to the separations of its grains (used on grids with at least 5 bins per axis).
-#[derive(Debug, Clone, Copy, Default)]
-struct Run {
-    k0: usize,
-    k1: usize,
-    shift: DVec3,
-}
+/// Grains per block of the scan of [`NeighborList::needs_rebuild`].
+const NEEDS_REBUILD_BLOCK: usize = 64;
 
-/// Image shift (0 or ∓L) that the minimum-image fold applies to a grain of bin `b2` seen from
-/// bin `b` along an axis of `n ≥ 5` bins of total length `l`, for neighbour bins (`b2` within
-/// one bin of `b`, periodically; for the x runs `b2` is the first bin of the run).
-#[inline(always)]
-fn image_shift(b: usize, b2: usize, n: usize, l: f64) -> f64 {
-    if b == 0 && b2 + 1 == n {
-        -l // the neighbour sits near L, seen from near 0: d ≈ L − ..., folded to d − L
-    } else if b + 1 == n && b2 == 0 {
-        l
-    } else {
-        0.0
-    }
-}
+/// Above this many grains [`NeighborList::needs_rebuild`] scans its blocks with rayon tasks.
+pub const NEEDS_REBUILD_PARALLEL_ABOVE: usize = 1 << 15;
 
-/// Test grain `gi` (index `ik`) against the candidates `cand` (indices `idx`), writing every
-/// candidate pair as `[min, max]` at `out[m]` and advancing `m` only for accepted ones
-/// (branch-free). Separations are `(p_j − p_i) + shift`, the known minimum-image shift of the run.
-#[inline(always)]
-fn scan_shifted(
-    gi: Binned,
-    ik: u32,
-    cand: &[Binned],
-    idx: &[u32],
-    shift: DVec3,
-    skin: f64,
-    out: &mut [[u32; 2]],
-    mut m: usize,
-) -> usize {
-    for (g, &j) in cand.iter().zip(idx) {
-        let d = (g.pos - gi.pos) + shift;
-        let d2 = d.x * d.x + d.y * d.y + d.z * d.z;
-        out[m] = [ik.min(j), ik.max(j)];
-        m += within(d2, gi.radius + g.radius + skin) as usize;
-    }
-    m
-}
+/// `2⁵² + 2⁵¹`: for `|x| ≤ 2⁵¹`, `(x + C) − C` is `x` rounded to the nearest integer (ties to
+/// even) in round-to-nearest arithmetic, without a library call.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
-/// As [`scan_shifted`], with the minimum-image fold of [`min_image_d2`] (small grids).
-#[inline(always)]
-fn scan_folded(
-    gi: Binned,
-    ik: u32,
-    cand: &[Binned],
-    idx: &[u32],
+/// The displacement test of [`NeighborList::needs_rebuild`] for one cell.
+#[derive(Clone, Copy)]
+struct Displacement {
     l: DVec3,
-    half: DVec3,
-    skin: f64,
-    out: &mut [[u32; 2]],
-    mut m: usize,
-) -> usize {
-    for (g, &j) in cand.iter().zip(idx) {
-        let d2 = min_image_d2(gi.pos, g.pos, l, half);
-        out[m] = [ik.min(j), ik.max(j)];
-        m += within(d2, gi.radius + g.radius + skin) as usize;
+    inv_l: DVec3,
+    allowed2: f64,
+}
+
+impl Displacement {
+    /// Exact test of one grain: `|L ⊙ (Δs − round(Δs))|² > allowed²` or NaN.
+    #[inline]
+    fn exceeds_exact(&self, r: DVec3, s0: DVec3) -> bool {
+        let ds = r * self.inv_l - s0;
+        let u = self.l * DVec3::new(reduce(ds.x), reduce(ds.y), reduce(ds.z));
+        let u2 = u.length_squared();
+        u2 > self.allowed2 || u2.is_nan()
     }
-    m
+
+    /// Branch-free test of a block: true when every grain has `|u|² ≤ allowed²` with the
+    /// magic-number rounding. When `allowed < L_min / 2` this implies the exact test passes for
+    /// every grain (the residuals are then below one half, so they are the minimum images,
+    /// computed exactly); a block that fails is re-judged with the exact test.
+    #[inline]
+    fn block_within(&self, p: &[DVec3], s: &[DVec3]) -> bool {
+        let (l, inv_l, allowed2) = (self.l, self.inv_l, self.allowed2);
+        let mut ok = true;
+        for (r, s0) in p.iter().zip(s) {
+            let dx = r.x * inv_l.x - s0.x;
+            let dy = r.y * inv_l.y - s0.y;
+            let dz = r.z * inv_l.z - s0.z;
+            let ux = l.x * (dx - ((dx + ROUND_MAGIC) - ROUND_MAGIC));
+            let uy = l.y * (dy - ((dy + ROUND_MAGIC) - ROUND_MAGIC));
+            let uz = l.z * (dz - ((dz + ROUND_MAGIC) - ROUND_MAGIC));
+            ok &= ux * ux + uy * uy + uz * uz <= allowed2;
+        }
+        ok
+    }
+}
+
+/// `off[i]..off[i + 1]`: the pairs of first index `i` in a list sorted by `(i, j)`.
+fn offsets_of_sorted(pairs: &[[u32; 2]], n: usize, off: &mut Vec<u32>) {
+    off.clear();
+    off.resize(n + 1, 0);
+    for p in pairs {
+        off[p[0] as usize + 1] += 1;
+    }
+    for i in 0..n {
+        off[i + 1] += off[i];
+    }
+}
+
+/// Bins per unit length along each axis.
+#[inline]
+fn bin_scale(dims: [usize; 3], lengths: DVec3) -> DVec3 {
+    DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) / lengths
+}
+
+/// Flat bin index of a wrapped position: `floor(x n / L)` per axis, clamped (NaN and negative
+/// lengths map to bin 0 through the saturating cast).
+#[inline(always)]
+fn bin_of(p: DVec3, scale: DVec3, dims: [usize; 3]) -> usize {
+    let s = p * scale;
+    let bx = (s.x as usize).min(dims[0] - 1);
+    let by = (s.y as usize).min(dims[1] - 1);
+    let bz = (s.z as usize).min(dims[2] - 1);
+    bx + dims[0] * (by + dims[1] * bz)
 }
 
 /// Minimum image of a reduced displacement: `x − round(x)`, with a fast path for `|x| ≤ 1.5`
@@ -744,38 +953,11 @@ fn grid_dims(lengths: DVec3, cutoff: f64, n: usize) -> [usize; 3] {
     [d[0] as usize, d[1] as usize, d[2] as usize]
 }
 
-/// Distinct neighbour bins (b − 1, b, b + 1 periodically) along an axis with `n` bins.
-#[inline(always)]
-fn axis_neighbours(b: usize, n: usize) -> ([usize; 3], usize) {
-    match n {
-        1 => ([0, 0, 0], 1),
-        2 => ([0, 1, 0], 2),
-        _ => (
-            [
-                if b == 0 { n - 1 } else { b - 1 },
-                b,
-                if b + 1 == n { 0 } else { b + 1 },
-            ],
-            3,
-        ),
-    }
-}
-
-/// The same along x, as at most two contiguous ranges `[lo, hi)` of bins (bins of a row are
-/// contiguous in the sorted arrays, so each range is one contiguous run of grains).
-#[inline(always)]
-fn x_ranges(b: usize, n: usize) -> ([(usize, usize); 2], usize) {
-    match n {
-        1 | 2 => ([(0, n), (0, 0)], 1),
-        _ if b == 0 => ([(0, 2), (n - 1, n)], 2),
-        _ if b + 1 == n => ([(0, 1), (n - 2, n)], 2),
-        _ => ([(b - 1, b + 2), (0, 0)], 1),
-    }
-}
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cells::{axis_neighbours, x_ranges};
 
     #[test]
     fn fold_matches_core_minimum_image() {
