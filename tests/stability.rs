@@ -66,7 +66,18 @@ fn time_step_beyond_the_stability_limit_ends_as_instability() {
             let (_, fine) = dt_run(0.02, zeta);
             assert!((drift - fine).abs() < 1e-3, "c = 0.1: {drift} vs {fine}");
         }
-        for c in [1.4, 2.0] {
+        // Beyond TIME_STEP_LIMIT/(1 + ζ) the driver refuses to go on. Without damping,
+        // c_Δt = 0.6–0.8 used to finish with energy errors of 70–90 % and no stop; with
+        // ζ = 0.98, c_Δt = 0.3 finished with a 3 % energy rise.
+        let refused: &[f64] = if zeta == 0.0 {
+            &[0.6, 0.7, 0.8, 1.4, 2.0]
+        } else {
+            &[0.3, 0.4, 1.4, 2.0]
+        };
+        let largest_accepted = if zeta == 0.0 { 0.5 } else { 0.2 };
+        let (stop, _) = dt_run(largest_accepted, zeta);
+        assert_eq!(stop, StopReason::StepsDone, "c_Δt = {largest_accepted}, ζ = {zeta}");
+        for &c in refused {
             let (stop, drift) = dt_run(c, zeta);
             assert!(
                 matches!(stop, StopReason::Instability { .. }),
@@ -118,6 +129,28 @@ fn stress_control_overshoot_boundary() {
     // A heavy cell with a loose cap overshoots: the map's boundary must stay visible.
     let (_, over) = pressure_step(1.0, 1e-3, 4e-4);
     assert!(over > 0.05, "expected an overshoot at I_max = 1e-3: {over}");
+}
+
+#[test]
+fn a_cell_too_light_to_follow_the_grains_is_refused() {
+    // The map found the stress control ringing (8–100 % error that never decays) at cell mass
+    // factors ≤ 1e-3 with I_max ≥ 1e-3: such masses are refused at the boundary, by name.
+    let material = Material::default();
+    let (cell, g) = overlapping_lattice(4, 1e-6, &material, 1, 0.0);
+    for f in [1e-3, 1e-7] {
+        let params = MdParams {
+            cell_mass_factor: f,
+            max_inertia: 1e-2,
+            ..MdParams::default()
+        };
+        let err = Simulation::new(cell, g.clone(), params, StressTarget::isotropic(1e4))
+            .expect_err("a tiny cell mass must be refused");
+        assert!(err.to_string().contains("cell_mass_factor"), "{err}");
+    }
+    // The smallest accepted mass converges cleanly (the map: overshoot 2 %, final error 3e-9).
+    let (stop, over) = pressure_step(granpack::md::MIN_CELL_MASS_FACTOR, 1e-2, 4e-4);
+    assert_eq!(stop, StopReason::StepsDone);
+    assert!(over.abs() < 0.05, "overshoot {over}");
 }
 
 /// Energy created per cycle (relative to the Hertz energy at h0) on the loop

@@ -191,8 +191,23 @@ pub fn cell_run(mass_factor: f64, max_inertia: f64, seed: u64) -> CellPoint {
         max_inertia,
         ..MdParams::default()
     };
-    let mut sim = Simulation::new(cell, g, params, StressTarget::isotropic(target))
-        .expect("valid lattice state");
+    let mut sim = match Simulation::new(cell, g, params, StressTarget::isotropic(target)) {
+        Ok(sim) => sim,
+        // Below MIN_CELL_MASS_FACTOR the driver refuses the parameters: that is the guard.
+        Err(_) => {
+            return CellPoint {
+                mass_factor,
+                max_inertia,
+                overshoot: f64::NAN,
+                final_error: f64::NAN,
+                crossings: 0,
+                rise_time: f64::NAN,
+                stop: "refused".into(),
+                steps: 0,
+                series: Vec::new(),
+            };
+        }
+    };
     // Strain needed: Hertz p ∝ h^{3/2}, so Δh/h = 1.5^{2/3} − 1; strain Δh / a.
     let strain = (1.5f64.powf(2.0 / 3.0) - 1.0) * h / A;
     let mass = g_mass(&material);
@@ -1067,20 +1082,22 @@ fn section_cell(md: &mut String, cell: &[CellPoint], imax: &[f64], out: &Path) -
             .filter(|p| p.stop == "steps_done" && p.overshoot >= 0.01)
             .map(|p| p.mass_factor)
             .fold(f64::NAN, f64::min);
-        let unstable: Vec<String> = pts
-            .iter()
-            .filter(|p| p.stop == "instability")
-            .map(|p| format!("{:e}", p.mass_factor))
-            .collect();
+        let list = |stop: &str| -> String {
+            let v: Vec<String> = pts
+                .iter()
+                .filter(|p| p.stop == stop)
+                .map(|p| format!("{:e}", p.mass_factor))
+                .collect();
+            if v.is_empty() { "none".into() } else { v.join(", ") }
+        };
         writeln!(
             md,
             "- I_max = {i:e}: largest mass factor with overshoot < 1 %: {ok_mass:e}; smallest with \
-             overshoot ≥ 1 %: {bad:e}; stopped as Instability at mass factors: {}.",
-            if unstable.is_empty() {
-                "none".into()
-            } else {
-                unstable.join(", ")
-            }
+             overshoot ≥ 1 %: {bad:e}; refused at validation (below MIN_CELL_MASS_FACTOR = \
+             {:e}): {}; stopped as Instability at mass factors: {}.",
+            granpack_md::MIN_CELL_MASS_FACTOR,
+            list("refused"),
+            list("instability")
         )?;
     }
     writeln!(md)?;

@@ -48,10 +48,20 @@ mod sim;
 
 pub use equilibrium::{Criterion, EquilibriumTolerances, Residuals, StopReason};
 pub use granpack_contact::{ContactHistory, ContactParams, TangentialUpdate};
-pub use sim::{ContactView, DT_INTERVAL, Simulation, SimulationState, StressTarget};
+pub use sim::{
+    ContactView, DT_INTERVAL, MAX_OVERLAP, Simulation, SimulationState, StressTarget, TIME_STEP_LIMIT,
+};
 
 use granpack_core::{Material, ParamError, check_positive, check_range};
 use serde::{Deserialize, Serialize};
+
+/// Smallest accepted `cell_mass_factor` (dimensionless). With M_cell = f · m_total · L the
+/// cell's period against the packing's affine stiffness is about 2π√(fΦ) times the time sound
+/// takes to cross the cell, so below f ≈ 10⁻² the cell moves many times faster than the grains
+/// can follow, and the stress control rings between the strain-rate caps: the stability map
+/// (`docs/stability/STABILITY.md`, cell mass against I_max) found a stress error of 8–100 % that
+/// never decays at f ≤ 10⁻³ with I_max ≥ 10⁻³, and clean convergence at f ≥ 10⁻².
+pub const MIN_CELL_MASS_FACTOR: f64 = 1e-2;
 
 /// Numerical parameters of a run; `Default` follows SPEC §4 and the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -115,7 +125,7 @@ impl MdParams {
         self.material.validate()?;
         check_range("time_step_factor", self.time_step_factor, 1e-6, 2.0)?;
         check_range("stiff_force_factor", self.stiff_force_factor, 1.0, 1e6)?;
-        check_positive("cell_mass_factor", self.cell_mass_factor)?;
+        check_range("cell_mass_factor", self.cell_mass_factor, MIN_CELL_MASS_FACTOR, 1e4)?;
         check_range("cell_damping", self.cell_damping, 0.0, 1e6)?;
         check_range("max_inertia", self.max_inertia, 1e-9, 10.0)?;
         check_range("skin_fraction", self.skin_fraction, 1e-4, 1.0)?;

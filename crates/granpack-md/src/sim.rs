@@ -17,6 +17,15 @@ pub const DT_INTERVAL: u64 = 100;
 /// Largest deflection `h/(R_i + R_j)` before a run is stopped as unstable (dimensionless).
 pub const MAX_OVERLAP: f64 = 0.05;
 
+/// Stability limit of the time step: a run stops as unstable when
+/// `Δt √(K_N,max/m_min) > TIME_STEP_LIMIT / (1 + ζ)` for the stiffest current contact
+/// (dimensionless; ζ the normal damping ratio). Set from the stability map
+/// (`docs/stability/STABILITY.md`): without damping the energy is conserved to 10⁻³ up to
+/// c_Δt = 0.5 and silently wrong (errors of 70–90 %, no blow-up) at 0.6–0.8; with ζ = 0.98 it
+/// is good up to 0.2, rises by 3 % at 0.3 and blows up from 0.4. The default c_Δt = 0.1 is far
+/// inside; the guard catches a large `time_step_factor` or `fixed_time_step`.
+pub const TIME_STEP_LIMIT: f64 = 0.5;
+
 /// Pairs per block of the stress sum: the contact stress is summed block by block, then over
 /// blocks in order, on one thread or many, so that it is bit-identical for any thread count.
 const STRESS_BLOCK: usize = 512;
@@ -282,6 +291,8 @@ pub struct SimulationState {
     overlap_excess: f64,
     /// Kinetic energy threshold for the runaway detector (J).
     runaway_energy: f64,
+    /// Δt √(K_N,max/m_min) with the stiffest contact at the last Δt evaluation.
+    time_step_ratio: f64,
 }
 
 /// A periodic stress-controlled MD simulation.
@@ -351,12 +362,13 @@ impl Simulation {
             reference_cell: cell,
             overlap_excess: f64::NEG_INFINITY,
             runaway_energy: 0.0,
+            time_step_ratio: 0.0,
         };
         let mut sim = Self::from_parts(state)?;
         sim.rebuild_neighbors();
         sim.compute_forces(0.0);
         sim.s.strain_accel = sim.cell_acceleration();
-        sim.s.dt = sim.time_step();
+        sim.update_time_step();
         sim.reset_runaway();
         Ok(sim)
     }
@@ -540,7 +552,7 @@ impl Simulation {
             }
         }
         self.s.strain_accel = self.cell_acceleration();
-        self.s.dt = self.time_step();
+        self.update_time_step();
         self.reset_runaway();
         Ok(())
     }
@@ -568,7 +580,7 @@ impl Simulation {
         self.s.params = params;
         self.contact = params.contact_params();
         self.refresh_pair_data();
-        self.s.dt = self.time_step();
+        self.update_time_step();
         Ok(())
     }
 
@@ -600,24 +612,45 @@ impl Simulation {
 
     /// Time step Δt = c_Δt √(m_min / K_N,max) (s); see the crate docs for K_N,max.
     pub fn time_step(&self) -> f64 {
-        if let Some(dt) = self.s.params.fixed_time_step {
-            return dt;
-        }
-        let p = self.s.target.pressure_scale;
-        let a = self.mean_diameter;
-        // Mean force π a² P/(z Φ) with z Φ ≈ 6·0.6 (a loose, low-coordination estimate).
-        let f_expected = self.s.params.stiff_force_factor * std::f64::consts::PI * a * a * p / 3.6;
-        let e_star = self.contact.effective_modulus;
-        let r_star = a / 4.0;
-        // Invert Hertz: F = (4/3) E* √R* h^{3/2}.
-        let h = (f_expected / (4.0 / 3.0 * e_star * r_star.sqrt())).powf(2.0 / 3.0);
-        let mut k_max = hertz_stiffness(e_star, r_star, h);
+        self.time_step_and_ratio().0
+    }
+
+    /// The Δt rule, and Δt √(K_N,max/m_min) for the stiffest *current* contact (0 without
+    /// contacts), which the stability guard compares with [`TIME_STEP_LIMIT`].
+    fn time_step_and_ratio(&self) -> (f64, f64) {
+        let mut k_now: f64 = 0.0;
         for (p, (o, hist)) in self.s.outputs.iter().zip(&self.s.histories).enumerate() {
             if o.active {
-                k_max = k_max.max(self.normal_stiffness(p, hist.deflection));
+                k_now = k_now.max(self.normal_stiffness(p, hist.deflection));
             }
         }
-        self.s.params.time_step_factor * (self.min_mass / k_max).sqrt()
+        let dt = if let Some(dt) = self.s.params.fixed_time_step {
+            dt
+        } else {
+            let p = self.s.target.pressure_scale;
+            let a = self.mean_diameter;
+            // Mean force π a² P/(z Φ) with z Φ ≈ 6·0.6 (a loose, low-coordination estimate).
+            let f_expected =
+                self.s.params.stiff_force_factor * std::f64::consts::PI * a * a * p / 3.6;
+            let e_star = self.contact.effective_modulus;
+            let r_star = a / 4.0;
+            // Invert Hertz: F = (4/3) E* √R* h^{3/2}.
+            let h = (f_expected / (4.0 / 3.0 * e_star * r_star.sqrt())).powf(2.0 / 3.0);
+            let k_max = hertz_stiffness(e_star, r_star, h).max(k_now);
+            self.s.params.time_step_factor * (self.min_mass / k_max).sqrt()
+        };
+        (dt, dt * (k_now / self.min_mass).sqrt())
+    }
+
+    fn update_time_step(&mut self) {
+        let (dt, ratio) = self.time_step_and_ratio();
+        self.s.dt = dt;
+        self.s.time_step_ratio = ratio;
+    }
+
+    /// The largest stable Δt √(K_N,max/m_min) for the current damping (dimensionless).
+    fn time_step_limit(&self) -> f64 {
+        TIME_STEP_LIMIT / (1.0 + self.contact.damping_ratio)
     }
 
     fn rotations(&self) -> bool {
@@ -713,7 +746,7 @@ impl Simulation {
         self.kick_cell(h);
         self.s.steps += 1;
         if self.s.steps.is_multiple_of(DT_INTERVAL) {
-            self.s.dt = self.time_step();
+            self.update_time_step();
         }
         self.instability()
     }
@@ -727,6 +760,19 @@ impl Simulation {
         if !finite {
             return Some(StopReason::Instability {
                 detail: "non-finite stress or cell (NaN)".into(),
+            });
+        }
+        // (1 + 1e-12): Δt √(K/m) of the Δt rule at exactly the limit is not refused for a
+        // rounding error.
+        if self.s.time_step_ratio > self.time_step_limit() * (1.0 + 1e-12) {
+            return Some(StopReason::Instability {
+                detail: format!(
+                    "time step {:.3e} s is {:.3} sqrt(m_min/K_N,max) for the stiffest contact, \
+                     beyond the stability limit {TIME_STEP_LIMIT}/(1 + damping ratio) = {:.3}",
+                    self.s.dt,
+                    self.s.time_step_ratio,
+                    self.time_step_limit()
+                ),
             });
         }
         if self.s.overlap_excess > 0.0 {
