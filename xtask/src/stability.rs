@@ -748,11 +748,14 @@ pub fn main(args: &[String]) -> Result<()> {
     let cmdline: Vec<String> = std::env::args().skip(1).collect();
     writeln!(
         md,
-        "# Stability maps (SPEC §8)\n\nProduced by `cargo xtask {}` (dev profile, opt-level 2).\n\n\
+        "# Stability maps (SPEC §8)\n\nProduced by `cargo xtask {}` ({} build).\n\n\
          Every boundary below is computed from the runs of this task; the raw numbers are in \
          `stability.json`. Regression tests that fail when a guard stops refusing: \
-         `tests/stability.rs`.\n",
-        cmdline.join(" ")
+         `tests/stability.rs`. The driver's guards (`granpack_md::TIME_STEP_LIMIT`, \
+         `granpack_md::MIN_CELL_MASS_FACTOR`) stop or refuse the runs beyond the boundaries \
+         found before they existed; their docs quote the unguarded numbers.\n",
+        cmdline.join(" "),
+        if cfg!(debug_assertions) { "dev" } else { "release" }
     )?;
 
     // 1. Δt
