@@ -32,11 +32,13 @@
 //!
 //! ## The tangential update (one call of [`evaluate`])
 //!
-//! 1. *Objectivity*: the stored `F_T` is carried with the contact frame: tilted with the change
-//!    of normal (`F_T ← F_T − F_T × (n_old × n)`) and twisted about `n` by the mean spin
-//!    (`θ = (Δt/2)(ω_i + ω_j)·n`, first order `F_T ← F_T + θ n × F_T`), then projected onto the
-//!    plane ⟂ n and given back its former magnitude, so that a rigid rotation of the pair
-//!    leaves `|F_T|` unchanged to round-off.
+//! 1. *Objectivity*: the stored `F_T` is carried with the contact frame: projected onto the
+//!    plane ⟂ n (`F_T ← F_T − (F_T·n) n`, which tilts it with the change of normal to first
+//!    order: it differs from the exact rotation from `n_old` to `n` by `Δn (Δn·F_T)`, second
+//!    order, so the previous normal need not be stored), twisted about `n` by the mean spin
+//!    (`θ = (Δt/2)(ω_i + ω_j)·n`, first order `F_T ← F_T + θ n × F_T`), and given back its
+//!    former magnitude, so that a rigid rotation of the pair leaves `|F_T|` unchanged to
+//!    round-off.
 //! 2. *Energy consistency* ([`TangentialUpdate::EnergyConsistent`], the default): if the
 //!    deflection decreased since the previous step, so that `K_T` decreased, `F_T` is rescaled
 //!    by `K_T(h_new)/K_T(h_old) = √(h_new/h_old)`; nothing is done when `K_T` grows. This is
@@ -125,6 +127,9 @@ use glam::DVec3;
 use granpack_core::Material;
 use serde::{Deserialize, Serialize};
 
+pub mod lanes;
+pub use lanes::{F64x4, LANES, LawInput, LawOutput, Real, V3, law};
+
 /// How the stored tangential force reacts to a decrease of the tangential stiffness.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum TangentialUpdate {
@@ -191,23 +196,23 @@ impl ContactParams {
     }
 }
 
-/// The per-contact memory carried from one step to the next. `Default` is a new contact.
+/// The per-contact memory carried from one step to the next (32 bytes). `Default` is a new
+/// contact.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ContactHistory {
-    /// Elastic tangential force `F_T` (N) that i exerts on j, ⟂ `normal`; zero while `μ = 0`.
+    /// Elastic tangential force `F_T` (N) that i exerts on j, ⟂ the normal of the previous
+    /// step; zero while `μ = 0`.
     pub tangential_force: DVec3,
-    /// Unit normal `n` (from i to j) at the previous step; zero for a new contact.
-    pub normal: DVec3,
     /// Deflection `h` (m) at the previous step; 0 for a new contact.
     pub deflection: f64,
 }
 
 impl ContactHistory {
-    /// True for a contact that has not been evaluated yet (no previous normal or deflection):
-    /// its tangential force starts from zero, without rotation or rescale.
+    /// True for a contact that has not been evaluated yet (no previous deflection): its
+    /// tangential force starts from zero, without rotation or rescale.
     #[inline]
     pub fn is_new(&self) -> bool {
-        self.deflection <= 0.0 || self.normal == DVec3::ZERO
+        self.deflection <= 0.0
     }
 }
 
@@ -354,7 +359,7 @@ impl PairConstants {
 /// [`ContactHistory::default`] and the caller should drop it. Otherwise returns the forces,
 /// torques and stiffnesses of the step and stores the new `F_T`, `n` and `h` in `history`.
 /// See the crate docs for the conventions and the four stages of the tangential update.
-/// Coincident centres (`d = 0`) keep the previous normal (or use `+z` for a new contact).
+/// Coincident centres (`d = 0`) use the normal `+z`.
 /// Non-finite input is not hidden: a NaN branch gives NaN forces, for the caller to detect.
 /// This computes the [`PairConstants`] of the pair and calls [`evaluate_with`].
 #[inline]
@@ -382,105 +387,39 @@ pub fn evaluate_with(
     dt: f64,
     history: &mut ContactHistory,
 ) -> Option<ContactOutput> {
-    let radius_sum = pair.radius_i + pair.radius_j;
-    let d2 = pair.branch.length_squared();
-    if d2 >= radius_sum * radius_sum {
+    let v = |a: DVec3| V3::new(a.x, a.y, a.z);
+    let input = LawInput {
+        branch: v(pair.branch),
+        radius_i: pair.radius_i,
+        radius_j: pair.radius_j,
+        relative_velocity: v(pair.relative_velocity),
+        spin_i: v(pair.spin_i),
+        spin_j: v(pair.spin_j),
+        stiffness_coefficient: constants.stiffness_coefficient,
+        damping_coefficient: constants.damping_coefficient,
+        tangential_force: v(history.tangential_force),
+        deflection: history.deflection,
+    };
+    let o = law(params, dt, &input);
+    if !o.closed {
         *history = ContactHistory::default();
         return None;
     }
-    let d = d2.sqrt();
-    let h = radius_sum - d;
-    if h <= 0.0 {
-        *history = ContactHistory::default();
-        return None;
-    }
-    let n = if d > 0.0 {
-        pair.branch * (1.0 / d)
-    } else if history.is_new() {
-        DVec3::Z
-    } else {
-        history.normal
-    };
-
-    // Normal part: K_N = (2E*√R*)·√h and F_N^el = (2/3) K_N h, exactly as `hertz_stiffness`
-    // and `hertz_force` evaluate them (bit-identical results).
-    let sqrt_h = h.sqrt();
-    let kn = constants.stiffness_coefficient * sqrt_h;
-    let f_el = (2.0 / 3.0) * kn * h;
-    let kt = params.stiffness_ratio * kn;
-    let f_n = if params.damping_ratio > 0.0 {
-        // 2ζ √(m* K_N) ḣ with √(m* K_N) = damping_coefficient · h^{1/4}
-        let h_dot = -pair.relative_velocity.dot(n);
-        let f_visc =
-            2.0 * params.damping_ratio * constants.damping_coefficient * sqrt_h.sqrt() * h_dot;
-        (f_el + f_visc).max(0.0)
-    } else {
-        f_el
-    };
-
-    let mut out = ContactOutput {
-        force: f_n * n,
-        torque_i: DVec3::ZERO,
-        torque_j: DVec3::ZERO,
-        normal: n,
-        deflection: h,
-        normal_force: f_n,
-        elastic_normal_force: f_el,
-        normal_stiffness: kn,
-        tangential_stiffness: kt,
-        sliding: false,
-    };
-
-    if params.tangential_active() {
-        // 1. carry the stored force with the contact frame (objectivity) and
-        // 2. rescale it when K_T decreased (Elata–Berryman).
-        let mut ft = DVec3::ZERO;
-        if !history.is_new() {
-            let old = history.tangential_force;
-            let old2 = old.length_squared();
-            if old2 > 0.0 {
-                let twist = 0.5 * dt * (pair.spin_i + pair.spin_j).dot(n);
-                let mut rot = old - old.cross(history.normal.cross(n)) + twist * n.cross(old);
-                rot -= rot.dot(n) * n;
-                let rot2 = rot.length_squared();
-                if rot2 > 0.0 {
-                    // restore |F_T|, and multiply by K_T(h)/K_T(h_old) = √(h/h_old) when
-                    // the stiffness decreased: one division and one square root for both
-                    let scale2 = if params.tangential == TangentialUpdate::EnergyConsistent
-                        && h < history.deflection
-                    {
-                        (old2 * h) / (rot2 * history.deflection)
-                    } else {
-                        old2 / rot2
-                    };
-                    ft = rot * scale2.sqrt();
-                }
-            }
-        }
-        // 3. increment by the tangential displacement of j's contact point relative to i's.
-        let (arm_i, arm_j) = lever_arms(pair.radius_i, pair.radius_j, h);
-        let v_c = pair.relative_velocity - (arm_i * pair.spin_i + arm_j * pair.spin_j).cross(n);
-        let du_t = dt * (v_c - v_c.dot(n) * n);
-        ft -= kt * du_t;
-        // 4. Coulomb cap.
-        let limit = params.friction * f_el;
-        let ft2 = ft.length_squared();
-        if ft2 > limit * limit {
-            ft *= limit / ft2.sqrt();
-            out.sliding = true;
-        }
-        out.force += ft;
-        // τ_i = ℓ_i n × (−f) = ℓ_i f × n and τ_j = −ℓ_j n × f = ℓ_j f × n; only F_T contributes.
-        let lever = ft.cross(n);
-        out.torque_i = arm_i * lever;
-        out.torque_j = arm_j * lever;
-        history.tangential_force = ft;
-    } else {
-        history.tangential_force = DVec3::ZERO;
-    }
-    history.normal = n;
-    history.deflection = h;
-    Some(out)
+    let d = |a: V3<f64>| DVec3::new(a.x, a.y, a.z);
+    history.tangential_force = d(o.tangential_force);
+    history.deflection = o.deflection;
+    Some(ContactOutput {
+        force: d(o.force),
+        torque_i: d(o.torque_i),
+        torque_j: d(o.torque_j),
+        normal: d(o.normal),
+        deflection: o.deflection,
+        normal_force: o.normal_force,
+        elastic_normal_force: o.elastic_normal_force,
+        normal_stiffness: o.normal_stiffness,
+        tangential_stiffness: o.tangential_stiffness,
+        sliding: o.sliding,
+    })
 }
 
 #[cfg(test)]

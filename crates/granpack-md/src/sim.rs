@@ -4,8 +4,10 @@ use crate::equilibrium::{Residuals, StopReason};
 use crate::{MdError, MdParams};
 use glam::{DMat3, DVec3, IVec3};
 use granpack_contact::{
-    ContactHistory, ContactParams, PairConstants, PairState, evaluate_with, hertz_stiffness,
+    ContactHistory, ContactParams, F64x4, LANES, LawInput, PairConstants, V3, hertz_stiffness, law,
 };
+#[cfg(test)]
+use granpack_contact::{PairState, evaluate_with};
 use granpack_core::{Cell, Grains, ParamError};
 use granpack_neighbors::NeighborList;
 use rayon::prelude::*;
@@ -169,8 +171,9 @@ struct Contribution {
 }
 
 impl ForceInputs<'_> {
-    /// Evaluate pair `pair` (constants `k`), updating its history and output slot.
-    #[inline(always)]
+    /// Evaluate pair `pair` (constants `k`) with the scalar law, updating its history and output
+    /// slot: the reference that the lane kernel [`process_block`] is tested against.
+    #[cfg(test)]
     fn pair(
         &self,
         pair: [u32; 2],
@@ -183,7 +186,8 @@ impl ForceInputs<'_> {
         let (ri, rj) = (self.radii[i], self.radii[j]);
         let reach = ri + rj;
         if branch.length_squared() >= reach * reach {
-            if out.active || hist.deflection != 0.0 {
+            // An inactive pair's history is already the default (the invariant of this loop).
+            if out.active {
                 *hist = ContactHistory::default();
                 *out = PairOut::default();
             }
@@ -251,6 +255,215 @@ pub struct ContactView {
     pub sliding: bool,
 }
 
+/// Where [`process_block`] sends each closed contact.
+trait Sink {
+    /// Contact `local` (index in the block) between grains `pair` contributes `c`.
+    fn put(&mut self, local: usize, pair: [u32; 2], c: &Contribution);
+}
+
+/// Serial path: add each contribution to both grains at once.
+struct Scatter<'a> {
+    forces: &'a mut [DVec3],
+    torques: &'a mut [DVec3],
+    rot: bool,
+}
+
+impl Sink for Scatter<'_> {
+    #[inline(always)]
+    fn put(&mut self, _local: usize, p: [u32; 2], c: &Contribution) {
+        let (i, j) = (p[0] as usize, p[1] as usize);
+        self.forces[i] -= c.force;
+        self.forces[j] += c.force;
+        if self.rot {
+            self.torques[i] += c.torque_i;
+            self.torques[j] += c.torque_j;
+        }
+    }
+}
+
+/// Parallel path: store each contribution in its pair's slot, for the per-grain gather.
+struct Slots<'a> {
+    slots: &'a mut [PairForce],
+}
+
+impl Sink for Slots<'_> {
+    #[inline(always)]
+    fn put(&mut self, local: usize, _p: [u32; 2], c: &Contribution) {
+        self.slots[local] = PairForce {
+            force: c.force,
+            torque_i: c.torque_i,
+            torque_j: c.torque_j,
+        };
+    }
+}
+
+/// One block of at most [`STRESS_BLOCK`] pairs: find the closed ones (pairs out of reach only
+/// reset their history), evaluate them [`LANES`] at a time with the lane law, send each to
+/// `sink` in ascending pair order and return the block's partial sums. The lanes do the
+/// scalar law's operations bit for bit (`granpack_contact::lanes`), so the result does not
+/// depend on how the contacts are grouped or on the instruction set.
+#[inline(always)]
+fn process_block<S: Sink>(
+    inputs: &ForceInputs,
+    pairs: &[[u32; 2]],
+    constants: &[PairConstants],
+    histories: &mut [ContactHistory],
+    outputs: &mut [PairOut],
+    sink: &mut S,
+) -> BlockSum {
+    let mut part = BlockSum::default();
+    // Lanes are filled with closed candidates as they are found and evaluated four at a time;
+    // lanes past `count` in the last batch hold stale data that is never read back.
+    let mut x = LawInput::<F64x4>::default();
+    let mut lane_pair = [0usize; LANES];
+    let mut count = 0;
+    for (k, p) in pairs.iter().enumerate() {
+        let (i, j) = (p[0] as usize, p[1] as usize);
+        let b = inputs
+            .cell
+            .branch_wrapped(inputs.positions[j] - inputs.positions[i]);
+        let (ri, rj) = (inputs.radii[i], inputs.radii[j]);
+        let reach = ri + rj;
+        if b.length_squared() >= reach * reach {
+            // An inactive pair's history is already the default (the invariant of this loop).
+            if outputs[k].active {
+                histories[k] = ContactHistory::default();
+                outputs[k] = PairOut::default();
+            }
+            continue;
+        }
+        let l = count;
+        let rv = inputs.velocities[j] - inputs.velocities[i] - inputs.rate * b;
+        put(&mut x.branch, l, b);
+        put(&mut x.relative_velocity, l, rv);
+        if inputs.rot {
+            put(&mut x.spin_i, l, inputs.spins[i]);
+            put(&mut x.spin_j, l, inputs.spins[j]);
+        }
+        put(&mut x.tangential_force, l, histories[k].tangential_force);
+        x.deflection.0[l] = histories[k].deflection;
+        x.radius_i.0[l] = ri;
+        x.radius_j.0[l] = rj;
+        x.stiffness_coefficient.0[l] = constants[k].stiffness_coefficient;
+        x.damping_coefficient.0[l] = constants[k].damping_coefficient;
+        lane_pair[l] = k;
+        count += 1;
+        if count == LANES {
+            flush(inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part);
+            count = 0;
+        }
+    }
+    if count > 0 {
+        flush(inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part);
+    }
+    part
+}
+
+/// Evaluate the first `count` lanes of `x` (pairs `lane_pair`) and hand them on in order.
+#[inline(always)]
+fn flush<S: Sink>(
+    inputs: &ForceInputs,
+    x: &LawInput<F64x4>,
+    lane_pair: &[usize; LANES],
+    count: usize,
+    pairs: &[[u32; 2]],
+    histories: &mut [ContactHistory],
+    outputs: &mut [PairOut],
+    sink: &mut S,
+    part: &mut BlockSum,
+) {
+    let o = law(&inputs.params, inputs.dt, x);
+    for l in 0..count {
+        let k = lane_pair[l];
+        if !o.closed[l] {
+            histories[k] = ContactHistory::default();
+            outputs[k] = PairOut::default();
+            continue;
+        }
+        let h = o.deflection.0[l];
+        histories[k] = ContactHistory {
+            tangential_force: get(&o.tangential_force, l),
+            deflection: h,
+        };
+        outputs[k] = PairOut {
+            normal_force: o.normal_force.0[l],
+            active: true,
+            sliding: o.sliding[l],
+        };
+        let c = Contribution {
+            force: get(&o.force, l),
+            torque_i: get(&o.torque_i, l),
+            torque_j: get(&o.torque_j, l),
+            branch: get(&x.branch, l),
+            deflection: h,
+            reach: x.radius_i.0[l] + x.radius_j.0[l],
+        };
+        sink.put(k, pairs[k], &c);
+        part.add(c.force, c.branch, c.deflection, c.reach);
+    }
+}
+
+#[inline(always)]
+fn put(v: &mut V3<F64x4>, lane: usize, a: DVec3) {
+    v.x.0[lane] = a.x;
+    v.y.0[lane] = a.y;
+    v.z.0[lane] = a.z;
+}
+
+#[inline(always)]
+fn get(v: &V3<F64x4>, lane: usize) -> DVec3 {
+    DVec3::new(v.x.0[lane], v.y.0[lane], v.z.0[lane])
+}
+
+/// [`process_block`] compiled for AVX2, where the four lanes fill one register.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn process_block_avx2<S: Sink>(
+    inputs: &ForceInputs,
+    pairs: &[[u32; 2]],
+    constants: &[PairConstants],
+    histories: &mut [ContactHistory],
+    outputs: &mut [PairOut],
+    sink: &mut S,
+) -> BlockSum {
+    process_block(inputs, pairs, constants, histories, outputs, sink)
+}
+
+/// True when this CPU runs [`process_block_avx2`].
+fn simd_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`process_block`], in its AVX2 build when `simd` (the CPU was checked to have AVX2).
+#[allow(unsafe_code)]
+#[inline(always)]
+fn run_block<S: Sink>(
+    simd: bool,
+    inputs: &ForceInputs,
+    pairs: &[[u32; 2]],
+    constants: &[PairConstants],
+    histories: &mut [ContactHistory],
+    outputs: &mut [PairOut],
+    sink: &mut S,
+) -> BlockSum {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: `simd` is only true when `simd_available()` found AVX2 on this CPU, the one
+        // requirement of a `#[target_feature(enable = "avx2")]` function.
+        return unsafe { process_block_avx2(inputs, pairs, constants, histories, outputs, sink) };
+    }
+    let _ = simd;
+    process_block(inputs, pairs, constants, histories, outputs, sink)
+}
+
+
 /// Everything needed to continue a run bit-exactly (what a checkpoint stores).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimulationState {
@@ -311,6 +524,11 @@ pub struct Simulation {
     /// Scratch of the parallel force path.
     pair_forces: Vec<PairForce>,
     block_sums: Vec<BlockSum>,
+    /// The CPU has AVX2: the force loop runs its AVX2 build (same bits).
+    simd: bool,
+    /// 1/m_i (1/kg) and 1/I_i (1/(kg m²)) per grain.
+    inv_mass: Vec<f64>,
+    inv_inertia: Vec<f64>,
     /// Spare buffers for the history merge at a rebuild.
     spare_histories: Vec<ContactHistory>,
     spare_outputs: Vec<PairOut>,
@@ -397,6 +615,9 @@ impl Simulation {
             block_sums: Vec::new(),
             spare_histories: Vec::new(),
             spare_outputs: Vec::new(),
+            simd: simd_available(),
+            inv_mass: g.masses.iter().map(|m| 1.0 / m).collect(),
+            inv_inertia: g.inertia.iter().map(|m| 1.0 / m).collect(),
             mean_diameter,
             mean_mass: g.mean_mass(),
             min_mass: g.masses.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -703,11 +924,11 @@ impl Simulation {
         {
             let g = &mut self.s.grains;
             for i in 0..g.positions.len() {
-                g.velocities[i] += self.s.forces[i] * (h / g.masses[i]);
+                g.velocities[i] += self.s.forces[i] * (h * self.inv_mass[i]);
             }
             if rot {
                 for i in 0..g.positions.len() {
-                    g.spins[i] += self.s.torques[i] * (h / g.inertia[i]);
+                    g.spins[i] += self.s.torques[i] * (h * self.inv_inertia[i]);
                 }
             }
         }
@@ -734,11 +955,11 @@ impl Simulation {
         {
             let g = &mut self.s.grains;
             for i in 0..g.positions.len() {
-                g.velocities[i] += self.s.forces[i] * (h / g.masses[i]);
+                g.velocities[i] += self.s.forces[i] * (h * self.inv_mass[i]);
             }
             if rot {
                 for i in 0..g.positions.len() {
-                    g.spins[i] += self.s.torques[i] * (h / g.inertia[i]);
+                    g.spins[i] += self.s.torques[i] * (h * self.inv_inertia[i]);
                 }
             }
         }
@@ -930,12 +1151,14 @@ impl Simulation {
                 let (_, shift) = cell.minimum_image(pos[j] - pos[i]);
                 let h = hist.deflection;
                 let kn = self.normal_stiffness(k, h);
+                let branch = cell.branch_wrapped(pos[j] - pos[i]);
                 ContactView {
                     i,
                     j,
                     shift,
-                    branch: cell.branch_wrapped(pos[j] - pos[i]),
-                    normal: hist.normal,
+                    branch,
+                    // n = r_ij / d, as the law computes it
+                    normal: branch * (1.0 / branch.length()),
                     deflection: h,
                     normal_force: o.normal_force,
                     elastic_normal_force: (2.0 / 3.0) * kn * h,
@@ -1072,6 +1295,7 @@ impl Simulation {
         let mut total = BlockSum::default();
         if pairs.len() >= self.s.params.parallel_threshold {
             let pair_forces = &mut self.pair_forces;
+            let simd = self.simd;
             pairs
                 .par_chunks(STRESS_BLOCK)
                 .zip(constants.par_chunks(STRESS_BLOCK))
@@ -1080,20 +1304,7 @@ impl Simulation {
                 .zip(pair_forces.par_chunks_mut(STRESS_BLOCK))
                 .zip(self.block_sums.par_iter_mut())
                 .for_each(|(((((pc, kc), hc), oc), fc), sum)| {
-                    let mut part = BlockSum::default();
-                    for ((((p, k), hist), out), slot) in
-                        pc.iter().zip(kc).zip(hc.iter_mut()).zip(oc.iter_mut()).zip(fc)
-                    {
-                        if let Some(c) = inputs.pair(*p, k, hist, out) {
-                            *slot = PairForce {
-                                force: c.force,
-                                torque_i: c.torque_i,
-                                torque_j: c.torque_j,
-                            };
-                            part.add(c.force, c.branch, c.deflection, c.reach);
-                        }
-                    }
-                    *sum = part;
+                    *sum = run_block(simd, &inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
                 });
             for b in &self.block_sums {
                 total.merge(b);
@@ -1132,26 +1343,18 @@ impl Simulation {
         } else {
             forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
             torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
+            let mut sink = Scatter {
+                forces,
+                torques,
+                rot,
+            };
             for (((pc, kc), hc), oc) in pairs
                 .chunks(STRESS_BLOCK)
                 .zip(constants.chunks(STRESS_BLOCK))
                 .zip(histories.chunks_mut(STRESS_BLOCK))
                 .zip(outputs.chunks_mut(STRESS_BLOCK))
             {
-                let mut part = BlockSum::default();
-                for (((p, k), hist), out) in pc.iter().zip(kc).zip(hc.iter_mut()).zip(oc.iter_mut())
-                {
-                    if let Some(c) = inputs.pair(*p, k, hist, out) {
-                        let (i, j) = (p[0] as usize, p[1] as usize);
-                        forces[i] -= c.force;
-                        forces[j] += c.force;
-                        if rot {
-                            torques[i] += c.torque_i;
-                            torques[j] += c.torque_j;
-                        }
-                        part.add(c.force, c.branch, c.deflection, c.reach);
-                    }
-                }
+                let part = run_block(self.simd, &inputs, pc, kc, hc, oc, &mut sink);
                 total.merge(&part);
             }
         }
@@ -1167,4 +1370,102 @@ impl Simulation {
 #[inline]
 fn outer(a: DVec3, b: DVec3) -> DMat3 {
     DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use granpack_core::Material;
+
+    impl Simulation {
+        /// The force loop with the scalar law, one pair at a time (the reference).
+        fn reference_forces(&mut self, dt: f64) {
+            let g = &self.s.grains;
+            let inputs = ForceInputs {
+                cell: self.s.cell,
+                positions: &g.positions,
+                velocities: &g.velocities,
+                spins: &g.spins,
+                radii: &g.radii,
+                params: self.contact,
+                rate: self.s.strain_rate,
+                rot: self.contact.tangential_active(),
+                dt,
+            };
+            let forces = &mut self.s.forces;
+            let torques = &mut self.s.torques;
+            forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
+            torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
+            let mut sink = Scatter {
+                forces,
+                torques,
+                rot: inputs.rot,
+            };
+            let mut total = BlockSum::default();
+            for (b, (((pc, kc), hc), oc)) in self
+                .s
+                .pairs
+                .chunks(STRESS_BLOCK)
+                .zip(self.constants.chunks(STRESS_BLOCK))
+                .zip(self.s.histories.chunks_mut(STRESS_BLOCK))
+                .zip(self.s.outputs.chunks_mut(STRESS_BLOCK))
+                .enumerate()
+            {
+                let _ = b;
+                let mut part = BlockSum::default();
+                for (k, (((p, kk), hist), out)) in
+                    pc.iter().zip(kc).zip(hc.iter_mut()).zip(oc.iter_mut()).enumerate()
+                {
+                    if let Some(c) = inputs.pair(*p, kk, hist, out) {
+                        sink.put(k, *p, &c);
+                        part.add(c.force, c.branch, c.deflection, c.reach);
+                    }
+                }
+                total.merge(&part);
+            }
+            let mut sigma = total.sigma;
+            for i in 0..g.len() {
+                sigma += outer(g.velocities[i] * g.masses[i], g.velocities[i]);
+            }
+            self.s.stress = sigma * (1.0 / self.s.cell.volume());
+            self.s.overlap_excess = total.overlap_excess;
+        }
+    }
+
+    /// The lane kernel (AVX2 build when the CPU has it, and the portable build) gives the
+    /// bits of the scalar law applied pair by pair, on a loaded frictional state (sliding and
+    /// sticking contacts, opening and closing pairs, damping on), serial and parallel.
+    #[test]
+    fn lane_kernel_equals_the_scalar_law_bit_for_bit() {
+        let m = Material {
+            friction: 0.02,
+            ..Material::default()
+        };
+        let (cell, g) = granpack_core::scenes::overlapping_lattice(7, 1e-3, 2e-6, &m, 3, 0.2);
+        let params = MdParams {
+            material: m,
+            parallel_threshold: usize::MAX,
+            ..MdParams::default()
+        };
+        let mut sim = Simulation::new(cell, g, params, StressTarget::isotropic(3e4)).unwrap();
+        sim.run_steps(100);
+        let dt = sim.dt();
+        let mut reference = sim.clone();
+        reference.reference_forces(dt);
+        let sliding = reference.s.outputs.iter().filter(|o| o.sliding).count();
+        let active = reference.contact_count();
+        assert!(sliding > 10 && active > 500, "sliding {sliding}, active {active}");
+        for (simd, threshold) in [(true, usize::MAX), (false, usize::MAX), (simd_available(), 0)] {
+            let mut other = sim.clone();
+            other.simd = simd;
+            other.s.params.parallel_threshold = threshold;
+            other.compute_forces(dt);
+            let tag = format!("simd {simd}, threshold {threshold}");
+            assert_eq!(other.s.forces, reference.s.forces, "{tag}");
+            assert_eq!(other.s.torques, reference.s.torques, "{tag}");
+            assert_eq!(other.s.histories, reference.s.histories, "{tag}");
+            assert_eq!(other.s.outputs, reference.s.outputs, "{tag}");
+            assert_eq!(other.s.stress, reference.s.stress, "{tag}");
+        }
+    }
 }
