@@ -393,8 +393,18 @@ impl NeighborList {
         self.built = true;
         self.ref_lengths = cell.lengths;
         self.inv_ref_lengths = 1.0 / cell.lengths;
-        self.pairs.clear();
         let cutoff = max_cutoff(radii, self.skin);
+        // every pair cutoff is then > 0, and the kernels skip that half of `within`; with one
+        // radius for all, every pair has the same cutoff
+        let positive = self.skin >= 0.0 && radii.iter().fold(true, |ok, &r| ok & (r > 0.0));
+        let judge = match radii.first() {
+            Some(&r0) if positive && radii.iter().all(|&r| r == r0) => {
+                let c = r0 + r0 + self.skin;
+                cells::Judge::Mono(c * c)
+            }
+            _ if positive => cells::Judge::Positive,
+            _ => cells::Judge::General,
+        };
         self.stats = BuildStats {
             grains: n,
             pairs: 0,
@@ -414,12 +424,13 @@ impl NeighborList {
             1
         };
         if linked && tasks > 1 {
-            self.build_parallel(cell, positions, radii, cutoff, tasks);
+            self.build_parallel(cell, positions, radii, cutoff, judge, tasks);
+        } else if linked {
+            self.build_serial(cell, positions, radii, cutoff, judge);
         } else {
             self.wrap_reference(cell, positions);
-            if linked {
-                self.build_serial(cell, radii, cutoff);
-            } else {
+            {
+                self.pairs.clear();
                 if searchable {
                     brute_force_into(cell, &self.ref_positions, radii, self.skin, &mut self.pairs);
                 }
@@ -435,81 +446,118 @@ impl NeighborList {
     /// Wrapped and reduced reference positions, on the calling thread.
     fn wrap_reference(&mut self, cell: &Cell, positions: &[DVec3]) {
         let inv = self.inv_ref_lengths;
-        self.ref_positions.clear();
-        self.ref_reduced.clear();
-        for r in positions {
-            let w = wrap(cell, *r);
-            self.ref_positions.push(w);
-            self.ref_reduced.push(w * inv);
+        let n = positions.len();
+        self.ref_positions.resize(n, DVec3::ZERO);
+        self.ref_reduced.resize(n, DVec3::ZERO);
+        for (r, (w, s)) in positions
+            .iter()
+            .zip(self.ref_positions.iter_mut().zip(&mut self.ref_reduced))
+        {
+            *w = wrap(cell, *r);
+            *s = *w * inv;
         }
     }
 
-    /// Linked cells on the calling thread (the reference positions are already wrapped).
-    fn build_serial(&mut self, cell: &Cell, radii: &[f64], cutoff: f64) {
-        let n = self.ref_positions.len();
-        let dims = grid_dims(cell.lengths, cutoff, n);
-        self.stats.bins = dims;
-        let [nx, ny, nz] = dims;
-        let nbins = nx * ny * nz;
-        let scale = bin_scale(dims, cell.lengths);
-        let sc = &mut self.scratch;
+    /// Linked cells on the calling thread.
+    fn build_serial(
+        &mut self,
+        cell: &Cell,
+        positions: &[DVec3],
+        radii: &[f64],
+        cutoff: f64,
+        judge: cells::Judge,
+    ) {
+        let n = positions.len();
+        let dims = cells::Dims::new(grid_dims(cell.lengths, cutoff, n));
+        self.stats.bins = dims.dims;
+        let nbins = dims.count();
+        let scale = dims.scale(cell.lengths);
+        let inv = self.inv_ref_lengths;
+        let cells::Scratch {
+            bin_start,
+            grain_bin,
+            slots,
+            cursor,
+            raws,
+            seg_end,
+            ..
+        } = &mut self.scratch;
 
-        // 1. Counting sort of the grains into bins.
-        sc.bin_start.clear();
-        sc.bin_start.resize(nbins + 1, 0);
-        sc.grain_bin.clear();
-        for p in &self.ref_positions {
-            let fb = bin_of(*p, scale, dims);
-            sc.grain_bin.push(fb as u32);
-            sc.bin_start[fb + 1] += 1;
+        // 1. Wrap and reduce the positions, bin them, and counting-sort them into bins.
+        bin_start.clear();
+        bin_start.resize(nbins + 1, 0);
+        grain_bin.resize(n, 0);
+        self.ref_positions.resize(n, DVec3::ZERO);
+        self.ref_reduced.resize(n, DVec3::ZERO);
+        for ((r, fb), (w, s)) in positions
+            .iter()
+            .zip(grain_bin.iter_mut())
+            .zip(self.ref_positions.iter_mut().zip(&mut self.ref_reduced))
+        {
+            *w = wrap(cell, *r);
+            *s = *w * inv;
+            let b = dims.bin_of(*w, scale);
+            *fb = b as u32;
+            bin_start[b + 1] += 1;
         }
-        for b in 0..nbins {
-            sc.bin_start[b + 1] += sc.bin_start[b];
+        let mut acc = 0;
+        for c in bin_start.iter_mut() {
+            acc += *c;
+            *c = acc;
         }
-        sc.binned.resize(n, [0.0; 4]);
-        sc.index.resize(n, 0);
-        // Fill using bin_start[b] as the cursor of bin b (it ends as the start of b + 1), then
-        // shift back.
-        for (i, &fb) in sc.grain_bin.iter().enumerate() {
-            let fb = fb as usize;
-            let slot = sc.bin_start[fb] as usize;
-            sc.bin_start[fb] += 1;
-            let p = self.ref_positions[i];
-            sc.binned[slot] = [p.x, p.y, p.z, radii[i]];
-            sc.index[slot] = i as u32;
+        cursor.clear();
+        cursor.extend_from_slice(&bin_start[..nbins]);
+        slots.resize(n, cells::Slot::default());
+        for (i, (&fb, (p, &r))) in grain_bin
+            .iter()
+            .zip(self.ref_positions.iter().zip(radii))
+            .enumerate()
+        {
+            let c = &mut cursor[fb as usize];
+            slots[*c as usize] = cells::Slot {
+                p: [p.x, p.y, p.z, r],
+                id: i as u32,
+            };
+            *c += 1;
         }
-        for b in (1..=nbins).rev() {
-            sc.bin_start[b] = sc.bin_start[b - 1];
-        }
-        sc.bin_start[0] = 0;
 
         // 2. Candidate pairs, bin by bin (see `cells::search`).
-        if sc.raws.is_empty() {
-            sc.raws.push(Vec::new());
+        if raws.is_empty() {
+            raws.push(Vec::new());
         }
+        seg_end.resize(n, 0);
         let grid = cells::Grid {
             dims,
             l: cell.lengths,
             half: 0.5 * cell.lengths,
             skin: self.skin,
-            shifted: nx >= 5 && ny >= 5 && nz >= 5,
-            bin_start: &sc.bin_start,
-            binned: &sc.binned,
-            index: &sc.index,
+            cutoff,
+            bin_start,
+            slots,
         };
-        let m = cells::search(&grid, 0, nbins, &mut sc.raws[0]);
+        // the pairs per first index are counted during the search
+        self.pair_start.clear();
+        self.pair_start.resize(n + 1, 0);
+        let counts = Some(&mut self.pair_start[..n]);
+        cells::search(&grid, 0, nbins, 0, seg_end, &mut raws[0], judge, counts);
 
         // 3. Counting sort of the pairs by i, then each grain's few partners by j.
+        let m = seg_end[n - 1] as usize;
+        let found = cells::Found {
+            slots,
+            seg_end,
+            raw: &raws[0],
+        };
         self.pairs.resize(m, [0, 0]);
-        self.pair_start.resize(n + 1, 0);
-        sc.cursor.resize(n, 0);
+        cursor.resize(n, 0);
         cells::sort_range(
-            std::iter::once(&sc.raws[0][..m]),
+            &found,
             0,
             0,
             &mut self.pair_start[..n],
-            &mut sc.cursor[..n],
+            &mut cursor[..n],
             &mut self.pairs,
+            true,
         );
         self.pair_start[n] = m as u32;
     }
@@ -521,24 +569,25 @@ impl NeighborList {
         positions: &[DVec3],
         radii: &[f64],
         cutoff: f64,
+        judge: cells::Judge,
         tasks: usize,
     ) {
         let tt = tasks;
         let n = positions.len();
-        let dims = grid_dims(cell.lengths, cutoff, n);
-        self.stats.bins = dims;
-        let [nx, ny, nz] = dims;
-        let nbins = nx * ny * nz;
-        let scale = bin_scale(dims, cell.lengths);
+        let dims = cells::Dims::new(grid_dims(cell.lengths, cutoff, n));
+        self.stats.bins = dims.dims;
+        let [nx, ny, nz] = dims.dims;
+        let nbins = dims.count();
+        let scale = dims.scale(cell.lengths);
         let inv = self.inv_ref_lengths;
         let cells::Scratch {
             bin_start,
-            binned,
-            index,
+            slots,
             cursor,
             outboxes,
             hists,
             raws,
+            seg_end,
             buckets,
             ..
         } = &mut self.scratch;
@@ -578,7 +627,7 @@ impl NeighborList {
                     let w = wrap(cell, *r);
                     *rp = w;
                     *rr = w * inv;
-                    let fb = bin_of(w, scale, dims);
+                    let fb = dims.bin_of(w, scale);
                     let t = rows.of(fb / nx);
                     ob[t].push([(c * chunk + k) as u32, fb as u32]);
                 }
@@ -591,21 +640,18 @@ impl NeighborList {
             slot_bounds[t + 1] = slot_bounds[t] + cnt;
         }
         bin_start.resize(nbins + 1, 0);
-        binned.resize(n, [0.0; 4]);
-        index.resize(n, 0);
+        slots.resize(n, cells::Slot::default());
         {
             let ref_positions = &self.ref_positions;
             let outboxes = &*outboxes;
             let mut bs = cells::split_at_bounds(&mut bin_start[..nbins], &bin_bounds[..=tt]);
-            let mut bd = cells::split_at_bounds(&mut binned[..], &slot_bounds[..=tt]);
-            let mut ix = cells::split_at_bounds(&mut index[..], &slot_bounds[..=tt]);
+            let mut sl = cells::split_at_bounds(&mut slots[..], &slot_bounds[..=tt]);
             bs[..tt]
                 .par_iter_mut()
-                .zip(bd[..tt].par_iter_mut())
-                .zip(ix[..tt].par_iter_mut())
+                .zip(sl[..tt].par_iter_mut())
                 .zip(hists[..tt].par_iter_mut())
                 .enumerate()
-                .for_each(|(t, (((bs, bd), ix), h))| {
+                .for_each(|(t, ((bs, sl), h))| {
                     let (blo, nb, base) = (bin_bounds[t], bs.len(), slot_bounds[t]);
                     h.clear();
                     h.resize(nb + 1, 0);
@@ -625,8 +671,10 @@ impl NeighborList {
                             let slot = *s as usize;
                             *s += 1;
                             let p = ref_positions[i as usize];
-                            bd[slot] = [p.x, p.y, p.z, radii[i as usize]];
-                            ix[slot] = i;
+                            sl[slot] = cells::Slot {
+                                p: [p.x, p.y, p.z, radii[i as usize]],
+                                id: i,
+                            };
                         }
                     }
                 });
@@ -636,30 +684,35 @@ impl NeighborList {
         // C. Each task searches its bins; its pairs go, as [min, max], to the bucket of the
         // task that owns the first index.
         let owners = cells::Ranges::new(n, tt);
+        seg_end.resize(n, 0);
         {
             let grid = cells::Grid {
                 dims,
                 l: cell.lengths,
                 half: 0.5 * cell.lengths,
                 skin: self.skin,
-                shifted: nx >= 5 && ny >= 5 && nz >= 5,
+                cutoff,
                 bin_start,
-                binned,
-                index,
+                slots,
             };
+            let mut se = cells::split_at_bounds(&mut seg_end[..n], &slot_bounds[..=tt]);
             raws[..tt]
                 .par_iter_mut()
+                .zip(se[..tt].par_iter_mut())
                 .zip(buckets[..tt * tt].par_chunks_mut(tt))
                 .enumerate()
-                .for_each(|(t, (raw, bk))| {
-                    let m = cells::search(&grid, bin_bounds[t], bin_bounds[t + 1], raw);
+                .for_each(|(t, ((raw, se), bk))| {
+                    let (b0, b1, s0) = (bin_bounds[t], bin_bounds[t + 1], slot_bounds[t]);
+                    cells::search(&grid, b0, b1, s0, se, raw, judge, None);
                     for b in bk.iter_mut() {
                         b.clear();
                     }
-                    for p in &raw[..m] {
-                        let (i, j) = (p[0].min(p[1]), p[0].max(p[1]));
-                        bk[owners.of(i as usize)].push([i, j]);
-                    }
+                    let found = cells::Found {
+                        slots: &grid.slots[s0..slot_bounds[t + 1]],
+                        seg_end: se,
+                        raw,
+                    };
+                    cells::Pairs::each(&found, |i, j| bk[owners.of(i as usize)].push([i, j]));
                 });
         }
 
@@ -687,14 +740,12 @@ impl NeighborList {
                 .zip(os[..tt].par_iter_mut())
                 .enumerate()
                 .for_each(|(u, ((ps, cs), os))| {
-                    cells::sort_range(
-                        (0..tt).map(|t| buckets[t * tt + u].as_slice()),
-                        grain_bounds[u],
-                        pair_bounds[u],
-                        ps,
-                        cs,
-                        os,
-                    );
+                    let all = cells::Buckets {
+                        all: buckets,
+                        tasks: tt,
+                        u,
+                    };
+                    cells::sort_range(&all, grain_bounds[u], pair_bounds[u], ps, cs, os, false);
                 });
         }
         self.pair_start[n] = m as u32;
@@ -900,23 +951,6 @@ fn offsets_of_sorted(pairs: &[[u32; 2]], n: usize, off: &mut Vec<u32>) {
     for i in 0..n {
         off[i + 1] += off[i];
     }
-}
-
-/// Bins per unit length along each axis.
-#[inline]
-fn bin_scale(dims: [usize; 3], lengths: DVec3) -> DVec3 {
-    DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) / lengths
-}
-
-/// Flat bin index of a wrapped position: `floor(x n / L)` per axis, clamped (NaN and negative
-/// lengths map to bin 0 through the saturating cast).
-#[inline(always)]
-fn bin_of(p: DVec3, scale: DVec3, dims: [usize; 3]) -> usize {
-    let s = p * scale;
-    let bx = (s.x as usize).min(dims[0] - 1);
-    let by = (s.y as usize).min(dims[1] - 1);
-    let bz = (s.z as usize).min(dims[2] - 1);
-    bx + dims[0] * (by + dims[1] * bz)
 }
 
 /// Minimum image of a reduced displacement: `x − round(x)`, with a fast path for `|x| ≤ 1.5`
