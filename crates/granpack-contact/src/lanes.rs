@@ -130,8 +130,17 @@ impl Neg for F64x4 {
     }
 }
 
+/// Lane masks of [`F64x4`]: all bits set (true) or clear (false) per lane, the layout of a
+/// vector comparison, so that selects compile to bitwise blends.
+pub type Mask4 = [u64; LANES];
+
+#[inline(always)]
+fn mask(b: bool) -> u64 {
+    (b as u64).wrapping_neg()
+}
+
 impl Real for F64x4 {
-    type Mask = [bool; LANES];
+    type Mask = Mask4;
     #[inline(always)]
     fn splat(x: f64) -> Self {
         F64x4([x; LANES])
@@ -151,38 +160,45 @@ impl Real for F64x4 {
         F64x4([a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2]), a[3].max(b[3])])
     }
     #[inline(always)]
-    fn lt(self, o: Self) -> [bool; LANES] {
+    fn lt(self, o: Self) -> Mask4 {
         let (a, b) = (self.0, o.0);
-        [a[0] < b[0], a[1] < b[1], a[2] < b[2], a[3] < b[3]]
+        [mask(a[0] < b[0]), mask(a[1] < b[1]), mask(a[2] < b[2]), mask(a[3] < b[3])]
     }
     #[inline(always)]
-    fn gt(self, o: Self) -> [bool; LANES] {
+    fn gt(self, o: Self) -> Mask4 {
         let (a, b) = (self.0, o.0);
-        [a[0] > b[0], a[1] > b[1], a[2] > b[2], a[3] > b[3]]
+        [mask(a[0] > b[0]), mask(a[1] > b[1]), mask(a[2] > b[2]), mask(a[3] > b[3])]
     }
     #[inline(always)]
-    fn le(self, o: Self) -> [bool; LANES] {
+    fn le(self, o: Self) -> Mask4 {
         let (a, b) = (self.0, o.0);
-        [a[0] <= b[0], a[1] <= b[1], a[2] <= b[2], a[3] <= b[3]]
+        [mask(a[0] <= b[0]), mask(a[1] <= b[1]), mask(a[2] <= b[2]), mask(a[3] <= b[3])]
     }
     #[inline(always)]
-    fn and(a: [bool; LANES], b: [bool; LANES]) -> [bool; LANES] {
+    fn and(a: Mask4, b: Mask4) -> Mask4 {
         [a[0] & b[0], a[1] & b[1], a[2] & b[2], a[3] & b[3]]
     }
     #[inline(always)]
-    fn not(a: [bool; LANES]) -> [bool; LANES] {
+    fn not(a: Mask4) -> Mask4 {
         [!a[0], !a[1], !a[2], !a[3]]
     }
     #[inline(always)]
-    fn select(m: [bool; LANES], a: Self, b: Self) -> Self {
+    fn select(m: Mask4, a: Self, b: Self) -> Self {
         let (a, b) = (a.0, b.0);
+        let pick = |m: u64, a: f64, b: f64| f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m));
         F64x4([
-            if m[0] { a[0] } else { b[0] },
-            if m[1] { a[1] } else { b[1] },
-            if m[2] { a[2] } else { b[2] },
-            if m[3] { a[3] } else { b[3] },
+            pick(m[0], a[0], b[0]),
+            pick(m[1], a[1], b[1]),
+            pick(m[2], a[2], b[2]),
+            pick(m[3], a[3], b[3]),
         ])
     }
+}
+
+/// True where a [`Mask4`] lane is set.
+#[inline(always)]
+pub fn lane(m: &Mask4, l: usize) -> bool {
+    m[l] != 0
 }
 
 /// A 3-vector of [`Real`]s. Its dot and cross products associate exactly as glam's `DVec3`

@@ -128,7 +128,7 @@ use granpack_core::Material;
 use serde::{Deserialize, Serialize};
 
 pub mod lanes;
-pub use lanes::{F64x4, LANES, LawInput, LawOutput, Real, V3, law};
+pub use lanes::{F64x4, LANES, LawInput, LawOutput, Mask4, Real, V3, lane, law};
 
 /// How the stored tangential force reacts to a decrease of the tangential stiffness.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -920,7 +920,7 @@ fn four_lanes_equal_four_scalar_evaluations_bit_for_bit() {
         let get = |a: &V3<F64x4>, l: usize| DVec3::new(a.x.0[l], a.y.0[l], a.z.0[l]);
         for (l, (out, h1, h0)) in scalar.iter().enumerate() {
             let bits = |a: DVec3| [a.x.to_bits(), a.y.to_bits(), a.z.to_bits()];
-            assert_eq!(o.closed[l], out.is_some(), "case {case} lane {l}");
+            assert_eq!(lane(&o.closed, l), out.is_some(), "case {case} lane {l}");
             let Some(out) = out else {
                 checked[0] += 1;
                 continue;
@@ -943,7 +943,7 @@ fn four_lanes_equal_four_scalar_evaluations_bit_for_bit() {
             assert_eq!(f(o.normal_force.0[l]), f(out.normal_force));
             assert_eq!(f(o.elastic_normal_force.0[l]), f(out.elastic_normal_force));
             assert_eq!(f(o.normal_stiffness.0[l]), f(out.normal_stiffness));
-            assert_eq!(o.sliding[l], out.sliding);
+            assert_eq!(lane(&o.sliding, l), out.sliding);
         }
     }
     assert!(checked.iter().all(|&c| c > 100), "coverage {checked:?}");

@@ -4,7 +4,8 @@ use crate::equilibrium::{Residuals, StopReason};
 use crate::{MdError, MdParams};
 use glam::{DMat3, DVec3, IVec3};
 use granpack_contact::{
-    ContactHistory, ContactParams, F64x4, LANES, LawInput, PairConstants, V3, hertz_stiffness, law,
+    ContactHistory, ContactParams, F64x4, LANES, LawInput, PairConstants, V3, hertz_stiffness, lane,
+    law,
 };
 #[cfg(test)]
 use granpack_contact::{PairState, evaluate_with};
@@ -375,7 +376,7 @@ fn flush<S: Sink>(
     let o = law(&inputs.params, inputs.dt, x);
     for l in 0..count {
         let k = lane_pair[l];
-        if !o.closed[l] {
+        if !lane(&o.closed, l) {
             histories[k] = ContactHistory::default();
             outputs[k] = PairOut::default();
             continue;
@@ -388,7 +389,7 @@ fn flush<S: Sink>(
         outputs[k] = PairOut {
             normal_force: o.normal_force.0[l],
             active: true,
-            sliding: o.sliding[l],
+            sliding: lane(&o.sliding, l),
         };
         let c = Contribution {
             force: get(&o.force, l),
@@ -921,26 +922,51 @@ impl Simulation {
         let dt = self.s.dt;
         let h = 0.5 * dt;
         let rot = self.rotations();
-        {
-            let g = &mut self.s.grains;
-            for i in 0..g.positions.len() {
-                g.velocities[i] += self.s.forces[i] * (h * self.inv_mass[i]);
-            }
-            if rot {
-                for i in 0..g.positions.len() {
-                    g.spins[i] += self.s.torques[i] * (h * self.inv_inertia[i]);
-                }
-            }
-        }
+        let parallel = self.s.pairs.len() >= self.s.params.parallel_threshold;
+        // The cell's half kick does not depend on the grains, so it comes first and the grains'
+        // half kick and drift (fluctuating motion, then the affine deformation) share one pass.
         self.kick_cell(h);
-        // Drift: fluctuating motion, then the affine deformation of the cell.
         let scale = DVec3::ONE - self.s.strain_rate * dt;
         let new_cell = Cell::new(self.s.cell.lengths * scale);
         {
             let g = &mut self.s.grains;
-            for i in 0..g.positions.len() {
-                let r = (g.positions[i] + g.velocities[i] * dt) * scale;
-                g.positions[i] = new_cell.wrap(r);
+            let kick_drift = |(((r, v), f), im): (((&mut DVec3, &mut DVec3), &DVec3), &f64)| {
+                *v += *f * (h * *im);
+                *r = new_cell.wrap((*r + *v * dt) * scale);
+            };
+            let spin_kick = |((w, t), ii): ((&mut DVec3, &DVec3), &f64)| {
+                *w += *t * (h * *ii);
+            };
+            if parallel {
+                g.positions
+                    .par_iter_mut()
+                    .zip(g.velocities.par_iter_mut())
+                    .zip(self.s.forces.par_iter())
+                    .zip(self.inv_mass.par_iter())
+                    .with_min_len(1024)
+                    .for_each(kick_drift);
+                if rot {
+                    g.spins
+                        .par_iter_mut()
+                        .zip(self.s.torques.par_iter())
+                        .zip(self.inv_inertia.par_iter())
+                        .with_min_len(1024)
+                        .for_each(spin_kick);
+                }
+            } else {
+                g.positions
+                    .iter_mut()
+                    .zip(g.velocities.iter_mut())
+                    .zip(self.s.forces.iter())
+                    .zip(self.inv_mass.iter())
+                    .for_each(kick_drift);
+                if rot {
+                    g.spins
+                        .iter_mut()
+                        .zip(self.s.torques.iter())
+                        .zip(self.inv_inertia.iter())
+                        .for_each(spin_kick);
+                }
             }
         }
         self.s.cell = new_cell;
@@ -954,12 +980,36 @@ impl Simulation {
         self.compute_forces(dt);
         {
             let g = &mut self.s.grains;
-            for i in 0..g.positions.len() {
-                g.velocities[i] += self.s.forces[i] * (h * self.inv_mass[i]);
-            }
-            if rot {
-                for i in 0..g.positions.len() {
-                    g.spins[i] += self.s.torques[i] * (h * self.inv_inertia[i]);
+            let kick = |((v, f), im): ((&mut DVec3, &DVec3), &f64)| {
+                *v += *f * (h * *im);
+            };
+            if parallel {
+                g.velocities
+                    .par_iter_mut()
+                    .zip(self.s.forces.par_iter())
+                    .zip(self.inv_mass.par_iter())
+                    .with_min_len(1024)
+                    .for_each(kick);
+                if rot {
+                    g.spins
+                        .par_iter_mut()
+                        .zip(self.s.torques.par_iter())
+                        .zip(self.inv_inertia.par_iter())
+                        .with_min_len(1024)
+                        .for_each(kick);
+                }
+            } else {
+                g.velocities
+                    .iter_mut()
+                    .zip(self.s.forces.iter())
+                    .zip(self.inv_mass.iter())
+                    .for_each(kick);
+                if rot {
+                    g.spins
+                        .iter_mut()
+                        .zip(self.s.torques.iter())
+                        .zip(self.inv_inertia.iter())
+                        .for_each(kick);
                 }
             }
         }
@@ -1359,8 +1409,8 @@ impl Simulation {
             }
         }
         let mut sigma = total.sigma;
-        for i in 0..g.len() {
-            sigma += outer(g.velocities[i] * g.masses[i], g.velocities[i]);
+        for (v, m) in g.velocities.iter().zip(&g.masses) {
+            sigma += outer(*v * *m, *v);
         }
         self.s.stress = sigma * (1.0 / self.s.cell.volume());
         self.s.overlap_excess = total.overlap_excess;
