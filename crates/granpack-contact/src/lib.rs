@@ -5,7 +5,9 @@
 //! Cattaneo–Mindlin–Deresiewicz law in the tangential direction with the energy-consistent
 //! update of Elata & Berryman (1996), a Coulomb cap and a viscous normal damping.
 //! It is a set of pure, allocation-free functions of (geometry, relative motion, history):
-//! it knows nothing of cells, neighbour lists or drivers.
+//! it knows nothing of cells, neighbour lists or drivers. The law is written once, generic
+//! over the number of contacts evaluated side by side ([`lanes`]): [`evaluate`] runs it on one
+//! contact, the MD driver on four at a time (one AVX2 register), with the same bits.
 //!
 //! ## Units and conventions
 //!

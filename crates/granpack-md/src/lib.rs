@@ -39,9 +39,27 @@
 //!   stiffest current contact and the Hertz stiffness of a contact carrying
 //!   `stiff_force_factor · ⟨F_N⟩(P_target)`, re-evaluated every [`DT_INTERVAL`] steps (a
 //!   fixed cadence, so that a checkpointed run restarts bit-exactly).
-//! - **Determinism**: contact forces are computed in parallel (rayon) into per-contact slots and
-//!   summed per grain serially in contact order, so results are bit-identical for any thread
-//!   count.
+//! - **Guards** (from the stability map, `docs/stability/STABILITY.md`): a run whose
+//!   `Δt √(K_N,max/m_min)` exceeds [`TIME_STEP_LIMIT`]`/(1 + ζ)` for the stiffest current
+//!   contact stops as [`StopReason::Instability`] (it would otherwise finish with a wrong
+//!   energy and no blow-up), as does an overlap above [`MAX_OVERLAP`] of `R_i + R_j`; a
+//!   `cell_mass_factor` below [`MIN_CELL_MASS_FACTOR`] is refused by name.
+//!
+//! ## The force loop (how it is fast, and why it is deterministic)
+//! - Per pair the driver keeps only what cannot be recomputed: the tangential history
+//!   (`F_T`, `h`: 32 bytes), the total normal force and two flags; the law's per-pair
+//!   constants (`2E*√R*`, `√(m* 2E*√R*)`) are computed at each neighbour rebuild.
+//!   Branch vectors, stiffnesses and elastic forces are recomputed on demand (bit for bit).
+//! - Pairs are processed in blocks of 512: closed pairs are packed four at a time into lanes
+//!   and evaluated by the lane-generic law of `granpack_contact::lanes`, built for AVX2 when
+//!   the CPU has it (run-time detection; the lanes do the scalar law's IEEE operations in the
+//!   same order, so the result is the same bits either way; tested).
+//! - Serial: each block's contacts are added to their two grains as they are produced.
+//!   Parallel (at least `parallel_threshold` pairs): blocks run on rayon into one slot per
+//!   pair, then every grain gathers its pairs in ascending order from a per-grain incidence
+//!   list. Both paths add the same terms in the same order, and the stress is summed per
+//!   block and then over blocks in order, so results are bit-identical for any thread count
+//!   (tested on 1-, 2- and 3-thread pools).
 
 mod equilibrium;
 mod sim;
