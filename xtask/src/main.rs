@@ -5,6 +5,7 @@ mod paper;
 mod peers;
 mod plots;
 mod report;
+mod speed_accuracy;
 mod stability;
 
 use anyhow::{Result, bail};
@@ -17,8 +18,8 @@ const TASKS: &[(&str, &str, bool)] = &[
     ),
     (
         "speed-accuracy",
-        "cost against error for each numerical knob",
-        false,
+        "cost against error for each numerical knob, and what modelling less saves",
+        true,
     ),
     (
         "stability",
@@ -53,6 +54,7 @@ fn main() -> Result<()> {
         Some(("paper-figures", _, true)) => paper::main(&args),
         Some(("bench-peers", _, true)) => peers::main(&args),
         Some(("stability", _, true)) => stability::main(&args),
+        Some(("speed-accuracy", _, true)) => speed_accuracy::main(&args),
         Some((name, _, false)) => {
             eprintln!(
                 "cargo xtask {name}: not built yet (see `cargo xtask` for the tasks that are)"

@@ -1,0 +1,876 @@
+//! Outputs: the charts, `points.csv` and `SPEED-ACCURACY.md`.
+
+use super::Raw;
+use super::analysis::{Analysis, KnobPoint, recommend, select_cost};
+use super::chart::{self, Panel, Pt, Series};
+use super::runs::{self, JUDGED};
+use anyhow::Result;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Largest undamped energy drift for a c_Δt to qualify (the energy criterion of
+/// `docs/stability`).
+pub const DRIFT_LIMIT: f64 = 1e-3;
+
+/// A change of the moduli solver default is recommended only when it saves at least this
+/// factor in time (the solves take tens of milliseconds, timed on a shared machine).
+pub const SIGNIFICANT_SAVING: f64 = 1.5;
+
+/// "1 MPa", "100 kPa".
+pub fn pressure_name(p: f64) -> String {
+    if p >= 1e6 {
+        format!("{} MPa", p / 1e6)
+    } else {
+        format!("{} kPa", p / 1e3)
+    }
+}
+
+/// A knob value for labels: powers of ten as `1e-4`, others as decimals.
+pub fn fmt_value(v: f64) -> String {
+    if !v.is_finite() {
+        return "—".into();
+    }
+    let e = v.log10();
+    if v < 1e-2 || ((e - e.round()).abs() < 1e-9 && e > 1.0) {
+        format!("{v:.0e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+fn e3(x: f64) -> String {
+    if x.is_nan() {
+        "—".into()
+    } else if x == 0.0 {
+        "0".into()
+    } else if x.is_infinite() {
+        "∞".into()
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+/// Write the charts, the CSV and the report into `out`.
+pub fn write_all(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
+    write_charts(out, raw, an)?;
+    write_csv(&out.join("points.csv"), &an.points)?;
+    let md = report(raw, an)?;
+    granpack_io::write_atomic(&out.join("SPEED-ACCURACY.md"), md.as_bytes())?;
+    Ok(())
+}
+
+fn by<'a>(an: &'a Analysis, knob: &str) -> Vec<&'a KnobPoint> {
+    an.points.iter().filter(|p| p.knob == knob).collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Charts
+// ---------------------------------------------------------------------------------------------
+
+/// Panels of a knob whose points carry errors named `<quantity>@<where>`: one panel per
+/// `where`, the max over the quantities labelled, each quantity faint, its target as a line.
+fn error_panels(pts: &[&KnobPoint], wheres: &[(&str, String)], x_label: &str) -> Vec<Panel> {
+    let ok: Vec<&&KnobPoint> = pts.iter().filter(|p| p.failed.is_none()).collect();
+    let mut panels = Vec::new();
+    for (suffix, title) in wheres {
+        let of = |p: &KnobPoint, q: &str| {
+            p.errors
+                .iter()
+                .find(|e| e.0 == format!("{q}@{suffix}"))
+                .cloned()
+        };
+        let mut series = vec![Series {
+            name: "max over Φ, z*, B, G".into(),
+            points: ok
+                .iter()
+                .map(|p| Pt {
+                    cost: p.chart_cost(),
+                    error: JUDGED
+                        .iter()
+                        .filter_map(|q| of(p, q).map(|e| e.3))
+                        .fold(0.0, f64::max),
+                    label: if p.reference {
+                        format!("{} ref", p.label)
+                    } else {
+                        p.label.clone()
+                    },
+                })
+                .collect(),
+            main: true,
+        }];
+        let mut hlines = Vec::new();
+        for (k, q) in JUDGED.iter().enumerate() {
+            series.push(Series {
+                name: (*q).into(),
+                points: ok
+                    .iter()
+                    .filter_map(|p| {
+                        of(p, q).map(|e| Pt {
+                            cost: p.chart_cost(),
+                            error: e.3,
+                            label: p.label.clone(),
+                        })
+                    })
+                    .collect(),
+                main: false,
+            });
+            if let Some(e) = ok.first().and_then(|p| of(p, q)) {
+                hlines.push((e.4, format!("target {q}"), k + 1));
+            }
+        }
+        panels.push(Panel {
+            title: title.clone(),
+            x_label: x_label.into(),
+            y_label: "relative error vs reference".into(),
+            series,
+            hlines,
+        });
+    }
+    panels
+}
+
+fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
+    let top = pressure_name(raw.meta.p_top);
+    let wheres = [
+        (top.as_str(), format!("at {top} (loading)")),
+        (
+            "10 kPa back",
+            "back at 10 kPa (end of the segment)".to_string(),
+        ),
+    ];
+    let seg_x = format!("cost: MD steps of the segment 10 kPa → {top} → 10 kPa");
+    chart::render(
+        &out.join("inertia.svg"),
+        "Quasi-static cap I_max: cost against error (dots: Φ, z*, B, G; lines: their targets)",
+        &error_panels(&by(an, "I_max"), &wheres, &seg_x),
+    )?;
+    chart::render(
+        &out.join("tolerances.svg"),
+        "Equilibrium tolerances: cost against error (dots: Φ, z*, B, G; lines: their targets)",
+        &error_panels(&by(an, "tolerance"), &wheres, &seg_x),
+    )?;
+    chart::render(
+        &out.join("assembly.svg"),
+        "Assembly cap (gas → 10 kPa, protocol A): cost against error",
+        &error_panels(
+            &by(an, "assembly_cap"),
+            &[(
+                "10 kPa (A)",
+                format!("A state at 10 kPa, N = {}", raw.meta.cap_grains),
+            )],
+            "cost: MD steps of the assembly",
+        ),
+    )?;
+    let mut panels = error_panels(&by(an, "c_dt"), &wheres, &seg_x);
+    panels.push(Panel {
+        title: "energy drift, ζ = 0, μ = 0, fixed cell".into(),
+        x_label: format!("cost: MD steps for {} √(m/K_N,max)", runs::DRIFT_DURATION),
+        y_label: "max |E − E0| / E0".into(),
+        series: vec![Series {
+            name: "energy drift".into(),
+            points: by(an, "c_dt_drift")
+                .iter()
+                .filter(|p| p.failed.is_none())
+                .map(|p| Pt {
+                    cost: p.chart_cost(),
+                    error: p.max_error,
+                    label: p.label.clone(),
+                })
+                .collect(),
+            main: true,
+        }],
+        hlines: vec![(DRIFT_LIMIT, "drift limit".into(), 2)],
+    });
+    chart::render(
+        &out.join("time-step.svg"),
+        "Time-step factor c_Δt: cost against error",
+        &panels,
+    )?;
+    // Moduli.
+    let mut panels = Vec::new();
+    for (scene, _, _) in &raw.moduli_scenes {
+        let pts: Vec<&KnobPoint> = by(an, &format!("moduli: {scene}"))
+            .into_iter()
+            .filter(|p| p.failed.is_none())
+            .collect();
+        let mk = |geo: bool| Series {
+            name: if geo {
+                "with geometric terms".into()
+            } else {
+                "without geometric terms".into()
+            },
+            points: pts
+                .iter()
+                .filter(|p| p.label.ends_with("+geo") == geo)
+                .map(|p| Pt {
+                    cost: p.chart_cost(),
+                    error: p.max_error,
+                    label: if p.reference {
+                        "direct ref".into()
+                    } else {
+                        p.label.replace(" +geo", "")
+                    },
+                })
+                .collect(),
+            main: true,
+        };
+        let mut hlines = Vec::new();
+        if let Some(p) = pts.first() {
+            for (k, e) in p.errors.iter().take(2).enumerate() {
+                hlines.push((e.4, format!("target {}", e.0), k + 3));
+            }
+        }
+        panels.push(Panel {
+            title: scene.clone(),
+            x_label: "cost: wall seconds of the solve (best of repeats)".into(),
+            y_label: "max rel. error of B, G vs direct + geometric".into(),
+            series: vec![mk(false), mk(true)],
+            hlines,
+        });
+    }
+    chart::render(
+        &out.join("moduli.svg"),
+        "Moduli: direct vs CG, with and without geometric terms",
+        &panels,
+    )?;
+    // N.
+    let big = an.sizes.last().map(|s| s.grains).unwrap_or(0);
+    let mk = |bias: bool| -> Vec<Series> {
+        (0..4)
+            .map(|k| Series {
+                name: JUDGED[k].into(),
+                points: an
+                    .sizes
+                    .iter()
+                    .filter(|s| !bias || s.grains != big)
+                    .map(|s| {
+                        let b = an.sizes.last().expect("sizes");
+                        Pt {
+                            cost: s.cpu,
+                            error: if bias {
+                                (s.q[k].mean / b.q[k].mean - 1.0).abs()
+                            } else {
+                                s.q[k].rms / s.q[k].mean
+                            },
+                            label: format!("N={}", s.grains),
+                        }
+                    })
+                    .collect(),
+                main: k == 3,
+            })
+            .collect()
+    };
+    chart::render(
+        &out.join("grains.svg"),
+        "System size N: cost of a sample against the finite-size spread (A, 10 kPa)",
+        &[
+            Panel {
+                title: "r.m.s. over seeds / mean".into(),
+                x_label: "cost: CPU seconds per sample (gas + assembly)".into(),
+                y_label: "relative r.m.s.".into(),
+                series: mk(false),
+                hlines: Vec::new(),
+            },
+            Panel {
+                title: format!("|mean / mean(N = {big}) − 1|"),
+                x_label: "cost: CPU seconds per sample (gas + assembly)".into(),
+                y_label: "relative difference of the means".into(),
+                series: mk(true),
+                hlines: Vec::new(),
+            },
+        ],
+    )?;
+    Ok(())
+}
+
+fn write_csv(path: &Path, points: &[KnobPoint]) -> Result<()> {
+    let mut s = String::from(
+        "knob,value,label,reference,default,wall_s,cpu_s,steps,iterations,quantity,measured,reference_value,rel_error,target,max_error,max_ratio,pareto,status\n",
+    );
+    let f = |x: f64| {
+        if x.is_finite() {
+            format!("{x:.6e}")
+        } else {
+            String::new()
+        }
+    };
+    for p in points {
+        let status = p
+            .failed
+            .clone()
+            .unwrap_or_else(|| "ok".into())
+            .replace(['"', '\n'], "'");
+        let rows = if p.errors.is_empty() {
+            vec![(String::new(), f64::NAN, f64::NAN, f64::NAN, f64::NAN)]
+        } else {
+            p.errors.clone()
+        };
+        for (q, m, r, e, t) in rows {
+            writeln!(
+                s,
+                "\"{}\",{},\"{}\",{},{},{},{},{},{},\"{}\",{},{},{},{},{},{},{},\"{}\"",
+                p.knob,
+                f(p.value),
+                p.label,
+                p.reference,
+                p.default,
+                f(p.cost.wall),
+                p.cost.cpu.map(f).unwrap_or_default(),
+                p.cost.steps,
+                p.iterations.map(|i| i.to_string()).unwrap_or_default(),
+                q,
+                f(m),
+                f(r),
+                f(e),
+                f(t),
+                f(p.max_error),
+                f(p.max_ratio),
+                p.pareto,
+                status
+            )?;
+        }
+    }
+    granpack_io::write_atomic(path, s.as_bytes())?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Report
+// ---------------------------------------------------------------------------------------------
+
+fn note(p: &KnobPoint) -> String {
+    let mut note = Vec::new();
+    if p.reference {
+        note.push("reference".to_string());
+    }
+    if p.default {
+        note.push("**current default**".to_string());
+    }
+    if let Some(f) = &p.failed {
+        note.push(format!(
+            "failed: {}",
+            f.chars().take(200).collect::<String>().replace('|', "/")
+        ));
+    }
+    note.join(", ")
+}
+
+fn knob_table(md: &mut String, pts: &[&KnobPoint], columns: &[String]) -> Result<()> {
+    write!(md, "| value | CPU s | steps |")?;
+    for c in columns {
+        write!(md, " {c} |")?;
+    }
+    writeln!(md, " max err/target | Pareto | note |")?;
+    writeln!(md, "|{}", "---|".repeat(columns.len() + 6))?;
+    for p in pts {
+        write!(
+            md,
+            "| {} | {:.1} | {} |",
+            p.label,
+            p.cost.seconds(),
+            p.cost.steps
+        )?;
+        for c in columns {
+            let e = p.errors.iter().find(|e| &e.0 == c).map(|e| e.3);
+            write!(md, " {} |", e.map(e3).unwrap_or_else(|| "—".into()))?;
+        }
+        writeln!(
+            md,
+            " {} | {} | {} |",
+            e3(p.max_ratio),
+            if p.pareto { "yes" } else { "" },
+            note(p)
+        )?;
+    }
+    Ok(())
+}
+
+/// The verdict of a sweep: the recommendation at the sweep's N and at N = 4000.
+struct Verdict {
+    at_n: Option<String>,
+    at_4000: Option<String>,
+}
+
+fn verdict(
+    md: &mut String,
+    pts: &[&KnobPoint],
+    extra: &dyn Fn(&KnobPoint) -> bool,
+    current: &str,
+) -> Result<Verdict> {
+    let n = pts.first().map(|p| p.target_grains).unwrap_or(0);
+    let scale = (n as f64 / 4000.0).sqrt();
+    let at_n = recommend(pts, 1.0, extra);
+    let at_4000 = recommend(pts, scale, extra);
+    let name = |p: Option<&KnobPoint>| p.map(|p| p.label.clone());
+    writeln!(
+        md,
+        "\n**From the data**: the cheapest value whose every error is within its target (half \
+         the seed-to-seed r.m.s. at N = {n}) is **{}**; with the targets scaled to N = 4000 \
+         (× √({n}/4000) = {scale:.2}) it is **{}**. Current default: **{current}**.",
+        name(at_n).unwrap_or_else(|| "none of the values".into()),
+        name(at_4000).unwrap_or_else(|| "none of the values".into()),
+    )?;
+    if [at_n, at_4000].iter().flatten().any(|p| p.reference) {
+        writeln!(
+            md,
+            "\n(A value found is the sweep's reference itself: the data show that nothing looser \
+             is good enough, not that the reference is converged.)"
+        )?;
+    }
+    Ok(Verdict {
+        at_n: name(at_n),
+        at_4000: name(at_4000),
+    })
+}
+
+fn report(raw: &Raw, an: &Analysis) -> Result<String> {
+    let m = &raw.meta;
+    let d = &m.md_defaults;
+    let mut md = String::new();
+    let top = pressure_name(m.p_top);
+    writeln!(md, "# Speed against accuracy (SPEC §8, issue 6)\n")?;
+    if m.quick {
+        writeln!(
+            md,
+            "> **Quick mode** (`--quick`): tiny N and two values per knob, to exercise the code. \
+             The numbers below are no basis for any default.\n"
+        )?;
+    }
+    writeln!(
+        md,
+        "Produced by `cargo xtask {}` (release build) on {}: {} cores, {} worker threads; load \
+         average (1, 5, 15 min) {} at the start and {} at the end. Other jobs shared the machine, \
+         so wall times are inflated: every cost below is the **CPU time of the thread that ran \
+         the job** (MD runs are serial inside, independent runs share a rayon pool) or MD steps. \
+         Total: {:.0} s wall, {:.0} s CPU (≈ {:.1} min on {} free cores).\n",
+        m.command,
+        m.machine,
+        m.cores,
+        m.threads,
+        m.load_before.clone().unwrap_or_else(|| "?".into()),
+        m.load_after.clone().unwrap_or_else(|| "?".into()),
+        m.wall,
+        m.cpu,
+        m.cpu / 60.0 / m.cores as f64,
+        m.cores
+    )?;
+    writeln!(
+        md,
+        "Every number is measured by that run; the raw data are in `results.json`, one row per \
+         point and quantity in `points.csv`. `cargo xtask speed-accuracy --from-results \
+         results.json --out DIR` redraws this report without simulating.\n"
+    )?;
+    let base = raw
+        .samples
+        .iter()
+        .find(|s| s.grains == m.grains && s.seed == m.seed);
+    let dseg = raw
+        .segments
+        .iter()
+        .find(|s| s.key == super::SegKey::defaults_of(d) && s.seed == m.seed)
+        .and_then(|s| s.result.as_ref().ok());
+    if let (Some(b), Some(s)) = (base, dseg) {
+        writeln!(
+            md,
+            "**Scenes.** Base state: protocol A assembled to 10 kPa with the code's defaults, \
+             N = {}, seed {} (Φ = {:.4}, z* = {:.3}, f0 = {:.3}, B = {:.4e} Pa, G = {:.4e} Pa; \
+             {:.1} CPU s). The MD knobs take it through a cycle segment 10 kPa → {top} → 10 kPa \
+             in steps of √10 (the cycle's own schedule, one equilibrium per pressure, μ = 0.3), \
+             one knob changed at a time; Φ, z*, B, G (stiffness matrix, direct solve) at {top} \
+             and back at 10 kPa are compared with the sweep's tightest value, the reference. \
+             Force-carrying contacts (z*, moduli) are always counted with the default threshold \
+             10⁻⁴ a² P, whatever tolerance the run used. With the defaults the segment costs {} \
+             MD steps, {:.1} CPU s.\n",
+            m.grains,
+            m.seed,
+            b.q.phi,
+            b.q.z_star,
+            b.q.f0,
+            b.q.bulk,
+            b.q.shear,
+            b.total().seconds(),
+            s.cost.steps,
+            s.cost.seconds()
+        )?;
+    }
+
+    // Targets.
+    writeln!(md, "## Accuracy targets\n")?;
+    writeln!(
+        md,
+        "A numerical error well below the sample-to-sample spread is invisible in an ensemble. \
+         The target of each quantity is **half its relative r.m.s. over seeds**, measured on the \
+         same scene with the default settings: for the MD knobs, the default segment run from \
+         the base states of {} seeds at N = {}; for the assembly cap and the moduli at 10 kPa, \
+         the A states of the N sweep. The spread goes as N^(−1/2), so for the paper's N = 4000 \
+         the targets are √(N/4000) times smaller: each knob gets both verdicts.\n",
+        an.segment_seeds, m.grains
+    )?;
+    writeln!(
+        md,
+        "| quantity (default segment, N = {}) | mean | r.m.s. | target (N = {}) | target (N = 4000) |\n|---|---|---|---|---|",
+        m.grains, m.grains
+    )?;
+    let scale = (m.grains as f64 / 4000.0).sqrt();
+    for (i, s) in an.segment_spread.iter().enumerate() {
+        writeln!(
+            md,
+            "| {} @{} | {:.5e} | {:.2e} | {} | {} |",
+            JUDGED[i % 4],
+            if i < 4 { top.as_str() } else { "10 kPa back" },
+            s.mean,
+            s.rms,
+            e3(s.target()),
+            e3(s.target() * scale)
+        )?;
+    }
+    writeln!(md)?;
+
+    let mut summary: Vec<(String, String, Verdict)> = Vec::new();
+    let seg_cols: Vec<String> = (0..8)
+        .map(|i| {
+            format!(
+                "{}@{}",
+                JUDGED[i % 4],
+                if i < 4 { top.as_str() } else { "10 kPa back" }
+            )
+        })
+        .collect();
+
+    // I_max.
+    writeln!(
+        md,
+        "## Quasi-static cap I_max of the cycle (`MdParams::max_inertia`)\n\n![I_max](inertia.svg)\n\n\
+         Relative errors against the reference:\n"
+    )?;
+    let pts = by(an, "I_max");
+    knob_table(&mut md, &pts, &seg_cols)?;
+    let v = verdict(&mut md, &pts, &|_| true, &fmt_value(d.max_inertia))?;
+    summary.push((
+        "cycle cap `MdParams::max_inertia`".into(),
+        fmt_value(d.max_inertia),
+        v,
+    ));
+    writeln!(md)?;
+
+    // Assembly cap.
+    writeln!(
+        md,
+        "## Assembly cap (`AssemblyParams::assembly_inertia`)\n\n![assembly](assembly.svg)\n\n\
+         Protocol A from the same ED gas (N = {}, seed {}) compressed with each cap; Φ, z*, B, G \
+         of the 10 kPa A state (frictionless rattler rule) against the smallest cap:\n",
+        m.cap_grains, m.seed
+    )?;
+    let pts = by(an, "assembly_cap");
+    let cols: Vec<String> = JUDGED.iter().map(|q| format!("{q}@10 kPa (A)")).collect();
+    knob_table(&mut md, &pts, &cols)?;
+    let v = verdict(
+        &mut md,
+        &pts,
+        &|_| true,
+        &fmt_value(m.assembly_inertia_default),
+    )?;
+    summary.push((
+        "assembly cap `AssemblyParams::assembly_inertia`".into(),
+        fmt_value(m.assembly_inertia_default),
+        v,
+    ));
+    writeln!(md)?;
+
+    // c_dt.
+    writeln!(
+        md,
+        "## Time-step factor c_Δt (`MdParams::time_step_factor`)\n\n![c_dt](time-step.svg)\n"
+    )?;
+    let pts = by(an, "c_dt");
+    knob_table(&mut md, &pts, &seg_cols)?;
+    writeln!(
+        md,
+        "\nEnergy drift without damping: the base configuration in a fixed cell, ζ = 0, μ = 0 \
+         (nothing but the integrator changes the energy), random velocities with a kinetic \
+         energy equal to the elastic energy (contacts open and close), for {} √(m_min/K_N,max):\n",
+        runs::DRIFT_DURATION
+    )?;
+    writeln!(
+        md,
+        "| c_Δt | steps | CPU s | max abs(E − E0)/E0 | stop |\n|---|---|---|---|---|"
+    )?;
+    for dr in &raw.drift {
+        writeln!(
+            md,
+            "| {} | {} | {:.2} | {} | {} |",
+            dr.c,
+            dr.cost.steps,
+            dr.cost.seconds(),
+            e3(dr.drift),
+            dr.stop
+        )?;
+    }
+    if raw.drift.len() >= 2 {
+        let (a, b) = (&raw.drift[0], &raw.drift[raw.drift.len() - 1]);
+        writeln!(
+            md,
+            "\nThe drift grows as c_Δt^{:.2} between {} and {} (Verlet's global error is O(Δt²); \
+             contacts that open and close within a step lower the order).",
+            (b.drift / a.drift).ln() / (b.c / a.c).ln(),
+            a.c,
+            b.c
+        )?;
+    }
+    let drift_ok = |p: &KnobPoint| {
+        raw.drift
+            .iter()
+            .find(|dr| (dr.c - p.value).abs() < 1e-12)
+            .is_none_or(|dr| dr.stop == "steps_done" && dr.drift < DRIFT_LIMIT)
+    };
+    writeln!(
+        md,
+        "\nA value qualifies when its segment errors are within the targets **and** its undamped \
+         drift is below {DRIFT_LIMIT:.0e} (the energy criterion of `docs/stability`)."
+    )?;
+    let v = verdict(&mut md, &pts, &drift_ok, &fmt_value(d.time_step_factor))?;
+    summary.push((
+        "`MdParams::time_step_factor`".into(),
+        fmt_value(d.time_step_factor),
+        v,
+    ));
+    writeln!(md)?;
+
+    // Tolerances.
+    writeln!(
+        md,
+        "## Equilibrium tolerances (`MdParams::tolerances`)\n\n![tolerances](tolerances.svg)\n\n\
+         Value t: force, torque and stress tolerances t (defaults {}, {}, {}), kinetic scaled \
+         as t² (default {}).\n",
+        e3(d.tolerances.force),
+        e3(d.tolerances.torque),
+        e3(d.tolerances.stress),
+        e3(d.tolerances.kinetic)
+    )?;
+    let pts = by(an, "tolerance");
+    knob_table(&mut md, &pts, &seg_cols)?;
+    let v = verdict(&mut md, &pts, &|_| true, &fmt_value(d.tolerances.force))?;
+    summary.push((
+        "`EquilibriumTolerances` (force = torque = stress; kinetic = t²)".into(),
+        fmt_value(d.tolerances.force),
+        v,
+    ));
+    writeln!(md)?;
+
+    // Moduli.
+    writeln!(
+        md,
+        "## Moduli: direct against conjugate gradient, with and without geometric terms\n\n\
+         ![moduli](moduli.svg)\n\n\
+         Reference: the direct solve **with** geometric (prestress) terms, the most complete \
+         linear response; \"solver only\" compares with the direct solve of the same model. \
+         Times are the best of {} repeats, run one at a time after the MD jobs. A change of the \
+         solver default is recommended only for a saving of at least {SIGNIFICANT_SAVING}× (the \
+         solves take milliseconds on a shared machine).\n",
+        raw.plan.repeats
+    )?;
+    let mut solver_verdicts = Vec::new();
+    for (k, (scene, _, _)) in raw.moduli_scenes.iter().enumerate() {
+        writeln!(md, "### {scene}\n")?;
+        writeln!(
+            md,
+            "| solver | wall s | CG iterations | B vs ref | G vs ref | B solver only | G solver only | max err/target | Pareto | note |\n|---|---|---|---|---|---|---|---|---|---|"
+        )?;
+        let pts = by(an, &format!("moduli: {scene}"));
+        for p in &pts {
+            let get = |q: &str| {
+                p.errors
+                    .iter()
+                    .find(|e| e.0 == q)
+                    .map(|e| e3(e.3))
+                    .unwrap_or_else(|| "—".into())
+            };
+            writeln!(
+                md,
+                "| {} | {:.4} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                p.label,
+                p.cost.wall,
+                p.iterations
+                    .map(|i| i.to_string())
+                    .unwrap_or_else(|| "—".into()),
+                get("B"),
+                get("G"),
+                get("B solver only"),
+                get("G solver only"),
+                e3(p.max_ratio),
+                if p.pareto { "yes" } else { "" },
+                note(p)
+            )?;
+        }
+        let current = pts.iter().find(|p| p.default).copied();
+        if let Some(c) = current {
+            writeln!(
+                md,
+                "\nEffect of the geometric terms on B, G (direct without them, against with): {}. \
+                 The default direct solve takes {:.3} s, {:.2} % of the {:.1} CPU s of MD that made \
+                 the state.",
+                e3(c.max_error),
+                c.cost.wall,
+                100.0 * c.cost.wall / raw.moduli_state_cost.get(k).copied().unwrap_or(f64::NAN),
+                raw.moduli_state_cost.get(k).copied().unwrap_or(f64::NAN)
+            )?;
+        }
+        let significant = |p: &KnobPoint| {
+            p.default
+                || current.is_none_or(|c| select_cost(c) >= SIGNIFICANT_SAVING * select_cost(p))
+        };
+        let v = verdict(
+            &mut md,
+            &pts,
+            &significant,
+            "direct (Auto ordering), no geometric terms",
+        )?;
+        solver_verdicts.push(v);
+        writeln!(md)?;
+    }
+    let join = |f: &dyn Fn(&Verdict) -> Option<String>| {
+        solver_verdicts
+            .iter()
+            .map(|v| f(v).unwrap_or_else(|| "—".into()))
+            .collect::<Vec<_>>()
+            .join(" / ")
+    };
+    let moduli_summary = Verdict {
+        at_n: Some(join(&|v| v.at_n.clone())),
+        at_4000: Some(join(&|v| v.at_4000.clone())),
+    };
+    summary.push((
+        "moduli `Solver`, `geometric_terms` (per scene)".into(),
+        "direct, off".into(),
+        moduli_summary,
+    ));
+
+    // N.
+    writeln!(
+        md,
+        "## System size N: finite-size spread against cost\n\n![N](grains.svg)\n\n\
+         Protocol A at 10 kPa, seeds {}…{} for each N:\n",
+        m.seed,
+        m.seed + m.seeds - 1
+    )?;
+    writeln!(
+        md,
+        "| N | samples | CPU s / sample | steps / sample | Φ | z* | f0 | B (Pa) | G (Pa) | rel. rms Φ, z*, B, G |\n|---|---|---|---|---|---|---|---|---|---|"
+    )?;
+    for s in &an.sizes {
+        writeln!(
+            md,
+            "| {} | {} | {:.1} | {:.0} | {:.4} ± {:.4} | {:.3} ± {:.3} | {:.3} | {:.3e} ± {:.1e} | {:.3e} ± {:.1e} | {} |",
+            s.grains,
+            s.samples,
+            s.cpu,
+            s.steps,
+            s.q[0].mean,
+            s.q[0].rms,
+            s.q[1].mean,
+            s.q[1].rms,
+            s.f0,
+            s.q[2].mean,
+            s.q[2].rms,
+            s.q[3].mean,
+            s.q[3].rms,
+            (0..4)
+                .map(|k| e3(s.q[k].rms / s.q[k].mean))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )?;
+    }
+    if an.sizes.len() >= 2 {
+        let (a, b) = (&an.sizes[0], an.sizes.last().expect("sizes"));
+        let expo = (b.cpu / a.cpu).ln() / (b.grains as f64 / a.grains as f64).ln();
+        writeln!(
+            md,
+            "\nCost per sample grows as N^{expo:.2} between N = {} and {} (measured); by that \
+             power law a sample at N = 4000 would cost ≈ {:.0} CPU s (extrapolated, not \
+             measured). With {} seeds per N the r.m.s. values are themselves uncertain by \
+             ≈ 1/√(2·{}) ≈ {:.0} %.",
+            a.grains,
+            b.grains,
+            b.cpu * (4000.0 / b.grains as f64).powf(expo),
+            m.seeds,
+            m.seeds,
+            100.0 / (2.0 * m.seeds as f64).sqrt()
+        )?;
+    }
+    writeln!(md)?;
+
+    // With / without.
+    writeln!(md, "## Model no more than a scene needs\n")?;
+    writeln!(
+        md,
+        "Each row: the same scene with the saving (the code's default) and without it, run back \
+         to back on one thread; the ratio is CPU without / CPU with.\n"
+    )?;
+    writeln!(
+        md,
+        "| saving | scene | with: CPU s (steps) | without: CPU s (steps) | ratio | results with / without (relative difference) |\n|---|---|---|---|---|---|"
+    )?;
+    for w in &raw.with_without {
+        let res: Vec<String> = w
+            .results
+            .iter()
+            .map(|(n, a, b)| {
+                let rel = if a == b { 0.0 } else { b / a - 1.0 };
+                if a.abs() > 1e3 {
+                    format!("{n}: {a:.5e} / {b:.5e} ({rel:+.1e})")
+                } else {
+                    format!("{n}: {a:.5} / {b:.5} ({rel:+.1e})")
+                }
+            })
+            .collect();
+        writeln!(
+            md,
+            "| {} | {} | {:.2} ({}) | {:.2} ({}) | **{:.2}×** | {} |",
+            w.what,
+            w.scene,
+            w.with.seconds(),
+            w.with.steps,
+            w.without.seconds(),
+            w.without.steps,
+            w.without.seconds() / w.with.seconds(),
+            res.join("; ")
+        )?;
+    }
+    for e in &raw.with_without_failed {
+        writeln!(md, "\nA row failed: {e}")?;
+    }
+    writeln!(
+        md,
+        "\nΔt at 10 kPa (adaptive rule) {} s; Δt of the rule at the 100 MPa target (the fixed Δt \
+         of the adaptive-Δt row) {} s: ratio {:.2}.\n",
+        e3(raw.dt_low),
+        e3(raw.dt_cycle_max),
+        raw.dt_low / raw.dt_cycle_max
+    )?;
+    if let Some(s) = an.sizes.iter().find(|s| s.grains == m.grains) {
+        writeln!(
+            md,
+            "For scale: the seed-to-seed r.m.s. at N = {} (A, 10 kPa) is {:.1e} in Φ and {:.1e} \
+             in z*.\n",
+            m.grains, s.q[0].rms, s.q[1].rms
+        )?;
+    }
+
+    // Summary.
+    writeln!(md, "## Recommended defaults against the code's\n")?;
+    writeln!(
+        md,
+        "| knob | current default | recommended (targets at N = {}) | recommended (targets at N = 4000) |\n|---|---|---|---|",
+        m.grains
+    )?;
+    for (k, cur, v) in &summary {
+        writeln!(
+            md,
+            "| {k} | {cur} | {} | {} |",
+            v.at_n.clone().unwrap_or_else(|| "none qualifies".into()),
+            v.at_4000.clone().unwrap_or_else(|| "none qualifies".into())
+        )?;
+    }
+    writeln!(md)?;
+    Ok(md)
+}
