@@ -1,77 +1,93 @@
 //! Cost of one neighbour-list rebuild in a dense packing (Φ ≈ 0.64, radius 0.5 mm, skin 0.05 mm),
-//! N = 4000 and N = 32000, and of the rebuild test that runs every MD step.
+//! N = 4000 and N = 32000, on 1 and 2 threads (explicit rayon pools, same run, so that the ratio
+//! is meaningful on a loaded machine), and of the rebuild test that runs every MD step.
 //!
 //! The configuration is a jittered FCC lattice scaled to Φ = 0.64 (nearest neighbours at
 //! ≈ 1.05 mm, i.e. right at the cutoff), with grain indices shuffled so that index order is
-//! unrelated to space, as after assembly from a gas.
+//! unrelated to space, as after assembly from a gas (see `benches/common/mod.rs`; the same scene
+//! is written for LAMMPS by `examples/lammps_scene.rs`).
+//!
+//! `build/serial` forces the single-threaded path (`set_parallel_above(usize::MAX)`),
+//! `build/threads1` and `build/threads2` run the default list in a 1- and a 2-thread pool.
+//! `build_polydisperse` is the same scene with radii in `[0.45, 0.5] mm` (the general kernel).
 
+#[path = "common/mod.rs"]
+mod common;
+
+use common::{SKIN, fcc};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use glam::DVec3;
-use granpack_core::{Cell, Rng};
+use granpack_core::Rng;
 use granpack_neighbors::NeighborList;
 use std::hint::black_box;
-
-const RADIUS: f64 = 0.5e-3;
-const SKIN: f64 = 0.05e-3;
-const PHI: f64 = 0.64;
-
-/// `4 k³` grains on a jittered FCC lattice at packing fraction `PHI`, in random index order.
-fn fcc(k: usize, seed: u64) -> (Cell, Vec<DVec3>, Vec<f64>) {
-    let a = 2.0 * RADIUS;
-    // Φ = 4 (π/6) a³ / A³ for the cubic lattice constant A
-    let lattice = a * (4.0 * std::f64::consts::PI / 6.0 / PHI).cbrt();
-    let cell = Cell::cubic(k as f64 * lattice);
-    let basis = [
-        DVec3::ZERO,
-        DVec3::new(0.5, 0.5, 0.0),
-        DVec3::new(0.5, 0.0, 0.5),
-        DVec3::new(0.0, 0.5, 0.5),
-    ];
-    let mut rng = Rng::new(seed);
-    let mut positions = Vec::with_capacity(4 * k * k * k);
-    for x in 0..k {
-        for y in 0..k {
-            for z in 0..k {
-                for b in &basis {
-                    let jitter = 0.03
-                        * a
-                        * DVec3::new(
-                            rng.uniform() - 0.5,
-                            rng.uniform() - 0.5,
-                            rng.uniform() - 0.5,
-                        );
-                    let r = (DVec3::new(x as f64, y as f64, z as f64) + *b) * lattice + jitter;
-                    positions.push(cell.wrap(r));
-                }
-            }
-        }
-    }
-    // Fisher–Yates shuffle
-    for i in (1..positions.len()).rev() {
-        let j = rng.below(i as u64 + 1) as usize;
-        positions.swap(i, j);
-    }
-    let radii = vec![RADIUS; positions.len()];
-    (cell, positions, radii)
-}
+use std::time::Duration;
 
 fn rebuild(c: &mut Criterion) {
+    let pools: Vec<rayon::ThreadPool> = [1, 2]
+        .iter()
+        .map(|&t| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .expect("pool")
+        })
+        .collect();
     let mut group = c.benchmark_group("neighbor_rebuild");
+    group.measurement_time(Duration::from_secs(4));
     for k in [10, 20] {
         let (cell, positions, radii) = fcc(k, 42);
         let n = positions.len();
-        let mut list = NeighborList::new(SKIN);
-        list.build(&cell, &positions, &radii); // warm up the buffers
+        let mut rng = Rng::new(7);
+        let poly: Vec<f64> = radii
+            .iter()
+            .map(|r| r * (0.9 + 0.1 * rng.uniform()))
+            .collect();
         group.throughput(Throughput::Elements(n as u64));
-        group.bench_with_input(BenchmarkId::new("build", n), &n, |b, _| {
+
+        let mut list = NeighborList::new(SKIN);
+        list.set_parallel_above(usize::MAX);
+        list.build(&cell, &positions, &radii); // warm up the buffers
+        group.bench_with_input(BenchmarkId::new("build/serial", n), &n, |b, _| {
             b.iter(|| {
                 list.build(black_box(&cell), black_box(&positions), black_box(&radii));
                 black_box(list.pairs().len())
             })
         });
-        group.bench_with_input(BenchmarkId::new("needs_rebuild", n), &n, |b, _| {
-            b.iter(|| black_box(list.needs_rebuild(black_box(&cell), black_box(&positions))))
-        });
+        for (t, pool) in pools.iter().enumerate() {
+            let mut list = NeighborList::new(SKIN);
+            pool.install(|| list.build(&cell, &positions, &radii));
+            let id = format!("build/threads{}", t + 1);
+            group.bench_with_input(BenchmarkId::new(id, n), &n, |b, _| {
+                pool.install(|| {
+                    b.iter(|| {
+                        list.build(black_box(&cell), black_box(&positions), black_box(&radii));
+                        black_box(list.pairs().len())
+                    })
+                })
+            });
+        }
+        let mut plist = NeighborList::new(SKIN);
+        plist.set_parallel_above(usize::MAX);
+        plist.build(&cell, &positions, &poly);
+        group.bench_with_input(
+            BenchmarkId::new("build_polydisperse/serial", n),
+            &n,
+            |b, _| {
+                b.iter(|| {
+                    plist.build(black_box(&cell), black_box(&positions), black_box(&poly));
+                    black_box(plist.pairs().len())
+                })
+            },
+        );
+        for (t, pool) in pools.iter().enumerate() {
+            let id = format!("needs_rebuild/threads{}", t + 1);
+            group.bench_with_input(BenchmarkId::new(id, n), &n, |b, _| {
+                pool.install(|| {
+                    b.iter(|| {
+                        black_box(list.needs_rebuild(black_box(&cell), black_box(&positions)))
+                    })
+                })
+            });
+        }
         let stats = list.stats();
         eprintln!(
             "N = {n}: {} pairs ({:.2} per grain), bins {:?}",

@@ -14,11 +14,18 @@ use std::fmt::Write as _;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let k: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10);
-    let out = args.get(2).cloned().unwrap_or_else(|| format!("fcc{}.data", 4 * k * k * k));
+    let out = args
+        .get(2)
+        .cloned()
+        .unwrap_or_else(|| format!("fcc{}.data", 4 * k * k * k));
     let (cell, positions, radii) = common::fcc(k, 42);
     let l = cell.lengths;
     let mut s = String::new();
-    let _ = writeln!(s, "granpack-neighbors rebuild bench scene, N = {}\n", positions.len());
+    let _ = writeln!(
+        s,
+        "granpack-neighbors rebuild bench scene, N = {}\n",
+        positions.len()
+    );
     let _ = writeln!(s, "{} atoms\n1 atom types\n", positions.len());
     let _ = writeln!(s, "0 {:.17e} xlo xhi", l.x);
     let _ = writeln!(s, "0 {:.17e} ylo yhi", l.y);

@@ -33,6 +33,9 @@ pub(crate) struct Scratch {
     pub slots: Vec<Slot>,
     /// Per-grain cursors of the counting sort of the pairs.
     pub cursor: Vec<u32>,
+    /// Serial build: pair counts (then cursors) by second index, and the pairs sorted by it.
+    pub by_j: Vec<u32>,
+    pub tmp: Vec<[u32; 2]>,
     /// Parallel build, `[c · T + t]`: `[grain, bin]` of the grains of grain chunk `c` whose bin
     /// belongs to task `t`.
     pub outboxes: Vec<Vec<[u32; 2]>>,
@@ -329,8 +332,8 @@ impl Pairs for Buckets<'_> {
 /// in a forward neighbour bin (or the same bin, later slot) is judged once; the partners of
 /// each slot are written to `raw` (which only grows) as described by [`Found`].
 ///
-/// With `counts` (zeroed, one per grain), `counts[i]` is incremented for every pair found whose
-/// first index is `i`.
+/// With `counts = (ci, cj)` (zeroed, one per grain), `ci[i]` and `cj[j]` are incremented for
+/// every pair `(i, j)` found.
 pub(crate) fn search(
     g: &Grid,
     b_lo: usize,
@@ -339,7 +342,7 @@ pub(crate) fn search(
     seg_end: &mut [u32],
     raw: &mut Vec<u32>,
     judge: Judge,
-    counts: Option<&mut [u32]>,
+    counts: Option<(&mut [u32], &mut [u32])>,
 ) {
     if b_lo >= b_hi {
         return;
@@ -348,7 +351,7 @@ pub(crate) fn search(
         let nx = g.dims.dims[0];
         let (r_lo, r_hi) = (b_lo / nx, b_hi / nx);
         let counted = counts.is_some();
-        let c = counts.unwrap_or(&mut []);
+        let c = counts.unwrap_or((&mut [], &mut []));
         macro_rules! go {
             ($mode:expr, $c2:expr) => {
                 if counted {
@@ -365,13 +368,16 @@ pub(crate) fn search(
         }
     } else {
         search_coarse(g, b_lo, b_hi, slot_lo, seg_end, raw);
-        if let Some(c) = counts {
+        if let Some((ci, cj)) = counts {
             let found = Found {
                 slots: &g.slots[slot_lo..slot_lo + seg_end.len()],
                 seg_end,
                 raw,
             };
-            found.each(|i, _| c[i as usize] += 1);
+            found.each(|i, j| {
+                ci[i as usize] += 1;
+                cj[j as usize] += 1;
+            });
         }
     }
 }
@@ -505,7 +511,10 @@ fn scan_grain<S: Sink + ?Sized, const MODE: u8>(
     let (gy_lo, gy_hi, gz_hi) = (gi[1] - y0, y1 - gi[1], z1 - gi[2]);
     let (gy_lo2, gy_hi2, gz_hi2) = (gy_lo * gy_lo, gy_hi * gy_hi, gz_hi * gz_hi);
     // forward rows (dy, dz): (+1, 0), (−1, +1), (0, +1), (+1, +1)
-    for (r, gap2) in rows.iter().zip([gy_hi2, gy_lo2 + gz_hi2, gz_hi2, gy_hi2 + gz_hi2]) {
+    for (r, gap2) in rows
+        .iter()
+        .zip([gy_hi2, gy_lo2 + gz_hi2, gz_hi2, gy_hi2 + gz_hi2])
+    {
         let rem = geo.ct2 - gap2;
         if rem <= 0.0 {
             continue;
@@ -527,7 +536,7 @@ fn search_rows<const MODE: u8, const COUNT: bool>(
     slot_lo: usize,
     seg_end: &mut [u32],
     raw: &mut Vec<u32>,
-    counts: &mut [u32],
+    (ci, cj): (&mut [u32], &mut [u32]),
 ) {
     let [nx, ny, nz] = g.dims.dims;
     let l = g.l;
@@ -581,7 +590,11 @@ fn search_rows<const MODE: u8, const COUNT: bool>(
             mk(up_y, up_z, sy_up, sz_up),
         ];
         // every candidate of a grain of this row lies in these 5 rows
-        let bound = (s1 - s0) + rows.iter().map(|r| (r.bs[nx] - r.bs[0]) as usize).sum::<usize>();
+        let bound = (s1 - s0)
+            + rows
+                .iter()
+                .map(|r| (r.bs[nx] - r.bs[0]) as usize)
+                .sum::<usize>();
         let y0 = by as f64 * hy;
         let gaps = ([y0, y0 + hy], (bz + 1) as f64 * hz);
         for s in s0..s1 {
@@ -612,7 +625,8 @@ fn search_rows<const MODE: u8, const COUNT: bool>(
             if COUNT {
                 let ik = g.slots[s].id;
                 for &j in &raw[m0 + q0..m0 + q] {
-                    counts[ik.min(j) as usize] += 1;
+                    ci[ik.min(j) as usize] += 1;
+                    cj[ik.max(j) as usize] += 1;
                 }
             }
         }
@@ -762,6 +776,43 @@ pub(crate) fn sort_range(
         if e > s + 1 {
             sort_by_second(&mut out[s as usize - base..e as usize - base]);
         }
+    }
+}
+
+/// The serial sort of the pairs `found` into `out` by `(i, j)`, branch-free: given their counts
+/// by first index (`starts`, turned into the offsets of each grain's pairs) and by second index
+/// (`by_j`, used as cursors), the pairs are scattered by `j` into `tmp`, then stably by `i`.
+#[inline(never)]
+pub(crate) fn sort_lsd(
+    found: &Found,
+    starts: &mut [u32],
+    cursor: &mut [u32],
+    by_j: &mut [u32],
+    tmp: &mut [[u32; 2]],
+    out: &mut [[u32; 2]],
+) {
+    let mut run = 0u32;
+    for (s, c) in starts.iter_mut().zip(cursor.iter_mut()) {
+        let n = *s;
+        *s = run;
+        *c = run;
+        run += n;
+    }
+    let mut run = 0u32;
+    for c in by_j.iter_mut() {
+        let n = *c;
+        *c = run;
+        run += n;
+    }
+    found.each(|i, j| {
+        let c = &mut by_j[j as usize];
+        tmp[*c as usize] = [i, j];
+        *c += 1;
+    });
+    for &p in tmp.iter() {
+        let c = &mut cursor[p[0] as usize];
+        out[*c as usize] = p;
+        *c += 1;
     }
 }
 

@@ -478,6 +478,8 @@ impl NeighborList {
             grain_bin,
             slots,
             cursor,
+            by_j,
+            tmp,
             raws,
             seg_end,
             ..
@@ -535,13 +537,15 @@ impl NeighborList {
             bin_start,
             slots,
         };
-        // the pairs per first index are counted during the search
+        // the pairs are counted by first and second index during the search
         self.pair_start.clear();
         self.pair_start.resize(n + 1, 0);
-        let counts = Some(&mut self.pair_start[..n]);
+        by_j.clear();
+        by_j.resize(n, 0);
+        let counts = Some((&mut self.pair_start[..n], &mut by_j[..]));
         cells::search(&grid, 0, nbins, 0, seg_end, &mut raws[0], judge, counts);
 
-        // 3. Counting sort of the pairs by i, then each grain's few partners by j.
+        // 3. Two counting sorts of the pairs: by j, then (stably) by i.
         let m = seg_end[n - 1] as usize;
         let found = cells::Found {
             slots,
@@ -549,15 +553,15 @@ impl NeighborList {
             raw: &raws[0],
         };
         self.pairs.resize(m, [0, 0]);
+        tmp.resize(m, [0, 0]);
         cursor.resize(n, 0);
-        cells::sort_range(
+        cells::sort_lsd(
             &found,
-            0,
-            0,
             &mut self.pair_start[..n],
             &mut cursor[..n],
+            by_j,
+            tmp,
             &mut self.pairs,
-            true,
         );
         self.pair_start[n] = m as u32;
     }
@@ -814,7 +818,7 @@ impl NeighborList {
         };
         let refs = &self.ref_reduced;
         // The fast test is exact when no admissible displacement reaches half an edge.
-        if !(allowed < 0.5 * l.min_element()) {
+        if allowed >= 0.5 * l.min_element() {
             return positions
                 .iter()
                 .zip(refs)
@@ -986,7 +990,6 @@ fn grid_dims(lengths: DVec3, cutoff: f64, n: usize) -> [usize; 3] {
     }
     [d[0] as usize, d[1] as usize, d[2] as usize]
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -3,6 +3,8 @@
 //! with grain indices shuffled so that index order is unrelated to space, as after assembly
 //! from a gas.
 
+#![allow(dead_code)] // each user takes what it needs
+
 use glam::DVec3;
 use granpack_core::{Cell, Rng};
 
