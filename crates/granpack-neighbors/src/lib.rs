@@ -28,20 +28,60 @@
 //!
 //! ## Linked cells
 //!
-//! The cell is cut into `n_x × n_y × n_z` bins of edge `≥ (2 R_max + skin)(1 + 10⁻¹⁰)` and the
-//! grains are counting-sorted into them (flat arrays: bin start offsets, then positions, radii and
-//! indices in bin order), so that a grain meets only the grains of its own and the 26 surrounding
-//! bins (periodically). Each unordered pair of grains is examined once, from the lower-indexed of
-//! its two bins (or in its own bin, once): along an axis with fewer than 3 bins the neighbouring
-//! bins are de-duplicated, so nothing is visited twice and nothing is missed (with one or two
-//! bins every bin is a neighbour). Accepted pairs, stored as `[min, max]`, are then
-//! counting-sorted by `i` and each grain's few partners sorted by `j`: the output order owes
-//! nothing to the order of the search. On grids of at least 5 bins per axis the minimum-image
-//! shift of every run of candidate slots is known from the bins alone and is added instead of
-//! folding each separation (bit-identical result, fewer operations). The number of bins is
-//! capped at about `2N` (dilute systems, tiny radii): bigger bins are always correct, only
-//! slower. Below a small number of grains ([`DEFAULT_BRUTE_FORCE_BELOW`]) the O(N²) loop is used
-//! instead. Single-threaded; once the buffers are warm a rebuild does not allocate.
+//! The cell is cut into coarse bins of edge `≥ c (1 + 10⁻¹⁰)`, `c = 2 R_max + skin` the largest
+//! cutoff, and the grains are counting-sorted into bins (one flat array of slots `[x, y, z, R]` +
+//! index in bin order, and the start offset of each bin). Two grids:
+//!
+//! * **Row grid** (every axis has at least 5 coarse bins, the usual case). Each coarse bin is
+//!   cut into 4 fine bins along x, so a *row* (fixed y and z bin) is a contiguous run of slots
+//!   sorted by fine x bin. A grain is tested against (a) the later slots of its own row up to
+//!   `x + c`, and (b) in each of the 4 *forward* neighbour rows — offsets
+//!   `(Δy, Δz) ∈ {(+1, 0), (−1, +1), (0, +1), (+1, +1)}` — the grains within
+//!   `x ± √(c² − g²)` of it, where `g` is its distance to that row (a row with `g ≥ c` is
+//!   skipped). Every window is a contiguous run of slots (split in two at an x face), and every
+//!   window is a superset of the grains the cutoff can reach (bounds widened by one fine bin and
+//!   by a round-off margin). Each unordered pair of grains is therefore judged exactly once: from
+//!   the earlier slot within a row, from the row of which the other is a forward neighbour
+//!   otherwise (with at least 5 bins per axis, no row or window meets itself through the
+//!   periodic boundary). About 11 candidates per grain at Φ = 0.64 (the 27-bin stencil has 20).
+//!   With at least 5 bins per axis the minimum-image shift of every run is known from the bins
+//!   alone and is added instead of folding each separation: `(p_j − p_i) + (∓L)` is
+//!   bit-identical to the fold's `d ∓ L`.
+//! * **Coarse grid** (some axis has fewer than 5 bins: small or flat cells). Each bin is tested
+//!   against its own and its 13 forward neighbour bins (neighbouring bins de-duplicated along
+//!   axes with fewer than 3 bins), every separation folded.
+//!
+//! The kernel writes every candidate index and advances the output only for accepted ones
+//! (branch-free). Its acceptance test is [`within`] exactly as in [`brute_force_pairs`], with
+//! two shortcuts that cannot change the answer: when every radius is `> 0` and `skin ≥ 0` the
+//! `cutoff > 0` half is dropped, and when all radii are equal (monodisperse) the common
+//! `((R + R) + skin)²` is computed once. The pairs are counted by first and second index during
+//! the search and sorted by two counting passes (by `j`, then stably by `i`): the output order
+//! owes nothing to the order of the search. The number of bins is capped at about `8N` (dilute
+//! systems, tiny radii): bigger bins are always correct, only slower. Below a small number of
+//! grains ([`DEFAULT_BRUTE_FORCE_BELOW`]) the O(N²) loop is used instead. Once the buffers are
+//! warm a rebuild does not allocate.
+//!
+//! ## Parallel build
+//!
+//! From [`DEFAULT_PARALLEL_ABOVE`] grains (see [`NeighborList::set_parallel_above`]) a build on
+//! a rayon pool with `T > 1` threads runs in up to `T` tasks (at least 512 grains each): (A) wrap
+//! and bin the grains, task `c` taking the `c`-th chunk of grain indices and posting each grain
+//! to the task that owns its row (rows are split in `T` contiguous ranges); (B) each task
+//! counting-sorts its grains into its own range of slots; (C) each task searches its rows and
+//! posts each pair to the task that owns its first index (grain indices split in `T` ranges);
+//! (D) each task sorts the pairs of its index range into its own range of the output. Since the
+//! output is the sorted set of pairs, it is bit-identical whatever the number of threads (tested
+//! against the O(N²) reference and the single-threaded build on pools of 1, 2, 3 and 5
+//! threads). With one thread the build takes the serial path, with no rayon calls.
+//!
+//! ## Incidence lists
+//!
+//! With [`NeighborList::set_track_incidence`], every build also fills, for each grain, the
+//! indices of the pairs it belongs to in ascending pair order
+//! ([`NeighborList::incident_pairs`], [`NeighborList::incidence`]): a per-grain gather of
+//! per-pair forces in that order gives a sum that does not depend on the threading of the
+//! caller. [`NeighborList::pair_offsets`] (pairs by first index) comes free with every build.
 //!
 //! ## Rebuild criterion
 //!
@@ -66,6 +106,15 @@
 //! shrink counts. Assumptions: the radii are those of the last build, and between two calls no
 //! grain moves by half a cell edge (true when it is called every step, since it fires after
 //! skin/2).
+//!
+//! The scan keeps `s⁰` from the build and runs branch-free over blocks of 64 grains, rounding
+//! with `(x + 1.5·2⁵²) − 1.5·2⁵²` instead of a library `round`. Whenever the bound allows less
+//! than half an edge of displacement (always in practice: `check_cell` demands
+//! `L ≥ 2 (2 R_max + skin)`), a grain that passes this test has residuals below one half, which
+//! are then exactly the minimum images; a block with a failing grain is re-judged grain by
+//! grain with `x − round(x)`, so the answer is exactly that of the one-grain-at-a-time criterion
+//! (tested, including unwrapped, huge and NaN positions). The scan stops after the first block
+//! that holds a grain which moved too far.
 //!
 //! ## Example
 //!
@@ -278,7 +327,8 @@ pub struct BuildStats {
     pub grains: usize,
     /// Number of listed pairs.
     pub pairs: usize,
-    /// Bins along each axis (`[0, 0, 0]` when the O(N²) loop was used).
+    /// Bins along each axis (`[0, 0, 0]` when the O(N²) loop was used); on a row grid (see
+    /// the crate docs) the x count is that of the fine bins, 4 per coarse bin.
     pub bins: [usize; 3],
     /// Largest cutoff `2 R_max + skin` (m).
     pub max_cutoff: f64,

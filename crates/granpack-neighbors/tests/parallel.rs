@@ -161,3 +161,29 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn needs_rebuild_same_answer_on_any_pool() {
+    // above NEEDS_REBUILD_PARALLEL_ABOVE, so the 2-thread pool scans blocks in parallel
+    let n = granpack_neighbors::NEEDS_REBUILD_PARALLEL_ABOVE + 1234;
+    let (cell, p, r) = scene(9, n, [40.0, 40.0, 40.0], 0.0);
+    let skin = 0.05e-3;
+    let mut list = NeighborList::new(skin);
+    list.build(&cell, &p, &r);
+    let p0 = list.reference().unwrap().1.to_vec();
+    let (one, two) = (pool(1), pool(2));
+    for (k, step) in [
+        (0, 0.0),
+        (n - 1, 0.6),
+        (n / 2, 0.49),
+        (7, 0.51),
+        (n / 3, f64::NAN),
+    ] {
+        let mut moved = p0.clone();
+        moved[k].x += step * skin;
+        let a = one.install(|| list.needs_rebuild(&cell, &moved));
+        let b = two.install(|| list.needs_rebuild(&cell, &moved));
+        assert_eq!(a, b, "grain {k} moved by {step} skin");
+        assert_eq!(a, !(step.abs() < 0.5), "grain {k} moved by {step} skin");
+    }
+}

@@ -207,3 +207,82 @@ proptest! {
         }
     }
 }
+
+/// The rebuild criterion as first written (one grain at a time, `round` for the minimum image):
+/// the reference the blocked, branch-free [`NeighborList::needs_rebuild`] must agree with.
+fn needs_rebuild_reference(list: &NeighborList, cell: &Cell, positions: &[DVec3]) -> bool {
+    let Some((cell0, p0)) = list.reference() else {
+        return true;
+    };
+    if positions.len() != p0.len() {
+        return true;
+    }
+    let (l, l0) = (cell.lengths, cell0.lengths);
+    let ratio = l / l0;
+    if !(ratio.is_finite() && ratio.min_element() > 0.0) {
+        return true;
+    }
+    let shrink = (1.0 - ratio.min_element()).max(0.0);
+    let cutoff = list.stats().max_cutoff;
+    let margin = 64.0 * f64::EPSILON * (l.max_element() + cutoff.abs());
+    let allowed = 0.5 * (list.skin() - shrink * cutoff - margin);
+    if allowed.is_nan() || allowed < 0.0 {
+        return true;
+    }
+    let (inv_l, inv_l0) = (1.0 / l, 1.0 / l0);
+    positions.iter().zip(p0).any(|(r, r0)| {
+        let ds = *r * inv_l - *r0 * inv_l0;
+        let u = l * DVec3::new(
+            ds.x - ds.x.round(),
+            ds.y - ds.y.round(),
+            ds.z - ds.z.round(),
+        );
+        let u2 = u.length_squared();
+        u2 > allowed * allowed || u2.is_nan()
+    })
+}
+
+proptest! {
+    #[test]
+    fn needs_rebuild_equals_the_one_grain_at_a_time_criterion(
+        seed in any::<u64>(),
+        n in 1usize..400,
+        skin_frac in prop_oneof![Just(0.0), 0.0..3.0f64],
+        move_frac in prop_oneof![0.0..1.2f64, 0.99..1.01f64],
+        strain in prop_oneof![Just(0.0), -0.05..0.05f64],
+        wild in 0u32..8,
+    ) {
+        let (cell0, p0, radii, skin) = scene(seed, n, 1e-3, 0.3, skin_frac, [5.0, 6.0, 7.0]);
+        let mut list = NeighborList::new(skin);
+        list.build(&cell0, &p0, &radii);
+        let mut rng = Rng::new(seed ^ 0x5eed);
+        let cell = Cell::new(cell0.lengths * (1.0 + strain));
+        let mut moved: Vec<DVec3> = list
+            .reference()
+            .unwrap()
+            .1
+            .iter()
+            .map(|p| {
+                let dir = DVec3::new(rng.normal(), rng.normal(), rng.normal()).normalize_or_zero();
+                cell.wrap(*p * (1.0 + strain) + dir * move_frac * 0.5 * skin * rng.uniform())
+            })
+            .collect();
+        // now and then a grain not wrapped, far away, exactly half a cell off, or NaN
+        if n > 0 {
+            let k = rng.below(n as u64) as usize;
+            let l = cell.lengths;
+            match wild {
+                1 => moved[k] += l * 3.0,
+                2 => moved[k] += l * 0.5,
+                3 => moved[k] += DVec3::splat(1e17),
+                4 => moved[k].y = f64::NAN,
+                5 => moved[k] -= l * 1e5,
+                _ => {}
+            }
+        }
+        prop_assert_eq!(
+            list.needs_rebuild(&cell, &moved),
+            needs_rebuild_reference(&list, &cell, &moved)
+        );
+    }
+}
