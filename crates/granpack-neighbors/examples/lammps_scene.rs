@@ -5,6 +5,11 @@
 //! cargo run --release -p granpack-neighbors --example lammps_scene -- 10 /tmp/fcc4000.data
 //! lmp -in crates/granpack-neighbors/examples/lammps_neigh.in -var data /tmp/fcc4000.data
 //! ```
+//!
+//! A third argument `sorted` writes the grains in spatial order (by cells of one diameter,
+//! z slowest), as LAMMPS itself keeps them after its periodic atom sort (`atom_modify sort`,
+//! every 1000 steps by default): the fair comparison for LAMMPS, whose neighbour build runs in
+//! atom order; the granpack list bins the grains itself whatever their order.
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -18,8 +23,15 @@ fn main() {
         .get(2)
         .cloned()
         .unwrap_or_else(|| format!("fcc{}.data", 4 * k * k * k));
-    let (cell, positions, radii) = common::fcc(k, 42);
+    let (cell, mut positions, radii) = common::fcc(k, 42);
     let l = cell.lengths;
+    if args.get(3).map(String::as_str) == Some("sorted") {
+        let key = |p: &glam::DVec3| {
+            let b = (*p / (2.0 * common::RADIUS)).floor();
+            (b.z as i64, b.y as i64, b.x as i64)
+        };
+        positions.sort_by_key(key);
+    }
     let mut s = String::new();
     let _ = writeln!(
         s,

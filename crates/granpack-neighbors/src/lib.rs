@@ -52,7 +52,7 @@
 //!   axes with fewer than 3 bins), every separation folded.
 //!
 //! The kernel writes every candidate index and advances the output only for accepted ones
-//! (branch-free). Its acceptance test is [`within`] exactly as in [`brute_force_pairs`], with
+//! (branch-free). Its acceptance test is exactly that of [`brute_force_pairs`], with
 //! two shortcuts that cannot change the answer: when every radius is `> 0` and `skin ≥ 0` the
 //! `cutoff > 0` half is dropped, and when all radii are equal (monodisperse) the common
 //! `((R + R) + skin)²` is computed once. The pairs are counted by first and second index during
