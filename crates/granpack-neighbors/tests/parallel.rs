@@ -184,6 +184,7 @@ fn needs_rebuild_same_answer_on_any_pool() {
         let a = one.install(|| list.needs_rebuild(&cell, &moved));
         let b = two.install(|| list.needs_rebuild(&cell, &moved));
         assert_eq!(a, b, "grain {k} moved by {step} skin");
-        assert_eq!(a, !(step.abs() < 0.5), "grain {k} moved by {step} skin");
+        let expected = step.is_nan() || step.abs() >= 0.5;
+        assert_eq!(a, expected, "grain {k} moved by {step} skin");
     }
 }
