@@ -1241,6 +1241,13 @@ impl Simulation {
     }
 
     fn rebuild_neighbors(&mut self) {
+        // The list builds on the rayon pool only when the force loop does (same threshold).
+        self.nlist
+            .set_parallel_above(if self.s.pairs.len() >= self.s.params.parallel_threshold {
+                granpack_neighbors::DEFAULT_PARALLEL_ABOVE
+            } else {
+                usize::MAX
+            });
         self.nlist
             .build(&self.s.cell, &self.s.grains.positions, &self.s.grains.radii);
         let new_pairs = self.nlist.pairs();
