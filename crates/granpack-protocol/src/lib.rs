@@ -28,10 +28,12 @@
 mod cycle;
 mod elastic;
 mod ensemble;
+pub mod jammed;
 mod measure;
 
 pub use cycle::{Branch, CycleParams, CycleRecord, ModuliWhen, run_cycle};
 pub use ensemble::{EnsembleParams, JobProgress, SampleResult, mean_rms, run_ensemble};
+pub use jammed::{JammedParams, JammedReport, jammed_state};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, measure};

@@ -1,0 +1,672 @@
+//! Fast jammed periodic states for benchmarks ([`jammed_state`]).
+//!
+//! The paper's protocols (A–D) equilibrate to tight tolerances at I ≤ 10⁻³ from a dilute gas
+//! (Φ0 = 0.45); at N = 4000 that did not finish in 25 min. A benchmark only needs *a*
+//! mechanically stable, near-equilibrium, isotropically compressed Hertz packing at a given
+//! pressure. This builder makes a frictionless-assembled one cheaply:
+//!
+//! 1. **Hard-sphere gas close to jamming** with the event-driven collider
+//!    (Lubachevsky–Stillinger growth, [`granpack_ed::grow_gas_with`], growth rate
+//!    [`JammedParams::growth_rate`] = 0.01) up to [`JammedParams::gas_packing_fraction`] = 0.64
+//!    (the growth jams near 0.644; Z ≈ 500 at 0.64). Event-driven dynamics covers the range
+//!    0 → 0.64 in ≈ 1700 collisions per grain (seconds), and near-jammed hard-sphere
+//!    configurations are close to frictionless soft-sphere packings, so the MD has little left
+//!    to do. The gas velocities are discarded (grains start the MD at rest). If the growth
+//!    jams before its target, the target is lowered by 0.01 (at most [`GAS_RETRIES`] times).
+//! 2. **Frictionless stress-controlled compression** (μ = 0: the tangential law, torques and
+//!    spins are skipped) to P with loose tolerances
+//!    ([`JammedParams::frictionless_tolerances`]: force 10⁻², stress 10⁻³, kinetic 10⁻⁷),
+//!    inertia cap I_max = 10⁻³ (10⁻² makes the stress control oscillate, see
+//!    `docs/stability`), a light cell (mass factor 10⁻², the best-behaved at I_max = 10⁻³ in
+//!    the stability map), c_Δt = 0.2 and **weak contact damping ζ = 0.1**. Measured at
+//!    N = 4000, 10 kPa (load ≈ 7 on 2 cores): with the paper's ζ = 0.98 the frictionless
+//!    packing keeps rearranging for ≈ 2.6·10⁵ steps before force residuals of 10⁻³; with
+//!    ζ = 0.1 the residuals fall about twice as fast (80 000 steps: 1.5·10⁻² against
+//!    1.4·10⁻¹): heavy normal damping slows the soft, nearly non-affine modes by which a
+//!    frictionless packing relaxes. Also measured and not kept: zeroing all velocities when
+//!    Σ F·v < 0 ([`JammedParams::quench`], no gain), cell damping and cell mass 1 (no gain),
+//!    c_Δt = 0.3 (same steps), assembling at 1 MPa then unloading to 10 kPa
+//!    ([`JammedParams::assembly_pressure`]: 81 600 steps against 74 450 directly).
+//!    A stage ends only when the tolerances hold **and** at most
+//!    [`JammedParams::max_rattler_fraction`] (10 %) of the grains are rattlers: the residuals
+//!    exclude rattlers, and a packing that reached P dynamically with z < 6 has *every* grain
+//!    a rattler under the 4-contact rule, so it would pass the force and kinetic criteria
+//!    trivially (this happened: z = 5.06, all rattlers, "equilibrium" after 17 800 steps).
+//! 3. **μ = [`JammedParams::friction`]** (0.3) and the final tolerances
+//!    ([`JammedParams::tolerances`]: force, torque and stress 10⁻³, kinetic 10⁻⁸) with the
+//!    frictional rattler rule (2 contacts); the state is re-equilibrated with friction if they
+//!    do not hold yet (a few thousand steps: friction relaxes fast).
+//!
+//! The returned simulation carries [`MdParams::default`] (ζ = 0.98, c_Δt = 0.1) with μ = 0.3
+//! and the final tolerances, the isotropic target P, and zero velocities. It is an
+//! A-like state (at 10 kPa, N = 4000: Φ ≈ 0.644, z ≈ 5.93, z* ≈ 6.04, f0 ≈ 2.5 %), not a
+//! paper state.
+//!
+//! [`jammed_cached`] keeps built states in a directory under a key made of
+//! [`JAMMED_VERSION`], N, P, the seed and a hash of all parameters; the store (normally
+//! granpack-io checkpoints) is passed in by the caller, and a cached state is used only if it
+//! decodes (a checkpoint of another format version does not) and its metadata carries the same
+//! key, so stale caches are rebuilt, not trusted.
+//!
+//! Units: SI throughout (m, Pa, s, kg).
+
+use crate::{Progress, ProtocolError, measure};
+use granpack_core::{Cell, Grains, Rng, check_positive, check_range};
+use granpack_md::{
+    EquilibriumTolerances, MdParams, Residuals, Simulation, SimulationState, StopReason,
+    StressTarget,
+};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Version tag of the builder; part of every cache key. Bump it whenever the construction
+/// changes what state a given (N, P, seed, parameters) produces.
+pub const JAMMED_VERSION: u32 = 1;
+
+/// How many times the gas target is lowered (by 0.01) when the growth jams first.
+pub const GAS_RETRIES: usize = 3;
+
+/// Parameters of [`jammed_state_with`]; [`JammedParams::new`] gives the defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JammedParams {
+    /// Number of grains N (≥ 2).
+    pub grains: usize,
+    /// Target confining pressure P (Pa).
+    pub pressure: f64,
+    /// Seed of the random stream (gas positions and velocities).
+    pub seed: u64,
+    /// Grain diameter a (m); monodisperse.
+    pub diameter: f64,
+    /// Pressure of the frictionless assembly (Pa): the compression targets
+    /// `max(pressure, assembly_pressure)`, and a state assembled above `pressure` is then
+    /// decompressed to it (still frictionless) and settled again. Relaxation near jamming costs
+    /// a number of t_ref = √(m/(aP)) that grows as P falls, while Δt ∝ P^(−1/6), so the steps
+    /// per t_ref grow as P^(−1/3): assembling at 1 MPa and unloading is faster than assembling
+    /// at 10 kPa.
+    pub assembly_pressure: f64,
+    /// Packing fraction of the hard-sphere gas the MD compression starts from.
+    pub gas_packing_fraction: f64,
+    /// Lubachevsky–Stillinger growth rate (see [`granpack_ed::GrowParams::growth_rate`]).
+    pub growth_rate: f64,
+    /// Friction coefficient μ switched on after the frictionless compression.
+    pub friction: f64,
+    /// Inertia-number cap I_max of the compression (dimensionless).
+    pub max_inertia: f64,
+    /// Cell mass factor of the compression (see [`MdParams::cell_mass_factor`]).
+    pub cell_mass_factor: f64,
+    /// Cell damping of the compression (see [`MdParams::cell_damping`]).
+    pub cell_damping: f64,
+    /// Normal damping ratio ζ of the contacts during the build (the final state gets the
+    /// material's default, 0.98).
+    pub damping_ratio: f64,
+    /// Time-step factor c_Δt of the compression (see [`MdParams::time_step_factor`]).
+    pub time_step_factor: f64,
+    /// Equilibrium tolerances of the frictionless stages (reduced units, see
+    /// [`EquilibriumTolerances`]).
+    pub frictionless_tolerances: EquilibriumTolerances,
+    /// Equilibrium tolerances of the final state, with friction (reduced units).
+    pub tolerances: EquilibriumTolerances,
+    /// Largest accepted rattler fraction at the end of each MD stage (see the module docs).
+    pub max_rattler_fraction: f64,
+    /// Quench: set every velocity (and the cell strain rate) to zero whenever the power of the
+    /// contact forces on the grains, Σ F_i·v_i, turns negative (steepest descent with inertia,
+    /// the velocity part of FIRE).
+    pub quench: bool,
+    /// Step budget of each MD stage.
+    pub max_steps: u64,
+}
+
+impl JammedParams {
+    /// Defaults for N grains of 1 mm glass at `pressure` (Pa) from `seed`.
+    pub fn new(grains: usize, pressure: f64, seed: u64) -> Self {
+        Self {
+            grains,
+            pressure,
+            seed,
+            diameter: 1e-3,
+            assembly_pressure: 0.0,
+            gas_packing_fraction: 0.64,
+            growth_rate: 0.01,
+            friction: 0.3,
+            max_inertia: 1e-3,
+            cell_mass_factor: 1e-2,
+            cell_damping: 0.0,
+            damping_ratio: 0.1,
+            time_step_factor: 0.2,
+            frictionless_tolerances: EquilibriumTolerances {
+                force: 1e-2,
+                torque: 1e-2,
+                stress: 1e-3,
+                kinetic: 1e-7,
+            },
+            tolerances: EquilibriumTolerances {
+                force: 1e-3,
+                torque: 1e-3,
+                stress: 1e-3,
+                kinetic: 1e-8,
+            },
+            max_rattler_fraction: 0.1,
+            quench: false,
+            max_steps: 5_000_000,
+        }
+    }
+
+    /// Validate every field; the error names the field.
+    pub fn validate(&self) -> Result<(), ProtocolError> {
+        if self.grains < 2 {
+            return Err(granpack_core::ParamError::new("grains", self.grains, ">= 2").into());
+        }
+        check_positive("pressure", self.pressure)?;
+        check_range("assembly_pressure", self.assembly_pressure, 0.0, 1e12)?;
+        check_positive("diameter", self.diameter)?;
+        check_range(
+            "gas_packing_fraction",
+            self.gas_packing_fraction,
+            0.05,
+            0.645,
+        )?;
+        check_range("growth_rate", self.growth_rate, 1e-4, 10.0)?;
+        check_range("friction", self.friction, 0.0, 10.0)?;
+        if self.max_steps == 0 {
+            return Err(granpack_core::ParamError::new("max_steps", 0, ">= 1").into());
+        }
+        self.compress_params(MdParams::default()).validate()?;
+        Ok(())
+    }
+
+    /// The cache key: builder version, N, P, seed and a hash of every parameter, e.g.
+    /// `jammed-v1-n4000-p1e4-s1-3f9c0a12d4e5b6a7`.
+    pub fn cache_key(&self) -> String {
+        // FNV-1a over the Debug text (deterministic: shortest round-trip floats).
+        let text = format!("{self:?}");
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in text.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        format!(
+            "jammed-v{JAMMED_VERSION}-n{}-p{:e}-s{}-{h:016x}",
+            self.grains, self.pressure, self.seed
+        )
+    }
+
+    fn compress_params(&self, base: MdParams) -> MdParams {
+        let mut md = base;
+        md.material.friction = 0.0;
+        md.material.damping_ratio = self.damping_ratio;
+        md.max_inertia = self.max_inertia;
+        md.cell_mass_factor = self.cell_mass_factor;
+        md.cell_damping = self.cell_damping;
+        md.time_step_factor = self.time_step_factor;
+        md.tolerances = self.frictionless_tolerances;
+        md
+    }
+}
+
+/// How a jammed state was built, and what it is (all measured).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JammedReport {
+    /// Cache key of the parameters.
+    pub key: String,
+    /// Packing fraction the hard-sphere gas reached.
+    pub gas_packing_fraction: f64,
+    /// Collisions per grain of the growth (and thermalization).
+    pub gas_collisions_per_grain: f64,
+    /// Wall seconds of the event-driven growth.
+    pub gas_seconds: f64,
+    /// MD steps of the frictionless compression.
+    pub compress_steps: u64,
+    /// Wall seconds of the frictionless compression.
+    pub compress_seconds: f64,
+    /// MD steps of the re-equilibration with friction (0 if none was needed).
+    pub friction_steps: u64,
+    /// Wall seconds of the re-equilibration with friction.
+    pub friction_seconds: f64,
+    /// Total wall seconds of the build.
+    pub total_seconds: f64,
+    /// Packing fraction Φ of the final state.
+    pub packing_fraction: f64,
+    /// Measured pressure (Pa).
+    pub pressure: f64,
+    /// Number of contacts (h > 0).
+    pub contacts: usize,
+    /// z = 2 N_c / N over all contacts.
+    pub coordination: f64,
+    /// Backbone coordination z* (frictionless rule, 4 contacts).
+    pub backbone_coordination: f64,
+    /// Rattler fraction (frictionless rule).
+    pub rattler_fraction: f64,
+    /// Residuals at the end of the frictionless compression (frictionless rule).
+    pub residuals_frictionless: Residuals,
+    /// Residuals of the final state with friction (frictional rule).
+    pub residuals: Residuals,
+}
+
+impl JammedReport {
+    /// The report as string key–value pairs (for checkpoint metadata), keys prefixed `jammed.`.
+    pub fn to_meta(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        let mut put = |k: &str, v: String| {
+            m.insert(format!("jammed.{k}"), v);
+        };
+        put("key", self.key.clone());
+        put(
+            "gas_packing_fraction",
+            format!("{:e}", self.gas_packing_fraction),
+        );
+        put(
+            "gas_collisions_per_grain",
+            format!("{:e}", self.gas_collisions_per_grain),
+        );
+        put("gas_seconds", format!("{:e}", self.gas_seconds));
+        put("compress_steps", self.compress_steps.to_string());
+        put("compress_seconds", format!("{:e}", self.compress_seconds));
+        put("friction_steps", self.friction_steps.to_string());
+        put("friction_seconds", format!("{:e}", self.friction_seconds));
+        put("total_seconds", format!("{:e}", self.total_seconds));
+        put("packing_fraction", format!("{:e}", self.packing_fraction));
+        put("pressure", format!("{:e}", self.pressure));
+        put("contacts", self.contacts.to_string());
+        put("coordination", format!("{:e}", self.coordination));
+        put(
+            "backbone_coordination",
+            format!("{:e}", self.backbone_coordination),
+        );
+        put("rattler_fraction", format!("{:e}", self.rattler_fraction));
+        for (name, r) in [
+            ("residuals_frictionless", &self.residuals_frictionless),
+            ("residuals", &self.residuals),
+        ] {
+            put(
+                name,
+                format!(
+                    "{:e} {:e} {:e} {:e} {:e}",
+                    r.force, r.torque, r.stress, r.kinetic, r.rotational_kinetic
+                ),
+            );
+        }
+        m
+    }
+
+    /// Read back [`JammedReport::to_meta`]; `None` if a field is missing or malformed.
+    pub fn from_meta(m: &BTreeMap<String, String>) -> Option<Self> {
+        let get = |k: &str| m.get(&format!("jammed.{k}"));
+        let f = |k: &str| get(k)?.parse::<f64>().ok();
+        let u = |k: &str| get(k)?.parse::<u64>().ok();
+        let r = |k: &str| {
+            let v: Vec<f64> = get(k)?
+                .split_whitespace()
+                .map(|t| t.parse().ok())
+                .collect::<Option<_>>()?;
+            (v.len() == 5).then(|| Residuals {
+                force: v[0],
+                torque: v[1],
+                stress: v[2],
+                kinetic: v[3],
+                rotational_kinetic: v[4],
+            })
+        };
+        Some(Self {
+            key: get("key")?.clone(),
+            gas_packing_fraction: f("gas_packing_fraction")?,
+            gas_collisions_per_grain: f("gas_collisions_per_grain")?,
+            gas_seconds: f("gas_seconds")?,
+            compress_steps: u("compress_steps")?,
+            compress_seconds: f("compress_seconds")?,
+            friction_steps: u("friction_steps")?,
+            friction_seconds: f("friction_seconds")?,
+            total_seconds: f("total_seconds")?,
+            packing_fraction: f("packing_fraction")?,
+            pressure: f("pressure")?,
+            contacts: u("contacts")? as usize,
+            coordination: f("coordination")?,
+            backbone_coordination: f("backbone_coordination")?,
+            rattler_fraction: f("rattler_fraction")?,
+            residuals_frictionless: r("residuals_frictionless")?,
+            residuals: r("residuals")?,
+        })
+    }
+}
+
+/// A jammed state and how it was made.
+#[derive(Debug, Clone)]
+pub struct Jammed {
+    /// The state: μ = [`JammedParams::friction`], isotropic target P, at rest.
+    pub sim: Simulation,
+    /// Build measurements.
+    pub report: JammedReport,
+    /// The random stream after the build (for a checkpoint).
+    pub rng: Rng,
+}
+
+/// A jammed state of `grains` 1 mm glass beads at `pressure` (Pa) with the default
+/// [`JammedParams`]; see the module docs.
+pub fn jammed_state(grains: usize, pressure: f64, seed: u64) -> Result<Jammed, ProtocolError> {
+    jammed_state_with(&JammedParams::new(grains, pressure, seed), &mut |_| {})
+}
+
+/// Build a jammed state with `params`; `progress` is told of every equilibrium check of the MD
+/// stages.
+pub fn jammed_state_with(
+    params: &JammedParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Jammed, ProtocolError> {
+    params.validate()?;
+    let start = Instant::now();
+    let base = MdParams::default();
+    let material = base.material;
+    let n = params.grains;
+    let radii = vec![0.5 * params.diameter; n];
+    let proto = Grains::at_rest(vec![glam::DVec3::ZERO; n], radii.clone(), &material);
+    let mut rng = Rng::new(params.seed);
+    let grow = granpack_ed::GrowParams {
+        growth_rate: params.growth_rate,
+        ..granpack_ed::GrowParams::default()
+    };
+    let mut target = params.gas_packing_fraction;
+    let gas = loop {
+        match granpack_ed::grow_gas_with(&proto.radii, &proto.masses, target, &grow, &mut rng) {
+            Ok(g) => break g,
+            Err(granpack_ed::EdError::TargetUnreachable { .. })
+                if target > params.gas_packing_fraction - 0.01 * GAS_RETRIES as f64 + 1e-9 =>
+            {
+                target -= 0.01;
+            }
+            Err(e) => return Err(ProtocolError::Gas(e.to_string())),
+        }
+    };
+    let gas_seconds = start.elapsed().as_secs_f64();
+    let gas_phi = gas.report.packing_fraction;
+    let gas_collisions = gas.report.collisions_per_grain;
+
+    let grains = Grains::at_rest(gas.positions, radii, &material);
+    let cell: Cell = gas.cell;
+    let p_assembly = params.pressure.max(params.assembly_pressure);
+    let mut sim = Simulation::new(
+        cell,
+        grains,
+        params.compress_params(base),
+        StressTarget::isotropic(p_assembly),
+    )?;
+    let (mut compress_steps, mut compress_seconds) = settle(
+        &mut sim,
+        &format!("jammed: compress to {p_assembly:e} Pa, mu=0"),
+        params.max_steps,
+        params.max_rattler_fraction,
+        params.quench,
+        progress,
+    )?;
+    if p_assembly != params.pressure {
+        sim.set_target(StressTarget::isotropic(params.pressure))?;
+        let (s, t) = settle(
+            &mut sim,
+            &format!("jammed: decompress to {:e} Pa, mu=0", params.pressure),
+            params.max_steps,
+            params.max_rattler_fraction,
+            params.quench,
+            progress,
+        )?;
+        compress_steps += s;
+        compress_seconds += t;
+    }
+    let residuals_frictionless = sim.residuals();
+    let frictionless = measure(&sim, false);
+
+    // Friction on, production numerics, loose tolerances kept; the frictional rattler rule now
+    // counts grains held by 2–3 contacts.
+    let mut md = base;
+    md.material.friction = params.friction;
+    md.material.damping_ratio = params.damping_ratio;
+    md.tolerances = params.tolerances;
+    md.cell_mass_factor = params.cell_mass_factor;
+    md.cell_damping = params.cell_damping;
+    md.max_inertia = params.max_inertia;
+    md.time_step_factor = params.time_step_factor;
+    sim.set_params(md)?;
+    sim.set_friction(params.friction)?;
+    let (friction_steps, friction_seconds) = if sim.residuals().worst(&params.tolerances).is_some()
+    {
+        let stage = format!("jammed: set mu={}", params.friction);
+        settle(
+            &mut sim,
+            &stage,
+            params.max_steps,
+            params.max_rattler_fraction,
+            params.quench,
+            progress,
+        )?
+    } else {
+        (0, 0.0)
+    };
+    let residuals = sim.residuals();
+    let mut fin = base;
+    fin.material.friction = params.friction;
+    fin.tolerances = params.tolerances;
+    sim.set_params(fin)?;
+    sim.freeze();
+    let report = JammedReport {
+        key: params.cache_key(),
+        gas_packing_fraction: gas_phi,
+        gas_collisions_per_grain: gas_collisions,
+        gas_seconds,
+        compress_steps,
+        compress_seconds,
+        friction_steps,
+        friction_seconds,
+        total_seconds: start.elapsed().as_secs_f64(),
+        packing_fraction: sim.packing_fraction(),
+        pressure: sim.pressure(),
+        contacts: sim.contact_count(),
+        coordination: 2.0 * sim.contact_count() as f64 / n as f64,
+        backbone_coordination: frictionless.backbone_coordination,
+        rattler_fraction: frictionless.rattler_fraction,
+        residuals_frictionless,
+        residuals,
+    };
+    Ok(Jammed { sim, report, rng })
+}
+
+/// Fraction of rattlers of `sim` by the rule of its current friction (2 contacts with
+/// friction, 4 without), contacts counting when F_N > tolerance · a² P.
+fn rattler_fraction(sim: &Simulation) -> f64 {
+    let a = sim.mean_diameter();
+    let threshold = sim.params().tolerances.force * a * a * sim.target().pressure_scale;
+    let r = sim.rattlers(threshold);
+    r.iter().filter(|&&x| x).count() as f64 / r.len() as f64
+}
+
+/// Run until the tolerances hold **and** at most `max_rattlers` of the grains are rattlers.
+///
+/// The second condition matters: the residuals exclude rattlers, so a compression that has
+/// reached the pressure dynamically, with too few force-carrying contacts for a frictionless
+/// backbone (z < 6 after the 4-contact rule), counts every grain as a rattler and would pass
+/// the force and kinetic criteria trivially.
+fn settle(
+    sim: &mut Simulation,
+    stage: &str,
+    max_steps: u64,
+    max_rattlers: f64,
+    quench: bool,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(u64, f64), ProtocolError> {
+    let start = Instant::now();
+    let s0 = sim.steps();
+    let tol = sim.params().tolerances;
+    let interval = sim.params().check_interval;
+    loop {
+        let r = sim.residuals();
+        let done = sim.steps() - s0;
+        progress(&Progress {
+            stage,
+            steps: done,
+            pressure: sim.pressure(),
+            target: sim.target().pressure_scale,
+            packing_fraction: sim.packing_fraction(),
+            residuals: r,
+            wall_seconds: start.elapsed().as_secs_f64(),
+        });
+        let worst = r.worst(&tol);
+        let f0 = rattler_fraction(sim);
+        if worst.is_none() && f0 <= max_rattlers {
+            return Ok((done, start.elapsed().as_secs_f64()));
+        }
+        if done >= max_steps {
+            let (criterion, value, tolerance) =
+                worst.unwrap_or((granpack_md::Criterion::Force, r.force, tol.force));
+            return Err(ProtocolError::NoEquilibrium {
+                stage: format!("{stage} (rattler fraction {f0:.3}, allowed {max_rattlers})"),
+                reason: StopReason::StepBudget {
+                    criterion,
+                    value,
+                    tolerance,
+                },
+            });
+        }
+        for _ in 0..interval {
+            if let Some(reason) = sim.step() {
+                return Err(ProtocolError::NoEquilibrium {
+                    stage: stage.to_string(),
+                    reason,
+                });
+            }
+            if quench {
+                let g = sim.grains();
+                let power: f64 = sim
+                    .forces()
+                    .iter()
+                    .zip(&g.velocities)
+                    .map(|(f, v)| f.dot(*v))
+                    .sum();
+                if power < 0.0 {
+                    sim.freeze();
+                }
+            }
+        }
+    }
+}
+
+/// Where [`jammed_cached`] got its state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CacheOutcome {
+    /// Read from the cache.
+    Hit,
+    /// Built (and stored; a failed store is reported as `BuiltNotStored`).
+    Built,
+    /// Built, but the store failed (the state is still returned).
+    BuiltNotStored,
+}
+
+/// What a cache store gives back: a saved state and its checkpoint metadata.
+pub type CachedState = (SimulationState, BTreeMap<String, String>);
+
+/// The cache file of `params` in `dir`: `<dir>/<cache_key>.ckpt`.
+pub fn cache_path(params: &JammedParams, dir: &Path) -> PathBuf {
+    dir.join(format!("{}.ckpt", params.cache_key()))
+}
+
+/// [`jammed_state_with`] behind a cache in `dir`.
+///
+/// `load(path)` returns the stored state and metadata (or `None`: missing, unreadable, other
+/// format version); the state is used only if its metadata has `jammed.key` equal to
+/// [`JammedParams::cache_key`], it restores as a [`Simulation`] and it has N grains at target P.
+/// Otherwise the state is built and `save(path, built)` is called (it creates `dir` if needed
+/// and stores `built.sim.state()` with `built.report.to_meta()`). With granpack-io:
+/// `load = |p| read_checkpoint(p).ok().map(|c| (c.state, c.meta))`.
+pub fn jammed_cached(
+    params: &JammedParams,
+    dir: &Path,
+    load: &dyn Fn(&Path) -> Option<CachedState>,
+    save: &dyn Fn(&Path, &Jammed) -> Result<(), String>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Simulation, JammedReport, CacheOutcome), ProtocolError> {
+    let path = cache_path(params, dir);
+    let key = params.cache_key();
+    if let Some((state, meta)) = load(&path)
+        && meta.get("jammed.key") == Some(&key)
+        && let Some(report) = JammedReport::from_meta(&meta)
+        && let Ok(sim) = Simulation::from_state(state)
+        && sim.grains().len() == params.grains
+        && sim.target().pressure_scale == params.pressure
+    {
+        return Ok((sim, report, CacheOutcome::Hit));
+    }
+    let built = jammed_state_with(params, progress)?;
+    let outcome = match save(&path, &built) {
+        Ok(()) => CacheOutcome::Built,
+        Err(_) => CacheOutcome::BuiltNotStored,
+    };
+    Ok((built.sim, built.report, outcome))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::RefCell;
+
+    /// One tiny build (N = 120, 1 MPa) through the cache: the state, its report, the metadata
+    /// round trip, a cache hit, and a stale entry rebuilt.
+    #[test]
+    fn tiny_jammed_state_through_the_cache() {
+        let p = JammedParams::new(120, 1e6, 3);
+        let store: RefCell<Option<CachedState>> = RefCell::new(None);
+        let saves = RefCell::new(0);
+        let load = |_: &Path| store.borrow().clone();
+        let save = |_: &Path, j: &Jammed| {
+            *store.borrow_mut() = Some((j.sim.state().clone(), j.report.to_meta()));
+            *saves.borrow_mut() += 1;
+            Ok(())
+        };
+        let dir = Path::new("unused");
+        let (sim, r, o1) = jammed_cached(&p, dir, &load, &save, &mut |_| {}).unwrap();
+        assert_eq!(o1, CacheOutcome::Built);
+        assert_eq!(sim.params().material.friction, 0.3);
+        assert!(
+            sim.grains()
+                .velocities
+                .iter()
+                .all(|v| *v == glam::DVec3::ZERO)
+        );
+        assert!(r.residuals.worst(&p.tolerances).is_none(), "{r:?}");
+        assert!((r.pressure / 1e6 - 1.0).abs() < 1e-3, "{r:?}");
+        assert!((0.58..0.70).contains(&r.packing_fraction), "{r:?}");
+        assert!(r.coordination > 4.0 && r.contacts > 240, "{r:?}");
+        assert!(r.rattler_fraction <= p.max_rattler_fraction, "{r:?}");
+        assert!(r.gas_packing_fraction >= 0.6, "{r:?}");
+        assert_eq!(JammedReport::from_meta(&r.to_meta()).as_ref(), Some(&r));
+        assert!(r.key.starts_with("jammed-v1-n120-p1e6-s3-"), "{}", r.key);
+        let mut q = p;
+        q.growth_rate *= 1.5;
+        assert_ne!(q.cache_key(), p.cache_key());
+
+        let (again, r2, o2) = jammed_cached(&p, dir, &load, &save, &mut |_| {}).unwrap();
+        assert_eq!(o2, CacheOutcome::Hit);
+        assert_eq!(again.state(), sim.state());
+        assert_eq!(r2, r);
+        // A stale entry (another key, e.g. an older builder) is rebuilt, not trusted.
+        store
+            .borrow_mut()
+            .as_mut()
+            .unwrap()
+            .1
+            .insert("jammed.key".into(), "jammed-v0-stale".into());
+        let (_, _, o3) = jammed_cached(&p, dir, &load, &save, &mut |_| {}).unwrap();
+        assert_eq!(o3, CacheOutcome::Built);
+        assert_eq!(*saves.borrow(), 2);
+    }
+
+    #[test]
+    fn bad_parameters_name_the_field() {
+        let mut p = JammedParams::new(100, 1e4, 1);
+        p.gas_packing_fraction = 0.7;
+        match jammed_state_with(&p, &mut |_| {}) {
+            Err(ProtocolError::Param(e)) => assert_eq!(e.field, "gas_packing_fraction"),
+            other => panic!("{other:?}"),
+        }
+        assert!(matches!(
+            jammed_state(1, 1e4, 1),
+            Err(ProtocolError::Param(e)) if e.field == "grains"
+        ));
+    }
+}
