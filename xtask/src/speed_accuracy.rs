@@ -77,6 +77,9 @@ pub struct Args {
     pub from_results: Option<PathBuf>,
 }
 
+/// Assembly cap of `--quick` (fewer steps than the default 10⁻³; quick numbers mean little).
+pub const QUICK_CAP: f64 = 3e-3;
+
 /// Default N of the base state (chosen by measured cost, see SPEED-ACCURACY.md).
 pub const DEFAULT_GRAINS: usize = 500;
 
@@ -123,7 +126,7 @@ impl Plan {
             dt_factor: vec![0.05, 0.1],
             drift_factor: vec![0.1, 0.2],
             tolerance: vec![1e-3, 1e-4],
-            assembly_cap: vec![3e-3, 1e-3],
+            assembly_cap: vec![1e-2, QUICK_CAP],
             cg: vec![1e-4, 1e-10],
             cg_geometric: vec![1e-10],
             repeats: 1,
@@ -377,7 +380,29 @@ fn machine() -> String {
         .and_then(|o| String::from_utf8(o.stdout).ok())
         .map(|s| s.trim().to_string())
         .unwrap_or_default();
-    format!("{cpu}, {date}")
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .and_then(|o| String::from_utf8(o.stdout).ok())
+            .map(|s| s.trim().to_string())
+    };
+    let commit = match git(&["rev-parse", "--short", "HEAD"]) {
+        Some(h) => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                .map(|s| s.lines().count())
+                .unwrap_or(0);
+            if dirty > 0 {
+                format!(", code at commit {h} + uncommitted changes in {dirty} tracked file(s)")
+            } else {
+                format!(", code at commit {h}")
+            }
+        }
+        None => String::new(),
+    };
+    format!("{cpu}, {date}{commit}")
 }
 
 fn cg(tolerance: f64) -> Solver {
@@ -457,9 +482,15 @@ fn simulate(args: &Args) -> Result<Raw> {
     ));
     let max_steps = args.max_steps;
     let default_cap = granpack_protocol::AssemblyParams::default().assembly_inertia;
+    // The cap of the N-sweep assemblies: the default, or 3e-3 in quick mode (fewer steps).
+    let sample_cap = if args.quick { QUICK_CAP } else { default_cap };
+    let params = |n: usize, seed: u64| runs::AssemblyParams {
+        assembly_inertia: sample_cap,
+        ..runs::assembly_params(n, seed, max_steps)
+    };
 
     // ---- phase 1: assemblies (N sweep, caps) and the gas / reduced-model rows ----------------
-    let base_params = runs::assembly_params(grains, args.seed, max_steps);
+    let base_params = params(grains, args.seed);
     let mut jobs1: Vec<Job1> = Vec::new();
     for &n in sizes.iter().rev() {
         for s in 0..seeds {
@@ -471,7 +502,7 @@ fn simulate(args: &Args) -> Result<Raw> {
         .assembly_cap
         .iter()
         .copied()
-        .filter(|c| (c - default_cap).abs() > 1e-12 * default_cap)
+        .filter(|c| (c - sample_cap).abs() > 1e-12 * sample_cap)
         .collect();
     caps.sort_by(|a, b| a.total_cmp(b));
     for (k, &c) in caps.iter().enumerate() {
@@ -485,7 +516,7 @@ fn simulate(args: &Args) -> Result<Raw> {
             .map(|j| -> Result<Out1> {
                 match j {
                     Job1::Assemble(n, seed) => {
-                        let p = runs::assembly_params(*n, *seed, max_steps);
+                        let p = params(*n, *seed);
                         let a = runs::assemble_a(&p)
                             .with_context(|| format!("assembly N = {n}, seed {seed}"))?;
                         clock.say(&format!(
@@ -501,7 +532,7 @@ fn simulate(args: &Args) -> Result<Raw> {
                         Ok(Out1::Sample(Box::new(a)))
                     }
                     Job1::Cap(c) => {
-                        let p = runs::assembly_params(cap_grains, args.seed, max_steps);
+                        let p = params(cap_grains, args.seed);
                         let r = runs::assemble_a_with_cap(&p, *c)
                             .map(|a| SampleRow::of(&a, *c))
                             .map_err(|e| format!("{e:#}"));
@@ -548,7 +579,7 @@ fn simulate(args: &Args) -> Result<Raw> {
         .iter()
         .find(|a| a.grains == cap_grains && a.seed == args.seed)
     {
-        cap_rows.push((default_cap, Ok(SampleRow::of(a, default_cap))));
+        cap_rows.push((sample_cap, Ok(SampleRow::of(a, sample_cap))));
     }
     cap_rows.sort_by(|a, b| a.0.total_cmp(&b.0));
     let state_of = |n: usize, seed: u64| -> Result<&Simulation> {
@@ -776,7 +807,7 @@ fn simulate(args: &Args) -> Result<Raw> {
         plan,
         samples: assembled
             .iter()
-            .map(|a| SampleRow::of(a, default_cap))
+            .map(|a| SampleRow::of(a, sample_cap))
             .collect(),
         caps: cap_rows,
         segments,
@@ -823,8 +854,12 @@ mod tests {
             assert!(std::fs::metadata(&p).unwrap().len() > 100, "{f} empty");
         }
         // (a): the reduced model changes nothing but the cost.
-        let a = &raw.with_without[0];
-        assert!(a.what.contains("reduced_model"), "{}", a.what);
+        let a = raw
+            .with_without
+            .iter()
+            .find(|w| w.what.contains("reduced_model"))
+            .expect("row (a)");
+        assert_eq!(raw.with_without.len(), 3, "{:?}", raw.with_without_failed);
         assert_eq!(a.with.steps, a.without.steps);
         for (name, w, wo) in &a.results {
             assert_eq!(w, wo, "{name}");
@@ -844,7 +879,7 @@ mod tests {
 
     #[test]
     fn compress_a_is_the_library_protocol_a() {
-        let p = runs::assembly_params(40, 3, 5_000_000);
+        let p = runs::assembly_params(30, 3, 5_000_000);
         let ours = runs::assemble_a(&p).unwrap();
         let lib =
             granpack_protocol::assemble(granpack_protocol::Protocol::A, &p, &mut |_| {}).unwrap();

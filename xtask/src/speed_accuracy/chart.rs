@@ -145,6 +145,7 @@ where
         .label(name.clone())
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.mix(0.6)));
     }
+    let mut main_points: Vec<(f64, f64)> = Vec::new();
     for (k, s) in p.series.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
         let pts: Vec<(f64, f64, &str)> = s
@@ -166,37 +167,40 @@ where
         .label(s.name.clone())
         .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled()));
         if s.main {
-            for &(x, y, l) in &pts {
-                let text = if y == floor && l != "ref" {
+            for (i, &(x, y, l)) in pts.iter().enumerate() {
+                let text = if y == floor && !l.contains("ref") {
                     format!("{l} (ref)")
                 } else {
                     l.to_string()
                 };
-                ch.draw_series(std::iter::once(Text::new(
-                    text,
-                    (x, y),
-                    ("sans-serif", 12).into_font().color(&color),
-                )))?;
+                let font = ("sans-serif", 12).into_font().color(&color);
+                // Alternate above/below so that neighbours with equal errors stay readable.
+                let dy = if i % 2 == 0 { -14 } else { 4 };
+                ch.draw_series(std::iter::once(
+                    EmptyElement::at((x, y)) + Text::new(text, (7, dy), font),
+                ))?;
             }
-            let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
-            let front: Vec<(f64, f64)> = pareto(&xy).into_iter().map(|i| xy[i]).collect();
-            if !front.is_empty() {
-                ch.draw_series(LineSeries::new(
-                    front.clone(),
-                    RGBColor(255, 127, 14).stroke_width(2),
-                ))?
-                .label("Pareto front")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], RGBColor(255, 127, 14))
-                });
-                ch.draw_series(front.iter().map(|&(x, y)| {
-                    Circle::new((x, y), 8, RGBColor(255, 127, 14).stroke_width(2))
-                }))?;
-            }
+            main_points.extend(pts.iter().map(|p| (p.0, p.1)));
         }
     }
+    // One Pareto front over all the labelled series of the panel.
+    let front: Vec<(f64, f64)> = pareto(&main_points)
+        .into_iter()
+        .map(|i| main_points[i])
+        .collect();
+    if !front.is_empty() {
+        let orange = RGBColor(255, 127, 14);
+        ch.draw_series(LineSeries::new(front.clone(), orange.stroke_width(2)))?
+            .label("Pareto front")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange));
+        ch.draw_series(
+            front
+                .iter()
+                .map(|&(x, y)| Circle::new((x, y), 8, orange.stroke_width(2))),
+        )?;
+    }
     ch.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(SeriesLabelPosition::LowerLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 11))

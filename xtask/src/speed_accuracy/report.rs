@@ -432,8 +432,9 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     if m.quick {
         writeln!(
             md,
-            "> **Quick mode** (`--quick`): tiny N and two values per knob, to exercise the code. \
-             The numbers below are no basis for any default.\n"
+            "> **Quick mode** (`--quick`): tiny N, two values per knob, assembly cap {:.0e}, to \
+             exercise the code. The numbers below are no basis for any default.\n",
+            super::QUICK_CAP
         )?;
     }
     writeln!(

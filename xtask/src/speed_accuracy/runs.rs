@@ -10,9 +10,9 @@ use glam::DVec3;
 use granpack_core::{Cell, Grains, Rng};
 use granpack_md::{EquilibriumTolerances, MdParams, Simulation, StressTarget};
 use granpack_moduli::{ModuliOptions, Solver};
+pub use granpack_protocol::AssemblyParams;
 use granpack_protocol::{
-    AssemblyParams, GasMethod, Protocol, equilibrate, gas, measure, moduli, options_for,
-    random_sequential_addition,
+    GasMethod, Protocol, equilibrate, gas, measure, moduli, options_for, random_sequential_addition,
 };
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
