@@ -1,33 +1,50 @@
 //! `cargo xtask bench-peers`: granpack against LAMMPS on the same jammed periodic state.
 //!
-//! For each (N, P): assemble a state with protocol A (or take `--from STATE.ckpt`), export it as
-//! a LAMMPS data file, rebuild it in granpack from that same file (fresh contacts, as LAMMPS
-//! starts), then
-//! 1. **forces**: granpack's initial per-grain forces against LAMMPS's `run` setup forces, damping
-//!    off and no tangential history, so both are pure Hertz sums (target: 1e-9 relative to the
-//!    mean contact force);
-//! 2. **trajectory**: `--steps` steps from the same start in both codes, damping off, same Δt,
-//!    friction 0.3, `mindlin_rescale/force`; the largest position difference is reported
-//!    relative to the mean diameter and to the largest displacement during the run;
-//! 3. **speed**: the wall time of those steps on one thread, in µs per grain-step, for both.
+//! For each (N, P): take the jammed state of `granpack_protocol::jammed` (event-driven gas near
+//! jamming, frictionless compression to P, μ = 0.3; cached in `--states`, built when missing or
+//! stale), or a checkpoint given with `--from`. Export it as a LAMMPS data file and rebuild it in
+//! granpack from that same file (fresh contacts, as LAMMPS starts), then
+//! 1. **forces**: granpack's initial per-grain forces against LAMMPS's `run` setup forces
+//!    (damping off, no tangential history, so both are pure Hertz normal sums); largest
+//!    difference relative to the mean normal force ⟨F_N⟩, tolerance [`FORCE_TOL`];
+//! 2. **trajectory**: `--steps` steps from the same start in both codes, damping off, the same
+//!    fixed Δt (granpack's own Δt rule on the imported state), μ = 0.3,
+//!    `mindlin_rescale/force`; the largest position difference relative to the mean diameter
+//!    and to the largest displacement of the run, tolerance [`POS_TOL`] of the latter;
+//! 3. **speed**: the same `--steps` steps, `--repeats` times each from the same start,
+//!    interleaved (granpack 1 thread, granpack `--threads` threads, LAMMPS), so that the load
+//!    of a shared machine hits all three alike. granpack is timed in this process exactly as
+//!    `granpack step` does it (release build, fixed cell, `fixed_time_step`, serial force loop
+//!    with `parallel_threshold = usize::MAX` on 1 thread, a rayon pool of T threads with
+//!    `parallel_threshold = 0` otherwise, `Simulation::run_steps`, no equilibrium checks);
+//!    LAMMPS by its own `Loop time` (startup, `read_data` and setup excluded), one process,
+//!    `OMP_NUM_THREADS=1`. The 1- and T-thread granpack runs must end bit-identical;
+//! 4. **neighbour rebuild**: LAMMPS runs `--rebuild-steps` steps with `neigh_modify every 1
+//!    check no` (a rebuild every step) and the `Neigh` time of its timing breakdown is divided
+//!    by its `Neighbor list builds`; granpack times `Simulation::from_state` on the imported
+//!    state (a `NeighborList::build` from the saved reference positions plus O(N) validation:
+//!    xtask does not depend on granpack-neighbors, so the build cannot be called alone here;
+//!    `cargo bench --bench md_step` times both and shows the difference). Both are also counted
+//!    in the timed runs.
 //!
 //! LAMMPS setup: `units si`, `atom_style sphere`, `pair_style granular`,
 //! `pair_coeff * * hertz/material E 0 ν tangential mindlin_rescale/force NULL 0 μ damping
 //! viscoelastic` (normal damping coefficient 0, no tangential damping), `fix nve/sphere`,
-//! `OMP_NUM_THREADS=1`, Verlet skin equal to granpack's.
+//! `neighbor <granpack skin> bin`, `neigh_modify delay 0 every 1 check yes`.
 //!
 //! **Lever arm.** granpack's contact point is at `R − h/2` from each centre for both the torque
-//! and the contact-point velocity. LAMMPS 2022's `pair granular` uses `R − h/2` for the torque but
-//! the full radii `R_i, R_j` in the relative tangential velocity. The difference is
-//! `O(h/R) ≈ 1/κ` in the tangential increments; its effect on the trajectory is part of the
-//! reported position difference (not corrected for).
+//! and the contact-point velocity. LAMMPS (checked in the 2021 source of `pair granular`) uses
+//! `R − h/2` for the torque but the full radii `R_i, R_j` in the relative rotational velocity
+//! (`wr = radi ω_i + radj ω_j`). The difference is `O(h/R) ≈ 1/κ` in the rotational part of
+//! the tangential increments; its effect on the trajectory is part of the reported position
+//! difference (not corrected for).
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use glam::DVec3;
-use granpack_io::Format;
-use granpack_md::{DT_INTERVAL, Simulation};
-use granpack_protocol::{AssemblyParams, Protocol};
+use granpack_io::{Checkpoint, Format, read_checkpoint, write_checkpoint};
+use granpack_md::{Simulation, StopReason};
+use granpack_protocol::jammed::{CacheOutcome, JammedParams, JammedReport, jammed_cached};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -36,24 +53,39 @@ use std::time::Instant;
 #[derive(Parser, Debug)]
 #[command(
     name = "bench-peers",
-    about = "granpack against LAMMPS on the same state"
+    about = "granpack against LAMMPS on the same jammed state"
 )]
 struct Args {
-    /// Grain counts to assemble.
+    /// Grain counts.
     #[arg(long, value_delimiter = ',', default_value = "4000,32000")]
     grains: Vec<usize>,
     /// Pressures (Pa).
     #[arg(long, value_delimiter = ',', default_value = "1e4,1e6")]
     pressures: Vec<f64>,
-    /// Use these checkpoints instead of assembling (overrides --grains/--pressures).
+    /// Seed of the jammed states.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Use these checkpoints instead of the jammed builder (overrides --grains/--pressures).
     #[arg(long, value_delimiter = ',')]
     from: Vec<PathBuf>,
-    /// MD steps in each code.
+    /// MD steps of each run, in each code.
     #[arg(long, default_value_t = 300)]
     steps: u64,
-    /// Time-step factor: Δt = factor · √(m_min / K_ref), K_ref granpack's reference stiffness.
-    #[arg(long, default_value_t = 0.1)]
-    dt_factor: f64,
+    /// Timed runs per code (from the same start; the table shows the fastest and the median).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Threads of the parallel granpack run.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Steps of the LAMMPS run that rebuilds its neighbour list every step.
+    #[arg(long, default_value_t = 50)]
+    rebuild_steps: u64,
+    /// Directory of the cached jammed states.
+    #[arg(long, default_value = "target/bench-states")]
+    states: PathBuf,
+    /// Only build (or load) the states and print how they were made.
+    #[arg(long)]
+    build_only: bool,
     /// Working directory for the exported states and LAMMPS runs.
     #[arg(long, default_value = "target/bench-peers")]
     work: PathBuf,
@@ -62,10 +94,27 @@ struct Args {
     out: PathBuf,
 }
 
-/// Largest per-grain force difference, relative to the mean normal force.
+/// Largest per-grain force difference at the start, relative to the mean normal force.
 const FORCE_TOL: f64 = 1e-9;
-/// Largest position difference after the run, relative to the largest displacement.
+/// Largest position difference after the run, relative to the largest displacement of the run.
 const POS_TOL: f64 = 1e-3;
+
+/// A state to compare and where it came from.
+struct Source {
+    label: String,
+    sim: Simulation,
+    report: Option<JammedReport>,
+    outcome: String,
+}
+
+/// LAMMPS timing of one run, from its log.
+#[derive(Debug, Clone, Copy, Default)]
+struct LammpsLog {
+    loop_s: f64,
+    pair_s: f64,
+    neigh_s: f64,
+    builds: u64,
+}
 
 /// One compared state.
 struct Row {
@@ -77,8 +126,17 @@ struct Row {
     force_err: f64,
     pos_err_diam: f64,
     pos_err_disp: f64,
-    granpack_us: f64,
-    lammps_us: f64,
+    max_disp_diam: f64,
+    threads_identical: bool,
+    g1: Vec<f64>,
+    gt: Vec<f64>,
+    lmp: Vec<f64>,
+    lmp_pair_us: f64,
+    g_rebuilds: u64,
+    l_rebuilds: u64,
+    g_build_ms: f64,
+    gt_build_ms: f64,
+    l_build_ms: f64,
 }
 
 fn find_lmp() -> Option<PathBuf> {
@@ -86,30 +144,6 @@ fn find_lmp() -> Option<PathBuf> {
     std::env::split_paths(&path)
         .flat_map(|d| ["lmp", "lmp_serial", "lmp_stable", "lmp_mpi"].map(|n| d.join(n)))
         .find(|p| p.is_file())
-}
-
-/// Hold granpack's Δt at exactly `dt` (same rule as `granpack step --dt`).
-fn fix_time_step(sim: &mut Simulation, dt: f64) -> Result<()> {
-    let mut p = *sim.params();
-    p.stiff_force_factor = 1e6;
-    p.time_step_factor = 1.0;
-    sim.set_params(p)?;
-    let base = sim.dt();
-    let mut c = dt / base;
-    for _ in 0..64 {
-        p.time_step_factor = c;
-        sim.set_params(p)?;
-        let got = sim.dt();
-        if got == dt {
-            return Ok(());
-        }
-        c = f64::from_bits(if got < dt {
-            c.to_bits() + 1
-        } else {
-            c.to_bits() - 1
-        });
-    }
-    bail!("cannot hold Δt at {dt:e}")
 }
 
 /// `(id-ordered positions, forces)` of each frame of a `dump custom id x y z fx fy fz`.
@@ -149,14 +183,114 @@ fn read_frames(path: &Path) -> Result<Vec<(Vec<DVec3>, Vec<DVec3>)>> {
     Ok(frames)
 }
 
-fn loop_time(log: &str) -> Option<f64> {
-    log.lines().rev().find_map(|l| {
+/// Loop time, the `Pair` and `Neigh` rows of the timing breakdown (avg column) and the number
+/// of neighbour list builds of the last run in a LAMMPS log.
+fn parse_log(log: &str) -> Option<LammpsLog> {
+    let loop_s = log.lines().rev().find_map(|l| {
         l.strip_prefix("Loop time of ")?
             .split_whitespace()
             .next()?
             .parse()
             .ok()
+    })?;
+    let section = |name: &str| -> Option<f64> {
+        log.lines().rev().find_map(|l| {
+            let mut cols = l.split('|');
+            (cols.next()?.trim() == name)
+                .then(|| cols.nth(1)?.trim().parse().ok())
+                .flatten()
+        })
+    };
+    let builds = log.lines().rev().find_map(|l| {
+        l.strip_prefix("Neighbor list builds =")?
+            .trim()
+            .parse()
+            .ok()
+    })?;
+    Some(LammpsLog {
+        loop_s,
+        pair_s: section("Pair")?,
+        neigh_s: section("Neigh")?,
+        builds,
     })
+}
+
+fn run_lammps(lmp: &Path, dir: &Path, input: &str, name: &str) -> Result<LammpsLog> {
+    let inp = format!("in.{name}");
+    let log = format!("log.{name}");
+    std::fs::write(dir.join(&inp), input)?;
+    let out = Command::new(lmp)
+        .args(["-in", &inp, "-log", &log, "-screen", "none", "-nocite"])
+        .env("OMP_NUM_THREADS", "1")
+        .current_dir(dir)
+        .output()?;
+    if !out.status.success() {
+        bail!(
+            "LAMMPS failed ({}); see {}",
+            out.status,
+            dir.join(&log).display()
+        );
+    }
+    let text = std::fs::read_to_string(dir.join(&log))?;
+    parse_log(&text).with_context(|| format!("no timing in {}", dir.join(&log).display()))
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
+
+fn min(v: &[f64]) -> f64 {
+    v.iter().cloned().fold(f64::INFINITY, f64::min)
+}
+
+/// `sim` set up to step like `granpack step --threads t`; run `steps` on a pool of `t` threads.
+/// Returns (µs per grain-step, neighbour rebuilds during the run, final simulation).
+fn granpack_run(start: &Simulation, steps: u64, t: usize) -> Result<(f64, u64, Simulation)> {
+    let mut sim = start.clone();
+    let mut p = *sim.params();
+    p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
+    sim.set_params(p)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
+    let n = sim.grains().len();
+    let r0 = sim.rebuild_count();
+    let t0 = Instant::now();
+    let stop = pool.install(|| sim.run_steps(steps));
+    let wall = t0.elapsed().as_secs_f64();
+    if let StopReason::Instability { detail } = stop {
+        bail!("granpack unstable: {detail}");
+    }
+    Ok((
+        1e6 * wall / (n as f64 * steps as f64),
+        sim.rebuild_count() - r0,
+        sim,
+    ))
+}
+
+/// Median wall time (ms) of `Simulation::from_state` on `sim`'s state, on `t` threads.
+fn granpack_rebuild_ms(sim: &Simulation, t: usize, reps: usize) -> Result<f64> {
+    let mut s = sim.clone();
+    let mut p = *s.params();
+    p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
+    s.set_params(p)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
+    let mut times = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let state = s.state().clone();
+        let t0 = Instant::now();
+        let restored = pool.install(|| Simulation::from_state(state))?;
+        times.push(1e3 * t0.elapsed().as_secs_f64());
+        drop(restored);
+    }
+    Ok(median(&times))
 }
 
 fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Row> {
@@ -164,68 +298,71 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
     std::fs::create_dir_all(&dir)?;
     let data = dir.join("state.data");
     granpack_io::export(sim0, Format::LammpsData, &data)?;
-    // granpack from the exported file: fresh contacts, no damping, fixed Δt, serial.
+    // granpack from the exported file: fresh contacts, no damping, fixed cell, fixed Δt.
     let particles = granpack_io::import(&data, Format::LammpsData)?;
     let mut params = *sim0.params();
     params.material.damping_ratio = 0.0;
     params.parallel_threshold = usize::MAX;
     let mut sim = particles.to_simulation(params, sim0.target().pressure_scale, &data)?;
-    let dt = {
-        let mut p = *sim.params();
-        p.stiff_force_factor = 1e6;
-        p.time_step_factor = args.dt_factor;
-        let mut probe = sim.clone();
-        probe.set_params(p)?;
-        probe.dt()
-    };
-    fix_time_step(&mut sim, dt)?;
+    let dt = sim.dt();
+    let mut p = *sim.params();
+    p.fixed_time_step = Some(dt);
+    sim.set_params(p)?;
     let n = sim.grains().len();
     let f_start: Vec<DVec3> = sim.forces().to_vec();
     let mean_fn = sim.contacts().iter().map(|c| c.normal_force).sum::<f64>()
         / sim.contact_count().max(1) as f64;
     let start_pos = sim.grains().positions.clone();
-    let t0 = Instant::now();
-    let mut done = 0;
-    while done < args.steps {
-        let k = (DT_INTERVAL - sim.steps() % DT_INTERVAL).min(args.steps - done);
-        sim.run_steps(k);
-        done += k;
-        if done < args.steps && sim.dt() != dt {
-            bail!("{label}: granpack's Δt changed during the run");
-        }
-    }
-    let granpack_us = 1e6 * t0.elapsed().as_secs_f64() / (n as f64 * args.steps as f64);
 
     let m = params.material;
     let skin = params.skin_fraction * sim.mean_diameter();
-    let script = format!(
+    let setup = format!(
         "units si\natom_style sphere\nboundary p p p\natom_modify map array\ncomm_modify vel yes\n\
          read_data state.data\npair_style granular\n\
          pair_coeff * * hertz/material {e:e} 0.0 {nu} tangential mindlin_rescale/force NULL 0.0 {mu} damping viscoelastic\n\
-         neighbor {skin:e} bin\nneigh_modify delay 0 every 1 check yes\ntimestep {dt:e}\nfix 1 all nve/sphere\n\
-         dump 1 all custom {steps} out.dump id x y z fx fy fz\ndump_modify 1 format float %.17g sort id\n\
-         thermo {steps}\nrun {steps}\n",
+         neighbor {skin:e} bin\ntimestep {dt:e}\nfix 1 all nve/sphere\n",
         e = m.young_modulus,
         nu = m.poisson_ratio,
         mu = m.friction,
-        steps = args.steps
     );
-    std::fs::write(dir.join("in.bench"), script)?;
-    let out = Command::new(lmp)
-        .args(["-in", "in.bench", "-log", "log.lammps", "-screen", "none"])
-        .env("OMP_NUM_THREADS", "1")
-        .current_dir(&dir)
-        .output()?;
-    if !out.status.success() {
-        bail!(
-            "{label}: LAMMPS failed ({}); see {}",
-            out.status,
-            dir.join("log.lammps").display()
-        );
+    let steps = args.steps;
+    let traj = format!(
+        "{setup}neigh_modify delay 0 every 1 check yes\n\
+         dump 1 all custom {steps} out.dump id x y z fx fy fz\ndump_modify 1 format float %.17g sort id\n\
+         thermo {steps}\nrun {steps}\n"
+    );
+    let timed =
+        format!("{setup}neigh_modify delay 0 every 1 check yes\nthermo {steps}\nrun {steps}\n");
+    let rebuild = format!(
+        "{setup}neigh_modify delay 0 every 1 check no\nthermo {s}\nrun {s}\n",
+        s = args.rebuild_steps
+    );
+
+    // Trajectory runs (also the first timed repeat of each code).
+    let (g1_us, g_rebuilds, end1) = granpack_run(&sim, steps, 1)?;
+    let (gt_us, _, endt) = granpack_run(&sim, steps, args.threads)?;
+    let first = run_lammps(lmp, &dir, &traj, "trajectory")?;
+    let mut g1 = vec![g1_us];
+    let mut gt = vec![gt_us];
+    let per = |s: f64| 1e6 * s / (n as f64 * steps as f64);
+    let mut lmp_us = vec![per(first.loop_s)];
+    let mut fastest = first;
+    for r in 1..args.repeats {
+        g1.push(granpack_run(&sim, steps, 1)?.0);
+        gt.push(granpack_run(&sim, steps, args.threads)?.0);
+        let l = run_lammps(lmp, &dir, &timed, &format!("timed{r}"))?;
+        lmp_us.push(per(l.loop_s));
+        if l.loop_s < fastest.loop_s {
+            fastest = l;
+        }
     }
-    let log = std::fs::read_to_string(dir.join("log.lammps"))?;
-    let lammps_loop = loop_time(&log).context("no `Loop time` in the LAMMPS log")?;
-    let lammps_us = 1e6 * lammps_loop / (n as f64 * args.steps as f64);
+    let threads_identical = end1.grains().positions == endt.grains().positions
+        && end1.grains().velocities == endt.grains().velocities;
+    let lr = run_lammps(lmp, &dir, &rebuild, "rebuild")?;
+    let reps = if n > 10_000 { 5 } else { 15 };
+    let g_build_ms = granpack_rebuild_ms(&sim, 1, reps)?;
+    let gt_build_ms = granpack_rebuild_ms(&sim, args.threads, reps)?;
+
     let frames = read_frames(&dir.join("out.dump"))?;
     if frames.len() < 2 {
         bail!(
@@ -240,8 +377,8 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
         .map(|(a, b)| (*a - *b).length())
         .fold(0.0, f64::max)
         / mean_fn;
-    let cell = sim.cell();
-    let end = &sim.grains().positions;
+    let cell = end1.cell();
+    let end = &end1.grains().positions;
     let pos_err = frames[1]
         .0
         .iter()
@@ -253,102 +390,364 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
         .zip(end)
         .map(|(a, b)| cell.branch(*a - *b).length())
         .fold(0.0, f64::max);
+    let a = sim.mean_diameter();
     Ok(Row {
         label: label.to_string(),
         grains: n,
-        contacts: sim0.contact_count(),
+        contacts: sim.contact_count(),
         dt,
-        steps: args.steps,
+        steps,
         force_err,
-        pos_err_diam: pos_err / sim.mean_diameter(),
+        pos_err_diam: pos_err / a,
         pos_err_disp: pos_err / disp,
-        granpack_us,
-        lammps_us,
+        max_disp_diam: disp / a,
+        threads_identical,
+        g1,
+        gt,
+        lmp: lmp_us,
+        lmp_pair_us: per(fastest.pair_s),
+        g_rebuilds,
+        l_rebuilds: first.builds,
+        g_build_ms,
+        gt_build_ms,
+        l_build_ms: 1e3 * lr.neigh_s / lr.builds.max(1) as f64,
     })
+}
+
+fn load_states(args: &Args) -> Result<Vec<Source>> {
+    let mut states = Vec::new();
+    if !args.from.is_empty() {
+        for f in &args.from {
+            let ck = read_checkpoint(f)?;
+            let sim = Simulation::from_state(ck.state)?;
+            let label = format!(
+                "N{}-P{:.0e}",
+                sim.grains().len(),
+                sim.target().pressure_scale
+            );
+            states.push(Source {
+                label,
+                sim,
+                report: JammedReport::from_meta(&ck.meta),
+                outcome: format!("from {}", f.display()),
+            });
+        }
+        return Ok(states);
+    }
+    for &n in &args.grains {
+        for &p in &args.pressures {
+            let params = JammedParams::new(n, p, args.seed);
+            eprintln!(
+                "bench-peers: jammed state N={n} P={p:e} Pa ({})",
+                params.cache_key()
+            );
+            let t0 = Instant::now();
+            let mut last = Instant::now();
+            let dir = args.states.clone();
+            let (sim, report, outcome) = jammed_cached(
+                &params,
+                &args.states,
+                &|path| read_checkpoint(path).ok().map(|c| (c.state, c.meta)),
+                &|path, j| {
+                    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+                    write_checkpoint(
+                        path,
+                        &Checkpoint {
+                            state: j.sim.state().clone(),
+                            rng: j.rng.clone(),
+                            meta: j.report.to_meta(),
+                        },
+                    )
+                    .map_err(|e| e.to_string())
+                },
+                &mut |g| {
+                    if last.elapsed().as_secs_f64() > 10.0 {
+                        last = Instant::now();
+                        eprintln!(
+                            "  {} step {} P/P0={:.4} Φ={:.4} F={:.1e} S={:.1e} K={:.1e} ({:.0} s)",
+                            g.stage,
+                            g.steps,
+                            g.pressure / g.target,
+                            g.packing_fraction,
+                            g.residuals.force,
+                            g.residuals.stress,
+                            g.residuals.kinetic,
+                            t0.elapsed().as_secs_f64()
+                        );
+                    }
+                },
+            )?;
+            let outcome = match outcome {
+                CacheOutcome::Hit => "cached".to_string(),
+                CacheOutcome::Built => "built now".to_string(),
+                CacheOutcome::BuiltNotStored => "built now (cache write failed)".to_string(),
+            };
+            eprintln!(
+                "bench-peers: N={n} P={p:e}: {outcome}; built in {:.1} s wall, {:.1} s CPU (gas {:.1} s, frictionless {} steps {:.1} s, with friction {} steps {:.1} s): Φ={:.4} z={:.3} z*={:.3} f0={:.3} F={:.1e} S={:.1e} K={:.1e}",
+                report.total_seconds,
+                report.cpu_seconds,
+                report.gas_seconds,
+                report.compress_steps,
+                report.compress_seconds,
+                report.friction_steps,
+                report.friction_seconds,
+                report.packing_fraction,
+                report.coordination,
+                report.backbone_coordination,
+                report.rattler_fraction,
+                report.residuals.force,
+                report.residuals.stress,
+                report.residuals.kinetic
+            );
+            states.push(Source {
+                label: format!("N{n}-P{p:.0e}"),
+                sim,
+                report: Some(report),
+                outcome,
+            });
+        }
+    }
+    Ok(states)
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into())
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("model name")?.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(0);
+    format!("{cpu}, {cores} cores")
+}
+
+fn lammps_version(lmp: &Path) -> String {
+    Command::new(lmp)
+        .arg("-h")
+        .output()
+        .ok()
+        .and_then(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .find(|l| l.contains("Large-scale Atomic"))
+                .map(|l| l.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown version".into())
+}
+
+fn build_table(md: &mut String, states: &[Source]) {
+    md.push_str("| state | source | build wall (s) | build CPU (s) | ED gas (s) | gas Φ | frictionless steps (s) | friction steps (s) | Φ | z | z* (μ=0 rule) | f0 | residual F | S | K |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for s in states {
+        match &s.report {
+            Some(r) => {
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {:.1} | {:.1} | {:.1} | {:.3} | {} ({:.1}) | {} ({:.1}) | {:.4} | {:.3} | {:.3} | {:.3} | {:.1e} | {:.1e} | {:.1e} |",
+                    s.label,
+                    s.outcome,
+                    r.total_seconds,
+                    r.cpu_seconds,
+                    r.gas_seconds,
+                    r.gas_packing_fraction,
+                    r.compress_steps,
+                    r.compress_seconds,
+                    r.friction_steps,
+                    r.friction_seconds,
+                    r.packing_fraction,
+                    r.coordination,
+                    r.backbone_coordination,
+                    r.rattler_fraction,
+                    r.residuals.force,
+                    r.residuals.stress,
+                    r.residuals.kinetic
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | — | — | — | — | — | — | {:.4} | {:.3} | — | — | — | — | — |",
+                    s.label,
+                    s.outcome,
+                    s.sim.packing_fraction(),
+                    2.0 * s.sim.contact_count() as f64 / s.sim.grains().len() as f64
+                );
+            }
+        }
+    }
 }
 
 /// Run the task.
 pub fn main(args: &[String]) -> Result<()> {
     let args = Args::try_parse_from(args).unwrap_or_else(|e| e.exit());
-    let Some(lmp) = find_lmp() else {
+    let lmp = find_lmp();
+    if lmp.is_none() && !args.build_only {
         bail!(
             "bench-peers needs LAMMPS: no lmp, lmp_serial or lmp_stable on PATH (Debian: apt-get install lammps)"
         );
-    };
-    let mut states: Vec<(String, Simulation)> = Vec::new();
-    if args.from.is_empty() {
-        for &n in &args.grains {
-            for &p in &args.pressures {
-                eprintln!("bench-peers: assembling N={n} at P={p:e} Pa (protocol A)");
-                let params = AssemblyParams {
-                    grains: n,
-                    pressure: p,
-                    ..AssemblyParams::default()
-                };
-                let out = granpack_protocol::assemble(Protocol::A, &params, &mut |_| {})?;
-                states.push((format!("N{n}-P{p:e}"), out.sim));
-            }
-        }
-    } else {
-        for f in &args.from {
-            let ck = granpack_io::read_checkpoint(f)?;
-            let sim = Simulation::from_state(ck.state)?;
-            let label = format!("N{}-P{:.0e}", sim.grains().len(), sim.pressure());
-            states.push((label, sim));
-        }
     }
+    if args.repeats == 0 || args.steps == 0 || args.threads == 0 {
+        bail!("--repeats, --steps and --threads must be >= 1");
+    }
+    let load_before = load_average();
+    let states = load_states(&args)?;
+    if args.build_only {
+        let mut md = String::new();
+        build_table(&mut md, &states);
+        print!("{md}");
+        return Ok(());
+    }
+    let lmp = lmp.expect("checked above");
     let mut rows = Vec::new();
-    for (label, sim) in &states {
-        let r = compare(&lmp, sim, label, &args)?;
+    for s in &states {
+        eprintln!("bench-peers: comparing {}", s.label);
+        let r = compare(&lmp, &s.sim, &s.label, &args)?;
         println!(
-            "{}: N={} dt={:.3e}s steps={}: granpack {:.3} us/grain-step, LAMMPS {:.3} us/grain-step, ratio LAMMPS/granpack {:.2}; \
-             force diff {:.1e} of <F_N>; positions diff {:.1e} a ({:.1e} of the largest displacement)",
-            r.label,
-            r.grains,
-            r.dt,
-            r.steps,
-            r.granpack_us,
-            r.lammps_us,
-            r.lammps_us / r.granpack_us,
-            r.force_err,
-            r.pos_err_diam,
-            r.pos_err_disp
-        );
-        rows.push(r);
-    }
-    let mut md = String::from("# granpack against LAMMPS (`cargo xtask bench-peers`)\n\n");
-    let _ = writeln!(
-        md,
-        "LAMMPS: `{}`, one thread. See `xtask/src/peers.rs` for the setup and the lever-arm note.\n",
-        lmp.display()
-    );
-    md.push_str("| state | N | contacts | Δt (s) | steps | granpack µs/grain-step | LAMMPS µs/grain-step | LAMMPS/granpack | max force diff / ⟨F_N⟩ | max position diff / a | / max displacement |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for r in &rows {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {:.3e} | {} | {:.3} | {:.3} | {:.2} | {:.1e} | {:.1e} | {:.1e} |",
+            "{}: N={} contacts={} dt={:.3e}s steps={}: granpack {:.3} (median {:.3}) us/grain-step, LAMMPS {:.3} (median {:.3}), LAMMPS/granpack {:.2}; \
+             granpack {}T {:.3} us ({:.2}x){}; rebuild granpack {:.2} ms ({}T {:.2} ms), LAMMPS {:.2} ms; rebuilds in the run granpack {} LAMMPS {}; \
+             force diff {:.1e} of <F_N>; positions diff {:.1e} a ({:.1e} of the largest displacement {:.1e} a)",
             r.label,
             r.grains,
             r.contacts,
             r.dt,
             r.steps,
-            r.granpack_us,
-            r.lammps_us,
-            r.lammps_us / r.granpack_us,
+            min(&r.g1),
+            median(&r.g1),
+            min(&r.lmp),
+            median(&r.lmp),
+            min(&r.lmp) / min(&r.g1),
+            args.threads,
+            min(&r.gt),
+            min(&r.g1) / min(&r.gt),
+            if r.threads_identical {
+                ", bit-identical"
+            } else {
+                ", NOT bit-identical"
+            },
+            r.g_build_ms,
+            args.threads,
+            r.gt_build_ms,
+            r.l_build_ms,
+            r.g_rebuilds,
+            r.l_rebuilds,
             r.force_err,
             r.pos_err_diam,
-            r.pos_err_disp
+            r.pos_err_disp,
+            r.max_disp_diam
         );
+        rows.push(r);
     }
-    if let Some(dir) = args.out.parent() {
-        std::fs::create_dir_all(dir)?;
+    let load_after = load_average();
+
+    let t = args.threads;
+    let mut md = String::from("# granpack against LAMMPS (`cargo xtask bench-peers`)\n\n");
+    let _ = writeln!(
+        md,
+        "Command: `cargo xtask bench-peers{}` (release build). Machine: {}; load average (1, 5, 15 min) {} before, {} after \
+         (a shared machine: compare the ratios, measured in the same run, more than the absolute times). \
+         LAMMPS: `{}` ({}), one process, `OMP_NUM_THREADS=1`. See `xtask/src/peers.rs` for the setup and the lever-arm note.\n",
+        std::env::args()
+            .skip(2)
+            .map(|a| format!(" {a}"))
+            .collect::<String>(),
+        machine(),
+        load_before,
+        load_after,
+        lmp.display(),
+        lammps_version(&lmp)
+    );
+    md.push_str("## States (`granpack_protocol::jammed`)\n\n");
+    build_table(&mut md, &states);
+    md.push_str("\nBuild times (wall, and CPU of the single build thread) are those measured when the state was built, also when it now comes from the cache. Residuals in reduced units (force / a²P, stress / P, kinetic / (P a³) per grain), frictional rattler rule.\n\n");
+    md.push_str("## Agreement (same exported start, damping off)\n\n");
+    md.push_str("| state | N | contacts | Δt (s) | steps | max force diff / ⟨F_N⟩ | max position diff / a | / max displacement | max displacement / a |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    for r in &rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.3e} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
+            r.label,
+            r.grains,
+            r.contacts,
+            r.dt,
+            r.steps,
+            r.force_err,
+            r.pos_err_diam,
+            r.pos_err_disp,
+            r.max_disp_diam
+        );
     }
     let _ = writeln!(
         md,
-        "\nChecks: force difference ≤ {FORCE_TOL:e} of ⟨F_N⟩; position difference ≤ {POS_TOL:e} of the largest displacement \
-         (the lever-arm difference in the tangential velocity, O(h/R), dominates it)."
+        "\nTolerances: force difference ≤ {FORCE_TOL:e} of ⟨F_N⟩; position difference ≤ {POS_TOL:e} of the largest displacement \
+         (the lever-arm difference in the tangential velocity, O(h/R), is part of it).\n"
     );
+    let _ = writeln!(
+        md,
+        "## Speed (µs per grain-step; best of {} runs, median in brackets)\n",
+        args.repeats
+    );
+    let _ = writeln!(
+        md,
+        "| state | granpack 1 thread | LAMMPS 1 thread | LAMMPS / granpack | LAMMPS `Pair` (fastest run) | granpack {t} threads | speed-up {t} / 1 | {t}-thread run bit-identical |"
+    );
+    md.push_str("|---|---|---|---|---|---|---|---|\n");
+    for r in &rows {
+        let _ = writeln!(
+            md,
+            "| {} | {:.3} ({:.3}) | {:.3} ({:.3}) | {:.2} ({:.2}) | {:.3} | {:.3} ({:.3}) | {:.2} ({:.2}) | {} |",
+            r.label,
+            min(&r.g1),
+            median(&r.g1),
+            min(&r.lmp),
+            median(&r.lmp),
+            min(&r.lmp) / min(&r.g1),
+            median(&r.lmp) / median(&r.g1),
+            r.lmp_pair_us,
+            min(&r.gt),
+            median(&r.gt),
+            min(&r.g1) / min(&r.gt),
+            median(&r.g1) / median(&r.gt),
+            if r.threads_identical { "yes" } else { "NO" }
+        );
+    }
+    md.push_str("\n## Neighbour rebuild (ms per build)\n\n");
+    let _ = writeln!(
+        md,
+        "| state | granpack 1 thread | granpack {t} threads | LAMMPS 1 thread | LAMMPS / granpack | rebuilds in the timed run: granpack | LAMMPS |"
+    );
+    md.push_str("|---|---|---|---|---|---|---|\n");
+    for r in &rows {
+        let _ = writeln!(
+            md,
+            "| {} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {} |",
+            r.label,
+            r.g_build_ms,
+            r.gt_build_ms,
+            r.l_build_ms,
+            r.l_build_ms / r.g_build_ms,
+            r.g_rebuilds,
+            r.l_rebuilds
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\ngranpack: median of `Simulation::from_state` (a `NeighborList::build` plus O(N) validation). LAMMPS: `Neigh` time / `Neighbor list builds` of a {}-step run with `neigh_modify every 1 check no`.",
+        args.rebuild_steps
+    );
+    if let Some(dir) = args.out.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
     granpack_io::write_atomic(&args.out, md.as_bytes())?;
     println!("wrote {}", args.out.display());
     for r in &rows {
@@ -364,6 +763,12 @@ pub fn main(args: &[String]) -> Result<()> {
                 "{}: positions differ by {:.1e} of the largest displacement (tolerance {POS_TOL:e})",
                 r.label,
                 r.pos_err_disp
+            );
+        }
+        if !r.threads_identical {
+            bail!(
+                "{}: the {t}-thread run is not bit-identical to the 1-thread run",
+                r.label
             );
         }
     }

@@ -116,6 +116,11 @@ pub struct JammedParams {
     pub quench: bool,
     /// Step budget of each MD stage.
     pub max_steps: u64,
+    /// Minimum number of neighbour pairs for the parallel force loop during the build
+    /// ([`MdParams::parallel_threshold`]); default `usize::MAX`, i.e. serial (one core; the
+    /// build times quoted are single-threaded). Not part of the cache key: results are
+    /// bit-identical for any thread count.
+    pub parallel_threshold: usize,
 }
 
 impl JammedParams {
@@ -150,6 +155,7 @@ impl JammedParams {
             max_rattler_fraction: 0.1,
             quench: false,
             max_steps: 5_000_000,
+            parallel_threshold: usize::MAX,
         }
     }
 
@@ -180,7 +186,13 @@ impl JammedParams {
     /// `jammed-v1-n4000-p1e4-s1-3f9c0a12d4e5b6a7`.
     pub fn cache_key(&self) -> String {
         // FNV-1a over the Debug text (deterministic: shortest round-trip floats).
-        let text = format!("{self:?}");
+        let text = format!(
+            "{:?}",
+            Self {
+                parallel_threshold: 0,
+                ..*self
+            }
+        );
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         for b in text.bytes() {
             h ^= b as u64;
@@ -194,6 +206,7 @@ impl JammedParams {
 
     fn compress_params(&self, base: MdParams) -> MdParams {
         let mut md = base;
+        md.parallel_threshold = self.parallel_threshold;
         md.material.friction = 0.0;
         md.material.damping_ratio = self.damping_ratio;
         md.max_inertia = self.max_inertia;
@@ -226,6 +239,10 @@ pub struct JammedReport {
     pub friction_seconds: f64,
     /// Total wall seconds of the build.
     pub total_seconds: f64,
+    /// CPU seconds of the building thread (Linux `/proc/thread-self/stat`, 10 ms resolution;
+    /// NaN elsewhere). With the default serial build this is the cost on one core, whatever
+    /// else loads the machine.
+    pub cpu_seconds: f64,
     /// Packing fraction Φ of the final state.
     pub packing_fraction: f64,
     /// Measured pressure (Pa).
@@ -266,6 +283,7 @@ impl JammedReport {
         put("friction_steps", self.friction_steps.to_string());
         put("friction_seconds", format!("{:e}", self.friction_seconds));
         put("total_seconds", format!("{:e}", self.total_seconds));
+        put("cpu_seconds", format!("{:e}", self.cpu_seconds));
         put("packing_fraction", format!("{:e}", self.packing_fraction));
         put("pressure", format!("{:e}", self.pressure));
         put("contacts", self.contacts.to_string());
@@ -318,6 +336,7 @@ impl JammedReport {
             friction_steps: u("friction_steps")?,
             friction_seconds: f("friction_seconds")?,
             total_seconds: f("total_seconds")?,
+            cpu_seconds: f("cpu_seconds")?,
             packing_fraction: f("packing_fraction")?,
             pressure: f("pressure")?,
             contacts: u("contacts")? as usize,
@@ -355,6 +374,7 @@ pub fn jammed_state_with(
 ) -> Result<Jammed, ProtocolError> {
     params.validate()?;
     let start = Instant::now();
+    let cpu0 = thread_cpu_seconds();
     let base = MdParams::default();
     let material = base.material;
     let n = params.grains;
@@ -424,6 +444,7 @@ pub fn jammed_state_with(
     md.cell_damping = params.cell_damping;
     md.max_inertia = params.max_inertia;
     md.time_step_factor = params.time_step_factor;
+    md.parallel_threshold = params.parallel_threshold;
     sim.set_params(md)?;
     sim.set_friction(params.friction)?;
     let (friction_steps, friction_seconds) = if sim.residuals().worst(&params.tolerances).is_some()
@@ -456,6 +477,7 @@ pub fn jammed_state_with(
         friction_steps,
         friction_seconds,
         total_seconds: start.elapsed().as_secs_f64(),
+        cpu_seconds: thread_cpu_seconds() - cpu0,
         packing_fraction: sim.packing_fraction(),
         pressure: sim.pressure(),
         contacts: sim.contact_count(),
@@ -466,6 +488,27 @@ pub fn jammed_state_with(
         residuals,
     };
     Ok(Jammed { sim, report, rng })
+}
+
+/// CPU time (user + system) of the calling thread in seconds, from `/proc/thread-self/stat`
+/// (Linux, USER_HZ = 100 ticks per second); NaN where that file does not exist.
+fn thread_cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/thread-self/stat") else {
+        return f64::NAN;
+    };
+    // Fields after the command name (which may hold spaces) start with field 3 (state);
+    // utime and stime are fields 14 and 15.
+    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else {
+        return f64::NAN;
+    };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    match (f.get(11), f.get(12)) {
+        (Some(u), Some(s)) => match (u.parse::<u64>(), s.parse::<u64>()) {
+            (Ok(u), Ok(s)) => (u + s) as f64 / 100.0,
+            _ => f64::NAN,
+        },
+        _ => f64::NAN,
+    }
 }
 
 /// Fraction of rattlers of `sim` by the rule of its current friction (2 contacts with
