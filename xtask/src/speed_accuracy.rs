@@ -343,7 +343,11 @@ pub fn run(args: &Args) -> Result<Raw> {
         }
     };
     let an = analysis::analyze(&raw)?;
-    report::write_all(&args.out, &raw, &an)?;
+    let redrawn = args
+        .from_results
+        .is_some()
+        .then(|| std::env::args().skip(1).collect::<Vec<_>>().join(" "));
+    report::write_all(&args.out, &raw, &an, redrawn.as_deref())?;
     eprintln!(
         "speed-accuracy: {} written to {:?}",
         if args.from_results.is_some() {

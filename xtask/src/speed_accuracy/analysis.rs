@@ -23,18 +23,90 @@ pub struct KnobPoint {
     pub cost: Cost,
     /// CG iterations (moduli sweep).
     pub iterations: Option<usize>,
-    /// Errors: (quantity, measured, reference value, relative error, target).
-    pub errors: Vec<(String, f64, f64, f64, f64)>,
+    /// Errors of the judged quantities (and, for the moduli, the solver-only ones).
+    pub errors: Vec<ErrorEntry>,
     /// Largest relative error over the judged quantities (∞ for a failed run).
     pub max_error: f64,
-    /// Largest error/target ratio (NaN where no target applies).
+    /// Largest error/target ratio at the sweep's N (NaN where no target applies).
     pub max_ratio: f64,
-    /// N the targets belong to (they shrink as √(N/4000) for N = 4000).
+    /// Largest error/target ratio with the targets of N = 4000.
+    pub max_ratio_4000: f64,
+    /// Mean over the judged quantities of error / (relative seed r.m.s.): about 1.1 when the
+    /// knob re-draws the sample (two independent samples differ by √2 r.m.s. on average × 0.8).
+    pub spread_ratio: f64,
+    /// N the targets belong to.
     pub target_grains: usize,
+    /// Seeds behind the targets (their relative uncertainty is 1/√(2·seeds)).
+    pub target_samples: usize,
     /// On the Pareto front of (chart cost, max_error) of its sweep.
     pub pareto: bool,
     /// Failure message.
     pub failed: Option<String>,
+}
+
+/// One error of a point.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ErrorEntry {
+    /// Quantity and where (`G@10 kPa back`).
+    pub quantity: String,
+    /// Measured value.
+    pub measured: f64,
+    /// Reference value.
+    pub reference: f64,
+    /// |measured / reference − 1|.
+    pub error: f64,
+    /// Relative seed-to-seed r.m.s. of the quantity in this scene (NaN: none applies).
+    pub spread: f64,
+    /// Target at the sweep's N: half the spread, at least the measurement's resolution.
+    pub target: f64,
+    /// Target for N = 4000: half the spread × √(N/4000), at least the resolution at 4000.
+    pub target_4000: f64,
+}
+
+impl ErrorEntry {
+    /// An error judged against `spread` at N = `n`; `quantum(n)` is the relative resolution
+    /// of the quantity at N (one contact for z*), 0 for continuous quantities.
+    fn judged(
+        quantity: String,
+        measured: f64,
+        reference: f64,
+        spread: f64,
+        n: usize,
+        quantum: &dyn Fn(f64) -> f64,
+    ) -> Self {
+        let n = n as f64;
+        Self {
+            quantity,
+            measured,
+            reference,
+            error: (measured / reference - 1.0).abs(),
+            spread,
+            target: (0.5 * spread).max(quantum(n)),
+            target_4000: (0.5 * spread * (n / 4000.0).sqrt()).max(quantum(4000.0)),
+        }
+    }
+
+    /// An error without a target (reported only).
+    fn plain(quantity: String, measured: f64, reference: f64, error: f64) -> Self {
+        Self {
+            quantity,
+            measured,
+            reference,
+            error,
+            spread: f64::NAN,
+            target: f64::NAN,
+            target_4000: f64::NAN,
+        }
+    }
+}
+
+/// Relative resolution of z*: one force-carrying contact, 2/(N z*).
+fn z_quantum(z: f64) -> impl Fn(f64) -> f64 {
+    move |n| 2.0 / (n * z)
+}
+
+fn no_quantum(_: f64) -> f64 {
+    0.0
 }
 
 impl KnobPoint {
@@ -50,15 +122,37 @@ impl KnobPoint {
             errors: Vec::new(),
             max_error: f64::INFINITY,
             max_ratio: f64::INFINITY,
+            max_ratio_4000: f64::INFINITY,
+            spread_ratio: f64::NAN,
             target_grains,
+            target_samples: 0,
             pareto: false,
             failed: None,
         }
     }
 
     fn finish(&mut self) {
-        self.max_error = self.errors.iter().map(|e| e.3).fold(0.0, f64::max);
-        self.max_ratio = self.errors.iter().map(|e| e.3 / e.4).fold(0.0, f64::max);
+        let judged: Vec<&ErrorEntry> = self.errors.iter().filter(|e| !e.target.is_nan()).collect();
+        self.max_error = judged.iter().map(|e| e.error).fold(0.0, f64::max);
+        self.max_ratio = judged
+            .iter()
+            .map(|e| e.error / e.target)
+            .fold(0.0, f64::max);
+        self.max_ratio_4000 = judged
+            .iter()
+            .map(|e| e.error / e.target_4000)
+            .fold(0.0, f64::max);
+        self.spread_ratio =
+            judged.iter().map(|e| e.error / e.spread).sum::<f64>() / judged.len().max(1) as f64;
+    }
+
+    /// Largest error/target ratio over the errors whose quantity ends with `suffix`.
+    pub fn ratio_at(&self, suffix: &str, at_4000: bool) -> f64 {
+        self.errors
+            .iter()
+            .filter(|e| !e.target.is_nan() && e.quantity.ends_with(suffix))
+            .map(|e| e.error / if at_4000 { e.target_4000 } else { e.target })
+            .fold(0.0, f64::max)
     }
 
     /// The x of the point on its chart: MD steps (MD knobs, deterministic; at one N and one
@@ -90,11 +184,6 @@ impl Spread {
         let mean = v.iter().sum::<f64>() / k;
         let rms = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / k).sqrt();
         Self { mean, rms }
-    }
-
-    /// Accuracy target: half the relative r.m.s.
-    pub fn target(&self) -> f64 {
-        0.5 * self.rms / self.mean.abs()
     }
 }
 
@@ -232,14 +321,20 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                     pt.cost = s.cost;
                     let (q, r) = (both(s), both(reference));
                     for i in 0..8 {
-                        pt.errors.push((
+                        let sp = &segment_spread[i];
+                        let zq = z_quantum(sp.mean);
+                        let quantum: &dyn Fn(f64) -> f64 =
+                            if i % 4 == 1 { &zq } else { &no_quantum };
+                        pt.errors.push(ErrorEntry::judged(
                             seg_names[i].clone(),
                             q[i],
                             r[i],
-                            (q[i] / r[i] - 1.0).abs(),
-                            segment_spread[i].target(),
+                            sp.rms / sp.mean,
+                            m.grains,
+                            quantum,
                         ));
                     }
+                    pt.target_samples = seed_runs.len();
                     pt.finish();
                 }
                 Err(e) => pt.failed = Some(e.clone()),
@@ -270,14 +365,18 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                     pt.cost = s.total();
                     let (q, rq) = (s.q.judged(), rf.q.judged());
                     for i in 0..4 {
-                        pt.errors.push((
+                        let zq = z_quantum(st.q[i].mean);
+                        let quantum: &dyn Fn(f64) -> f64 = if i == 1 { &zq } else { &no_quantum };
+                        pt.errors.push(ErrorEntry::judged(
                             format!("{}@10 kPa (A)", JUDGED[i]),
                             q[i],
                             rq[i],
-                            (q[i] / rq[i] - 1.0).abs(),
-                            st.q[i].target(),
+                            st.q[i].rms / st.q[i].mean,
+                            m.cap_grains,
+                            quantum,
                         ));
                     }
+                    pt.target_samples = st.samples;
                     pt.finish();
                 }
                 (Err(e), _) => pt.failed = Some(e.clone()),
@@ -292,8 +391,12 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
         let mut pt = KnobPoint::new("c_dt_drift", d.c, super::report::fmt_value(d.c), m.grains);
         pt.default = close(d.c, m.md_defaults.time_step_factor);
         pt.cost = d.cost;
-        pt.errors
-            .push(("energy drift".into(), d.drift, 0.0, d.drift, f64::NAN));
+        pt.errors.push(ErrorEntry::plain(
+            "energy drift".into(),
+            d.drift,
+            0.0,
+            d.drift,
+        ));
         pt.max_error = d.drift;
         pt.max_ratio = f64::NAN;
         if d.stop != "steps_done" {
@@ -305,12 +408,22 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
 
     // Moduli: reference = direct with geometric terms of the same scene.
     for (scene, n, segment_targets) in &raw.moduli_scenes {
-        let targets: [f64; 2] = if *segment_targets {
-            [segment_spread[2].target(), segment_spread[3].target()]
+        // Relative seed r.m.s. of B and G in the scene, and the seeds behind it.
+        let (spreads, samples): ([f64; 2], usize) = if *segment_targets {
+            (
+                [
+                    segment_spread[2].rms / segment_spread[2].mean,
+                    segment_spread[3].rms / segment_spread[3].mean,
+                ],
+                seed_runs.len(),
+            )
         } else {
             match stats_of(*n) {
-                Some(s) => [s.q[2].target(), s.q[3].target()],
-                None => [f64::NAN; 2],
+                Some(s) => (
+                    [s.q[2].rms / s.q[2].mean, s.q[3].rms / s.q[3].mean],
+                    s.samples,
+                ),
+                None => ([f64::NAN; 2], 0),
             }
         };
         let here: Vec<&super::runs::ModuliRun> = raw
@@ -345,18 +458,24 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                         .into_iter()
                         .enumerate()
                     {
-                        pt.errors
-                            .push((name.into(), v, rv, (v / rv - 1.0).abs(), targets[k]));
+                        pt.errors.push(ErrorEntry::judged(
+                            name.into(),
+                            v,
+                            rv,
+                            spreads[k],
+                            *n,
+                            &no_quantum,
+                        ));
                     }
+                    pt.target_samples = samples;
                     pt.finish();
                     if let Some(sm) = same.filter(|s| s.error.is_none()) {
                         for (name, v, sv) in [("B", r.bulk, sm.bulk), ("G", r.shear, sm.shear)] {
-                            pt.errors.push((
+                            pt.errors.push(ErrorEntry::plain(
                                 format!("{name} solver only"),
                                 v,
                                 sv,
                                 (v / sv - 1.0).abs(),
-                                f64::NAN,
                             ));
                         }
                     }
@@ -382,21 +501,19 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                 steps: s.steps as u64,
             };
             for k in 0..4 {
-                pt.errors.push((
+                pt.errors.push(ErrorEntry::plain(
                     format!("{} rms/mean", JUDGED[k]),
                     s.q[k].mean,
                     s.q[k].rms,
                     s.q[k].rms / s.q[k].mean,
-                    f64::NAN,
                 ));
             }
             for k in 0..4 {
-                pt.errors.push((
+                pt.errors.push(ErrorEntry::plain(
                     format!("{} mean vs N={}", JUDGED[k], big.grains),
                     s.q[k].mean,
                     big.q[k].mean,
                     (s.q[k].mean / big.q[k].mean - 1.0).abs(),
-                    f64::NAN,
                 ));
             }
             pt.max_error = (0..4).map(|k| s.q[k].rms / s.q[k].mean).fold(0.0, f64::max);
@@ -436,16 +553,17 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
     })
 }
 
-/// The cheapest point (by [`select_cost`]) whose every error is at most `scale` times its
-/// target and that passes `extra`; failed points never qualify.
+/// The cheapest point (by [`select_cost`]) whose error/target ratio (from `ratio`) is at most
+/// `allowed` and that passes `extra`; failed points never qualify.
 pub fn recommend<'a>(
     pts: &[&'a KnobPoint],
-    scale: f64,
+    ratio: &dyn Fn(&KnobPoint) -> f64,
+    allowed: f64,
     extra: &dyn Fn(&KnobPoint) -> bool,
 ) -> Option<&'a KnobPoint> {
     pts.iter()
         .copied()
-        .filter(|p| p.failed.is_none() && p.max_ratio <= scale && extra(p))
+        .filter(|p| p.failed.is_none() && ratio(p) <= allowed && extra(p))
         .min_by(|a, b| select_cost(a).total_cmp(&select_cost(b)))
 }
 

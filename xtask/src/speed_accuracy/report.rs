@@ -13,8 +13,11 @@ use std::path::Path;
 pub const DRIFT_LIMIT: f64 = 1e-3;
 
 /// A change of the moduli solver default is recommended only when it saves at least this
-/// factor in time (the solves take tens of milliseconds, timed on a shared machine).
+/// factor in time (the solves take tens of milliseconds, timed on a shared machine) ...
 pub const SIGNIFICANT_SAVING: f64 = 1.5;
+
+/// ... and at least this fraction of the MD cost of the state it is computed on.
+pub const MIN_SHARE: f64 = 0.01;
 
 /// "1 MPa", "100 kPa".
 pub fn pressure_name(p: f64) -> String {
@@ -51,10 +54,17 @@ fn e3(x: f64) -> String {
 }
 
 /// Write the charts, the CSV and the report into `out`.
-pub fn write_all(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
+/// `redrawn`: the command line when the report is redrawn from a previous `results.json`.
+pub fn write_all(out: &Path, raw: &Raw, an: &Analysis, redrawn: Option<&str>) -> Result<()> {
     write_charts(out, raw, an)?;
     write_csv(&out.join("points.csv"), &an.points)?;
-    let md = report(raw, an)?;
+    let mut md = report(raw, an)?;
+    if let Some(cmd) = redrawn {
+        md.push_str(&format!(
+            "---\n\nCharts, `points.csv` and this report were redrawn without simulating by \
+             `cargo xtask {cmd}` from the `results.json` of the run named at the top.\n"
+        ));
+    }
     granpack_io::write_atomic(&out.join("SPEED-ACCURACY.md"), md.as_bytes())?;
     Ok(())
 }
@@ -76,7 +86,7 @@ fn error_panels(pts: &[&KnobPoint], wheres: &[(&str, String)], x_label: &str) ->
         let of = |p: &KnobPoint, q: &str| {
             p.errors
                 .iter()
-                .find(|e| e.0 == format!("{q}@{suffix}"))
+                .find(|e| e.quantity == format!("{q}@{suffix}"))
                 .cloned()
         };
         let mut series = vec![Series {
@@ -87,7 +97,7 @@ fn error_panels(pts: &[&KnobPoint], wheres: &[(&str, String)], x_label: &str) ->
                     cost: p.chart_cost(),
                     error: JUDGED
                         .iter()
-                        .filter_map(|q| of(p, q).map(|e| e.3))
+                        .filter_map(|q| of(p, q).map(|e| e.error))
                         .fold(0.0, f64::max),
                     label: if p.reference {
                         format!("{} ref", p.label)
@@ -107,7 +117,7 @@ fn error_panels(pts: &[&KnobPoint], wheres: &[(&str, String)], x_label: &str) ->
                     .filter_map(|p| {
                         of(p, q).map(|e| Pt {
                             cost: p.chart_cost(),
-                            error: e.3,
+                            error: e.error,
                             label: p.label.clone(),
                         })
                     })
@@ -115,7 +125,7 @@ fn error_panels(pts: &[&KnobPoint], wheres: &[(&str, String)], x_label: &str) ->
                 main: false,
             });
             if let Some(e) = ok.first().and_then(|p| of(p, q)) {
-                hlines.push((e.4, format!("target {q}"), k + 1));
+                hlines.push((e.target, format!("target {q}"), k + 1));
             }
         }
         panels.push(Panel {
@@ -217,7 +227,7 @@ fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
         let mut hlines = Vec::new();
         if let Some(p) = pts.first() {
             for (k, e) in p.errors.iter().take(2).enumerate() {
-                hlines.push((e.4, format!("target {}", e.0), k + 3));
+                hlines.push((e.target, format!("target {}", e.quantity), k + 3));
             }
         }
         panels.push(Panel {
@@ -236,29 +246,46 @@ fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
     // N.
     let big = an.sizes.last().map(|s| s.grains).unwrap_or(0);
     let mk = |bias: bool| -> Vec<Series> {
-        (0..4)
-            .map(|k| Series {
+        let b = an.sizes.last().expect("sizes");
+        let value = |s: &super::analysis::SizeStats, k: usize| {
+            if bias {
+                (s.q[k].mean / b.q[k].mean - 1.0).abs()
+            } else {
+                s.q[k].rms / s.q[k].mean
+            }
+        };
+        let shown: Vec<&super::analysis::SizeStats> = an
+            .sizes
+            .iter()
+            .filter(|s| !bias || s.grains != big)
+            .collect();
+        let mut series = vec![Series {
+            name: "max over Φ, z*, B, G".into(),
+            points: shown
+                .iter()
+                .map(|s| Pt {
+                    cost: s.cpu,
+                    error: (0..4).map(|k| value(s, k)).fold(0.0, f64::max),
+                    label: format!("N={}", s.grains),
+                })
+                .collect(),
+            main: true,
+        }];
+        for k in 0..4 {
+            series.push(Series {
                 name: JUDGED[k].into(),
-                points: an
-                    .sizes
+                points: shown
                     .iter()
-                    .filter(|s| !bias || s.grains != big)
-                    .map(|s| {
-                        let b = an.sizes.last().expect("sizes");
-                        Pt {
-                            cost: s.cpu,
-                            error: if bias {
-                                (s.q[k].mean / b.q[k].mean - 1.0).abs()
-                            } else {
-                                s.q[k].rms / s.q[k].mean
-                            },
-                            label: format!("N={}", s.grains),
-                        }
+                    .map(|s| Pt {
+                        cost: s.cpu,
+                        error: value(s, k),
+                        label: format!("N={}", s.grains),
                     })
                     .collect(),
-                main: k == 3,
-            })
-            .collect()
+                main: false,
+            });
+        }
+        series
     };
     chart::render(
         &out.join("grains.svg"),
@@ -285,7 +312,9 @@ fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
 
 fn write_csv(path: &Path, points: &[KnobPoint]) -> Result<()> {
     let mut s = String::from(
-        "knob,value,label,reference,default,wall_s,cpu_s,steps,iterations,quantity,measured,reference_value,rel_error,target,max_error,max_ratio,pareto,status\n",
+        "knob,value,label,reference,default,wall_s,cpu_s,steps,iterations,quantity,measured,\
+         reference_value,rel_error,rel_seed_rms,target,target_n4000,max_error,max_ratio,\
+         max_ratio_n4000,pareto,status\n",
     );
     let f = |x: f64| {
         if x.is_finite() {
@@ -300,33 +329,40 @@ fn write_csv(path: &Path, points: &[KnobPoint]) -> Result<()> {
             .clone()
             .unwrap_or_else(|| "ok".into())
             .replace(['"', '\n'], "'");
-        let rows = if p.errors.is_empty() {
-            vec![(String::new(), f64::NAN, f64::NAN, f64::NAN, f64::NAN)]
-        } else {
-            p.errors.clone()
-        };
-        for (q, m, r, e, t) in rows {
+        let head = format!(
+            "\"{}\",{},\"{}\",{},{},{},{},{},{}",
+            p.knob,
+            f(p.value),
+            p.label,
+            p.reference,
+            p.default,
+            f(p.cost.wall),
+            p.cost.cpu.map(f).unwrap_or_default(),
+            p.cost.steps,
+            p.iterations.map(|i| i.to_string()).unwrap_or_default(),
+        );
+        let tail = format!(
+            "{},{},{},{},\"{}\"",
+            f(p.max_error),
+            f(p.max_ratio),
+            f(p.max_ratio_4000),
+            p.pareto,
+            status
+        );
+        if p.errors.is_empty() {
+            writeln!(s, "{head},,,,,,,,{tail}")?;
+        }
+        for e in &p.errors {
             writeln!(
                 s,
-                "\"{}\",{},\"{}\",{},{},{},{},{},{},\"{}\",{},{},{},{},{},{},{},\"{}\"",
-                p.knob,
-                f(p.value),
-                p.label,
-                p.reference,
-                p.default,
-                f(p.cost.wall),
-                p.cost.cpu.map(f).unwrap_or_default(),
-                p.cost.steps,
-                p.iterations.map(|i| i.to_string()).unwrap_or_default(),
-                q,
-                f(m),
-                f(r),
-                f(e),
-                f(t),
-                f(p.max_error),
-                f(p.max_ratio),
-                p.pareto,
-                status
+                "{head},\"{}\",{},{},{},{},{},{},{tail}",
+                e.quantity,
+                f(e.measured),
+                f(e.reference),
+                f(e.error),
+                f(e.spread),
+                f(e.target),
+                f(e.target_4000),
             )?;
         }
     }
@@ -360,8 +396,11 @@ fn knob_table(md: &mut String, pts: &[&KnobPoint], columns: &[String]) -> Result
     for c in columns {
         write!(md, " {c} |")?;
     }
-    writeln!(md, " max err/target | Pareto | note |")?;
-    writeln!(md, "|{}", "---|".repeat(columns.len() + 6))?;
+    writeln!(
+        md,
+        " max err/target | max err/target (N = 4000) | Pareto | note |"
+    )?;
+    writeln!(md, "|{}", "---|".repeat(columns.len() + 7))?;
     for p in pts {
         write!(
             md,
@@ -371,13 +410,14 @@ fn knob_table(md: &mut String, pts: &[&KnobPoint], columns: &[String]) -> Result
             p.cost.steps
         )?;
         for c in columns {
-            let e = p.errors.iter().find(|e| &e.0 == c).map(|e| e.3);
+            let e = p.errors.iter().find(|e| &e.quantity == c).map(|e| e.error);
             write!(md, " {} |", e.map(e3).unwrap_or_else(|| "—".into()))?;
         }
         writeln!(
             md,
-            " {} | {} | {} |",
+            " {} | {} | {} | {} |",
             e3(p.max_ratio),
+            e3(p.max_ratio_4000),
             if p.pareto { "yes" } else { "" },
             note(p)
         )?;
@@ -385,41 +425,108 @@ fn knob_table(md: &mut String, pts: &[&KnobPoint], columns: &[String]) -> Result
     Ok(())
 }
 
-/// The verdict of a sweep: the recommendation at the sweep's N and at N = 4000.
+/// The verdict of a sweep.
 struct Verdict {
-    at_n: Option<String>,
+    /// Cheapest value within its targets at the sweep's N.
+    strict: Option<String>,
+    /// Cheapest value within the targets' statistical uncertainty (ratio ≤ 1 + 1/√(2 seeds)).
+    marginal: Option<String>,
+    /// Cheapest value within the N = 4000 targets.
     at_4000: Option<String>,
+    /// False when the knob re-draws the sample (errors of the order of the seed spread).
+    resolved: bool,
+    /// Partial verdicts (judged at one place only).
+    notes: Vec<String>,
 }
+
+/// Mean error/spread of the non-reference points above which a sweep is "re-drawing the
+/// sample" (two independent samples differ by ≈ 1.1 r.m.s. on average).
+const REDRAW: f64 = 0.5;
 
 fn verdict(
     md: &mut String,
     pts: &[&KnobPoint],
     extra: &dyn Fn(&KnobPoint) -> bool,
     current: &str,
+    partials: &[(&str, &str)],
 ) -> Result<Verdict> {
     let n = pts.first().map(|p| p.target_grains).unwrap_or(0);
-    let scale = (n as f64 / 4000.0).sqrt();
-    let at_n = recommend(pts, 1.0, extra);
-    let at_4000 = recommend(pts, scale, extra);
+    let k = pts.iter().map(|p| p.target_samples).max().unwrap_or(0);
+    let u = 1.0 / (2.0 * k.max(1) as f64).sqrt();
     let name = |p: Option<&KnobPoint>| p.map(|p| p.label.clone());
+    let none = || "none of the values".to_string();
+    let strict = recommend(pts, &|p| p.max_ratio, 1.0, extra);
+    let marginal = recommend(pts, &|p| p.max_ratio, 1.0 + u, extra);
+    let at_4000 = recommend(pts, &|p| p.max_ratio_4000, 1.0, extra);
+    // Does a small step from the reference re-draw the sample? Judged on the non-reference
+    // value nearest to the reference (in log of the value).
+    let reference = pts.iter().find(|p| p.reference && p.value.is_finite());
+    let nearest = reference.and_then(|r| {
+        pts.iter()
+            .filter(|p| {
+                !p.reference
+                    && p.failed.is_none()
+                    && p.value.is_finite()
+                    && p.spread_ratio.is_finite()
+            })
+            .min_by(|a, b| {
+                (a.value / r.value)
+                    .ln()
+                    .abs()
+                    .total_cmp(&(b.value / r.value).ln().abs())
+            })
+    });
+    let resolved = nearest.is_none_or(|p| p.spread_ratio < REDRAW);
     writeln!(
         md,
-        "\n**From the data**: the cheapest value whose every error is within its target (half \
-         the seed-to-seed r.m.s. at N = {n}) is **{}**; with the targets scaled to N = 4000 \
-         (× √({n}/4000) = {scale:.2}) it is **{}**. Current default: **{current}**.",
-        name(at_n).unwrap_or_else(|| "none of the values".into()),
-        name(at_4000).unwrap_or_else(|| "none of the values".into()),
+        "\n**From the data** (targets from {k} seeds at N = {n}, themselves uncertain by \
+         ±{:.0} %): cheapest value within every target: **{}**; within the targets' \
+         uncertainty (error/target ≤ {:.2}): **{}**; within the N = 4000 targets: **{}**. \
+         Current default: **{current}**.",
+        100.0 * u,
+        name(strict).unwrap_or_else(none),
+        1.0 + u,
+        name(marginal).unwrap_or_else(none),
+        name(at_4000).unwrap_or_else(none),
     )?;
-    if [at_n, at_4000].iter().flatten().any(|p| p.reference) {
+    let mut notes = Vec::new();
+    for (suffix, what) in partials {
+        let a = recommend(pts, &|p| p.ratio_at(suffix, false), 1.0, extra);
+        let b = recommend(pts, &|p| p.ratio_at(suffix, true), 1.0, extra);
+        let (a, b) = (name(a).unwrap_or_else(none), name(b).unwrap_or_else(none));
         writeln!(
             md,
-            "\n(A value found is the sweep's reference itself: the data show that nothing looser \
-             is good enough, not that the reference is converged.)"
+            "\n- Judged {what} only: **{a}** (N = {n} targets), **{b}** (N = 4000 targets)."
+        )?;
+        notes.push(format!("{what}: {a} / {b}"));
+    }
+    if let (false, Some(p)) = (resolved, nearest) {
+        writeln!(
+            md,
+            "\n**Not resolved**: already the value nearest the reference ({}) differs from it by \
+             {:.1} seed-to-seed r.m.s. on average over the quantities (two independent samples \
+             differ by ≈ 1.1). Changing this knob re-draws the sample, so one sample per value \
+             cannot separate a systematic effect from the spread, and the rule's pick above is \
+             no ground for changing the default (that would take several seeds per value).",
+            p.label, p.spread_ratio
+        )?;
+    } else if [strict, marginal, at_4000]
+        .iter()
+        .flatten()
+        .any(|p| p.reference)
+    {
+        writeln!(
+            md,
+            "\n(Where the value found is the sweep's reference itself, the data show that nothing \
+             looser is good enough, not that the reference is converged.)"
         )?;
     }
     Ok(Verdict {
-        at_n: name(at_n),
+        strict: name(strict),
+        marginal: name(marginal),
         at_4000: name(at_4000),
+        resolved,
+        notes,
     })
 }
 
@@ -504,25 +611,33 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
          same scene with the default settings: for the MD knobs, the default segment run from \
          the base states of {} seeds at N = {}; for the assembly cap and the moduli at 10 kPa, \
          the A states of the N sweep. The spread goes as N^(−1/2), so for the paper's N = 4000 \
-         the targets are √(N/4000) times smaller: each knob gets both verdicts.\n",
+         the targets are √(N/4000) times smaller: each knob gets both verdicts. z* counts \
+         contacts, so its target is at least one contact, 2/(N z*) relative (the resolution of \
+         the measurement). With k seeds the r.m.s. itself is uncertain by about 1/√(2k).\n",
         an.segment_seeds, m.grains
     )?;
     writeln!(
         md,
-        "| quantity (default segment, N = {}) | mean | r.m.s. | target (N = {}) | target (N = 4000) |\n|---|---|---|---|---|",
+        "| quantity (default segment, N = {}) | mean | r.m.s. | relative r.m.s. | target (N = {}) | target (N = 4000) |\n|---|---|---|---|---|---|",
         m.grains, m.grains
     )?;
-    let scale = (m.grains as f64 / 4000.0).sqrt();
+    // The targets as the analysis applies them (with the z* resolution floor), read from the
+    // default point of the I_max sweep.
+    let default_pt = by(an, "I_max").into_iter().find(|p| p.default);
     for (i, s) in an.segment_spread.iter().enumerate() {
+        let entry = default_pt.and_then(|p| p.errors.get(i));
         writeln!(
             md,
-            "| {} @{} | {:.5e} | {:.2e} | {} | {} |",
+            "| {} @{} | {:.5e} | {:.2e} | {} | {} | {} |",
             JUDGED[i % 4],
             if i < 4 { top.as_str() } else { "10 kPa back" },
             s.mean,
             s.rms,
-            e3(s.target()),
-            e3(s.target() * scale)
+            e3(s.rms / s.mean),
+            entry.map(|e| e3(e.target)).unwrap_or_else(|| "—".into()),
+            entry
+                .map(|e| e3(e.target_4000))
+                .unwrap_or_else(|| "—".into()),
         )?;
     }
     writeln!(md)?;
@@ -546,7 +661,17 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     )?;
     let pts = by(an, "I_max");
     knob_table(&mut md, &pts, &seg_cols)?;
-    let v = verdict(&mut md, &pts, &|_| true, &fmt_value(d.max_inertia))?;
+    let partials = [
+        (top.as_str(), "at the top of the segment (loading)"),
+        ("10 kPa back", "back at 10 kPa (unloading)"),
+    ];
+    let v = verdict(
+        &mut md,
+        &pts,
+        &|_| true,
+        &fmt_value(d.max_inertia),
+        &partials,
+    )?;
     summary.push((
         "cycle cap `MdParams::max_inertia`".into(),
         fmt_value(d.max_inertia),
@@ -570,6 +695,7 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
         &pts,
         &|_| true,
         &fmt_value(m.assembly_inertia_default),
+        &[],
     )?;
     summary.push((
         "assembly cap `AssemblyParams::assembly_inertia`".into(),
@@ -629,7 +755,22 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
         "\nA value qualifies when its segment errors are within the targets **and** its undamped \
          drift is below {DRIFT_LIMIT:.0e} (the energy criterion of `docs/stability`)."
     )?;
-    let v = verdict(&mut md, &pts, &drift_ok, &fmt_value(d.time_step_factor))?;
+    let v = verdict(
+        &mut md,
+        &pts,
+        &drift_ok,
+        &fmt_value(d.time_step_factor),
+        &[],
+    )?;
+    let any_ok = recommend(&pts, &|p| p.max_ratio_4000, 1.0, &|_| true);
+    if let Some(p) = any_ok {
+        writeln!(
+            md,
+            "Without the drift criterion, the cheapest value within the N = 4000 targets of the \
+             segment would be **{}**.",
+            p.label
+        )?;
+    }
     summary.push((
         "`MdParams::time_step_factor`".into(),
         fmt_value(d.time_step_factor),
@@ -650,7 +791,20 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     )?;
     let pts = by(an, "tolerance");
     knob_table(&mut md, &pts, &seg_cols)?;
-    let v = verdict(&mut md, &pts, &|_| true, &fmt_value(d.tolerances.force))?;
+    writeln!(
+        md,
+        "\nNote: `measure` and `options_for` take the force-carrying threshold from \
+         `tolerances.force` (SPEC §6: the force tolerance of the equilibrium criterion), so a \
+         looser default tolerance would also change the definition of z*, f0 and the moduli's \
+         network unless the two are decoupled; this sweep keeps the threshold at its default."
+    )?;
+    let v = verdict(
+        &mut md,
+        &pts,
+        &|_| true,
+        &fmt_value(d.tolerances.force),
+        &partials,
+    )?;
     summary.push((
         "`EquilibriumTolerances` (force = torque = stress; kinetic = t²)".into(),
         fmt_value(d.tolerances.force),
@@ -667,8 +821,10 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
          linear response; \"solver only\" compares with the direct solve of the same model. \
          Times are the best of {} repeats, run one at a time after the MD jobs. A change of the \
          solver default is recommended only for a saving of at least {SIGNIFICANT_SAVING}× (the \
-         solves take milliseconds on a shared machine).\n",
-        raw.plan.repeats
+         solves take milliseconds on a shared machine) that is also at least {:.0} % of the MD \
+         cost of the state.\n",
+        raw.plan.repeats,
+        100.0 * MIN_SHARE
     )?;
     let mut solver_verdicts = Vec::new();
     for (k, (scene, _, _)) in raw.moduli_scenes.iter().enumerate() {
@@ -682,8 +838,8 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
             let get = |q: &str| {
                 p.errors
                     .iter()
-                    .find(|e| e.0 == q)
-                    .map(|e| e3(e.3))
+                    .find(|e| e.quantity == q)
+                    .map(|e| e3(e.error))
                     .unwrap_or_else(|| "—".into())
             };
             writeln!(
@@ -716,29 +872,41 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
                 raw.moduli_state_cost.get(k).copied().unwrap_or(f64::NAN)
             )?;
         }
+        // A change must save a factor SIGNIFICANT_SAVING on the solve *and* at least
+        // MIN_SHARE of the MD cost of the state; otherwise the default stays.
+        let state_cost = raw.moduli_state_cost.get(k).copied().unwrap_or(f64::NAN);
         let significant = |p: &KnobPoint| {
             p.default
-                || current.is_none_or(|c| select_cost(c) >= SIGNIFICANT_SAVING * select_cost(p))
+                || current.is_none_or(|c| {
+                    select_cost(c) >= SIGNIFICANT_SAVING * select_cost(p)
+                        && select_cost(c) - select_cost(p) >= MIN_SHARE * state_cost
+                })
         };
         let v = verdict(
             &mut md,
             &pts,
             &significant,
             "direct (Auto ordering), no geometric terms",
+            &[],
         )?;
         solver_verdicts.push(v);
         writeln!(md)?;
     }
     let join = |f: &dyn Fn(&Verdict) -> Option<String>| {
-        solver_verdicts
-            .iter()
-            .map(|v| f(v).unwrap_or_else(|| "—".into()))
-            .collect::<Vec<_>>()
-            .join(" / ")
+        Some(
+            solver_verdicts
+                .iter()
+                .map(|v| f(v).unwrap_or_else(|| "—".into()))
+                .collect::<Vec<_>>()
+                .join(" / "),
+        )
     };
     let moduli_summary = Verdict {
-        at_n: Some(join(&|v| v.at_n.clone())),
-        at_4000: Some(join(&|v| v.at_4000.clone())),
+        strict: join(&|v| v.strict.clone()),
+        marginal: join(&|v| v.marginal.clone()),
+        at_4000: join(&|v| v.at_4000.clone()),
+        resolved: solver_verdicts.iter().all(|v| v.resolved),
+        notes: Vec::new(),
     };
     summary.push((
         "moduli `Solver`, `geometric_terms` (per scene)".into(),
@@ -861,15 +1029,32 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     writeln!(md, "## Recommended defaults against the code's\n")?;
     writeln!(
         md,
-        "| knob | current default | recommended (targets at N = {}) | recommended (targets at N = 4000) |\n|---|---|---|---|",
-        m.grains
+        "Each entry: the cheapest value of the sweep that meets the rule of its section.\n"
     )?;
+    writeln!(
+        md,
+        "| knob | current default | within the targets at N = {} | within the targets' uncertainty | within the targets at N = 4000 | judged at one place only (N = {} / 4000 targets) |\n|---|---|---|---|---|---|",
+        m.grains, m.grains
+    )?;
+    let cell = |v: &Verdict, x: &Option<String>| {
+        if !v.resolved {
+            "not resolved (re-draws the sample)".to_string()
+        } else {
+            x.clone().unwrap_or_else(|| "none qualifies".into())
+        }
+    };
     for (k, cur, v) in &summary {
         writeln!(
             md,
-            "| {k} | {cur} | {} | {} |",
-            v.at_n.clone().unwrap_or_else(|| "none qualifies".into()),
-            v.at_4000.clone().unwrap_or_else(|| "none qualifies".into())
+            "| {k} | {cur} | {} | {} | {} | {} |",
+            cell(v, &v.strict),
+            cell(v, &v.marginal),
+            cell(v, &v.at_4000),
+            if v.notes.is_empty() {
+                "—".to_string()
+            } else {
+                v.notes.join("; ")
+            }
         )?;
     }
     writeln!(md)?;
