@@ -76,7 +76,11 @@ fn time_step_beyond_the_stability_limit_ends_as_instability() {
         };
         let largest_accepted = if zeta == 0.0 { 0.5 } else { 0.2 };
         let (stop, _) = dt_run(largest_accepted, zeta);
-        assert_eq!(stop, StopReason::StepsDone, "c_Δt = {largest_accepted}, ζ = {zeta}");
+        assert_eq!(
+            stop,
+            StopReason::StepsDone,
+            "c_Δt = {largest_accepted}, ζ = {zeta}"
+        );
         for &c in refused {
             let (stop, drift) = dt_run(c, zeta);
             assert!(

@@ -755,7 +755,11 @@ pub fn main(args: &[String]) -> Result<()> {
          `granpack_md::MIN_CELL_MASS_FACTOR`) stop or refuse the runs beyond the boundaries \
          found before they existed; their docs quote the unguarded numbers.\n",
         cmdline.join(" "),
-        if cfg!(debug_assertions) { "dev" } else { "release" }
+        if cfg!(debug_assertions) {
+            "dev"
+        } else {
+            "release"
+        }
     )?;
 
     // 1. Δt
@@ -1091,7 +1095,11 @@ fn section_cell(md: &mut String, cell: &[CellPoint], imax: &[f64], out: &Path) -
                 .filter(|p| p.stop == stop)
                 .map(|p| format!("{:e}", p.mass_factor))
                 .collect();
-            if v.is_empty() { "none".into() } else { v.join(", ") }
+            if v.is_empty() {
+                "none".into()
+            } else {
+                v.join(", ")
+            }
         };
         writeln!(
             md,

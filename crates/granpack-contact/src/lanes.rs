@@ -157,22 +157,42 @@ impl Real for F64x4 {
     #[inline(always)]
     fn max(self, o: Self) -> Self {
         let (a, b) = (self.0, o.0);
-        F64x4([a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2]), a[3].max(b[3])])
+        F64x4([
+            a[0].max(b[0]),
+            a[1].max(b[1]),
+            a[2].max(b[2]),
+            a[3].max(b[3]),
+        ])
     }
     #[inline(always)]
     fn lt(self, o: Self) -> Mask4 {
         let (a, b) = (self.0, o.0);
-        [mask(a[0] < b[0]), mask(a[1] < b[1]), mask(a[2] < b[2]), mask(a[3] < b[3])]
+        [
+            mask(a[0] < b[0]),
+            mask(a[1] < b[1]),
+            mask(a[2] < b[2]),
+            mask(a[3] < b[3]),
+        ]
     }
     #[inline(always)]
     fn gt(self, o: Self) -> Mask4 {
         let (a, b) = (self.0, o.0);
-        [mask(a[0] > b[0]), mask(a[1] > b[1]), mask(a[2] > b[2]), mask(a[3] > b[3])]
+        [
+            mask(a[0] > b[0]),
+            mask(a[1] > b[1]),
+            mask(a[2] > b[2]),
+            mask(a[3] > b[3]),
+        ]
     }
     #[inline(always)]
     fn le(self, o: Self) -> Mask4 {
         let (a, b) = (self.0, o.0);
-        [mask(a[0] <= b[0]), mask(a[1] <= b[1]), mask(a[2] <= b[2]), mask(a[3] <= b[3])]
+        [
+            mask(a[0] <= b[0]),
+            mask(a[1] <= b[1]),
+            mask(a[2] <= b[2]),
+            mask(a[3] <= b[3]),
+        ]
     }
     #[inline(always)]
     fn and(a: Mask4, b: Mask4) -> Mask4 {
@@ -357,10 +377,8 @@ pub fn law<T: Real>(params: &ContactParams, dt: f64, x: &LawInput<T>) -> LawOutp
     let f_n = if params.damping_ratio > 0.0 {
         // 2ζ √(m* K_N) ḣ with √(m* K_N) = damping_coefficient · h^{1/4}
         let h_dot = -x.relative_velocity.dot(n);
-        let f_visc = T::splat(2.0 * params.damping_ratio)
-            * x.damping_coefficient
-            * sqrt_h.sqrt()
-            * h_dot;
+        let f_visc =
+            T::splat(2.0 * params.damping_ratio) * x.damping_coefficient * sqrt_h.sqrt() * h_dot;
         (f_el + f_visc).max(zero)
     } else {
         f_el

@@ -336,7 +336,13 @@ pub struct PairConstants {
 impl PairConstants {
     /// Constants for grains of radii `R_i`, `R_j` (m) and masses `m_i`, `m_j` (kg).
     #[inline]
-    pub fn new(params: &ContactParams, radius_i: f64, radius_j: f64, mass_i: f64, mass_j: f64) -> Self {
+    pub fn new(
+        params: &ContactParams,
+        radius_i: f64,
+        radius_j: f64,
+        mass_i: f64,
+        mass_j: f64,
+    ) -> Self {
         Self::from_effective(
             params,
             effective_radius(radius_i, radius_j),
@@ -346,7 +352,11 @@ impl PairConstants {
 
     /// Constants from the effective radius `R*` (m) and effective mass `m*` (kg).
     #[inline]
-    pub fn from_effective(params: &ContactParams, effective_radius: f64, effective_mass: f64) -> Self {
+    pub fn from_effective(
+        params: &ContactParams,
+        effective_radius: f64,
+        effective_mass: f64,
+    ) -> Self {
         let stiffness_coefficient = 2.0 * params.effective_modulus * effective_radius.sqrt();
         Self {
             stiffness_coefficient,

@@ -934,7 +934,11 @@ fn four_lanes_equal_four_scalar_evaluations_bit_for_bit() {
                 checked[3] += 1;
             }
             let f = |x: f64| x.to_bits();
-            assert_eq!(bits(get(&o.force, l)), bits(out.force), "case {case} lane {l}");
+            assert_eq!(
+                bits(get(&o.force, l)),
+                bits(out.force),
+                "case {case} lane {l}"
+            );
             assert_eq!(bits(get(&o.torque_i, l)), bits(out.torque_i), "case {case}");
             assert_eq!(bits(get(&o.torque_j, l)), bits(out.torque_j), "case {case}");
             assert_eq!(bits(get(&o.normal, l)), bits(out.normal), "case {case}");

@@ -67,7 +67,8 @@ mod sim;
 pub use equilibrium::{Criterion, EquilibriumTolerances, Residuals, StopReason};
 pub use granpack_contact::{ContactHistory, ContactParams, TangentialUpdate};
 pub use sim::{
-    ContactView, DT_INTERVAL, MAX_OVERLAP, Simulation, SimulationState, StressTarget, TIME_STEP_LIMIT,
+    ContactView, DT_INTERVAL, MAX_OVERLAP, Simulation, SimulationState, StressTarget,
+    TIME_STEP_LIMIT,
 };
 
 use granpack_core::{Material, ParamError, check_positive, check_range};
@@ -143,7 +144,12 @@ impl MdParams {
         self.material.validate()?;
         check_range("time_step_factor", self.time_step_factor, 1e-6, 2.0)?;
         check_range("stiff_force_factor", self.stiff_force_factor, 1.0, 1e6)?;
-        check_range("cell_mass_factor", self.cell_mass_factor, MIN_CELL_MASS_FACTOR, 1e4)?;
+        check_range(
+            "cell_mass_factor",
+            self.cell_mass_factor,
+            MIN_CELL_MASS_FACTOR,
+            1e4,
+        )?;
         check_range("cell_damping", self.cell_damping, 0.0, 1e6)?;
         check_range("max_inertia", self.max_inertia, 1e-9, 10.0)?;
         check_range("skin_fraction", self.skin_fraction, 1e-4, 1.0)?;

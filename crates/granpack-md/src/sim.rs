@@ -4,8 +4,8 @@ use crate::equilibrium::{Residuals, StopReason};
 use crate::{MdError, MdParams};
 use glam::{DMat3, DVec3, IVec3};
 use granpack_contact::{
-    ContactHistory, ContactParams, F64x4, LANES, LawInput, PairConstants, V3, hertz_stiffness, lane,
-    law,
+    ContactHistory, ContactParams, F64x4, LANES, LawInput, PairConstants, V3, hertz_stiffness,
+    lane, law,
 };
 #[cfg(test)]
 use granpack_contact::{PairState, evaluate_with};
@@ -183,7 +183,9 @@ impl ForceInputs<'_> {
         out: &mut PairOut,
     ) -> Option<Contribution> {
         let (i, j) = (pair[0] as usize, pair[1] as usize);
-        let branch = self.cell.branch_wrapped(self.positions[j] - self.positions[i]);
+        let branch = self
+            .cell
+            .branch_wrapped(self.positions[j] - self.positions[i]);
         let (ri, rj) = (self.radii[i], self.radii[j]);
         let reach = ri + rj;
         if branch.length_squared() >= reach * reach {
@@ -350,12 +352,16 @@ fn process_block<S: Sink>(
         lane_pair[l] = k;
         count += 1;
         if count == LANES {
-            flush(inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part);
+            flush(
+                inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part,
+            );
             count = 0;
         }
     }
     if count > 0 {
-        flush(inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part);
+        flush(
+            inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part,
+        );
     }
     part
 }
@@ -463,7 +469,6 @@ fn run_block<S: Sink>(
     let _ = simd;
     process_block(inputs, pairs, constants, histories, outputs, sink)
 }
-
 
 /// Everything needed to continue a run bit-exactly (what a checkpoint stores).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -749,7 +754,13 @@ impl Simulation {
     pub fn max_overlap(&self) -> f64 {
         let r = &self.s.grains.radii;
         let mut worst: f64 = 0.0;
-        for ((p, o), hist) in self.s.pairs.iter().zip(&self.s.outputs).zip(&self.s.histories) {
+        for ((p, o), hist) in self
+            .s
+            .pairs
+            .iter()
+            .zip(&self.s.outputs)
+            .zip(&self.s.histories)
+        {
             if o.active {
                 worst = worst.max(hist.deflection / (r[p[0] as usize] + r[p[1] as usize]));
             }
@@ -934,9 +945,6 @@ impl Simulation {
                 *v += *f * (h * *im);
                 *r = new_cell.wrap((*r + *v * dt) * scale);
             };
-            let spin_kick = |((w, t), ii): ((&mut DVec3, &DVec3), &f64)| {
-                *w += *t * (h * *ii);
-            };
             if parallel {
                 g.positions
                     .par_iter_mut()
@@ -945,14 +953,6 @@ impl Simulation {
                     .zip(self.inv_mass.par_iter())
                     .with_min_len(1024)
                     .for_each(kick_drift);
-                if rot {
-                    g.spins
-                        .par_iter_mut()
-                        .zip(self.s.torques.par_iter())
-                        .zip(self.inv_inertia.par_iter())
-                        .with_min_len(1024)
-                        .for_each(spin_kick);
-                }
             } else {
                 g.positions
                     .iter_mut()
@@ -960,13 +960,15 @@ impl Simulation {
                     .zip(self.s.forces.iter())
                     .zip(self.inv_mass.iter())
                     .for_each(kick_drift);
-                if rot {
-                    g.spins
-                        .iter_mut()
-                        .zip(self.s.torques.iter())
-                        .zip(self.inv_inertia.iter())
-                        .for_each(spin_kick);
-                }
+            }
+            if rot {
+                half_kick(
+                    &mut g.spins,
+                    &self.s.torques,
+                    &self.inv_inertia,
+                    h,
+                    parallel,
+                );
             }
         }
         self.s.cell = new_cell;
@@ -978,40 +980,22 @@ impl Simulation {
             self.rebuild_neighbors();
         }
         self.compute_forces(dt);
-        {
-            let g = &mut self.s.grains;
-            let kick = |((v, f), im): ((&mut DVec3, &DVec3), &f64)| {
-                *v += *f * (h * *im);
-            };
-            if parallel {
-                g.velocities
-                    .par_iter_mut()
-                    .zip(self.s.forces.par_iter())
-                    .zip(self.inv_mass.par_iter())
-                    .with_min_len(1024)
-                    .for_each(kick);
-                if rot {
-                    g.spins
-                        .par_iter_mut()
-                        .zip(self.s.torques.par_iter())
-                        .zip(self.inv_inertia.par_iter())
-                        .with_min_len(1024)
-                        .for_each(kick);
-                }
-            } else {
-                g.velocities
-                    .iter_mut()
-                    .zip(self.s.forces.iter())
-                    .zip(self.inv_mass.iter())
-                    .for_each(kick);
-                if rot {
-                    g.spins
-                        .iter_mut()
-                        .zip(self.s.torques.iter())
-                        .zip(self.inv_inertia.iter())
-                        .for_each(kick);
-                }
-            }
+        let g = &mut self.s.grains;
+        half_kick(
+            &mut g.velocities,
+            &self.s.forces,
+            &self.inv_mass,
+            h,
+            parallel,
+        );
+        if rot {
+            half_kick(
+                &mut g.spins,
+                &self.s.torques,
+                &self.inv_inertia,
+                h,
+                parallel,
+            );
         }
         self.s.strain_accel = self.cell_acceleration();
         self.kick_cell(h);
@@ -1317,9 +1301,12 @@ impl Simulation {
                 *slot += 1;
             }
         }
-        self.pair_forces.resize(self.s.pairs.len(), PairForce::default());
-        self.block_sums
-            .resize(self.s.pairs.len().div_ceil(STRESS_BLOCK), BlockSum::default());
+        self.pair_forces
+            .resize(self.s.pairs.len(), PairForce::default());
+        self.block_sums.resize(
+            self.s.pairs.len().div_ceil(STRESS_BLOCK),
+            BlockSum::default(),
+        );
     }
 
     /// Evaluate all contact forces; `dt` is the tangential increment interval (0 at start).
@@ -1424,6 +1411,28 @@ impl Simulation {
     }
 }
 
+/// `value += rate · (h · inverse)` per grain: a velocity (spin) half kick from the force (torque)
+/// and the inverse mass (moment of inertia), over rayon when `parallel`.
+fn half_kick(values: &mut [DVec3], rates: &[DVec3], inverse: &[f64], h: f64, parallel: bool) {
+    let kick = |((v, f), inv): ((&mut DVec3, &DVec3), &f64)| {
+        *v += *f * (h * *inv);
+    };
+    if parallel {
+        values
+            .par_iter_mut()
+            .zip(rates.par_iter())
+            .zip(inverse.par_iter())
+            .with_min_len(1024)
+            .for_each(kick);
+    } else {
+        values
+            .iter_mut()
+            .zip(rates.iter())
+            .zip(inverse.iter())
+            .for_each(kick);
+    }
+}
+
 #[inline]
 fn outer(a: DVec3, b: DVec3) -> DMat3 {
     DMat3::from_cols(a * b.x, a * b.y, a * b.z)
@@ -1470,8 +1479,12 @@ mod tests {
             {
                 let _ = b;
                 let mut part = BlockSum::default();
-                for (k, (((p, kk), hist), out)) in
-                    pc.iter().zip(kc).zip(hc.iter_mut()).zip(oc.iter_mut()).enumerate()
+                for (k, (((p, kk), hist), out)) in pc
+                    .iter()
+                    .zip(kc)
+                    .zip(hc.iter_mut())
+                    .zip(oc.iter_mut())
+                    .enumerate()
                 {
                     if let Some(c) = inputs.pair(*p, kk, hist, out) {
                         sink.put(k, *p, &c);
@@ -1511,8 +1524,15 @@ mod tests {
         reference.reference_forces(dt);
         let sliding = reference.s.outputs.iter().filter(|o| o.sliding).count();
         let active = reference.contact_count();
-        assert!(sliding > 10 && active > 500, "sliding {sliding}, active {active}");
-        for (simd, threshold) in [(true, usize::MAX), (false, usize::MAX), (simd_available(), 0)] {
+        assert!(
+            sliding > 10 && active > 500,
+            "sliding {sliding}, active {active}"
+        );
+        for (simd, threshold) in [
+            (true, usize::MAX),
+            (false, usize::MAX),
+            (simd_available(), 0),
+        ] {
             let mut other = sim.clone();
             other.simd = simd;
             other.s.params.parallel_threshold = threshold;
