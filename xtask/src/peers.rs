@@ -10,7 +10,9 @@
 //! 2. **trajectory**: `--steps` steps from the same start in both codes, damping off, the same
 //!    fixed Δt (granpack's own Δt rule on the imported state), μ = 0.3,
 //!    `mindlin_rescale/force`; the largest position difference relative to the mean diameter
-//!    and to the largest displacement of the run, tolerance [`POS_TOL`] of the latter;
+//!    and to the largest displacement of the run, tolerance [`POS_TOL_KAPPA`]/κ of the latter
+//!    (κ = (Ẽ/P)^(2/3) the stiffness number: the lever-arm difference below is O(h/R) ~ 1/κ,
+//!    so an agreement within 10/κ is the agreement of equal physics);
 //! 3. **speed**: the same `--steps` steps, `--repeats` times each from the same start,
 //!    interleaved (granpack 1 thread, granpack `--threads` threads, LAMMPS), so that the load
 //!    of a shared machine hits all three alike. granpack is timed in this process exactly as
@@ -80,6 +82,10 @@ struct Args {
     /// Steps of the LAMMPS run that rebuilds its neighbour list every step.
     #[arg(long, default_value_t = 50)]
     rebuild_steps: u64,
+    /// States of more grains are built as k×k×k periodic copies of a state of N/k³ grains when
+    /// N/k³ equals this (`JammedParams::tiles`; 0: always build directly).
+    #[arg(long, default_value_t = 4000)]
+    tile_base: usize,
     /// Directory of the cached jammed states.
     #[arg(long, default_value = "target/bench-states")]
     states: PathBuf,
@@ -96,8 +102,10 @@ struct Args {
 
 /// Largest per-grain force difference at the start, relative to the mean normal force.
 const FORCE_TOL: f64 = 1e-9;
-/// Largest position difference after the run, relative to the largest displacement of the run.
-const POS_TOL: f64 = 1e-3;
+/// Largest position difference after the run, relative to the largest displacement of the run,
+/// times the stiffness number κ = (Ẽ/P)^(2/3) (tolerance 10/κ: 2.6e-4 at 10 kPa, 5.6e-3 at
+/// 1 MPa for glass).
+const POS_TOL_KAPPA: f64 = 10.0;
 
 /// A state to compare and where it came from.
 struct Source {
@@ -113,6 +121,7 @@ struct LammpsLog {
     loop_s: f64,
     pair_s: f64,
     neigh_s: f64,
+    modify_s: f64,
     builds: u64,
 }
 
@@ -126,6 +135,7 @@ struct Row {
     force_err: f64,
     pos_err_diam: f64,
     pos_err_disp: f64,
+    pos_tol: f64,
     max_disp_diam: f64,
     threads_identical: bool,
     g1: Vec<f64>,
@@ -137,6 +147,7 @@ struct Row {
     g_build_ms: f64,
     gt_build_ms: f64,
     l_build_ms: f64,
+    l_history_ms: f64,
 }
 
 fn find_lmp() -> Option<PathBuf> {
@@ -211,6 +222,7 @@ fn parse_log(log: &str) -> Option<LammpsLog> {
         loop_s,
         pair_s: section("Pair")?,
         neigh_s: section("Neigh")?,
+        modify_s: section("Modify")?,
         builds,
     })
 }
@@ -400,6 +412,8 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
         force_err,
         pos_err_diam: pos_err / a,
         pos_err_disp: pos_err / disp,
+        pos_tol: POS_TOL_KAPPA
+            / granpack_core::stiffness_number(m.plane_modulus(), sim0.target().pressure_scale),
         max_disp_diam: disp / a,
         threads_identical,
         g1,
@@ -411,6 +425,12 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
         g_build_ms,
         gt_build_ms,
         l_build_ms: 1e3 * lr.neigh_s / lr.builds.max(1) as f64,
+        // `fix neigh/history` moves the tangential histories at each rebuild under `Modify`
+        // (with the nve/sphere integration, which costs the same in both runs).
+        l_history_ms: 1e3
+            * (lr.modify_s / args.rebuild_steps as f64 - fastest.modify_s / steps as f64)
+            * args.rebuild_steps as f64
+            / lr.builds.max(1) as f64,
     })
 }
 
@@ -436,7 +456,13 @@ fn load_states(args: &Args) -> Result<Vec<Source>> {
     }
     for &n in &args.grains {
         for &p in &args.pressures {
-            let params = JammedParams::new(n, p, args.seed);
+            let tiles = (2..=8)
+                .find(|k| args.tile_base > 0 && k * k * k * args.tile_base == n)
+                .unwrap_or(1);
+            let params = JammedParams {
+                tiles,
+                ..JammedParams::new(n, p, args.seed)
+            };
             eprintln!(
                 "bench-peers: jammed state N={n} P={p:e} Pa ({})",
                 params.cache_key()
@@ -483,7 +509,18 @@ fn load_states(args: &Args) -> Result<Vec<Source>> {
                 CacheOutcome::BuiltNotStored => "built now (cache write failed)".to_string(),
             };
             eprintln!(
-                "bench-peers: N={n} P={p:e}: {outcome}; built in {:.1} s wall, {:.1} s CPU (gas {:.1} s, frictionless {} steps {:.1} s, with friction {} steps {:.1} s): Φ={:.4} z={:.3} z*={:.3} f0={:.3} F={:.1e} S={:.1e} K={:.1e}",
+                "bench-peers: N={n} P={p:e}: {outcome}{}; built in {:.1} s wall, {:.1} s CPU (gas {:.1} s, frictionless {} steps {:.1} s, with friction {} steps {:.1} s): Φ={:.4} z={:.3} z*={:.3} f0={:.3} F={:.1e} S={:.1e} K={:.1e}",
+                if report.tiles > 1 {
+                    format!(
+                        " ({0}x{0}x{0} copies of N={1}, re-equilibrated in {2} steps, {3:.1} s)",
+                        report.tiles,
+                        n / report.tiles.pow(3),
+                        report.tile_steps,
+                        report.tile_seconds
+                    )
+                } else {
+                    String::new()
+                },
                 report.total_seconds,
                 report.cpu_seconds,
                 report.gas_seconds,
@@ -546,16 +583,21 @@ fn lammps_version(lmp: &Path) -> String {
 }
 
 fn build_table(md: &mut String, states: &[Source]) {
-    md.push_str("| state | source | build wall (s) | build CPU (s) | ED gas (s) | gas Φ | frictionless steps (s) | friction steps (s) | Φ | z | z* (μ=0 rule) | f0 | residual F | S | K |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| state | source | tiles (re-equilibration steps) | build wall (s) | build CPU (s) | ED gas (s) | gas Φ | frictionless steps (s) | friction steps (s) | Φ | z | z* (μ=0 rule) | f0 | residual F | S | K |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for s in states {
         match &s.report {
             Some(r) => {
                 let _ = writeln!(
                     md,
-                    "| {} | {} | {:.1} | {:.1} | {:.1} | {:.3} | {} ({:.1}) | {} ({:.1}) | {:.4} | {:.3} | {:.3} | {:.3} | {:.1e} | {:.1e} | {:.1e} |",
+                    "| {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.3} | {} ({:.1}) | {} ({:.1}) | {:.4} | {:.3} | {:.3} | {:.3} | {:.1e} | {:.1e} | {:.1e} |",
                     s.label,
                     s.outcome,
+                    if r.tiles > 1 {
+                        format!("{0}×{0}×{0} ({1})", r.tiles, r.tile_steps)
+                    } else {
+                        "1".to_string()
+                    },
                     r.total_seconds,
                     r.cpu_seconds,
                     r.gas_seconds,
@@ -576,7 +618,7 @@ fn build_table(md: &mut String, states: &[Source]) {
             None => {
                 let _ = writeln!(
                     md,
-                    "| {} | {} | — | — | — | — | — | — | {:.4} | {:.3} | — | — | — | — | — |",
+                    "| {} | {} | — | — | — | — | — | — | — | {:.4} | {:.3} | — | — | — | — | — |",
                     s.label,
                     s.outcome,
                     s.sim.packing_fraction(),
@@ -668,14 +710,14 @@ pub fn main(args: &[String]) -> Result<()> {
     );
     md.push_str("## States (`granpack_protocol::jammed`)\n\n");
     build_table(&mut md, &states);
-    md.push_str("\nBuild times (wall, and CPU of the single build thread) are those measured when the state was built, also when it now comes from the cache. Residuals in reduced units (force / a²P, stress / P, kinetic / (P a³) per grain), frictional rattler rule.\n\n");
+    md.push_str("\nBuild times (wall, and CPU of the single build thread) are those measured when the state was built, also when it now comes from the cache; for tiled states they include the build of the copied state. Gas, frictionless and z* columns of a tiled state are those of the copied state. Residuals in reduced units (force / a²P, stress / P, kinetic / (P a³) per grain), frictional rattler rule.\n\n");
     md.push_str("## Agreement (same exported start, damping off)\n\n");
-    md.push_str("| state | N | contacts | Δt (s) | steps | max force diff / ⟨F_N⟩ | max position diff / a | / max displacement | max displacement / a |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| state | N | contacts | Δt (s) | steps | max force diff / ⟨F_N⟩ | max position diff / a | / max displacement | tolerance (10/κ) | max displacement / a |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     for r in &rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.3e} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
+            "| {} | {} | {} | {:.3e} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
             r.label,
             r.grains,
             r.contacts,
@@ -684,13 +726,14 @@ pub fn main(args: &[String]) -> Result<()> {
             r.force_err,
             r.pos_err_diam,
             r.pos_err_disp,
+            r.pos_tol,
             r.max_disp_diam
         );
     }
     let _ = writeln!(
         md,
-        "\nTolerances: force difference ≤ {FORCE_TOL:e} of ⟨F_N⟩; position difference ≤ {POS_TOL:e} of the largest displacement \
-         (the lever-arm difference in the tangential velocity, O(h/R), is part of it).\n"
+        "\nTolerances: force difference ≤ {FORCE_TOL:e} of ⟨F_N⟩; position difference ≤ {POS_TOL_KAPPA}/κ of the largest displacement \
+         (κ = (Ẽ/P)^(2/3); the lever-arm difference in the tangential velocity, O(h/R) ~ 1/κ, is part of it).\n"
     );
     let _ = writeln!(
         md,
@@ -724,25 +767,30 @@ pub fn main(args: &[String]) -> Result<()> {
     md.push_str("\n## Neighbour rebuild (ms per build)\n\n");
     let _ = writeln!(
         md,
-        "| state | granpack 1 thread | granpack {t} threads | LAMMPS 1 thread | LAMMPS / granpack | rebuilds in the timed run: granpack | LAMMPS |"
+        "| state | granpack 1 thread | granpack {t} threads | LAMMPS 1 thread (`Neigh`) | LAMMPS / granpack | LAMMPS history transfer (`Modify` excess) | rebuilds in the timed run: granpack | LAMMPS |"
     );
-    md.push_str("|---|---|---|---|---|---|---|\n");
+    md.push_str("|---|---|---|---|---|---|---|---|\n");
     for r in &rows {
         let _ = writeln!(
             md,
-            "| {} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {} |",
+            "| {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {} | {} |",
             r.label,
             r.g_build_ms,
             r.gt_build_ms,
             r.l_build_ms,
             r.l_build_ms / r.g_build_ms,
+            r.l_history_ms,
             r.g_rebuilds,
             r.l_rebuilds
         );
     }
     let _ = writeln!(
         md,
-        "\ngranpack: median of `Simulation::from_state` (a `NeighborList::build` plus O(N) validation). LAMMPS: `Neigh` time / `Neighbor list builds` of a {}-step run with `neigh_modify every 1 check no`.",
+        "\ngranpack: median of `Simulation::from_state` on the imported state: a `NeighborList::build` from cold buffers, plus validation \
+         and the per-pair data the step needs; an upper bound of the build alone (xtask does not depend on granpack-neighbors; \
+         `cargo bench --bench md_step` times `NeighborList::build` itself, `neighbor_build/…`). LAMMPS: `Neigh` time / `Neighbor list builds` \
+         of a {}-step run with `neigh_modify every 1 check no`; the tangential histories are carried over by `fix neigh/history` outside `Neigh`, \
+         estimated as the excess `Modify` time per build over the timed run (which has the same `fix nve/sphere` cost).",
         args.rebuild_steps
     );
     if let Some(dir) = args.out.parent() {
@@ -758,11 +806,12 @@ pub fn main(args: &[String]) -> Result<()> {
                 r.force_err
             );
         }
-        if r.pos_err_disp.is_nan() || r.pos_err_disp > POS_TOL {
+        if r.pos_err_disp.is_nan() || r.pos_err_disp > r.pos_tol {
             bail!(
-                "{}: positions differ by {:.1e} of the largest displacement (tolerance {POS_TOL:e})",
+                "{}: positions differ by {:.1e} of the largest displacement (tolerance {:.1e})",
                 r.label,
-                r.pos_err_disp
+                r.pos_err_disp,
+                r.pos_tol
             );
         }
         if !r.threads_identical {
@@ -773,4 +822,49 @@ pub fn main(args: &[String]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The end of a real LAMMPS 29 Sep 2021 log (`log.timed1` of N4000-P1e4).
+    const LOG: &str = "\
+Loop time of 0.395384 on 1 procs for 300 steps with 4000 atoms
+
+99.9% CPU use with 1 MPI tasks x 1 OpenMP threads
+
+MPI task timing breakdown:
+Section |  min time  |  avg time  |  max time  |%varavg| %total
+---------------------------------------------------------------
+Pair    | 0.35488    | 0.35488    | 0.35488    |   0.0 | 89.76
+Neigh   | 0          | 0          | 0          |   0.0 |  0.00
+Comm    | 0.017263   | 0.017263   | 0.017263   |   0.0 |  4.37
+Output  | 6.0496e-05 | 6.0496e-05 | 6.0496e-05 |   0.0 |  0.02
+Modify  | 0.017423   | 0.017423   | 0.017423   |   0.0 |  4.41
+Other   |            | 0.005756   |            |       |  1.46
+
+Total # of neighbors = 16133
+Ave neighs/atom = 4.0332500
+Neighbor list builds = 7
+Dangerous builds = 0
+";
+
+    #[test]
+    fn lammps_log_timings_are_read() {
+        let l = parse_log(LOG).unwrap();
+        assert_eq!(l.loop_s, 0.395384);
+        assert_eq!(l.pair_s, 0.35488);
+        assert_eq!(l.neigh_s, 0.0);
+        assert_eq!(l.modify_s, 0.017423);
+        assert_eq!(l.builds, 7);
+        assert!(parse_log("Loop time of 1 on 1 procs").is_none());
+    }
+
+    #[test]
+    fn median_and_min() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert_eq!(min(&[4.0, 1.0, 2.0]), 1.0);
+    }
 }

@@ -26,7 +26,10 @@
 //!    frictionless packing relaxes. Also measured and not kept: zeroing all velocities when
 //!    Σ F·v < 0 ([`JammedParams::quench`], no gain), cell damping and cell mass 1 (no gain),
 //!    c_Δt = 0.3 (same steps), assembling at 1 MPa then unloading to 10 kPa
-//!    ([`JammedParams::assembly_pressure`]: 81 600 steps against 74 450 directly).
+//!    ([`JammedParams::assembly_pressure`]: 81 600 steps against 74 450 directly), growing the
+//!    hard-sphere gas on to a reduced pressure Z = 10⁴ or 10⁶ ([`JammedParams::gas_pressure`]:
+//!    95 050 and 54 450 steps; single samples, inconclusive). The relaxation of a
+//!    near-isostatic network by damped MD is slow whatever the start.
 //!    A stage ends only when the tolerances hold **and** at most
 //!    [`JammedParams::max_rattler_fraction`] (10 %) of the grains are rattlers: the residuals
 //!    exclude rattlers, and a packing that reached P dynamically with z < 6 has *every* grain
@@ -36,6 +39,14 @@
 //!    ([`JammedParams::tolerances`]: force, torque and stress 10⁻³, kinetic 10⁻⁸) with the
 //!    frictional rattler rule (2 contacts); the state is re-equilibrated with friction if they
 //!    do not hold yet (a few thousand steps: friction relaxes fast).
+//!
+//! 4. **Tiles** (optional, [`JammedParams::tiles`] = k): a state of N/k³ grains is built (or
+//!    taken from the cache) and its periodic cell copied k³ times; the copy starts with fresh
+//!    contacts (the base's normal forces, zero tangential forces) and is re-equilibrated with
+//!    friction (250 steps for 2×2×2 copies of N = 4000 at 1 MPa). Building N = 32 000 directly
+//!    costs ≳ 8 times the steps' price of N = 4000 for at least as many steps (measured: still
+//!    F ≈ 0.6 after 31 800 frictionless steps, 546 s wall, at 10 kPa), so large benchmark
+//!    states are tiled; their periodicity is a half (k = 2) of the cell.
 //!
 //! The returned simulation carries [`MdParams::default`] (ζ = 0.98, c_Δt = 0.1) with μ = 0.3
 //! and the final tolerances, the isotropic target P, and zero velocities. It is an
@@ -88,6 +99,12 @@ pub struct JammedParams {
     pub assembly_pressure: f64,
     /// Packing fraction of the hard-sphere gas the MD compression starts from.
     pub gas_packing_fraction: f64,
+    /// Reduced pressure Z = PV/(NkT) at which the event-driven growth stops (it continues past
+    /// `gas_packing_fraction` until then; 0 = stop at `gas_packing_fraction`). The larger Z,
+    /// the closer the hard-sphere packing is to jammed (gaps ∝ 1/Z).
+    pub gas_pressure: f64,
+    /// Event budget of that continued growth (collisions per grain).
+    pub gas_max_collisions_per_grain: f64,
     /// Lubachevsky–Stillinger growth rate (see [`granpack_ed::GrowParams::growth_rate`]).
     pub growth_rate: f64,
     /// Friction coefficient μ switched on after the frictionless compression.
@@ -116,6 +133,10 @@ pub struct JammedParams {
     pub quench: bool,
     /// Step budget of each MD stage.
     pub max_steps: u64,
+    /// Copies per axis: `tiles > 1` builds a state of `grains / tiles³` grains (which must
+    /// divide) and tiles its periodic cell `tiles³` times, then re-equilibrates the copy with
+    /// friction. Cheap large states, at the price of a periodicity of a fraction of the cell.
+    pub tiles: usize,
     /// Minimum number of neighbour pairs for the parallel force loop during the build
     /// ([`MdParams::parallel_threshold`]); default `usize::MAX`, i.e. serial (one core; the
     /// build times quoted are single-threaded). Not part of the cache key: results are
@@ -133,6 +154,8 @@ impl JammedParams {
             diameter: 1e-3,
             assembly_pressure: 0.0,
             gas_packing_fraction: 0.64,
+            gas_pressure: 0.0,
+            gas_max_collisions_per_grain: 20_000.0,
             growth_rate: 0.01,
             friction: 0.3,
             max_inertia: 1e-3,
@@ -155,7 +178,17 @@ impl JammedParams {
             max_rattler_fraction: 0.1,
             quench: false,
             max_steps: 5_000_000,
+            tiles: 1,
             parallel_threshold: usize::MAX,
+        }
+    }
+
+    /// The parameters of the state that is tiled (`grains / tiles³` grains, one tile).
+    pub fn base(&self) -> Self {
+        Self {
+            grains: self.grains / self.tiles.max(1).pow(3),
+            tiles: 1,
+            ..*self
         }
     }
 
@@ -177,6 +210,15 @@ impl JammedParams {
         check_range("friction", self.friction, 0.0, 10.0)?;
         if self.max_steps == 0 {
             return Err(granpack_core::ParamError::new("max_steps", 0, ">= 1").into());
+        }
+        let k3 = self.tiles.saturating_pow(3);
+        if self.tiles == 0 || !self.grains.is_multiple_of(k3) || self.grains / k3 < 2 {
+            return Err(granpack_core::ParamError::new(
+                "tiles",
+                self.tiles,
+                format!(">= 1, with tiles³ dividing grains = {}", self.grains),
+            )
+            .into());
         }
         self.compress_params(MdParams::default()).validate()?;
         Ok(())
@@ -225,6 +267,9 @@ pub struct JammedReport {
     pub key: String,
     /// Packing fraction the hard-sphere gas reached.
     pub gas_packing_fraction: f64,
+    /// Its reduced pressure Z = PV/(NkT) (over the thermalization, or the last growth window
+    /// with [`JammedParams::gas_pressure`]); 0 if not measured.
+    pub gas_reduced_pressure: f64,
     /// Collisions per grain of the growth (and thermalization).
     pub gas_collisions_per_grain: f64,
     /// Wall seconds of the event-driven growth.
@@ -259,6 +304,13 @@ pub struct JammedReport {
     pub residuals_frictionless: Residuals,
     /// Residuals of the final state with friction (frictional rule).
     pub residuals: Residuals,
+    /// Copies per axis of the built state (1: built directly; k: the state is k³ periodic
+    /// copies of a built state of N/k³ grains, whose build figures the fields above give).
+    pub tiles: usize,
+    /// MD steps of the re-equilibration of the tiled state (0 untiled).
+    pub tile_steps: u64,
+    /// Wall seconds of that re-equilibration (included in `total_seconds`).
+    pub tile_seconds: f64,
 }
 
 impl JammedReport {
@@ -272,6 +324,10 @@ impl JammedReport {
         put(
             "gas_packing_fraction",
             format!("{:e}", self.gas_packing_fraction),
+        );
+        put(
+            "gas_reduced_pressure",
+            format!("{:e}", self.gas_reduced_pressure),
         );
         put(
             "gas_collisions_per_grain",
@@ -293,6 +349,9 @@ impl JammedReport {
             format!("{:e}", self.backbone_coordination),
         );
         put("rattler_fraction", format!("{:e}", self.rattler_fraction));
+        put("tiles", self.tiles.to_string());
+        put("tile_steps", self.tile_steps.to_string());
+        put("tile_seconds", format!("{:e}", self.tile_seconds));
         for (name, r) in [
             ("residuals_frictionless", &self.residuals_frictionless),
             ("residuals", &self.residuals),
@@ -329,6 +388,7 @@ impl JammedReport {
         Some(Self {
             key: get("key")?.clone(),
             gas_packing_fraction: f("gas_packing_fraction")?,
+            gas_reduced_pressure: f("gas_reduced_pressure")?,
             gas_collisions_per_grain: f("gas_collisions_per_grain")?,
             gas_seconds: f("gas_seconds")?,
             compress_steps: u("compress_steps")?,
@@ -345,6 +405,9 @@ impl JammedReport {
             rattler_fraction: f("rattler_fraction")?,
             residuals_frictionless: r("residuals_frictionless")?,
             residuals: r("residuals")?,
+            tiles: u("tiles")? as usize,
+            tile_steps: u("tile_steps")?,
+            tile_seconds: f("tile_seconds")?,
         })
     }
 }
@@ -373,6 +436,17 @@ pub fn jammed_state_with(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Jammed, ProtocolError> {
     params.validate()?;
+    if params.tiles > 1 {
+        let base = jammed_state_with(&params.base(), progress)?;
+        return tile(&base.sim, &base.report, base.rng, params, progress);
+    }
+    build_untiled(params, progress)
+}
+
+fn build_untiled(
+    params: &JammedParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Jammed, ProtocolError> {
     let start = Instant::now();
     let cpu0 = thread_cpu_seconds();
     let base = MdParams::default();
@@ -397,12 +471,25 @@ pub fn jammed_state_with(
             Err(e) => return Err(ProtocolError::Gas(e.to_string())),
         }
     };
+    let (cell, positions, gas_phi, gas_z, extra) = if params.gas_pressure > 0.0 {
+        grow_to_pressure(&gas, &proto.radii, &proto.masses, params)?
+    } else {
+        (
+            gas.cell,
+            gas.positions.clone(),
+            gas.report.packing_fraction,
+            if gas.report.reduced_pressure.is_finite() {
+                gas.report.reduced_pressure
+            } else {
+                0.0
+            },
+            0.0,
+        )
+    };
     let gas_seconds = start.elapsed().as_secs_f64();
-    let gas_phi = gas.report.packing_fraction;
-    let gas_collisions = gas.report.collisions_per_grain;
+    let gas_collisions = gas.report.collisions_per_grain + extra;
 
-    let grains = Grains::at_rest(gas.positions, radii, &material);
-    let cell: Cell = gas.cell;
+    let grains = Grains::at_rest(positions, radii, &material);
     let p_assembly = params.pressure.max(params.assembly_pressure);
     let mut sim = Simulation::new(
         cell,
@@ -436,16 +523,7 @@ pub fn jammed_state_with(
 
     // Friction on, production numerics, loose tolerances kept; the frictional rattler rule now
     // counts grains held by 2–3 contacts.
-    let mut md = base;
-    md.material.friction = params.friction;
-    md.material.damping_ratio = params.damping_ratio;
-    md.tolerances = params.tolerances;
-    md.cell_mass_factor = params.cell_mass_factor;
-    md.cell_damping = params.cell_damping;
-    md.max_inertia = params.max_inertia;
-    md.time_step_factor = params.time_step_factor;
-    md.parallel_threshold = params.parallel_threshold;
-    sim.set_params(md)?;
+    sim.set_params(friction_params(params))?;
     sim.set_friction(params.friction)?;
     let (friction_steps, friction_seconds) = if sim.residuals().worst(&params.tolerances).is_some()
     {
@@ -470,6 +548,7 @@ pub fn jammed_state_with(
     let report = JammedReport {
         key: params.cache_key(),
         gas_packing_fraction: gas_phi,
+        gas_reduced_pressure: gas_z,
         gas_collisions_per_grain: gas_collisions,
         gas_seconds,
         compress_steps,
@@ -486,8 +565,164 @@ pub fn jammed_state_with(
         rattler_fraction: frictionless.rattler_fraction,
         residuals_frictionless,
         residuals,
+        tiles: 1,
+        tile_steps: 0,
+        tile_seconds: 0.0,
     };
     Ok(Jammed { sim, report, rng })
+}
+
+/// The build parameters of the MD stages with friction.
+fn friction_params(params: &JammedParams) -> MdParams {
+    let mut md = MdParams::default();
+    md.material.friction = params.friction;
+    md.material.damping_ratio = params.damping_ratio;
+    md.tolerances = params.tolerances;
+    md.cell_mass_factor = params.cell_mass_factor;
+    md.cell_damping = params.cell_damping;
+    md.max_inertia = params.max_inertia;
+    md.time_step_factor = params.time_step_factor;
+    md.parallel_threshold = params.parallel_threshold;
+    md
+}
+
+/// `params.tiles`³ periodic copies of the built state `base` (of `params.base()`), then
+/// re-equilibrated with friction (the copies start with fresh contacts: their normal forces
+/// are the base's, their tangential forces zero).
+fn tile(
+    base: &Simulation,
+    base_report: &JammedReport,
+    rng: Rng,
+    params: &JammedParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Jammed, ProtocolError> {
+    let start = Instant::now();
+    let cpu0 = thread_cpu_seconds();
+    let k = params.tiles;
+    let l = base.cell().lengths;
+    let g = base.grains();
+    let mut positions = Vec::with_capacity(params.grains);
+    let mut radii = Vec::with_capacity(params.grains);
+    for a in 0..k {
+        for b in 0..k {
+            for c in 0..k {
+                let shift = glam::DVec3::new(a as f64, b as f64, c as f64) * l;
+                positions.extend(g.positions.iter().map(|p| *p + shift));
+                radii.extend_from_slice(&g.radii);
+            }
+        }
+    }
+    let md = friction_params(params);
+    let grains = Grains::at_rest(positions, radii, &md.material);
+    let mut sim = Simulation::new(
+        Cell::new(l * k as f64),
+        grains,
+        md,
+        StressTarget::isotropic(params.pressure),
+    )?;
+    let (tile_steps, tile_seconds) = settle(
+        &mut sim,
+        &format!("jammed: {k}x{k}x{k} tiles, mu={}", params.friction),
+        params.max_steps,
+        params.max_rattler_fraction,
+        params.quench,
+        progress,
+    )?;
+    let residuals = sim.residuals();
+    let mut fin = MdParams::default();
+    fin.material.friction = params.friction;
+    fin.tolerances = params.tolerances;
+    sim.set_params(fin)?;
+    sim.freeze();
+    let n = params.grains;
+    let report = JammedReport {
+        key: params.cache_key(),
+        total_seconds: base_report.total_seconds + start.elapsed().as_secs_f64(),
+        cpu_seconds: base_report.cpu_seconds + thread_cpu_seconds() - cpu0,
+        packing_fraction: sim.packing_fraction(),
+        pressure: sim.pressure(),
+        contacts: sim.contact_count(),
+        coordination: 2.0 * sim.contact_count() as f64 / n as f64,
+        residuals,
+        tiles: k,
+        tile_steps,
+        tile_seconds,
+        ..base_report.clone()
+    };
+    Ok(Jammed { sim, report, rng })
+}
+
+/// Continue the Lubachevsky–Stillinger growth of `gas` (grains of full radii `radii`) until the
+/// reduced pressure Z = PV/(NkT), measured over windows of two collisions per grain, reaches
+/// `params.gas_pressure` (or the event budget runs out). Returns the cell and positions scaled
+/// so that the grains have exactly `radii` again, the packing fraction, the last Z and the
+/// collisions per grain spent.
+///
+/// The collider only grows radii up to their "full size", so it is given radii 2 % larger
+/// than `radii` and a starting scale of 1/1.02 (packing fraction 0.68 at full size, beyond
+/// any random packing: the growth always stops on Z first).
+fn grow_to_pressure(
+    gas: &granpack_ed::GasState,
+    radii: &[f64],
+    masses: &[f64],
+    params: &JammedParams,
+) -> Result<(Cell, Vec<glam::DVec3>, f64, f64, f64), ProtocolError> {
+    let ed = |e: granpack_ed::EdError| ProtocolError::Gas(format!("growth to pressure: {e}"));
+    let n = radii.len();
+    let over = 1.02;
+    let big: Vec<f64> = radii.iter().map(|r| r * over).collect();
+    let kt = granpack_ed::reference_kt(radii, masses);
+    let mean_d = 2.0 * big.iter().sum::<f64>() / n as f64;
+    let mean_m = masses.iter().sum::<f64>() / n as f64;
+    let rate = params.growth_rate * (kt / mean_m).sqrt() / mean_d;
+    let mut c = granpack_ed::Collider::with_growth(
+        &gas.cell,
+        &gas.positions,
+        &big,
+        masses,
+        &gas.velocities,
+        &granpack_ed::ColliderParams::default(),
+        1.0 / over,
+        rate,
+    )
+    .map_err(ed)?;
+    let target_ke = 1.5 * n as f64 * kt;
+    c.scale_velocities((target_ke / c.kinetic_energy()).sqrt());
+    let window = n as u64;
+    let budget = (params.gas_max_collisions_per_grain * n as f64 / 2.0).ceil() as u64;
+    let z = loop {
+        let t_end = c.time() + (1.0 - c.scale()) / c.growth_rate();
+        let (t0, v0, ke0) = (c.time(), c.virial(), c.kinetic_energy());
+        c.run(c.collisions() + window, t_end, u64::MAX);
+        let dt = c.time() - t0;
+        let kt_win = (ke0 + c.kinetic_energy()) / (3.0 * n as f64);
+        let z = 1.0 + (c.virial() - v0) / (3.0 * n as f64 * kt_win * dt);
+        // NaN (no time elapsed) also stops.
+        let reached = z.is_nan() || z >= params.gas_pressure;
+        if reached || c.collisions() >= budget || c.scale() >= 1.0 {
+            break z;
+        }
+        let s = c.scale();
+        c.scale_velocities((target_ke / c.kinetic_energy()).sqrt());
+        c.set_growth(s, rate);
+    };
+    let s = c.scale();
+    c.set_growth(s, 0.0);
+    let shrink = 1.0 / (over * s);
+    let cell = Cell::new(gas.cell.lengths * shrink);
+    let positions = c
+        .positions()
+        .iter()
+        .map(|p| cell.wrap(*p * shrink))
+        .collect();
+    let phi = c.packing_fraction();
+    Ok((
+        cell,
+        positions,
+        phi,
+        z,
+        2.0 * c.collisions() as f64 / n as f64,
+    ))
 }
 
 /// CPU time (user + system) of the calling thread in seconds, from `/proc/thread-self/stat`
@@ -635,7 +870,13 @@ pub fn jammed_cached(
     {
         return Ok((sim, report, CacheOutcome::Hit));
     }
-    let built = jammed_state_with(params, progress)?;
+    params.validate()?;
+    let built = if params.tiles > 1 {
+        let (base, report, _) = jammed_cached(&params.base(), dir, load, save, progress)?;
+        tile(&base, &report, Rng::new(params.seed), params, progress)?
+    } else {
+        build_untiled(params, progress)?
+    };
     let outcome = match save(&path, &built) {
         Ok(()) => CacheOutcome::Built,
         Err(_) => CacheOutcome::BuiltNotStored,
@@ -647,22 +888,29 @@ pub fn jammed_cached(
 mod tests {
     use super::*;
     use std::cell::RefCell;
+    use std::path::PathBuf;
+
+    type Store = RefCell<BTreeMap<PathBuf, CachedState>>;
+
+    fn cached(p: &JammedParams, store: &Store) -> (Simulation, JammedReport, CacheOutcome) {
+        let load = |path: &Path| store.borrow().get(path).cloned();
+        let save = |path: &Path, j: &Jammed| {
+            store.borrow_mut().insert(
+                path.to_path_buf(),
+                (j.sim.state().clone(), j.report.to_meta()),
+            );
+            Ok(())
+        };
+        jammed_cached(p, Path::new("unused"), &load, &save, &mut |_| {}).unwrap()
+    }
 
     /// One tiny build (N = 120, 1 MPa) through the cache: the state, its report, the metadata
-    /// round trip, a cache hit, and a stale entry rebuilt.
+    /// round trip, a cache hit, a stale entry rebuilt, and a 2×2×2 tiling of it.
     #[test]
     fn tiny_jammed_state_through_the_cache() {
         let p = JammedParams::new(120, 1e6, 3);
-        let store: RefCell<Option<CachedState>> = RefCell::new(None);
-        let saves = RefCell::new(0);
-        let load = |_: &Path| store.borrow().clone();
-        let save = |_: &Path, j: &Jammed| {
-            *store.borrow_mut() = Some((j.sim.state().clone(), j.report.to_meta()));
-            *saves.borrow_mut() += 1;
-            Ok(())
-        };
-        let dir = Path::new("unused");
-        let (sim, r, o1) = jammed_cached(&p, dir, &load, &save, &mut |_| {}).unwrap();
+        let store: Store = RefCell::new(BTreeMap::new());
+        let (sim, r, o1) = cached(&p, &store);
         assert_eq!(o1, CacheOutcome::Built);
         assert_eq!(sim.params().material.friction, 0.3);
         assert!(
@@ -673,7 +921,7 @@ mod tests {
         );
         assert!(r.residuals.worst(&p.tolerances).is_none(), "{r:?}");
         assert!((r.pressure / 1e6 - 1.0).abs() < 1e-3, "{r:?}");
-        assert!((0.58..0.70).contains(&r.packing_fraction), "{r:?}");
+        assert!((0.6..0.68).contains(&r.packing_fraction), "{r:?}");
         assert!(r.coordination > 4.0 && r.contacts > 240, "{r:?}");
         assert!(r.rattler_fraction <= p.max_rattler_fraction, "{r:?}");
         assert!(r.gas_packing_fraction >= 0.6, "{r:?}");
@@ -682,21 +930,55 @@ mod tests {
         let mut q = p;
         q.growth_rate *= 1.5;
         assert_ne!(q.cache_key(), p.cache_key());
+        q = p;
+        q.parallel_threshold = 0;
+        assert_eq!(
+            q.cache_key(),
+            p.cache_key(),
+            "threads do not change the state"
+        );
 
-        let (again, r2, o2) = jammed_cached(&p, dir, &load, &save, &mut |_| {}).unwrap();
+        let (again, r2, o2) = cached(&p, &store);
         assert_eq!(o2, CacheOutcome::Hit);
         assert_eq!(again.state(), sim.state());
         assert_eq!(r2, r);
         // A stale entry (another key, e.g. an older builder) is rebuilt, not trusted.
-        store
-            .borrow_mut()
-            .as_mut()
-            .unwrap()
-            .1
-            .insert("jammed.key".into(), "jammed-v0-stale".into());
-        let (_, _, o3) = jammed_cached(&p, dir, &load, &save, &mut |_| {}).unwrap();
-        assert_eq!(o3, CacheOutcome::Built);
-        assert_eq!(*saves.borrow(), 2);
+        for entry in store.borrow_mut().values_mut() {
+            entry
+                .1
+                .insert("jammed.key".into(), "jammed-v0-stale".into());
+        }
+        assert_eq!(cached(&p, &store).2, CacheOutcome::Built);
+
+        // 2×2×2 copies: the base comes from the cache, the copy is re-equilibrated.
+        let t = JammedParams {
+            grains: 960,
+            tiles: 2,
+            ..p
+        };
+        let (big, rt, ot) = cached(&t, &store);
+        assert_eq!(ot, CacheOutcome::Built);
+        assert_eq!(big.grains().len(), 960);
+        assert_eq!(rt.tiles, 2);
+        assert_eq!(rt.compress_steps, r.compress_steps);
+        assert!(rt.residuals.worst(&p.tolerances).is_none(), "{rt:?}");
+        assert!(
+            (rt.packing_fraction - r.packing_fraction).abs() < 1e-3,
+            "{rt:?}"
+        );
+        assert_eq!(cached(&t, &store).2, CacheOutcome::Hit);
+    }
+
+    #[test]
+    fn growth_to_a_reduced_pressure_starts_closer_to_jamming() {
+        let p = JammedParams {
+            gas_packing_fraction: 0.6,
+            gas_pressure: 1e3,
+            ..JammedParams::new(120, 1e6, 4)
+        };
+        let j = jammed_state_with(&p, &mut |_| {}).unwrap();
+        assert!(j.report.gas_packing_fraction > 0.62, "{:?}", j.report);
+        assert!(j.report.residuals.worst(&p.tolerances).is_none());
     }
 
     #[test]
@@ -710,6 +992,14 @@ mod tests {
         assert!(matches!(
             jammed_state(1, 1e4, 1),
             Err(ProtocolError::Param(e)) if e.field == "grains"
+        ));
+        let p = JammedParams {
+            tiles: 2,
+            ..JammedParams::new(1001, 1e4, 1)
+        };
+        assert!(matches!(
+            jammed_state_with(&p, &mut |_| {}),
+            Err(ProtocolError::Param(e)) if e.field == "tiles"
         ));
     }
 }
