@@ -9,9 +9,8 @@
 //!    (Lubachevsky–Stillinger growth, [`granpack_ed::grow_gas_with`], growth rate
 //!    [`JammedParams::growth_rate`] = 0.01) up to [`JammedParams::gas_packing_fraction`] = 0.64
 //!    (the growth jams near 0.644; Z ≈ 500 at 0.64). Event-driven dynamics covers the range
-//!    0 → 0.64 in ≈ 1700 collisions per grain (seconds), and near-jammed hard-sphere
-//!    configurations are close to frictionless soft-sphere packings, so the MD has little left
-//!    to do. The gas velocities are discarded (grains start the MD at rest). If the growth
+//!    0 → 0.64 in ≈ 1700 collisions per grain (≈ 11 s at N = 4000), where MD at a capped
+//!    strain rate would spend many steps compressing a gas. The gas velocities are discarded (grains start the MD at rest). If the growth
 //!    jams before its target, the target is lowered by 0.01 (at most [`GAS_RETRIES`] times).
 //! 2. **Frictionless stress-controlled compression** (μ = 0: the tangential law, torques and
 //!    spins are skipped) to P with loose tolerances
@@ -19,11 +18,11 @@
 //!    inertia cap I_max = 10⁻³ (10⁻² makes the stress control oscillate, see
 //!    `docs/stability`), a light cell (mass factor 10⁻², the best-behaved at I_max = 10⁻³ in
 //!    the stability map), c_Δt = 0.2 and **weak contact damping ζ = 0.1**. Measured at
-//!    N = 4000, 10 kPa (load ≈ 7 on 2 cores): with the paper's ζ = 0.98 the frictionless
-//!    packing keeps rearranging for ≈ 2.6·10⁵ steps before force residuals of 10⁻³; with
-//!    ζ = 0.1 the residuals fall about twice as fast (80 000 steps: 1.5·10⁻² against
-//!    1.4·10⁻¹): heavy normal damping slows the soft, nearly non-affine modes by which a
-//!    frictionless packing relaxes. Also measured and not kept: zeroing all velocities when
+//!    N = 4000, 10 kPa, from the same 0.64 gas: with the paper's ζ = 0.98 the frictionless
+//!    packing keeps rearranging, force residual 0.23 after 80 000 steps and 10⁻³ only after
+//!    2.0·10⁵ steps (2.6·10⁵ from a 0.62 gas); with ζ = 0.1 it is 0.015 after 80 000 steps:
+//!    heavy normal damping slows the soft, nearly non-affine modes by which a frictionless
+//!    packing relaxes. Also measured and not kept: zeroing all velocities when
 //!    Σ F·v < 0 ([`JammedParams::quench`], no gain), cell damping and cell mass 1 (no gain),
 //!    c_Δt = 0.3 (same steps), assembling at 1 MPa then unloading to 10 kPa
 //!    ([`JammedParams::assembly_pressure`]: 81 600 steps against 74 450 directly), growing the
@@ -47,6 +46,10 @@
 //!    costs ≳ 8 times the steps' price of N = 4000 for at least as many steps (measured: still
 //!    F ≈ 0.6 after 31 800 frictionless steps, 546 s wall, at 10 kPa), so large benchmark
 //!    states are tiled; their periodicity is a half (k = 2) of the cell.
+//!
+//! Measured (`cargo xtask bench-peers`, one core, seed 1): N = 4000 builds in 79.5 s at 10 kPa
+//! (ED 11.5 s, 74 450 frictionless + 6 500 frictional steps) and 41.6 s at 1 MPa (ED 11.1 s,
+//! 34 400 + 2 250 steps); CPU time equal to wall time within 0.3 %.
 //!
 //! The returned simulation carries [`MdParams::default`] (ζ = 0.98, c_Δt = 0.1) with μ = 0.3
 //! and the final tolerances, the isotropic target P, and zero velocities. It is an
