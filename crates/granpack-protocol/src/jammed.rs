@@ -42,10 +42,11 @@
 //! 4. **Tiles** (optional, [`JammedParams::tiles`] = k): a state of N/k³ grains is built (or
 //!    taken from the cache) and its periodic cell copied k³ times; the copy starts with fresh
 //!    contacts (the base's normal forces, zero tangential forces) and is re-equilibrated with
-//!    friction (250 steps for 2×2×2 copies of N = 4000 at 1 MPa). Building N = 32 000 directly
-//!    costs ≳ 8 times the steps' price of N = 4000 for at least as many steps (measured: still
-//!    F ≈ 0.6 after 31 800 frictionless steps, 546 s wall, at 10 kPa), so large benchmark
-//!    states are tiled; their periodicity is a half (k = 2) of the cell.
+//!    friction (350 and 250 steps, 3.8 and 2.8 s, for 2×2×2 copies of N = 4000 at 10 kPa and
+//!    1 MPa). Building N = 32 000 directly costs 8 times the price of a step of N = 4000 for
+//!    more steps: measured at 10 kPa on one core (load ≈ 1), ED 171 s, then the force residual
+//!    was still 0.2–0.3 after 125 000 frictionless steps (21 min; stopped there). So large
+//!    benchmark states are tiled; their periodicity is a half (k = 2) of the cell.
 //!
 //! Measured (`cargo xtask bench-peers`, one core, seed 1): N = 4000 builds in 79.5 s at 10 kPa
 //! (ED 11.5 s, 74 450 frictionless + 6 500 frictional steps) and 41.6 s at 1 MPa (ED 11.1 s,
