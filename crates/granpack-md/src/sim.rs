@@ -171,7 +171,23 @@ struct Contribution {
     reach: f64,
 }
 
-impl ForceInputs<'_> {
+impl<'a> ForceInputs<'a> {
+    /// The inputs of one force evaluation over `dt` (s) for grains `g` in `cell`, deforming at
+    /// `rate` (1/s), with the contact law `params`.
+    fn new(g: &'a Grains, cell: Cell, rate: DVec3, params: ContactParams, dt: f64) -> Self {
+        Self {
+            cell,
+            positions: &g.positions,
+            velocities: &g.velocities,
+            spins: &g.spins,
+            radii: &g.radii,
+            params,
+            rate,
+            rot: params.tangential_active(),
+            dt,
+        }
+    }
+
     /// Evaluate pair `pair` (constants `k`) with the scalar law, updating its history and output
     /// slot: the reference that the lane kernel [`process_block`] is tested against.
     #[cfg(test)]
@@ -1318,17 +1334,7 @@ impl Simulation {
     /// [`STRESS_BLOCK`] pairs, then over blocks in order, in both paths.
     fn compute_forces(&mut self, dt: f64) {
         let g = &self.s.grains;
-        let inputs = ForceInputs {
-            cell: self.s.cell,
-            positions: &g.positions,
-            velocities: &g.velocities,
-            spins: &g.spins,
-            radii: &g.radii,
-            params: self.contact,
-            rate: self.s.strain_rate,
-            rot: self.contact.tangential_active(),
-            dt,
-        };
+        let inputs = ForceInputs::new(g, self.s.cell, self.s.strain_rate, self.contact, dt);
         let rot = inputs.rot;
         let pairs = &self.s.pairs;
         let constants = &self.constants;
@@ -1447,17 +1453,7 @@ mod tests {
         /// The force loop with the scalar law, one pair at a time (the reference).
         fn reference_forces(&mut self, dt: f64) {
             let g = &self.s.grains;
-            let inputs = ForceInputs {
-                cell: self.s.cell,
-                positions: &g.positions,
-                velocities: &g.velocities,
-                spins: &g.spins,
-                radii: &g.radii,
-                params: self.contact,
-                rate: self.s.strain_rate,
-                rot: self.contact.tangential_active(),
-                dt,
-            };
+            let inputs = ForceInputs::new(g, self.s.cell, self.s.strain_rate, self.contact, dt);
             let forces = &mut self.s.forces;
             let torques = &mut self.s.torques;
             forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
