@@ -104,6 +104,47 @@ impl Grains {
             .sum()
     }
 
+    /// A spatial order of the grains: `order[k]` is the grain to put at index k so that grains
+    /// close in space get close indices (Morton, or Z-order, over cubic bins of edge about
+    /// `bin` (m) in `cell`; ties in a bin keep their index order). Renumbering a packing in this
+    /// order makes neighbour loops touch memory locally, as LAMMPS's `atom_modify sort` does; it
+    /// changes no physics. Returns the identity order if `bin` is not finite and positive.
+    pub fn spatial_order(&self, cell: &Cell, bin: f64) -> Vec<usize> {
+        let n = self.len();
+        if !(bin.is_finite() && bin > 0.0) {
+            return (0..n).collect();
+        }
+        // At most 2^21 bins per axis, so that three interleaved coordinates fit in 63 bits.
+        let bins = (cell.lengths / bin)
+            .floor()
+            .clamp(DVec3::ONE, DVec3::splat((1u64 << 21) as f64));
+        let key = |r: DVec3| -> u64 {
+            let w = cell.wrap(r) / cell.lengths * bins;
+            let c = [w.x, w.y, w.z].map(|v| (v as u64).min((1u64 << 21) - 1));
+            morton3(c[0]) | (morton3(c[1]) << 1) | (morton3(c[2]) << 2)
+        };
+        let keys: Vec<u64> = self.positions.iter().map(|&r| key(r)).collect();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&i| keys[i]);
+        order
+    }
+
+    /// Reorder the grains: grain `order[k]` moves to index k. `order` must be a permutation of
+    /// `0..N` (checked; the error says what is wrong).
+    pub fn permute(&mut self, order: &[usize]) -> Result<(), String> {
+        check_permutation(order, self.len())?;
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            *v = order.iter().map(|&i| v[i]).collect();
+        }
+        apply(&mut self.positions, order);
+        apply(&mut self.velocities, order);
+        apply(&mut self.spins, order);
+        apply(&mut self.radii, order);
+        apply(&mut self.masses, order);
+        apply(&mut self.inertia, order);
+        Ok(())
+    }
+
     /// Check that every array has length N and every number is finite; the error says what.
     pub fn check_consistent(&self) -> Result<(), String> {
         let n = self.len();
@@ -134,6 +175,31 @@ impl Grains {
     }
 }
 
+/// Check that `order` is a permutation of `0..n`.
+pub(crate) fn check_permutation(order: &[usize], n: usize) -> Result<(), String> {
+    if order.len() != n {
+        return Err(format!("order has {} entries for {n} grains", order.len()));
+    }
+    let mut seen = vec![false; n];
+    for &i in order {
+        if i >= n || std::mem::replace(&mut seen[i], true) {
+            return Err(format!("order is not a permutation of 0..{n} (entry {i})"));
+        }
+    }
+    Ok(())
+}
+
+/// Spread the low 21 bits of `v` to every third bit (the Morton interleave of one axis).
+fn morton3(v: u64) -> u64 {
+    let mut x = v & 0x1f_ffff;
+    x = (x | (x << 32)) & 0x1f_0000_0000_ffff;
+    x = (x | (x << 16)) & 0x1f_0000_ff00_00ff;
+    x = (x | (x << 8)) & 0x100f_00f0_0f00_f00f;
+    x = (x | (x << 4)) & 0x10c3_0c30_c30c_30c3;
+    x = (x | (x << 2)) & 0x1249_2492_4924_9249;
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -153,5 +219,51 @@ mod tests {
                 < 1e-15
         );
         assert!(g.check_consistent().is_ok());
+    }
+
+    #[test]
+    fn morton_interleaves_bits() {
+        // Reference: interleave bit by bit.
+        for v in [0u64, 1, 2, 3, 5, 0x1f_ffff, 0x12_3456, 977] {
+            let mut r = 0u64;
+            for b in 0..21 {
+                r |= ((v >> b) & 1) << (3 * b);
+            }
+            assert_eq!(morton3(v), r, "v = {v:#x}");
+        }
+    }
+
+    #[test]
+    fn spatial_order_is_a_permutation_that_groups_neighbours() {
+        let cell = Cell::cubic(8.0);
+        let mut rng = crate::Rng::new(7);
+        let positions: Vec<DVec3> = (0..500)
+            .map(|_| DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 8.0)
+            .collect();
+        let g = Grains::at_rest(positions, vec![0.1; 500], &Material::default());
+        let order = g.spatial_order(&cell, 1.0);
+        assert!(check_permutation(&order, 500).is_ok());
+        // Consecutive grains in the new order are much closer than in the random one.
+        let gap = |idx: &[usize]| -> f64 {
+            idx.windows(2)
+                .map(|w| cell.branch(g.positions[w[1]] - g.positions[w[0]]).length())
+                .sum::<f64>()
+                / (idx.len() - 1) as f64
+        };
+        let identity: Vec<usize> = (0..500).collect();
+        assert!(
+            gap(&order) < 0.5 * gap(&identity),
+            "{} vs {}",
+            gap(&order),
+            gap(&identity)
+        );
+        let mut h = g.clone();
+        h.permute(&order).unwrap();
+        for (k, &i) in order.iter().enumerate() {
+            assert_eq!(h.positions[k], g.positions[i]);
+            assert_eq!(h.masses[k], g.masses[i]);
+        }
+        assert!(h.permute(&[0, 0]).is_err());
+        assert!(h.clone().permute(&identity[..499]).is_err());
     }
 }

@@ -685,6 +685,75 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// Renumber the grains: grain `order[k]` becomes grain k (`order` must be a permutation of
+    /// `0..N`; the error names what is wrong). The physical state is unchanged: every array that
+    /// is indexed by grain moves with it, and each contact keeps its tangential history (with its
+    /// sign flipped when the pair's orientation i < j flips). The neighbour list is rebuilt, so
+    /// later steps add the same forces in another order and differ from the un-renumbered run at
+    /// round-off level.
+    ///
+    /// With [`Grains::spatial_order`] this puts grains that touch at nearby indices, which makes
+    /// the force loop's memory access local: see [`Simulation::sort_spatially`].
+    pub fn renumber(&mut self, order: &[usize]) -> Result<(), MdError> {
+        let n = self.s.grains.len();
+        self.s
+            .grains
+            .permute(order)
+            .map_err(|e| MdError::InvalidState(format!("renumber: {e}")))?;
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            *v = order.iter().map(|&i| v[i]).collect();
+        }
+        apply(&mut self.s.forces, order);
+        apply(&mut self.s.torques, order);
+        apply(&mut self.s.reference_positions, order);
+        apply(&mut self.inv_mass, order);
+        apply(&mut self.inv_inertia, order);
+        let mut new_index = vec![0u32; n];
+        for (k, &i) in order.iter().enumerate() {
+            new_index[i] = k as u32;
+        }
+        let mut remapped: Vec<([u32; 2], ContactHistory, PairOut)> = self
+            .s
+            .pairs
+            .iter()
+            .zip(&self.s.histories)
+            .zip(&self.s.outputs)
+            .map(|((p, h), o)| {
+                let (a, b) = (new_index[p[0] as usize], new_index[p[1] as usize]);
+                if a < b {
+                    ([a, b], *h, *o)
+                } else {
+                    // F_T is the force exerted by the first grain on the second.
+                    let flipped = ContactHistory {
+                        tangential_force: -h.tangential_force,
+                        deflection: h.deflection,
+                    };
+                    ([b, a], flipped, *o)
+                }
+            })
+            .collect();
+        remapped.sort_unstable_by_key(|r| r.0);
+        self.s.pairs = remapped.iter().map(|r| r.0).collect();
+        self.s.histories = remapped.iter().map(|r| r.1).collect();
+        self.s.outputs = remapped.iter().map(|r| r.2).collect();
+        self.rebuild_neighbors();
+        Ok(())
+    }
+
+    /// Renumber the grains in [`Grains::spatial_order`] over bins of one mean diameter (see
+    /// [`Simulation::renumber`]) and return the order used: grain k is the former grain
+    /// `order[k]`. At N = 4000 to 32000 this makes the MD step faster (`cargo xtask
+    /// bench-peers`); LAMMPS sorts its atoms the same way by default.
+    pub fn sort_spatially(&mut self) -> Vec<usize> {
+        let order = self
+            .s
+            .grains
+            .spatial_order(&self.s.cell, self.mean_diameter);
+        self.renumber(&order)
+            .expect("spatial_order returns a permutation");
+        order
+    }
+
     /// The full state (for checkpoints).
     pub fn state(&self) -> &SimulationState {
         &self.s

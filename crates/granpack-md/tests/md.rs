@@ -270,3 +270,58 @@ fn bad_parameters_are_refused_with_the_field_name() {
         Simulation::new(cell, g, MdParams::default(), StressTarget::isotropic(-1.0)).unwrap_err();
     assert!(e.to_string().contains("pressure"), "{e}");
 }
+
+#[test]
+fn renumbering_keeps_the_physical_state() {
+    let m = Material::default();
+    let (cell, g) = overlapping_lattice(6, 2e-5, &m, 11, 0.02);
+    let params = MdParams {
+        material: m,
+        ..MdParams::default()
+    };
+    let mut a = Simulation::new(cell, g, params, StressTarget::isotropic(2e4)).unwrap();
+    a.run_steps(300);
+    let n = a.grains().len();
+    // A scrambled order (a fixed stride through the grains), then the spatial one.
+    let scrambled: Vec<usize> = (0..n).map(|k| (k * 97 + 13) % n).collect();
+    for order in [scrambled, a.grains().spatial_order(a.cell(), A)] {
+        let mut b = a.clone();
+        b.renumber(&order).unwrap();
+        let mut new_index = vec![0; n];
+        for (k, &i) in order.iter().enumerate() {
+            new_index[i] = k;
+        }
+        // Every contact is there, with the same forces (F_T flips with the pair's orientation).
+        let cb = b.contacts();
+        assert_eq!(a.contacts().len(), cb.len());
+        assert!(cb.iter().any(|c| c.tangential_force != DVec3::ZERO));
+        for c in a.contacts() {
+            let (i, j) = (new_index[c.i], new_index[c.j]);
+            let d = cb
+                .iter()
+                .find(|d| (d.i, d.j) == (i.min(j), i.max(j)))
+                .expect("contact kept");
+            let sign = if i < j { 1.0 } else { -1.0 };
+            assert!(
+                (d.tangential_force - sign * c.tangential_force).length() <= 1e-12 * c.normal_force
+            );
+            assert!((d.deflection - c.deflection).abs() <= 1e-12 * c.deflection);
+        }
+        assert!((a.total_energy() - b.total_energy()).abs() <= 1e-12 * a.total_energy());
+        // And the motion continues the same, up to the order of the force sums.
+        let mut a2 = a.clone();
+        a2.run_steps(100);
+        b.run_steps(100);
+        for (k, &i) in order.iter().enumerate() {
+            let gap = a2
+                .cell()
+                .branch(b.grains().positions[k] - a2.grains().positions[i]);
+            assert!(gap.length() < 1e-9 * A, "grain {i}: {gap}");
+        }
+    }
+    let mut b = a.clone();
+    assert!(b.renumber(&[0; 3]).is_err());
+    let mut twice = vec![0; n];
+    twice[1] = 0;
+    assert!(b.renumber(&twice).is_err());
+}
