@@ -116,6 +116,16 @@ struct PairForce {
     torque_j: DVec3,
 }
 
+impl PairForce {
+    /// The slot of an open pair: −0, the one value whose addition changes no bit of any sum
+    /// (x + (−0) = x, also for x = −0), so the gather adds it without looking.
+    const OPEN: PairForce = PairForce {
+        force: DVec3::splat(-0.0),
+        torque_i: DVec3::splat(-0.0),
+        torque_j: DVec3::splat(-0.0),
+    };
+}
+
 /// Partial sums of one block of pairs.
 #[derive(Debug, Clone, Copy)]
 struct BlockSum {
@@ -278,6 +288,8 @@ pub struct ContactView {
 trait Sink {
     /// Contact `local` (index in the block) between grains `pair` contributes `c`.
     fn put(&mut self, local: usize, pair: [u32; 2], c: &Contribution);
+    /// Pair `local`, closed at the last evaluation, is open now.
+    fn opened(&mut self, local: usize);
 }
 
 /// Serial path: add each contribution to both grains at once.
@@ -298,6 +310,8 @@ impl Sink for Scatter<'_> {
             self.torques[j] += c.torque_j;
         }
     }
+    #[inline(always)]
+    fn opened(&mut self, _local: usize) {}
 }
 
 /// Parallel path: store each contribution in its pair's slot, for the per-grain gather.
@@ -313,6 +327,10 @@ impl Sink for Slots<'_> {
             torque_i: c.torque_i,
             torque_j: c.torque_j,
         };
+    }
+    #[inline(always)]
+    fn opened(&mut self, local: usize) {
+        self.slots[local] = PairForce::OPEN;
     }
 }
 
@@ -348,6 +366,7 @@ fn process_block<S: Sink>(
             if outputs[k].active {
                 histories[k] = ContactHistory::default();
                 outputs[k] = PairOut::default();
+                sink.opened(k);
             }
             continue;
         }
@@ -401,6 +420,7 @@ fn flush<S: Sink>(
         if !lane(&o.closed, l) {
             histories[k] = ContactHistory::default();
             outputs[k] = PairOut::default();
+            sink.opened(k);
             continue;
         }
         let h = o.deflection.0[l];
@@ -538,13 +558,18 @@ pub struct Simulation {
     nlist: NeighborList,
     /// Per-pair constants of the law (from radii, masses, E*), one per pair.
     constants: Vec<PairConstants>,
-    /// For each grain g, `incident[incident_start[g]..incident_start[g + 1]]` lists the pairs
-    /// that contain g in ascending order (the order of the serial sum).
-    incident_start: Vec<u32>,
-    incident: Vec<u32>,
-    incident_fill: Vec<u32>,
-    /// Scratch of the parallel force path.
+    /// For each grain g, `incoming[incoming_start[g]..incoming_start[g + 1]]` lists the pairs
+    /// (m, g), m < g, in ascending order; the pairs (g, j), j > g, are the contiguous range
+    /// `outgoing_start[g]..outgoing_start[g + 1]` of the sorted list and come after them. In
+    /// that order the parallel gather adds what the serial loop adds.
+    incoming_start: Vec<u32>,
+    incoming: Vec<u32>,
+    outgoing_start: Vec<u32>,
+    /// Scratch of the parallel force path: one slot per pair, [`PairForce::OPEN`] for every
+    /// pair open at the last evaluation when `slots_hold_open` (a serial evaluation does not
+    /// keep the slots, and clears the flag).
     pair_forces: Vec<PairForce>,
+    slots_hold_open: bool,
     block_sums: Vec<BlockSum>,
     /// The CPU has AVX2: the force loop runs its AVX2 build (same bits).
     simd: bool,
@@ -606,7 +631,7 @@ impl Simulation {
         };
         let mut sim = Self::from_parts(state)?;
         sim.rebuild_neighbors();
-        sim.compute_forces(0.0);
+        sim.compute_forces(0.0, None);
         sim.s.strain_accel = sim.cell_acceleration();
         sim.update_time_step();
         sim.reset_runaway();
@@ -630,10 +655,11 @@ impl Simulation {
         Ok(Self {
             nlist: NeighborList::new(skin),
             constants: Vec::new(),
-            incident_start: Vec::new(),
-            incident: Vec::new(),
-            incident_fill: Vec::new(),
+            incoming_start: Vec::new(),
+            incoming: Vec::new(),
+            outgoing_start: Vec::new(),
             pair_forces: Vec::new(),
+            slots_hold_open: false,
             block_sums: Vec::new(),
             spare_histories: Vec::new(),
             spare_outputs: Vec::new(),
@@ -1030,14 +1056,33 @@ impl Simulation {
                 *v += *f * (h * *im);
                 *r = new_cell.wrap((*r + *v * dt) * scale);
             };
+            let spin_kick = |((w, t), ii): ((&mut DVec3, &DVec3), &f64)| {
+                *w += *t * (h * *ii);
+            };
             if parallel {
-                g.positions
+                // One pass over the grains: translation, then (with rotations) spin.
+                let translation = g
+                    .positions
                     .par_iter_mut()
                     .zip(g.velocities.par_iter_mut())
                     .zip(self.s.forces.par_iter())
-                    .zip(self.inv_mass.par_iter())
-                    .with_min_len(1024)
-                    .for_each(kick_drift);
+                    .zip(self.inv_mass.par_iter());
+                if rot {
+                    translation
+                        .zip(
+                            g.spins
+                                .par_iter_mut()
+                                .zip(self.s.torques.par_iter())
+                                .zip(self.inv_inertia.par_iter()),
+                        )
+                        .with_min_len(1024)
+                        .for_each(|(a, b)| {
+                            kick_drift(a);
+                            spin_kick(b);
+                        });
+                } else {
+                    translation.with_min_len(1024).for_each(kick_drift);
+                }
             } else {
                 g.positions
                     .iter_mut()
@@ -1045,15 +1090,13 @@ impl Simulation {
                     .zip(self.s.forces.iter())
                     .zip(self.inv_mass.iter())
                     .for_each(kick_drift);
-            }
-            if rot {
-                half_kick(
-                    &mut g.spins,
-                    &self.s.torques,
-                    &self.inv_inertia,
-                    h,
-                    parallel,
-                );
+                if rot {
+                    g.spins
+                        .iter_mut()
+                        .zip(self.s.torques.iter())
+                        .zip(self.inv_inertia.iter())
+                        .for_each(spin_kick);
+                }
             }
         }
         self.s.cell = new_cell;
@@ -1064,24 +1107,7 @@ impl Simulation {
         {
             self.rebuild_neighbors();
         }
-        self.compute_forces(dt);
-        let g = &mut self.s.grains;
-        half_kick(
-            &mut g.velocities,
-            &self.s.forces,
-            &self.inv_mass,
-            h,
-            parallel,
-        );
-        if rot {
-            half_kick(
-                &mut g.spins,
-                &self.s.torques,
-                &self.inv_inertia,
-                h,
-                parallel,
-            );
-        }
+        self.compute_forces(dt, Some(h));
         self.s.strain_accel = self.cell_acceleration();
         self.kick_cell(h);
         self.s.steps += 1;
@@ -1363,148 +1389,207 @@ impl Simulation {
             PairConstants::new(&params, g.radii[i], g.radii[j], g.masses[i], g.masses[j])
         }));
         let n = g.len();
-        // Counting sort of the pair indices by grain; a pass in pair order keeps each grain's
-        // list ascending.
-        self.incident_start.clear();
-        self.incident_start.resize(n + 1, 0);
+        // Counting sorts of the pair indices by second and by first grain; a pass in pair order
+        // keeps each grain's incoming list ascending.
+        let (incoming_start, outgoing_start) = (&mut self.incoming_start, &mut self.outgoing_start);
+        incoming_start.clear();
+        incoming_start.resize(n + 1, 0);
+        outgoing_start.clear();
+        outgoing_start.resize(n + 1, 0);
         for p in &self.s.pairs {
-            self.incident_start[p[0] as usize + 1] += 1;
-            self.incident_start[p[1] as usize + 1] += 1;
+            outgoing_start[p[0] as usize + 1] += 1;
+            incoming_start[p[1] as usize + 1] += 1;
         }
         for k in 0..n {
-            self.incident_start[k + 1] += self.incident_start[k];
+            outgoing_start[k + 1] += outgoing_start[k];
+            incoming_start[k + 1] += incoming_start[k];
         }
-        self.incident.clear();
-        self.incident.resize(2 * self.s.pairs.len(), 0);
-        let fill = &mut self.incident_fill;
-        fill.clear();
-        fill.extend_from_slice(&self.incident_start[..n]);
-        for (k, p) in self.s.pairs.iter().enumerate() {
-            for &g in p {
-                let slot = &mut fill[g as usize];
-                self.incident[*slot as usize] = k as u32;
-                *slot += 1;
-            }
+        self.incoming.clear();
+        self.incoming.resize(self.s.pairs.len(), 0);
+        // Fill from the back, so that the counts need no copy: each grain's list is filled from
+        // its end downwards while the pairs are visited in descending order.
+        let mut end: Vec<u32> = incoming_start[1..].to_vec();
+        for (k, p) in self.s.pairs.iter().enumerate().rev() {
+            let slot = &mut end[p[1] as usize];
+            *slot -= 1;
+            self.incoming[*slot as usize] = k as u32;
         }
-        self.pair_forces
-            .resize(self.s.pairs.len(), PairForce::default());
+        self.pair_forces.clear();
+        self.pair_forces.resize(self.s.pairs.len(), PairForce::OPEN);
+        self.slots_hold_open = true;
         self.block_sums.resize(
             self.s.pairs.len().div_ceil(STRESS_BLOCK),
             BlockSum::default(),
         );
     }
 
-    /// Evaluate all contact forces; `dt` is the tangential increment interval (0 at start).
+    /// Evaluate all contact forces; `dt` is the tangential increment interval (0 at start). With
+    /// `kick = Some(h)`, the velocities and spins then take their closing half kick over `h`
+    /// (s) from the new forces and torques.
     ///
     /// Serial path: one fused loop evaluates each pair and adds its force to both grains.
     /// Parallel path: the pairs are evaluated in parallel into one slot each, then every grain
-    /// gathers its pairs in ascending order. Both add the same terms in the same order, so the
-    /// forces are bit-identical for any thread count; the stress is summed per block of
-    /// [`STRESS_BLOCK`] pairs, then over blocks in order, in both paths.
-    fn compute_forces(&mut self, dt: f64) {
-        let g = &self.s.grains;
-        let inputs = ForceInputs::new(g, self.s.cell, self.s.strain_rate, self.contact, dt);
-        let rot = inputs.rot;
-        let pairs = &self.s.pairs;
-        let constants = &self.constants;
-        let histories = &mut self.s.histories;
-        let outputs = &mut self.s.outputs;
-        let forces = &mut self.s.forces;
-        let torques = &mut self.s.torques;
+    /// gathers its pairs in ascending order (and takes its kick in the same pass). Both add the
+    /// same terms in the same order, so the forces are bit-identical for any thread count; the
+    /// stress is summed per block of [`STRESS_BLOCK`] pairs, then over blocks in order, in both
+    /// paths, with the kinetic term from the velocities before the kick.
+    fn compute_forces(&mut self, dt: f64, kick: Option<f64>) {
+        let parallel = self.s.pairs.len() >= self.s.params.parallel_threshold;
         let mut total = BlockSum::default();
-        if pairs.len() >= self.s.params.parallel_threshold {
-            let pair_forces = &mut self.pair_forces;
+        {
+            let g = &self.s.grains;
+            let inputs = ForceInputs::new(g, self.s.cell, self.s.strain_rate, self.contact, dt);
+            let pairs = &self.s.pairs;
+            let constants = &self.constants;
+            let histories = &mut self.s.histories;
+            let outputs = &mut self.s.outputs;
             let simd = self.simd;
-            pairs
-                .par_chunks(STRESS_BLOCK)
-                .zip(constants.par_chunks(STRESS_BLOCK))
-                .zip(histories.par_chunks_mut(STRESS_BLOCK))
-                .zip(outputs.par_chunks_mut(STRESS_BLOCK))
-                .zip(pair_forces.par_chunks_mut(STRESS_BLOCK))
-                .zip(self.block_sums.par_iter_mut())
-                .for_each(|(((((pc, kc), hc), oc), fc), sum)| {
-                    *sum = run_block(simd, &inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
-                });
-            for b in &self.block_sums {
-                total.merge(b);
-            }
-            let (start, incident) = (&self.incident_start, &self.incident);
-            let (outputs, pair_forces) = (&*outputs, &*pair_forces);
-            forces
-                .par_iter_mut()
-                .zip(torques.par_iter_mut())
-                .enumerate()
-                .with_min_len(256)
-                .for_each(|(k, (f, t))| {
-                    let mut acc_f = DVec3::ZERO;
-                    let mut acc_t = DVec3::ZERO;
-                    for &p in &incident[start[k] as usize..start[k + 1] as usize] {
-                        let p = p as usize;
-                        if !outputs[p].active {
-                            continue;
-                        }
-                        let pf = &pair_forces[p];
-                        if pairs[p][0] as usize == k {
-                            acc_f -= pf.force;
-                            if rot {
-                                acc_t += pf.torque_i;
-                            }
-                        } else {
-                            acc_f += pf.force;
-                            if rot {
-                                acc_t += pf.torque_j;
-                            }
+            if parallel {
+                if !self.slots_hold_open {
+                    for (slot, out) in self.pair_forces.iter_mut().zip(outputs.iter()) {
+                        if !out.active {
+                            *slot = PairForce::OPEN;
                         }
                     }
-                    *f = acc_f;
-                    *t = acc_t;
-                });
-        } else {
-            forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
-            torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
-            let mut sink = Scatter {
-                forces,
-                torques,
-                rot,
-            };
-            for (((pc, kc), hc), oc) in pairs
-                .chunks(STRESS_BLOCK)
-                .zip(constants.chunks(STRESS_BLOCK))
-                .zip(histories.chunks_mut(STRESS_BLOCK))
-                .zip(outputs.chunks_mut(STRESS_BLOCK))
-            {
-                let part = run_block(self.simd, &inputs, pc, kc, hc, oc, &mut sink);
-                total.merge(&part);
+                    self.slots_hold_open = true;
+                }
+                pairs
+                    .par_chunks(STRESS_BLOCK)
+                    .zip(constants.par_chunks(STRESS_BLOCK))
+                    .zip(histories.par_chunks_mut(STRESS_BLOCK))
+                    .zip(outputs.par_chunks_mut(STRESS_BLOCK))
+                    .zip(self.pair_forces.par_chunks_mut(STRESS_BLOCK))
+                    .zip(self.block_sums.par_iter_mut())
+                    .for_each(|(((((pc, kc), hc), oc), fc), sum)| {
+                        *sum = run_block(simd, &inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
+                    });
+                for b in &self.block_sums {
+                    total.merge(b);
+                }
+            } else {
+                self.slots_hold_open = false;
+                let forces = &mut self.s.forces;
+                let torques = &mut self.s.torques;
+                forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
+                torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
+                let mut sink = Scatter {
+                    forces,
+                    torques,
+                    rot: inputs.rot,
+                };
+                for (((pc, kc), hc), oc) in pairs
+                    .chunks(STRESS_BLOCK)
+                    .zip(constants.chunks(STRESS_BLOCK))
+                    .zip(histories.chunks_mut(STRESS_BLOCK))
+                    .zip(outputs.chunks_mut(STRESS_BLOCK))
+                {
+                    let part = run_block(simd, &inputs, pc, kc, hc, oc, &mut sink);
+                    total.merge(&part);
+                }
             }
         }
+        let g = &mut self.s.grains;
         let mut sigma = total.sigma;
         for (v, m) in g.velocities.iter().zip(&g.masses) {
             sigma += outer(*v * *m, *v);
         }
         self.s.stress = sigma * (1.0 / self.s.cell.volume());
         self.s.overlap_excess = total.overlap_excess;
+        let rot = self.contact.tangential_active();
+        let (forces, torques) = (&mut self.s.forces, &mut self.s.torques);
+        if parallel {
+            let gather = Gather {
+                incoming_start: &self.incoming_start,
+                incoming: &self.incoming,
+                outgoing_start: &self.outgoing_start,
+                outputs: &self.s.outputs,
+                slots: &self.pair_forces,
+                rot,
+            };
+            let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
+            match kick {
+                Some(h) => forces
+                    .par_iter_mut()
+                    .zip(torques.par_iter_mut())
+                    .zip(g.velocities.par_iter_mut())
+                    .zip(g.spins.par_iter_mut())
+                    .enumerate()
+                    .with_min_len(256)
+                    .for_each(|(k, (((f, t), v), w))| {
+                        (*f, *t) = gather.grain(k);
+                        *v += *f * (h * inv_mass[k]);
+                        if rot {
+                            *w += *t * (h * inv_inertia[k]);
+                        }
+                    }),
+                None => forces
+                    .par_iter_mut()
+                    .zip(torques.par_iter_mut())
+                    .enumerate()
+                    .with_min_len(256)
+                    .for_each(|(k, (f, t))| (*f, *t) = gather.grain(k)),
+            }
+        } else if let Some(h) = kick {
+            half_kick(&mut g.velocities, forces, &self.inv_mass, h);
+            if rot {
+                half_kick(&mut g.spins, torques, &self.inv_inertia, h);
+            }
+        }
     }
 }
 
+/// The parallel path's per-grain sum of its pairs' slots, in the serial loop's order.
+struct Gather<'a> {
+    incoming_start: &'a [u32],
+    incoming: &'a [u32],
+    outgoing_start: &'a [u32],
+    outputs: &'a [PairOut],
+    slots: &'a [PairForce],
+    rot: bool,
+}
+
+impl Gather<'_> {
+    /// Force and torque on grain `k`: its pairs (m, k) in ascending order, then (k, j). The slot
+    /// of an open pair holds −0 ([`PairForce::OPEN`]), which changes no sum, so only the
+    /// subtraction of the force on the first grain (where −(−0) would turn a −0 sum into +0)
+    /// looks at whether the pair is closed.
+    #[inline(always)]
+    fn grain(&self, k: usize) -> (DVec3, DVec3) {
+        let mut f = DVec3::ZERO;
+        let mut t = DVec3::ZERO;
+        let incoming = self.incoming_start[k] as usize..self.incoming_start[k + 1] as usize;
+        for &p in &self.incoming[incoming] {
+            let slot = &self.slots[p as usize];
+            f += slot.force;
+            if self.rot {
+                t += slot.torque_j;
+            }
+        }
+        let outgoing = self.outgoing_start[k] as usize..self.outgoing_start[k + 1] as usize;
+        for (slot, out) in self.slots[outgoing.clone()]
+            .iter()
+            .zip(&self.outputs[outgoing])
+        {
+            f = keep_if(out.active, f - slot.force, f);
+            if self.rot {
+                t += slot.torque_i;
+            }
+        }
+        (f, t)
+    }
+}
+
+/// `if keep { a } else { b }`, per component (selects, not a branch on the data).
+#[inline(always)]
+fn keep_if(keep: bool, a: DVec3, b: DVec3) -> DVec3 {
+    DVec3::select(glam::BVec3::splat(keep), a, b)
+}
+
 /// `value += rate · (h · inverse)` per grain: a velocity (spin) half kick from the force (torque)
-/// and the inverse mass (moment of inertia), over rayon when `parallel`.
-fn half_kick(values: &mut [DVec3], rates: &[DVec3], inverse: &[f64], h: f64, parallel: bool) {
-    let kick = |((v, f), inv): ((&mut DVec3, &DVec3), &f64)| {
+/// and the inverse mass (moment of inertia).
+fn half_kick(values: &mut [DVec3], rates: &[DVec3], inverse: &[f64], h: f64) {
+    for ((v, f), inv) in values.iter_mut().zip(rates).zip(inverse) {
         *v += *f * (h * *inv);
-    };
-    if parallel {
-        values
-            .par_iter_mut()
-            .zip(rates.par_iter())
-            .zip(inverse.par_iter())
-            .with_min_len(1024)
-            .for_each(kick);
-    } else {
-        values
-            .iter_mut()
-            .zip(rates.iter())
-            .zip(inverse.iter())
-            .for_each(kick);
     }
 }
 
@@ -1601,7 +1686,7 @@ mod tests {
             let mut other = sim.clone();
             other.simd = simd;
             other.s.params.parallel_threshold = threshold;
-            other.compute_forces(dt);
+            other.compute_forces(dt, None);
             let tag = format!("simd {simd}, threshold {threshold}");
             assert_eq!(other.s.forces, reference.s.forces, "{tag}");
             assert_eq!(other.s.torques, reference.s.torques, "{tag}");

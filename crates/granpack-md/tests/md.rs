@@ -205,6 +205,13 @@ fn per_axis_targets_give_requested_anisotropic_stress() {
     assert!(sim.cell().lengths.z < sim.cell().lengths.x);
 }
 
+/// The bit patterns of the components of `v`.
+fn bits(v: &[DVec3]) -> Vec<[u64; 3]> {
+    v.iter()
+        .map(|a| [a.x.to_bits(), a.y.to_bits(), a.z.to_bits()])
+        .collect()
+}
+
 #[test]
 fn parallel_forces_equal_serial_bit_for_bit() {
     let m = Material::default();
@@ -231,8 +238,11 @@ fn parallel_forces_equal_serial_bit_for_bit() {
             Simulation::new(cell, g.clone(), parallel, StressTarget::isotropic(2e4)).unwrap();
         pool.install(|| b.run_steps(300));
         assert_eq!(a.state().grains, b.state().grains, "{threads} threads");
-        assert_eq!(a.forces(), b.forces(), "{threads} threads");
-        assert_eq!(a.torques(), b.torques(), "{threads} threads");
+        // Bit patterns, so that even the sign of a zero must agree.
+        assert_eq!(bits(a.forces()), bits(b.forces()), "{threads} threads");
+        assert_eq!(bits(a.torques()), bits(b.torques()), "{threads} threads");
+        assert_eq!(bits(&a.grains().velocities), bits(&b.grains().velocities));
+        assert_eq!(bits(&a.grains().spins), bits(&b.grains().spins));
         assert_eq!(a.stress(), b.stress(), "{threads} threads");
         assert_eq!(a.cell(), b.cell(), "{threads} threads");
     }
