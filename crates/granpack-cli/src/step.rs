@@ -6,6 +6,9 @@
 //!   pool of `T` threads (`parallel_threshold = 0`). Results are bit-identical for any thread
 //!   count (granpack-md sums per grain serially).
 //! * `--no-damping` sets the normal damping ratio ζ to 0 (kept in the written state).
+//! * `--sort` renumbers the grains in spatial (Morton) order before the timed steps, as LAMMPS
+//!   does by default (`atom_modify sort`); the physical state is unchanged, the written state
+//!   keeps the new numbering.
 //!
 //! The numerical parameters changed for the run (`fixed_time_step`, `parallel_threshold`) are
 //! restored in the written state.
@@ -34,6 +37,9 @@ pub struct StepArgs {
     /// Switch the normal damping off (ζ = 0).
     #[arg(long)]
     pub no_damping: bool,
+    /// Renumber the grains in spatial (Morton) order first, as LAMMPS sorts its atoms.
+    #[arg(long)]
+    pub sort: bool,
     /// Write the final state to this checkpoint.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -68,6 +74,9 @@ pub fn run(a: &StepArgs) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads)
         .build()?;
+    if a.sort {
+        sim.sort_spatially();
+    }
     let n = sim.grains().len();
     let dt0 = sim.dt();
     let start = Instant::now();
