@@ -172,6 +172,36 @@ fn small_assembly_end_to_end() {
     let again: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(again["packing_fraction"], rec["packing_fraction"]);
     assert_eq!(again["backbone_coordination"], rec["backbone_coordination"]);
+    // `step --sort`: renumbered and stepped, the same packing (Φ and the contact count).
+    let sorted = dir.path().join("sorted.ckpt");
+    let (code, text, err) = run(&[
+        "step",
+        out.join("state.ckpt").to_str().unwrap(),
+        "--steps",
+        "5",
+        "--sort",
+        "--out",
+        sorted.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let contacts = |t: &str| {
+        t.split("contacts=")
+            .nth(1)
+            .map(|c| c.split(';').next().unwrap().trim().to_string())
+    };
+    let (code, plain, err) = run(&[
+        "step",
+        out.join("state.ckpt").to_str().unwrap(),
+        "--steps",
+        "5",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(contacts(&text), contacts(&plain), "{text} / {plain}");
+    let (code, stepped, err) = run(&["inspect", sorted.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let stepped: serde_json::Value = serde_json::from_str(&stepped).unwrap();
+    let phi_sorted = stepped["packing_fraction"].as_f64().unwrap();
+    assert!((phi_sorted - phi).abs() <= 1e-12 * phi, "{phi_sorted} vs {phi}");
     // Protocol C from this A state (--from), and refusals of a wrong --from.
     let c = dir.path().join("c");
     let from = out.join("state.ckpt");
