@@ -14,11 +14,29 @@ pub(crate) const MIN_GRAINS_PER_TASK: usize = 512;
 /// Fine bins per coarse bin along x on the row grid (see [`Grid`]).
 pub(crate) const FINE: usize = 4;
 
-/// A grain as stored in bin order: wrapped position and radius `[x, y, z, R]`, and its index.
+/// A grain as stored in bin order: wrapped position and radius `[x, y, z, R]`, and its index
+/// in the high half of `key` (`id << 32`), so that a candidate pair is stored as one `u64`
+/// `key_j | id_i` (see [`Found`]).
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Slot {
     pub p: [f64; 4],
-    pub id: u32,
+    pub key: u64,
+}
+
+impl Slot {
+    pub fn new(p: [f64; 4], id: u32) -> Self {
+        Self {
+            p,
+            key: (id as u64) << 32,
+        }
+    }
+}
+
+/// The two grain indices of a stored candidate pair `id_j << 32 | id_i`, as `[min, max]`.
+#[inline(always)]
+pub(crate) fn unpack(v: u64) -> [u32; 2] {
+    let (a, b) = (v as u32, (v >> 32) as u32);
+    [a.min(b), a.max(b)]
 }
 
 /// Scratch buffers of the linked-cell build, kept between builds so that a warm rebuild does not
@@ -41,10 +59,8 @@ pub(crate) struct Scratch {
     pub outboxes: Vec<Vec<[u32; 2]>>,
     /// Parallel build, per task: bin cursors of its local counting sort.
     pub hists: Vec<Vec<u32>>,
-    /// Accepted partners of each task's search (see [`Found`]).
-    pub raws: Vec<Vec<u32>>,
-    /// Per slot: end of its partners in its task's `raws` buffer.
-    pub seg_end: Vec<u32>,
+    /// Accepted pairs of each task's search (see [`Found`]).
+    pub raws: Vec<Vec<u64>>,
     /// Parallel build, `[t · T + u]`: pairs `[min, max]` found by task `t` whose first index
     /// lies in the index range of task `u`.
     pub buckets: Vec<Vec<[u32; 2]>>,
@@ -184,26 +200,26 @@ pub(crate) struct Grid<'a> {
     pub slots: &'a [Slot],
 }
 
-/// Where accepted partners are written: `put(q, j)` stores partner `j` at local position `q`.
+/// Where accepted pairs are written: `put(q, v)` stores pair `v` at local position `q`.
 trait Sink {
-    fn put(&mut self, q: usize, j: u32);
+    fn put(&mut self, q: usize, v: u64);
 }
 
 /// Window size of the fast sink (partners of one grain never exceed it in practice; a grain
 /// with more candidates uses the checked sink).
 const WINDOW: usize = 1 << 14;
 
-impl Sink for [u32; WINDOW] {
+impl Sink for [u64; WINDOW] {
     #[inline(always)]
-    fn put(&mut self, q: usize, j: u32) {
+    fn put(&mut self, q: usize, j: u64) {
         // q < WINDOW by construction; the mask only lets the compiler drop the bounds check
         self[q & (WINDOW - 1)] = j;
     }
 }
 
-impl Sink for [u32] {
+impl Sink for [u64] {
     #[inline(always)]
-    fn put(&mut self, q: usize, j: u32) {
+    fn put(&mut self, q: usize, j: u64) {
         self[q] = j;
     }
 }
@@ -245,6 +261,7 @@ pub(crate) enum Judge {
 #[inline(always)]
 fn scan<S: Sink + ?Sized, const MODE: u8, const SHIFT: bool>(
     gi: [f64; 4],
+    ik: u64,
     cand: &[Slot],
     shift: [f64; 3],
     skin: f64,
@@ -261,7 +278,7 @@ fn scan<S: Sink + ?Sized, const MODE: u8, const SHIFT: bool>(
             dz += shift[2];
         }
         let d2 = dx * dx + dy * dy + dz * dz;
-        out.put(q, c.id);
+        out.put(q, c.key | ik);
         q += judge::<MODE>(d2, gi[3], c4[3], skin, c2) as usize;
     }
     q
@@ -269,23 +286,27 @@ fn scan<S: Sink + ?Sized, const MODE: u8, const SHIFT: bool>(
 
 /// One candidate at a time, with the minimum-image fold of [`min_image_d2`] (coarse grids).
 #[inline(always)]
-fn scan_folded(gi: [f64; 4], g: &Grid, cand: &[Slot], out: &mut [u32], mut q: usize) -> usize {
+fn scan_folded(
+    gi: [f64; 4],
+    ik: u64,
+    g: &Grid,
+    cand: &[Slot],
+    out: &mut [u64],
+    mut q: usize,
+) -> usize {
     let (l, half, skin) = (g.l, g.half, g.skin);
     let pi = DVec3::new(gi[0], gi[1], gi[2]);
     for c in cand {
         let d2 = min_image_d2(pi, DVec3::new(c.p[0], c.p[1], c.p[2]), l, half);
-        out[q] = c.id;
+        out[q] = c.key | ik;
         q += within(d2, gi[3] + c.p[3] + skin) as usize;
     }
     q
 }
 
-/// The accepted partners of a task's search: for slot `k` of the task's range, the partners
-/// of grain `index[k]` are `raw[seg_end[k − 1]..seg_end[k]]` (from 0 for the first slot).
+/// The accepted pairs of a search, each stored as `id_j << 32 | id_i` (in either order).
 pub(crate) struct Found<'a> {
-    pub slots: &'a [Slot],
-    pub seg_end: &'a [u32],
-    pub raw: &'a [u32],
+    pub raw: &'a [u64],
 }
 
 /// A set of pairs that can be walked (twice) by [`sort_range`].
@@ -297,13 +318,9 @@ pub(crate) trait Pairs {
 impl Pairs for Found<'_> {
     #[inline(always)]
     fn each(&self, mut f: impl FnMut(u32, u32)) {
-        let mut s = 0usize;
-        for (slot, &e) in self.slots.iter().zip(self.seg_end) {
-            let (ik, e) = (slot.id, e as usize);
-            for &j in &self.raw[s..e] {
-                f(ik.min(j), ik.max(j));
-            }
-            s = e;
+        for &v in self.raw {
+            let [i, j] = unpack(v);
+            f(i, j);
         }
     }
 }
@@ -327,58 +344,29 @@ impl Pairs for Buckets<'_> {
     }
 }
 
-/// Search the bins `b_lo..b_hi` (whole rows on a row grid), whose grains are the slots
-/// `slot_lo..slot_lo + seg_end.len()`: every pair with one grain in these bins and the other
-/// in a forward neighbour bin (or the same bin, later slot) is judged once; the partners of
-/// each slot are written to `raw` (which only grows) as described by [`Found`].
-///
-/// With `counts = (ci, cj)` (zeroed, one per grain), `ci[i]` and `cj[j]` are incremented for
-/// every pair `(i, j)` found.
+/// Search the bins `b_lo..b_hi` (whole rows on a row grid): every pair with one grain in
+/// these bins and the other in a forward neighbour bin (or the same bin, later slot) is judged
+/// once; the accepted pairs are written to `raw[..m]` (`raw` only grows), and `m` returned.
 pub(crate) fn search(
     g: &Grid,
     b_lo: usize,
     b_hi: usize,
-    slot_lo: usize,
-    seg_end: &mut [u32],
-    raw: &mut Vec<u32>,
+    raw: &mut Vec<u64>,
     judge: Judge,
-    counts: Option<(&mut [u32], &mut [u32])>,
-) {
+) -> usize {
     if b_lo >= b_hi {
-        return;
+        return 0;
     }
     if g.dims.rows {
         let nx = g.dims.dims[0];
         let (r_lo, r_hi) = (b_lo / nx, b_hi / nx);
-        let counted = counts.is_some();
-        let c = counts.unwrap_or((&mut [], &mut []));
-        macro_rules! go {
-            ($mode:expr, $c2:expr) => {
-                if counted {
-                    search_rows::<$mode, true>(g, $c2, r_lo, r_hi, slot_lo, seg_end, raw, c)
-                } else {
-                    search_rows::<$mode, false>(g, $c2, r_lo, r_hi, slot_lo, seg_end, raw, c)
-                }
-            };
-        }
         match judge {
-            Judge::Mono(c2) => go!(MONO, c2),
-            Judge::Positive => go!(POSITIVE, 0.0),
-            Judge::General => go!(GENERAL, 0.0),
+            Judge::Mono(c2) => search_rows::<MONO>(g, c2, r_lo, r_hi, raw),
+            Judge::Positive => search_rows::<POSITIVE>(g, 0.0, r_lo, r_hi, raw),
+            Judge::General => search_rows::<GENERAL>(g, 0.0, r_lo, r_hi, raw),
         }
     } else {
-        search_coarse(g, b_lo, b_hi, slot_lo, seg_end, raw);
-        if let Some((ci, cj)) = counts {
-            let found = Found {
-                slots: &g.slots[slot_lo..slot_lo + seg_end.len()],
-                seg_end,
-                raw,
-            };
-            found.each(|i, j| {
-                ci[i as usize] += 1;
-                cj[j as usize] += 1;
-            });
-        }
+        search_coarse(g, b_lo, b_hi, raw)
     }
 }
 
@@ -436,6 +424,7 @@ impl RowGeom {
 #[inline(always)]
 fn scan_window<S: Sink + ?Sized, const MODE: u8>(
     gi: [f64; 4],
+    ik: u64,
     slots: &[Slot],
     bs: &[u32],
     geo: &RowGeom,
@@ -452,27 +441,27 @@ fn scan_window<S: Sink + ?Sized, const MODE: u8>(
     if lo >= 0 && hi <= n {
         let cand = run(lo, hi);
         return if shifted {
-            scan::<S, MODE, true>(gi, cand, [0.0, sy, sz], geo.skin, geo.c2, out, q)
+            scan::<S, MODE, true>(gi, ik, cand, [0.0, sy, sz], geo.skin, geo.c2, out, q)
         } else {
-            scan::<S, MODE, false>(gi, cand, [0.0; 3], geo.skin, geo.c2, out, q)
+            scan::<S, MODE, false>(gi, ik, cand, [0.0; 3], geo.skin, geo.c2, out, q)
         };
     }
     let (mid_lo, mid_hi) = (lo.max(0), hi.min(n));
     if mid_lo < mid_hi {
         let cand = run(mid_lo, mid_hi);
         q = if shifted {
-            scan::<S, MODE, true>(gi, cand, [0.0, sy, sz], geo.skin, geo.c2, out, q)
+            scan::<S, MODE, true>(gi, ik, cand, [0.0, sy, sz], geo.skin, geo.c2, out, q)
         } else {
-            scan::<S, MODE, false>(gi, cand, [0.0; 3], geo.skin, geo.c2, out, q)
+            scan::<S, MODE, false>(gi, ik, cand, [0.0; 3], geo.skin, geo.c2, out, q)
         };
     }
     if lo < 0 {
         // seen from near 0, the grains near L: d ≈ L − …, folded to d − L
         let cand = run(lo + n, n);
-        q = scan::<S, MODE, true>(gi, cand, [-geo.lx, sy, sz], geo.skin, geo.c2, out, q);
+        q = scan::<S, MODE, true>(gi, ik, cand, [-geo.lx, sy, sz], geo.skin, geo.c2, out, q);
     } else if hi > n {
         let cand = run(0, hi - n);
-        q = scan::<S, MODE, true>(gi, cand, [geo.lx, sy, sz], geo.skin, geo.c2, out, q);
+        q = scan::<S, MODE, true>(gi, ik, cand, [geo.lx, sy, sz], geo.skin, geo.c2, out, q);
     }
     q
 }
@@ -496,48 +485,57 @@ fn scan_grain<S: Sink + ?Sized, const MODE: u8>(
 ) -> usize {
     let slots = g.slots;
     let gi = slots[s].p;
+    let ik = slots[s].key >> 32;
     let n = geo.nx as isize;
     // own row: the slots after s up to x + ct, then across the x face
     let hi = geo.fine_hi(gi[0] + geo.ct);
     let end = own[hi.min(n) as usize] as usize;
-    q = scan::<S, MODE, false>(gi, &slots[s + 1..end], [0.0; 3], geo.skin, geo.c2, out, q);
+    q = scan::<S, MODE, false>(
+        gi,
+        ik,
+        &slots[s + 1..end],
+        [0.0; 3],
+        geo.skin,
+        geo.c2,
+        out,
+        q,
+    );
     if hi > n {
         let cand = &slots[own[0] as usize..own[(hi - n) as usize] as usize];
-        q = scan::<S, MODE, true>(gi, cand, [geo.lx, 0.0, 0.0], geo.skin, geo.c2, out, q);
+        q = scan::<S, MODE, true>(gi, ik, cand, [geo.lx, 0.0, 0.0], geo.skin, geo.c2, out, q);
     }
     // squared distances to the faces of the own bin (a face distance slightly negative by
     // round-off is harmless: the gap only ever shrinks)
     let ([y0, y1], z1) = gaps;
     let (gy_lo, gy_hi, gz_hi) = (gi[1] - y0, y1 - gi[1], z1 - gi[2]);
     let (gy_lo2, gy_hi2, gz_hi2) = (gy_lo * gy_lo, gy_hi * gy_hi, gz_hi * gz_hi);
-    // forward rows (dy, dz): (+1, 0), (−1, +1), (0, +1), (+1, +1)
-    for (r, gap2) in rows
-        .iter()
-        .zip([gy_hi2, gy_lo2 + gz_hi2, gz_hi2, gy_hi2 + gz_hi2])
-    {
-        let rem = geo.ct2 - gap2;
-        if rem <= 0.0 {
+    // forward rows (dy, dz): (+1, 0), (−1, +1), (0, +1), (+1, +1): the four windows first
+    // (independent square roots, overlapped), then the scans
+    let rem = [gy_hi2, gy_lo2 + gz_hi2, gz_hi2, gy_hi2 + gz_hi2].map(|g2| geo.ct2 - g2);
+    let w = rem.map(|r| r.max(0.0).sqrt());
+    let lo = [0, 1, 2, 3].map(|k| geo.fine_lo(gi[0] - w[k]));
+    let hi = [0, 1, 2, 3].map(|k| geo.fine_hi(gi[0] + w[k]));
+    for k in 0..4 {
+        if rem[k] <= 0.0 {
             continue;
         }
-        let w = rem.sqrt();
-        let (lo, hi) = (geo.fine_lo(gi[0] - w), geo.fine_hi(gi[0] + w));
-        q = scan_window::<S, MODE>(gi, slots, r.bs, geo, lo, hi, r.sy, r.sz, r.shifted, out, q);
+        let r = &rows[k];
+        q = scan_window::<S, MODE>(
+            gi, ik, slots, r.bs, geo, lo[k], hi[k], r.sy, r.sz, r.shifted, out, q,
+        );
     }
     q
 }
 
 /// The search on a row grid, rows `r_lo..r_hi` (see [`Dims`]).
 #[inline(never)]
-fn search_rows<const MODE: u8, const COUNT: bool>(
+fn search_rows<const MODE: u8>(
     g: &Grid,
     c2: f64,
     r_lo: usize,
     r_hi: usize,
-    slot_lo: usize,
-    seg_end: &mut [u32],
-    raw: &mut Vec<u32>,
-    (ci, cj): (&mut [u32], &mut [u32]),
-) {
+    raw: &mut Vec<u64>,
+) -> usize {
     let [nx, ny, nz] = g.dims.dims;
     let l = g.l;
     let bin_start = g.bin_start;
@@ -601,7 +599,6 @@ fn search_rows<const MODE: u8, const COUNT: bool>(
             let p = g.slots[s].p;
             if p[0].is_nan() || p[1].is_nan() || p[2].is_nan() {
                 // in no pair (NaN is never within a cutoff): nothing to write
-                seg_end[s - slot_lo] = (m0 + q) as u32;
                 continue;
             }
             if q + bound > WINDOW {
@@ -612,39 +609,24 @@ fn search_rows<const MODE: u8, const COUNT: bool>(
             if raw.len() < end {
                 raw.resize(end.max(2 * raw.len()), 0);
             }
-            let q0 = q;
             if bound <= WINDOW {
-                let win: &mut [u32; WINDOW] = (&mut raw[m0..m0 + WINDOW])
+                let win: &mut [u64; WINDOW] = (&mut raw[m0..m0 + WINDOW])
                     .try_into()
                     .expect("window of WINDOW slots");
                 q = scan_grain::<_, MODE>(g, &geo, s, own, &rows, gaps, win, q);
             } else {
                 q = scan_grain::<_, MODE>(g, &geo, s, own, &rows, gaps, &mut raw[m0..end], q);
             }
-            seg_end[s - slot_lo] = (m0 + q) as u32;
-            if COUNT {
-                let ik = g.slots[s].id;
-                for &j in &raw[m0 + q0..m0 + q] {
-                    ci[ik.min(j) as usize] += 1;
-                    cj[ik.max(j) as usize] += 1;
-                }
-            }
         }
     }
+    m0 + q
 }
 
 /// The search on a coarse grid (fewer than 5 bins along some axis): whole neighbour bins,
 /// every separation folded by minimum image. Neighbour bins are de-duplicated along axes with
 /// fewer than 3 bins, so every unordered pair of distinct neighbour bins is visited from its
 /// lower-indexed bin only.
-fn search_coarse(
-    g: &Grid,
-    b_lo: usize,
-    b_hi: usize,
-    slot_lo: usize,
-    seg_end: &mut [u32],
-    raw: &mut Vec<u32>,
-) {
+fn search_coarse(g: &Grid, b_lo: usize, b_hi: usize, raw: &mut Vec<u64>) -> usize {
     let [nx, ny, nz] = g.dims.dims;
     let bin_start = g.bin_start;
     let mut m = 0usize;
@@ -691,12 +673,11 @@ fn search_coarse(
             }
             let out = raw.as_mut_slice();
             for k in s0..s1 {
-                let gi = g.slots[k].p;
-                m = scan_folded(gi, g, &g.slots[k + 1..s1], out, m);
+                let (gi, ik) = (g.slots[k].p, g.slots[k].key >> 32);
+                m = scan_folded(gi, ik, g, &g.slots[k + 1..s1], out, m);
                 for &(k0, k1) in runs {
-                    m = scan_folded(gi, g, &g.slots[k0..k1], out, m);
+                    m = scan_folded(gi, ik, g, &g.slots[k0..k1], out, m);
                 }
-                seg_end[k - slot_lo] = m as u32;
             }
         }
         bx += 1;
@@ -709,6 +690,7 @@ fn search_coarse(
             }
         }
     }
+    m
 }
 
 /// Distinct neighbour bins (b − 1, b, b + 1 periodically) along an axis with `n` bins.
@@ -779,9 +761,10 @@ pub(crate) fn sort_range(
     }
 }
 
-/// The serial sort of the pairs `found` into `out` by `(i, j)`, branch-free: given their counts
-/// by first index (`starts`, turned into the offsets of each grain's pairs) and by second index
-/// (`by_j`, used as cursors), the pairs are scattered by `j` into `tmp`, then stably by `i`.
+/// The serial sort of the pairs `found` into `out` by `(i, j)`, branch-free: the pairs are
+/// counted by first index (`starts`, zeroed, turned into the offsets of each grain's pairs) and
+/// by second index (`by_j`, zeroed, then used as cursors), scattered by `j` into `tmp`, then
+/// stably by `i`.
 #[inline(never)]
 pub(crate) fn sort_lsd(
     found: &Found,
@@ -791,6 +774,10 @@ pub(crate) fn sort_lsd(
     tmp: &mut [[u32; 2]],
     out: &mut [[u32; 2]],
 ) {
+    found.each(|i, j| {
+        starts[i as usize] += 1;
+        by_j[j as usize] += 1;
+    });
     let mut run = 0u32;
     for (s, c) in starts.iter_mut().zip(cursor.iter_mut()) {
         let n = *s;

@@ -531,7 +531,6 @@ impl NeighborList {
             by_j,
             tmp,
             raws,
-            seg_end,
             ..
         } = &mut self.scratch;
 
@@ -566,10 +565,7 @@ impl NeighborList {
             .enumerate()
         {
             let c = &mut cursor[fb as usize];
-            slots[*c as usize] = cells::Slot {
-                p: [p.x, p.y, p.z, r],
-                id: i as u32,
-            };
+            slots[*c as usize] = cells::Slot::new([p.x, p.y, p.z, r], i as u32);
             *c += 1;
         }
 
@@ -577,7 +573,6 @@ impl NeighborList {
         if raws.is_empty() {
             raws.push(Vec::new());
         }
-        seg_end.resize(n, 0);
         let grid = cells::Grid {
             dims,
             l: cell.lengths,
@@ -587,21 +582,14 @@ impl NeighborList {
             bin_start,
             slots,
         };
-        // the pairs are counted by first and second index during the search
+        let m = cells::search(&grid, 0, nbins, &mut raws[0], judge);
+
+        // 3. Two counting sorts of the pairs: by j, then (stably) by i.
         self.pair_start.clear();
         self.pair_start.resize(n + 1, 0);
         by_j.clear();
         by_j.resize(n, 0);
-        let counts = Some((&mut self.pair_start[..n], &mut by_j[..]));
-        cells::search(&grid, 0, nbins, 0, seg_end, &mut raws[0], judge, counts);
-
-        // 3. Two counting sorts of the pairs: by j, then (stably) by i.
-        let m = seg_end[n - 1] as usize;
-        let found = cells::Found {
-            slots,
-            seg_end,
-            raw: &raws[0],
-        };
+        let found = cells::Found { raw: &raws[0][..m] };
         self.pairs.resize(m, [0, 0]);
         tmp.resize(m, [0, 0]);
         cursor.resize(n, 0);
@@ -641,7 +629,6 @@ impl NeighborList {
             outboxes,
             hists,
             raws,
-            seg_end,
             buckets,
             ..
         } = &mut self.scratch;
@@ -725,10 +712,7 @@ impl NeighborList {
                             let slot = *s as usize;
                             *s += 1;
                             let p = ref_positions[i as usize];
-                            sl[slot] = cells::Slot {
-                                p: [p.x, p.y, p.z, radii[i as usize]],
-                                id: i,
-                            };
+                            sl[slot] = cells::Slot::new([p.x, p.y, p.z, radii[i as usize]], i);
                         }
                     }
                 });
@@ -738,7 +722,6 @@ impl NeighborList {
         // C. Each task searches its bins; its pairs go, as [min, max], to the bucket of the
         // task that owns the first index.
         let owners = cells::Ranges::new(n, tt);
-        seg_end.resize(n, 0);
         {
             let grid = cells::Grid {
                 dims,
@@ -749,23 +732,16 @@ impl NeighborList {
                 bin_start,
                 slots,
             };
-            let mut se = cells::split_at_bounds(&mut seg_end[..n], &slot_bounds[..=tt]);
             raws[..tt]
                 .par_iter_mut()
-                .zip(se[..tt].par_iter_mut())
                 .zip(buckets[..tt * tt].par_chunks_mut(tt))
                 .enumerate()
-                .for_each(|(t, ((raw, se), bk))| {
-                    let (b0, b1, s0) = (bin_bounds[t], bin_bounds[t + 1], slot_bounds[t]);
-                    cells::search(&grid, b0, b1, s0, se, raw, judge, None);
+                .for_each(|(t, (raw, bk))| {
+                    let m = cells::search(&grid, bin_bounds[t], bin_bounds[t + 1], raw, judge);
                     for b in bk.iter_mut() {
                         b.clear();
                     }
-                    let found = cells::Found {
-                        slots: &grid.slots[s0..slot_bounds[t + 1]],
-                        seg_end: se,
-                        raw,
-                    };
+                    let found = cells::Found { raw: &raw[..m] };
                     cells::Pairs::each(&found, |i, j| bk[owners.of(i as usize)].push([i, j]));
                 });
         }
