@@ -511,10 +511,14 @@ fn scan_grain<S: Sink + ?Sized, const MODE: u8>(
     let (gy_lo2, gy_hi2, gz_hi2) = (gy_lo * gy_lo, gy_hi * gy_hi, gz_hi * gz_hi);
     // forward rows (dy, dz): (+1, 0), (−1, +1), (0, +1), (+1, +1): the four windows first
     // (independent square roots, overlapped), then the scans
-    let rem = [gy_hi2, gy_lo2 + gz_hi2, gz_hi2, gy_hi2 + gz_hi2].map(|g2| geo.ct2 - g2);
-    let w = rem.map(|r| r.max(0.0).sqrt());
-    let lo = [0, 1, 2, 3].map(|k| geo.fine_lo(gi[0] - w[k]));
-    let hi = [0, 1, 2, 3].map(|k| geo.fine_hi(gi[0] + w[k]));
+    let gap2 = [gy_hi2, gy_lo2 + gz_hi2, gz_hi2, gy_hi2 + gz_hi2];
+    let (mut rem, mut lo, mut hi) = ([0.0; 4], [0isize; 4], [0isize; 4]);
+    for k in 0..4 {
+        rem[k] = geo.ct2 - gap2[k];
+        let w = rem[k].max(0.0).sqrt();
+        lo[k] = geo.fine_lo(gi[0] - w);
+        hi[k] = geo.fine_hi(gi[0] + w);
+    }
     for k in 0..4 {
         if rem[k] <= 0.0 {
             continue;
