@@ -21,13 +21,16 @@
 //!    `parallel_threshold = 0` otherwise, `Simulation::run_steps`, no equilibrium checks);
 //!    LAMMPS by its own `Loop time` (startup, `read_data` and setup excluded), one process,
 //!    `OMP_NUM_THREADS=1`. The 1- and T-thread granpack runs must end bit-identical;
-//! 4. **neighbour rebuild**: LAMMPS runs `--rebuild-steps` steps with `neigh_modify every 1
-//!    check no` (a rebuild every step) and the `Neigh` time of its timing breakdown is divided
-//!    by its `Neighbor list builds`; granpack times `Simulation::from_state` on the imported
-//!    state (a `NeighborList::build` from the saved reference positions plus O(N) validation:
-//!    xtask does not depend on granpack-neighbors, so the build cannot be called alone here;
-//!    `cargo bench --bench md_step` times both and shows the difference). Both are also counted
-//!    in the timed runs.
+//! 4. **neighbour rebuild**: `--rebuild-rounds` interleaved rounds, each: granpack's
+//!    `NeighborList::build` timed directly on the imported state's cell, positions and radii
+//!    (skin = `skin_fraction` × mean diameter, as the driver uses), many builds from warm
+//!    buffers (the same list rebuilt) and from cold (a new list each time), on 1 and `--threads`
+//!    threads, and warm on the same grains renumbered in spatial Morton order
+//!    (`Simulation::sort_spatially`, as LAMMPS sorts its atoms); then one LAMMPS run of
+//!    `--rebuild-steps` steps with `neigh_modify every 1 check no` (a rebuild every step), whose
+//!    `Neigh` time of the timing breakdown divided by its `Neighbor list builds` is the cost of
+//!    one build. The table shows medians over all builds (granpack) and over the rounds
+//!    (LAMMPS). Rebuilds are also counted in the timed runs.
 //!
 //! LAMMPS setup: `units si`, `atom_style sphere`, `pair_style granular`,
 //! `pair_coeff * * hertz/material E 0 ν tangential mindlin_rescale/force NULL 0 μ damping
@@ -46,6 +49,7 @@ use clap::Parser;
 use glam::DVec3;
 use granpack_io::{Checkpoint, Format, read_checkpoint, write_checkpoint};
 use granpack_md::{Simulation, StopReason};
+use granpack_neighbors::NeighborList;
 use granpack_protocol::jammed::{CacheOutcome, JammedParams, JammedReport, jammed_cached};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -82,6 +86,9 @@ struct Args {
     /// Steps of the LAMMPS run that rebuilds its neighbour list every step.
     #[arg(long, default_value_t = 50)]
     rebuild_steps: u64,
+    /// Interleaved rounds of the rebuild timing (granpack builds, then one LAMMPS rebuild run).
+    #[arg(long, default_value_t = 3)]
+    rebuild_rounds: usize,
     /// States of more grains are built as k×k×k periodic copies of a state of N/k³ grains when
     /// N/k³ equals this (`JammedParams::tiles`; 0: always build directly).
     #[arg(long, default_value_t = 4000)]
@@ -144,10 +151,22 @@ struct Row {
     lmp_pair_us: f64,
     g_rebuilds: u64,
     l_rebuilds: u64,
-    g_build_ms: f64,
-    gt_build_ms: f64,
-    l_build_ms: f64,
+    /// Median ms per `NeighborList::build`: 1 thread warm, cold; T threads warm, cold; 1 thread
+    /// warm in Morton order.
+    g_build_ms: BuildTimes,
+    /// LAMMPS `Neigh` per build (ms), one value per round.
+    l_build_ms: Vec<f64>,
     l_history_ms: f64,
+}
+
+/// Median wall times (ms) of `NeighborList::build` on one state.
+#[derive(Debug, Clone, Copy, Default)]
+struct BuildTimes {
+    warm1: f64,
+    cold1: f64,
+    warm_t: f64,
+    cold_t: f64,
+    sorted1: f64,
 }
 
 fn find_lmp() -> Option<PathBuf> {
@@ -287,22 +306,40 @@ fn granpack_run(start: &Simulation, steps: u64, t: usize) -> Result<(f64, u64, S
     ))
 }
 
-/// Median wall time (ms) of `Simulation::from_state` on `sim`'s state, on `t` threads.
-fn granpack_rebuild_ms(sim: &Simulation, t: usize, reps: usize) -> Result<f64> {
-    let mut s = sim.clone();
-    let mut p = *s.params();
-    p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
-    s.set_params(p)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
-    let mut times = Vec::with_capacity(reps);
-    for _ in 0..reps {
-        let state = s.state().clone();
-        let t0 = Instant::now();
-        let restored = pool.install(|| Simulation::from_state(state))?;
-        times.push(1e3 * t0.elapsed().as_secs_f64());
-        drop(restored);
-    }
-    Ok(median(&times))
+/// The neighbour-list inputs of a simulation, as its driver builds them: cell, positions,
+/// radii and skin (`skin_fraction` × mean diameter).
+fn build_inputs(sim: &Simulation) -> (granpack_core::Cell, Vec<DVec3>, Vec<f64>, f64) {
+    let g = sim.grains();
+    let skin = sim.params().skin_fraction * sim.mean_diameter();
+    (*sim.cell(), g.positions.clone(), g.radii.clone(), skin)
+}
+
+/// Wall times (ms) of `reps` calls of `NeighborList::build` on `pool`: from warm buffers (one
+/// list, warmed up by an untimed build) or cold (a new list for every build), appended to `out`.
+fn time_builds(
+    pool: &rayon::ThreadPool,
+    inputs: &(granpack_core::Cell, Vec<DVec3>, Vec<f64>, f64),
+    cold: bool,
+    reps: usize,
+    out: &mut Vec<f64>,
+) {
+    let (cell, positions, radii, skin) = inputs;
+    let mut list = NeighborList::new(*skin);
+    pool.install(|| {
+        list.build(cell, positions, radii);
+        for _ in 0..reps {
+            let t0 = Instant::now();
+            if cold {
+                let mut fresh = NeighborList::new(*skin);
+                fresh.build(cell, positions, radii);
+                std::hint::black_box(fresh.pairs().len());
+            } else {
+                list.build(cell, positions, radii);
+                std::hint::black_box(list.pairs().len());
+            }
+            out.push(1e3 * t0.elapsed().as_secs_f64());
+        }
+    });
 }
 
 fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Row> {
@@ -370,10 +407,41 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
     }
     let threads_identical = end1.grains().positions == endt.grains().positions
         && end1.grains().velocities == endt.grains().velocities;
-    let lr = run_lammps(lmp, &dir, &rebuild, "rebuild")?;
-    let reps = if n > 10_000 { 5 } else { 15 };
-    let g_build_ms = granpack_rebuild_ms(&sim, 1, reps)?;
-    let gt_build_ms = granpack_rebuild_ms(&sim, args.threads, reps)?;
+    // Rebuild cost: rounds of granpack builds (1 and T threads, warm and cold, and warm in
+    // Morton order), each followed by one LAMMPS rebuild run.
+    let inputs = build_inputs(&sim);
+    let sorted_inputs = {
+        let mut s = sim.clone();
+        s.sort_spatially();
+        build_inputs(&s)
+    };
+    let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let pool_t = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()?;
+    let reps = if n > 10_000 { 20 } else { 100 };
+    let mut times: [Vec<f64>; 5] = Default::default();
+    let mut l_build_ms = Vec::new();
+    let mut lr = LammpsLog::default();
+    for round in 0..args.rebuild_rounds.max(1) {
+        time_builds(&pool1, &inputs, false, reps, &mut times[0]);
+        time_builds(&pool1, &inputs, true, reps, &mut times[1]);
+        time_builds(&pool_t, &inputs, false, reps, &mut times[2]);
+        time_builds(&pool_t, &inputs, true, reps, &mut times[3]);
+        time_builds(&pool1, &sorted_inputs, false, reps, &mut times[4]);
+        let l = run_lammps(lmp, &dir, &rebuild, &format!("rebuild{round}"))?;
+        l_build_ms.push(1e3 * l.neigh_s / l.builds.max(1) as f64);
+        if round == 0 || l.loop_s < lr.loop_s {
+            lr = l;
+        }
+    }
+    let g_build_ms = BuildTimes {
+        warm1: median(&times[0]),
+        cold1: median(&times[1]),
+        warm_t: median(&times[2]),
+        cold_t: median(&times[3]),
+        sorted1: median(&times[4]),
+    };
 
     let frames = read_frames(&dir.join("out.dump"))?;
     if frames.len() < 2 {
@@ -423,8 +491,7 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
         g_rebuilds,
         l_rebuilds: first.builds,
         g_build_ms,
-        gt_build_ms,
-        l_build_ms: 1e3 * lr.neigh_s / lr.builds.max(1) as f64,
+        l_build_ms,
         // `fix neigh/history` moves the tangential histories at each rebuild under `Modify`
         // (with the nve/sphere integration, which costs the same in both runs).
         l_history_ms: 1e3
@@ -656,7 +723,7 @@ pub fn main(args: &[String]) -> Result<()> {
         let r = compare(&lmp, &s.sim, &s.label, &args)?;
         println!(
             "{}: N={} contacts={} dt={:.3e}s steps={}: granpack {:.3} (median {:.3}) us/grain-step, LAMMPS {:.3} (median {:.3}), LAMMPS/granpack {:.2}; \
-             granpack {}T {:.3} us ({:.2}x){}; rebuild granpack {:.2} ms ({}T {:.2} ms), LAMMPS {:.2} ms; rebuilds in the run granpack {} LAMMPS {}; \
+             granpack {}T {:.3} us ({:.2}x){}; rebuild granpack {:.3} ms warm, {:.3} ms cold ({}T {:.3} / {:.3} ms, Morton order {:.3} ms), LAMMPS {:.3} ms; rebuilds in the run granpack {} LAMMPS {}; \
              force diff {:.1e} of <F_N>; positions diff {:.1e} a ({:.1e} of the largest displacement {:.1e} a)",
             r.label,
             r.grains,
@@ -676,10 +743,13 @@ pub fn main(args: &[String]) -> Result<()> {
             } else {
                 ", NOT bit-identical"
             },
-            r.g_build_ms,
+            r.g_build_ms.warm1,
+            r.g_build_ms.cold1,
             args.threads,
-            r.gt_build_ms,
-            r.l_build_ms,
+            r.g_build_ms.warm_t,
+            r.g_build_ms.cold_t,
+            r.g_build_ms.sorted1,
+            median(&r.l_build_ms),
             r.g_rebuilds,
             r.l_rebuilds,
             r.force_err,
@@ -767,18 +837,26 @@ pub fn main(args: &[String]) -> Result<()> {
     md.push_str("\n## Neighbour rebuild (ms per build)\n\n");
     let _ = writeln!(
         md,
-        "| state | granpack 1 thread | granpack {t} threads | LAMMPS 1 thread (`Neigh`) | LAMMPS / granpack | LAMMPS history transfer (`Modify` excess) | rebuilds in the timed run: granpack | LAMMPS |"
+        "| state | granpack 1 thread, warm | cold | granpack {t} threads, warm | cold | speed-up {t} / 1 (warm) | granpack 1 thread, Morton order, warm | LAMMPS 1 thread (`Neigh`) | LAMMPS / granpack (1 thread, warm; cold; Morton) | LAMMPS history transfer (`Modify` excess) | rebuilds in the timed run: granpack | LAMMPS |"
     );
-    md.push_str("|---|---|---|---|---|---|---|---|\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in &rows {
+        let b = r.g_build_ms;
+        let l = median(&r.l_build_ms);
         let _ = writeln!(
             md,
-            "| {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {} | {} |",
+            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {:.3} | {:.2}; {:.2}; {:.2} | {:.3} | {} | {} |",
             r.label,
-            r.g_build_ms,
-            r.gt_build_ms,
-            r.l_build_ms,
-            r.l_build_ms / r.g_build_ms,
+            b.warm1,
+            b.cold1,
+            b.warm_t,
+            b.cold_t,
+            b.warm1 / b.warm_t,
+            b.sorted1,
+            l,
+            l / b.warm1,
+            l / b.cold1,
+            l / b.sorted1,
             r.l_history_ms,
             r.g_rebuilds,
             r.l_rebuilds
@@ -786,11 +864,14 @@ pub fn main(args: &[String]) -> Result<()> {
     }
     let _ = writeln!(
         md,
-        "\ngranpack: median of `Simulation::from_state` on the imported state: a `NeighborList::build` from cold buffers, plus validation \
-         and the per-pair data the step needs; an upper bound of the build alone (xtask does not depend on granpack-neighbors; \
-         `cargo bench --bench md_step` times `NeighborList::build` itself, `neighbor_build/…`). LAMMPS: `Neigh` time / `Neighbor list builds` \
-         of a {}-step run with `neigh_modify every 1 check no`; the tangential histories are carried over by `fix neigh/history` outside `Neigh`, \
-         estimated as the excess `Modify` time per build over the timed run (which has the same `fix nve/sphere` cost).",
+        "\ngranpack: `NeighborList::build` timed directly on the imported state (its cell, positions and radii, skin = `skin_fraction` × mean diameter), \
+         median of all builds of {} interleaved rounds; warm: the same list rebuilt (buffers kept, as in a run), cold: a new list for every build \
+         (allocation and first touch of every buffer included); {t} threads: the parallel build on a {t}-thread pool (bit-identical output); \
+         Morton order: the same grains renumbered by `Simulation::sort_spatially` (LAMMPS sorts its atoms spatially too, `atom_modify sort`, at setup). \
+         LAMMPS: `Neigh` time / `Neighbor list builds` of a {}-step run with `neigh_modify every 1 check no`, one run per round, median of the rounds \
+         (binning and the half list with newton on, `pair granular` with history); the tangential histories are carried over by `fix neigh/history` \
+         outside `Neigh`, estimated as the excess `Modify` time per build over the timed run (which has the same `fix nve/sphere` cost).",
+        args.rebuild_rounds.max(1),
         args.rebuild_steps
     );
     if let Some(dir) = args.out.parent() {
