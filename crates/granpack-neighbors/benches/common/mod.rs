@@ -77,7 +77,9 @@ pub fn lammps_data(path: &str, sorted: bool) -> Result<(Cell, Vec<DVec3>, Vec<f6
             if v.len() != 5 {
                 return Err(format!("{path}: bad atom line {line:?}"));
             }
-            let id: usize = w[0].parse().map_err(|_| format!("{path}: bad id in {line:?}"))?;
+            let id: usize = w[0]
+                .parse()
+                .map_err(|_| format!("{path}: bad id in {line:?}"))?;
             atoms.push((id, DVec3::new(v[2], v[3], v[4]), 0.5 * v[0]));
         } else if in_atoms && !atoms.is_empty() && !w.is_empty() {
             break; // next section
