@@ -56,10 +56,18 @@
 //!   same order, so the result is the same bits either way; tested).
 //! - Serial: each block's contacts are added to their two grains as they are produced.
 //!   Parallel (at least `parallel_threshold` pairs): blocks run on rayon into one slot per
-//!   pair, then every grain gathers its pairs in ascending order from a per-grain incidence
-//!   list. Both paths add the same terms in the same order, and the stress is summed per
-//!   block and then over blocks in order, so results are bit-identical for any thread count
-//!   (tested on 1-, 2- and 3-thread pools).
+//!   pair (an open pair's slot holds −0, which changes no sum), then every grain gathers its
+//!   pairs in ascending order — the pairs (m, k) from an incoming list, then its own
+//!   contiguous range (k, j) — and takes its closing half kick in the same pass. A parallel
+//!   step is three passes (kick, drift and spin kick; force blocks; gather and kick) plus the
+//!   neighbour check. Both paths add the same terms in the same order, and the stress is
+//!   summed per block and then over blocks in order, so results are bit-identical for any
+//!   thread count (tested on 1-, 2- and 3-thread pools, on bit patterns).
+//! - **Grain order** matters for speed, not for physics: [`Simulation::sort_spatially`]
+//!   renumbers the grains in Morton order (neighbours get nearby indices, as LAMMPS's
+//!   `atom_modify sort` does), which made the step 5 % faster at N = 4000 and 13 % at
+//!   N = 32000 (same-run `granpack step` timings on the jammed benchmark states).
+//!   [`Simulation::renumber`] takes any order and keeps every contact's history.
 
 mod equilibrium;
 mod sim;
