@@ -1,11 +1,12 @@
 //! The contact law written once for any number of contacts at a time.
 //!
-//! [`law`] is generic over a [`Real`]: `f64` (one contact, what [`crate::evaluate_with`] runs)
-//! or [`F64x4`] (four contacts side by side, what the MD driver runs). Every branch of the law
-//! is a `select` between lanes, and each lane does exactly the IEEE operations of the scalar
-//! version in the same order (Rust never fuses or reorders floating-point operations), so a
-//! lane of [`F64x4`] gives the same bits as `f64` on the same input, whatever instruction set
-//! the compiler vectorises it for. The tests check this bit for bit on random contacts.
+//! [`law`] is generic over a [`Real`]: `f64` (one contact, what [`crate::evaluate_with`] runs),
+//! [`F64x4`] or [`F64x8`] (four or eight contacts side by side, what the MD driver runs in its
+//! AVX2 and AVX-512 builds). Every branch of the law is a `select` between lanes, and each
+//! lane does exactly the IEEE operations of the scalar version in the same order (Rust never
+//! fuses or reorders floating-point operations), so a lane gives the same bits as `f64` on the
+//! same input, whatever instruction set the compiler vectorises it for. The tests check this
+//! bit for bit on random contacts, for both widths.
 
 use crate::{ContactParams, TangentialUpdate};
 use std::ops::{Add, Mul, Neg, Sub};
@@ -85,135 +86,153 @@ impl Real for f64 {
 /// Number of lanes of [`F64x4`].
 pub const LANES: usize = 4;
 
-/// Four `f64` lanes (the width of an AVX2 register).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[repr(C, align(32))]
-pub struct F64x4(pub [f64; LANES]);
-
-macro_rules! lanewise {
-    ($a:expr, $b:expr, $op:tt) => {{
-        let (a, b) = ($a.0, $b.0);
-        F64x4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
-    }};
-}
-
-impl Add for F64x4 {
-    type Output = Self;
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        lanewise!(self, o, +)
-    }
-}
-
-impl Sub for F64x4 {
-    type Output = Self;
-    #[inline(always)]
-    fn sub(self, o: Self) -> Self {
-        lanewise!(self, o, -)
-    }
-}
-
-impl Mul for F64x4 {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, o: Self) -> Self {
-        lanewise!(self, o, *)
-    }
-}
-
-impl Neg for F64x4 {
-    type Output = Self;
-    #[inline(always)]
-    fn neg(self) -> Self {
-        let a = self.0;
-        F64x4([-a[0], -a[1], -a[2], -a[3]])
-    }
-}
-
-/// Lane masks of [`F64x4`]: all bits set (true) or clear (false) per lane, the layout of a
-/// vector comparison, so that selects compile to bitwise blends.
-pub type Mask4 = [u64; LANES];
-
 #[inline(always)]
 fn mask(b: bool) -> u64 {
     (b as u64).wrapping_neg()
 }
 
-impl Real for F64x4 {
-    type Mask = Mask4;
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        F64x4([x; LANES])
-    }
-    #[inline(always)]
-    fn div(self, o: Self) -> Self {
-        lanewise!(self, o, /)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        let a = self.0;
-        F64x4([a[0].sqrt(), a[1].sqrt(), a[2].sqrt(), a[3].sqrt()])
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        let (a, b) = (self.0, o.0);
-        F64x4([
-            a[0].max(b[0]),
-            a[1].max(b[1]),
-            a[2].max(b[2]),
-            a[3].max(b[3]),
-        ])
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> Mask4 {
-        let (a, b) = (self.0, o.0);
-        [
-            mask(a[0] < b[0]),
-            mask(a[1] < b[1]),
-            mask(a[2] < b[2]),
-            mask(a[3] < b[3]),
-        ]
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Mask4 {
-        let (a, b) = (self.0, o.0);
-        [
-            mask(a[0] > b[0]),
-            mask(a[1] > b[1]),
-            mask(a[2] > b[2]),
-            mask(a[3] > b[3]),
-        ]
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> Mask4 {
-        let (a, b) = (self.0, o.0);
-        [
-            mask(a[0] <= b[0]),
-            mask(a[1] <= b[1]),
-            mask(a[2] <= b[2]),
-            mask(a[3] <= b[3]),
-        ]
-    }
-    #[inline(always)]
-    fn and(a: Mask4, b: Mask4) -> Mask4 {
-        [a[0] & b[0], a[1] & b[1], a[2] & b[2], a[3] & b[3]]
-    }
-    #[inline(always)]
-    fn not(a: Mask4) -> Mask4 {
-        [!a[0], !a[1], !a[2], !a[3]]
-    }
-    #[inline(always)]
-    fn select(m: Mask4, a: Self, b: Self) -> Self {
-        let (a, b) = (a.0, b.0);
-        let pick = |m: u64, a: f64, b: f64| f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m));
-        F64x4([
-            pick(m[0], a[0], b[0]),
-            pick(m[1], a[1], b[1]),
-            pick(m[2], a[2], b[2]),
-            pick(m[3], a[3], b[3]),
-        ])
-    }
+/// A [`Real`] made of several `f64` lanes, with its masks as bit patterns (all bits set where
+/// true), so that selects compile to bitwise blends.
+pub trait Lanes: Real + Default {
+    /// Number of lanes.
+    const N: usize;
+    /// Lane `l`.
+    fn get(&self, l: usize) -> f64;
+    /// Set lane `l` to `v`.
+    fn set(&mut self, l: usize, v: f64);
+    /// True where lane `l` of mask `m` is set.
+    fn lane(m: &Self::Mask, l: usize) -> bool;
 }
+
+macro_rules! lanes_type {
+    ($name:ident, $mask:ident, $n:expr, $align:literal, $doc:expr, $mask_doc:expr) => {
+        #[doc = $doc]
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        #[repr(C, align($align))]
+        pub struct $name(pub [f64; $n]);
+
+        impl Default for $name {
+            #[inline(always)]
+            fn default() -> Self {
+                Self([0.0; $n])
+            }
+        }
+
+        #[doc = $mask_doc]
+        pub type $mask = [u64; $n];
+
+        impl Add for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn add(self, o: Self) -> Self {
+                Self(std::array::from_fn(|l| self.0[l] + o.0[l]))
+            }
+        }
+
+        impl Sub for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn sub(self, o: Self) -> Self {
+                Self(std::array::from_fn(|l| self.0[l] - o.0[l]))
+            }
+        }
+
+        impl Mul for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn mul(self, o: Self) -> Self {
+                Self(std::array::from_fn(|l| self.0[l] * o.0[l]))
+            }
+        }
+
+        impl Neg for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn neg(self) -> Self {
+                Self(std::array::from_fn(|l| -self.0[l]))
+            }
+        }
+
+        impl Real for $name {
+            type Mask = $mask;
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                Self([x; $n])
+            }
+            #[inline(always)]
+            fn div(self, o: Self) -> Self {
+                Self(std::array::from_fn(|l| self.0[l] / o.0[l]))
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                Self(std::array::from_fn(|l| self.0[l].sqrt()))
+            }
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                Self(std::array::from_fn(|l| self.0[l].max(o.0[l])))
+            }
+            #[inline(always)]
+            fn lt(self, o: Self) -> $mask {
+                std::array::from_fn(|l| mask(self.0[l] < o.0[l]))
+            }
+            #[inline(always)]
+            fn gt(self, o: Self) -> $mask {
+                std::array::from_fn(|l| mask(self.0[l] > o.0[l]))
+            }
+            #[inline(always)]
+            fn le(self, o: Self) -> $mask {
+                std::array::from_fn(|l| mask(self.0[l] <= o.0[l]))
+            }
+            #[inline(always)]
+            fn and(a: $mask, b: $mask) -> $mask {
+                std::array::from_fn(|l| a[l] & b[l])
+            }
+            #[inline(always)]
+            fn not(a: $mask) -> $mask {
+                std::array::from_fn(|l| !a[l])
+            }
+            #[inline(always)]
+            fn select(m: $mask, a: Self, b: Self) -> Self {
+                Self(std::array::from_fn(|l| {
+                    f64::from_bits((a.0[l].to_bits() & m[l]) | (b.0[l].to_bits() & !m[l]))
+                }))
+            }
+        }
+
+        impl Lanes for $name {
+            const N: usize = $n;
+            #[inline(always)]
+            fn get(&self, l: usize) -> f64 {
+                self.0[l]
+            }
+            #[inline(always)]
+            fn set(&mut self, l: usize, v: f64) {
+                self.0[l] = v;
+            }
+            #[inline(always)]
+            fn lane(m: &$mask, l: usize) -> bool {
+                m[l] != 0
+            }
+        }
+    };
+}
+
+lanes_type!(
+    F64x4,
+    Mask4,
+    4,
+    32,
+    "Four `f64` lanes (the width of an AVX2 register).",
+    "Lane masks of [`F64x4`]: all bits set (true) or clear (false) per lane."
+);
+lanes_type!(
+    F64x8,
+    Mask8,
+    8,
+    64,
+    "Eight `f64` lanes (the width of an AVX-512 register).",
+    "Lane masks of [`F64x8`]: all bits set (true) or clear (false) per lane."
+);
 
 /// True where a [`Mask4`] lane is set.
 #[inline(always)]

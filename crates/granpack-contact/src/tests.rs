@@ -853,11 +853,23 @@ fn nan_input_propagates_instead_of_opening_the_contact() {
 /// tangential rules, with and without damping and friction, and non-finite input.
 #[test]
 fn four_lanes_equal_four_scalar_evaluations_bit_for_bit() {
+    lanes_equal_scalar_evaluations_bit_for_bit::<F64x4>();
+}
+
+#[test]
+fn eight_lanes_equal_eight_scalar_evaluations_bit_for_bit() {
+    lanes_equal_scalar_evaluations_bit_for_bit::<F64x8>();
+}
+
+/// Each lane of `T` equals the scalar law on the same input, bit for bit, over random
+/// contacts: open, new, carried and sliding, both tangential rules, μ = 0, damping on and off,
+/// and NaN.
+fn lanes_equal_scalar_evaluations_bit_for_bit<T: Lanes>() {
     use granpack_core::Rng;
     let mut rng = Rng::new(7);
     let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
     let mut checked = [0usize; 4]; // open, new, carried, sliding
-    for case in 0..4000 {
+    for case in 0..16000 / T::N {
         let friction = [0.0, 0.3, 1e-3][case % 3];
         let damping = [0.0, 0.98][(case / 3) % 2];
         let rule = [TangentialUpdate::EnergyConsistent, TangentialUpdate::Plain][(case / 6) % 2];
@@ -866,9 +878,9 @@ fn four_lanes_equal_four_scalar_evaluations_bit_for_bit() {
             ..params(friction, damping, rule)
         };
         let dt = 1e-7;
-        let mut lanes = LawInput::<F64x4>::default();
+        let mut lanes = LawInput::<T>::default();
         let mut scalar = Vec::new();
-        for l in 0..LANES {
+        for l in 0..T::N {
             let (ri, rj) = (u(0.3e-3, 0.6e-3), u(0.3e-3, 0.6e-3));
             let h = u(-2e-6, 5e-6);
             let n = DVec3::new(u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)).normalize();
@@ -897,30 +909,30 @@ fn four_lanes_equal_four_scalar_evaluations_bit_for_bit() {
                     deflection: h * u(0.9, 1.1),
                 }
             };
-            let put = |dst: &mut V3<F64x4>, a: DVec3| {
-                dst.x.0[l] = a.x;
-                dst.y.0[l] = a.y;
-                dst.z.0[l] = a.z;
+            let put = |dst: &mut V3<T>, a: DVec3| {
+                dst.x.set(l, a.x);
+                dst.y.set(l, a.y);
+                dst.z.set(l, a.z);
             };
             put(&mut lanes.branch, pair.branch);
             put(&mut lanes.relative_velocity, pair.relative_velocity);
             put(&mut lanes.spin_i, pair.spin_i);
             put(&mut lanes.spin_j, pair.spin_j);
             put(&mut lanes.tangential_force, hist.tangential_force);
-            lanes.radius_i.0[l] = ri;
-            lanes.radius_j.0[l] = rj;
-            lanes.stiffness_coefficient.0[l] = k.stiffness_coefficient;
-            lanes.damping_coefficient.0[l] = k.damping_coefficient;
-            lanes.deflection.0[l] = hist.deflection;
+            lanes.radius_i.set(l, ri);
+            lanes.radius_j.set(l, rj);
+            lanes.stiffness_coefficient.set(l, k.stiffness_coefficient);
+            lanes.damping_coefficient.set(l, k.damping_coefficient);
+            lanes.deflection.set(l, hist.deflection);
             let mut h1 = hist;
             let out = evaluate_with(&prm, &k, &pair, dt, &mut h1);
             scalar.push((out, h1, hist));
         }
         let o = law(&prm, dt, &lanes);
-        let get = |a: &V3<F64x4>, l: usize| DVec3::new(a.x.0[l], a.y.0[l], a.z.0[l]);
+        let get = |a: &V3<T>, l: usize| DVec3::new(a.x.get(l), a.y.get(l), a.z.get(l));
         for (l, (out, h1, h0)) in scalar.iter().enumerate() {
             let bits = |a: DVec3| [a.x.to_bits(), a.y.to_bits(), a.z.to_bits()];
-            assert_eq!(lane(&o.closed, l), out.is_some(), "case {case} lane {l}");
+            assert_eq!(T::lane(&o.closed, l), out.is_some(), "case {case} lane {l}");
             let Some(out) = out else {
                 checked[0] += 1;
                 continue;
@@ -943,11 +955,14 @@ fn four_lanes_equal_four_scalar_evaluations_bit_for_bit() {
             assert_eq!(bits(get(&o.torque_j, l)), bits(out.torque_j), "case {case}");
             assert_eq!(bits(get(&o.normal, l)), bits(out.normal), "case {case}");
             assert_eq!(bits(get(&o.tangential_force, l)), bits(h1.tangential_force));
-            assert_eq!(f(o.deflection.0[l]), f(out.deflection));
-            assert_eq!(f(o.normal_force.0[l]), f(out.normal_force));
-            assert_eq!(f(o.elastic_normal_force.0[l]), f(out.elastic_normal_force));
-            assert_eq!(f(o.normal_stiffness.0[l]), f(out.normal_stiffness));
-            assert_eq!(lane(&o.sliding, l), out.sliding);
+            assert_eq!(f(o.deflection.get(l)), f(out.deflection));
+            assert_eq!(f(o.normal_force.get(l)), f(out.normal_force));
+            assert_eq!(
+                f(o.elastic_normal_force.get(l)),
+                f(out.elastic_normal_force)
+            );
+            assert_eq!(f(o.normal_stiffness.get(l)), f(out.normal_stiffness));
+            assert_eq!(T::lane(&o.sliding, l), out.sliding);
         }
     }
     assert!(checked.iter().all(|&c| c > 100), "coverage {checked:?}");

@@ -4,8 +4,8 @@ use crate::equilibrium::{Residuals, StopReason};
 use crate::{MdError, MdParams};
 use glam::{DMat3, DVec3, IVec3};
 use granpack_contact::{
-    ContactHistory, ContactParams, F64x4, LANES, LawInput, PairConstants, V3, hertz_stiffness,
-    lane, law,
+    ContactHistory, ContactParams, F64x4, F64x8, Lanes, LawInput, PairConstants, V3,
+    hertz_stiffness, law,
 };
 #[cfg(test)]
 use granpack_contact::{PairState, evaluate_with};
@@ -340,7 +340,7 @@ impl Sink for Slots<'_> {
 /// scalar law's operations bit for bit (`granpack_contact::lanes`), so the result does not
 /// depend on how the contacts are grouped or on the instruction set.
 #[inline(always)]
-fn process_block<S: Sink>(
+fn process_block<T: Lanes, S: Sink>(
     inputs: &ForceInputs,
     pairs: &[[u32; 2]],
     constants: &[PairConstants],
@@ -349,10 +349,10 @@ fn process_block<S: Sink>(
     sink: &mut S,
 ) -> BlockSum {
     let mut part = BlockSum::default();
-    // Lanes are filled with closed candidates as they are found and evaluated four at a time;
+    // Lanes are filled with closed candidates as they are found and evaluated T::N at a time;
     // lanes past `count` in the last batch hold stale data that is never read back.
-    let mut x = LawInput::<F64x4>::default();
-    let mut lane_pair = [0usize; LANES];
+    let mut x = LawInput::<T>::default();
+    let mut lane_pair = [0usize; MAX_LANES];
     let mut count = 0;
     for (k, p) in pairs.iter().enumerate() {
         let (i, j) = (p[0] as usize, p[1] as usize);
@@ -379,14 +379,16 @@ fn process_block<S: Sink>(
             put(&mut x.spin_j, l, inputs.spins[j]);
         }
         put(&mut x.tangential_force, l, histories[k].tangential_force);
-        x.deflection.0[l] = histories[k].deflection;
-        x.radius_i.0[l] = ri;
-        x.radius_j.0[l] = rj;
-        x.stiffness_coefficient.0[l] = constants[k].stiffness_coefficient;
-        x.damping_coefficient.0[l] = constants[k].damping_coefficient;
+        x.deflection.set(l, histories[k].deflection);
+        x.radius_i.set(l, ri);
+        x.radius_j.set(l, rj);
+        x.stiffness_coefficient
+            .set(l, constants[k].stiffness_coefficient);
+        x.damping_coefficient
+            .set(l, constants[k].damping_coefficient);
         lane_pair[l] = k;
         count += 1;
-        if count == LANES {
+        if count == T::N {
             flush(
                 inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part,
             );
@@ -401,12 +403,16 @@ fn process_block<S: Sink>(
     part
 }
 
+/// The widest lane type (lanes of [`F64x8`]).
+const MAX_LANES: usize = 8;
+
 /// Evaluate the first `count` lanes of `x` (pairs `lane_pair`) and hand them on in order.
 #[inline(always)]
-fn flush<S: Sink>(
+#[allow(clippy::too_many_arguments)]
+fn flush<T: Lanes, S: Sink>(
     inputs: &ForceInputs,
-    x: &LawInput<F64x4>,
-    lane_pair: &[usize; LANES],
+    x: &LawInput<T>,
+    lane_pair: &[usize; MAX_LANES],
     count: usize,
     pairs: &[[u32; 2]],
     histories: &mut [ContactHistory],
@@ -417,21 +423,21 @@ fn flush<S: Sink>(
     let o = law(&inputs.params, inputs.dt, x);
     for l in 0..count {
         let k = lane_pair[l];
-        if !lane(&o.closed, l) {
+        if !T::lane(&o.closed, l) {
             histories[k] = ContactHistory::default();
             outputs[k] = PairOut::default();
             sink.opened(k);
             continue;
         }
-        let h = o.deflection.0[l];
+        let h = o.deflection.get(l);
         histories[k] = ContactHistory {
             tangential_force: get(&o.tangential_force, l),
             deflection: h,
         };
         outputs[k] = PairOut {
-            normal_force: o.normal_force.0[l],
+            normal_force: o.normal_force.get(l),
             active: true,
-            sliding: lane(&o.sliding, l),
+            sliding: T::lane(&o.sliding, l),
         };
         let c = Contribution {
             force: get(&o.force, l),
@@ -439,7 +445,7 @@ fn flush<S: Sink>(
             torque_j: get(&o.torque_j, l),
             branch: get(&x.branch, l),
             deflection: h,
-            reach: x.radius_i.0[l] + x.radius_j.0[l],
+            reach: x.radius_i.get(l) + x.radius_j.get(l),
         };
         sink.put(k, pairs[k], &c);
         part.add(c.force, c.branch, c.deflection, c.reach);
@@ -447,18 +453,63 @@ fn flush<S: Sink>(
 }
 
 #[inline(always)]
-fn put(v: &mut V3<F64x4>, lane: usize, a: DVec3) {
-    v.x.0[lane] = a.x;
-    v.y.0[lane] = a.y;
-    v.z.0[lane] = a.z;
+fn put<T: Lanes>(v: &mut V3<T>, lane: usize, a: DVec3) {
+    v.x.set(lane, a.x);
+    v.y.set(lane, a.y);
+    v.z.set(lane, a.z);
 }
 
 #[inline(always)]
-fn get(v: &V3<F64x4>, lane: usize) -> DVec3 {
-    DVec3::new(v.x.0[lane], v.y.0[lane], v.z.0[lane])
+fn get<T: Lanes>(v: &V3<T>, lane: usize) -> DVec3 {
+    DVec3::new(v.x.get(lane), v.y.get(lane), v.z.get(lane))
 }
 
-/// [`process_block`] compiled for AVX2, where the four lanes fill one register.
+/// The instruction set the force loop is built for (chosen at run time; every choice gives the
+/// same bits, because the lanes do the scalar law's IEEE operations).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
+    /// Four lanes, for whatever the target compiles to.
+    Portable,
+    /// Four lanes in one AVX2 register.
+    Avx2,
+    /// Eight lanes in one AVX-512 register.
+    Avx512,
+}
+
+impl Isa {
+    /// The widest build this CPU runs.
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+            {
+                return Isa::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Portable
+    }
+
+    /// Every build this CPU runs (for the tests).
+    #[cfg(test)]
+    fn available() -> Vec<Self> {
+        let best = Self::detect();
+        [Isa::Portable, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|i| match (i, best) {
+                (Isa::Portable, _) => true,
+                (Isa::Avx2, Isa::Avx2 | Isa::Avx512) => true,
+                (Isa::Avx512, Isa::Avx512) => true,
+                _ => false,
+            })
+            .collect()
+    }
+}
+
+/// [`process_block`] compiled for AVX2, where four lanes fill one register.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn process_block_avx2<S: Sink>(
@@ -469,26 +520,28 @@ fn process_block_avx2<S: Sink>(
     outputs: &mut [PairOut],
     sink: &mut S,
 ) -> BlockSum {
-    process_block(inputs, pairs, constants, histories, outputs, sink)
+    process_block::<F64x4, S>(inputs, pairs, constants, histories, outputs, sink)
 }
 
-/// True when this CPU runs [`process_block_avx2`].
-fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+/// [`process_block`] compiled for AVX-512, where eight lanes fill one register.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx2")]
+fn process_block_avx512<S: Sink>(
+    inputs: &ForceInputs,
+    pairs: &[[u32; 2]],
+    constants: &[PairConstants],
+    histories: &mut [ContactHistory],
+    outputs: &mut [PairOut],
+    sink: &mut S,
+) -> BlockSum {
+    process_block::<F64x8, S>(inputs, pairs, constants, histories, outputs, sink)
 }
 
-/// [`process_block`], in its AVX2 build when `simd` (the CPU was checked to have AVX2).
+/// [`process_block`] in the build for `isa` (which [`Isa::detect`] found on this CPU).
 #[allow(unsafe_code)]
 #[inline(always)]
 fn run_block<S: Sink>(
-    simd: bool,
+    isa: Isa,
     inputs: &ForceInputs,
     pairs: &[[u32; 2]],
     constants: &[PairConstants],
@@ -497,13 +550,24 @@ fn run_block<S: Sink>(
     sink: &mut S,
 ) -> BlockSum {
     #[cfg(target_arch = "x86_64")]
-    if simd {
-        // SAFETY: `simd` is only true when `simd_available()` found AVX2 on this CPU, the one
-        // requirement of a `#[target_feature(enable = "avx2")]` function.
-        return unsafe { process_block_avx2(inputs, pairs, constants, histories, outputs, sink) };
+    match isa {
+        // SAFETY: `isa` is `Avx512` only when `Isa::detect` found AVX-512F and DQ on this CPU
+        // (which implies AVX2), and `Avx2` only when it found AVX2: the one requirement of
+        // these `#[target_feature]` functions.
+        Isa::Avx512 => {
+            return unsafe {
+                process_block_avx512(inputs, pairs, constants, histories, outputs, sink)
+            };
+        }
+        Isa::Avx2 => {
+            return unsafe {
+                process_block_avx2(inputs, pairs, constants, histories, outputs, sink)
+            };
+        }
+        Isa::Portable => {}
     }
-    let _ = simd;
-    process_block(inputs, pairs, constants, histories, outputs, sink)
+    let _ = isa;
+    process_block::<F64x4, S>(inputs, pairs, constants, histories, outputs, sink)
 }
 
 /// Everything needed to continue a run bit-exactly (what a checkpoint stores).
@@ -571,8 +635,8 @@ pub struct Simulation {
     pair_forces: Vec<PairForce>,
     slots_hold_open: bool,
     block_sums: Vec<BlockSum>,
-    /// The CPU has AVX2: the force loop runs its AVX2 build (same bits).
-    simd: bool,
+    /// The instruction set of the force loop's build (same bits for each).
+    isa: Isa,
     /// 1/m_i (1/kg) and 1/I_i (1/(kg m²)) per grain.
     inv_mass: Vec<f64>,
     inv_inertia: Vec<f64>,
@@ -663,7 +727,7 @@ impl Simulation {
             block_sums: Vec::new(),
             spare_histories: Vec::new(),
             spare_outputs: Vec::new(),
-            simd: simd_available(),
+            isa: Isa::detect(),
             inv_mass: g.masses.iter().map(|m| 1.0 / m).collect(),
             inv_inertia: g.inertia.iter().map(|m| 1.0 / m).collect(),
             mean_diameter,
@@ -1443,7 +1507,7 @@ impl Simulation {
             let constants = &self.constants;
             let histories = &mut self.s.histories;
             let outputs = &mut self.s.outputs;
-            let simd = self.simd;
+            let isa = self.isa;
             if parallel {
                 if !self.slots_hold_open {
                     for (slot, out) in self.pair_forces.iter_mut().zip(outputs.iter()) {
@@ -1461,7 +1525,7 @@ impl Simulation {
                     .zip(self.pair_forces.par_chunks_mut(STRESS_BLOCK))
                     .zip(self.block_sums.par_iter_mut())
                     .for_each(|(((((pc, kc), hc), oc), fc), sum)| {
-                        *sum = run_block(simd, &inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
+                        *sum = run_block(isa, &inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
                     });
                 for b in &self.block_sums {
                     total.merge(b);
@@ -1483,7 +1547,7 @@ impl Simulation {
                     .zip(histories.chunks_mut(STRESS_BLOCK))
                     .zip(outputs.chunks_mut(STRESS_BLOCK))
                 {
-                    let part = run_block(simd, &inputs, pc, kc, hc, oc, &mut sink);
+                    let part = run_block(isa, &inputs, pc, kc, hc, oc, &mut sink);
                     total.merge(&part);
                 }
             }
@@ -1652,7 +1716,7 @@ mod tests {
         }
     }
 
-    /// The lane kernel (AVX2 build when the CPU has it, and the portable build) gives the
+    /// The lane kernel (each build this CPU runs: portable, AVX2, AVX-512) gives the
     /// bits of the scalar law applied pair by pair, on a loaded frictional state (sliding and
     /// sticking contacts, opening and closing pairs, damping on), serial and parallel.
     #[test]
@@ -1678,16 +1742,14 @@ mod tests {
             sliding > 10 && active > 500,
             "sliding {sliding}, active {active}"
         );
-        for (simd, threshold) in [
-            (true, usize::MAX),
-            (false, usize::MAX),
-            (simd_available(), 0),
-        ] {
+        let builds = Isa::available();
+        eprintln!("instruction sets tested: {builds:?}");
+        for (isa, threshold) in builds.into_iter().flat_map(|i| [(i, usize::MAX), (i, 0)]) {
             let mut other = sim.clone();
-            other.simd = simd;
+            other.isa = isa;
             other.s.params.parallel_threshold = threshold;
             other.compute_forces(dt, None);
-            let tag = format!("simd {simd}, threshold {threshold}");
+            let tag = format!("{isa:?}, threshold {threshold}");
             assert_eq!(other.s.forces, reference.s.forces, "{tag}");
             assert_eq!(other.s.torques, reference.s.torques, "{tag}");
             assert_eq!(other.s.histories, reference.s.histories, "{tag}");
