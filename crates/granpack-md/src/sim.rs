@@ -499,11 +499,13 @@ impl Isa {
         let best = Self::detect();
         [Isa::Portable, Isa::Avx2, Isa::Avx512]
             .into_iter()
-            .filter(|i| match (i, best) {
-                (Isa::Portable, _) => true,
-                (Isa::Avx2, Isa::Avx2 | Isa::Avx512) => true,
-                (Isa::Avx512, Isa::Avx512) => true,
-                _ => false,
+            .filter(|i| {
+                matches!(
+                    (i, best),
+                    (Isa::Portable, _)
+                        | (Isa::Avx2, Isa::Avx2 | Isa::Avx512)
+                        | (Isa::Avx512, Isa::Avx512)
+                )
             })
             .collect()
     }
