@@ -98,9 +98,10 @@ pub fn run(a: &StepArgs) -> Result<()> {
         write_checkpoint(out, &ckpt)?;
     }
     println!(
-        "step: N={n} steps={} dt={dt0:e} s threads={} damping={} wall={wall:.3}s -> {us:.4} us per grain-step; P={:.4e} Pa contacts={}{}",
+        "step: N={n} steps={} dt={dt0:e} s threads={} isa={} damping={} wall={wall:.3}s -> {us:.4} us per grain-step; P={:.4e} Pa contacts={}{}",
         a.steps,
         a.threads,
+        granpack_md::force_loop_isa(),
         sim.params().material.damping_ratio,
         sim.pressure(),
         sim.contact_count(),

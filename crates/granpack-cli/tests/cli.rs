@@ -201,7 +201,10 @@ fn small_assembly_end_to_end() {
     assert_eq!(code, 0, "{err}");
     let stepped: serde_json::Value = serde_json::from_str(&stepped).unwrap();
     let phi_sorted = stepped["packing_fraction"].as_f64().unwrap();
-    assert!((phi_sorted - phi).abs() <= 1e-12 * phi, "{phi_sorted} vs {phi}");
+    assert!(
+        (phi_sorted - phi).abs() <= 1e-12 * phi,
+        "{phi_sorted} vs {phi}"
+    );
     // Protocol C from this A state (--from), and refusals of a wrong --from.
     let c = dir.path().join("c");
     let from = out.join("state.ckpt");

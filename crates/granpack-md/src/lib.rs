@@ -50,10 +50,12 @@
 //!   (`F_T`, `h`: 32 bytes), the total normal force and two flags; the law's per-pair
 //!   constants (`2E*√R*`, `√(m* 2E*√R*)`) are computed at each neighbour rebuild.
 //!   Branch vectors, stiffnesses and elastic forces are recomputed on demand (bit for bit).
-//! - Pairs are processed in blocks of 512: closed pairs are packed four at a time into lanes
-//!   and evaluated by the lane-generic law of `granpack_contact::lanes`, built for AVX2 when
-//!   the CPU has it (run-time detection; the lanes do the scalar law's IEEE operations in the
-//!   same order, so the result is the same bits either way; tested).
+//! - Pairs are processed in blocks of 512: closed pairs are packed into lanes and evaluated
+//!   by the lane-generic law of `granpack_contact::lanes`, eight at a time in the AVX-512
+//!   build, four in the AVX2 and portable builds, chosen at run time ([`force_loop_isa`]). The
+//!   lanes do the scalar law's IEEE operations in the same order, so every build gives the
+//!   same bits (tested). The AVX-512 build made the N = 4000 step 6–10 % faster than the AVX2
+//!   one (same-run `granpack step` timings).
 //! - Serial: each block's contacts are added to their two grains as they are produced.
 //!   Parallel (at least `parallel_threshold` pairs): blocks run on rayon into one slot per
 //!   pair (an open pair's slot holds −0, which changes no sum), then every grain gathers its
@@ -76,7 +78,7 @@ pub use equilibrium::{Criterion, EquilibriumTolerances, Residuals, StopReason};
 pub use granpack_contact::{ContactHistory, ContactParams, TangentialUpdate};
 pub use sim::{
     ContactView, DT_INTERVAL, MAX_OVERLAP, Simulation, SimulationState, StressTarget,
-    TIME_STEP_LIMIT,
+    TIME_STEP_LIMIT, force_loop_isa,
 };
 
 use granpack_core::{Material, ParamError, check_positive, check_range};

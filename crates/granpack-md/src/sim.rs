@@ -511,6 +511,17 @@ impl Isa {
     }
 }
 
+/// The instruction set the force loop runs on this CPU: `"avx512"` (eight lanes), `"avx2"`
+/// (four lanes) or `"portable"` (four lanes, whatever the target compiles them to). Every
+/// build gives the same bits.
+pub fn force_loop_isa() -> &'static str {
+    match Isa::detect() {
+        Isa::Avx512 => "avx512",
+        Isa::Avx2 => "avx2",
+        Isa::Portable => "portable",
+    }
+}
+
 /// [`process_block`] compiled for AVX2, where four lanes fill one register.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
