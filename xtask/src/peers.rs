@@ -163,6 +163,8 @@ struct Row {
 #[derive(Debug, Clone, Copy, Default)]
 struct BuildTimes {
     warm1: f64,
+    /// Mean of the same builds (LAMMPS's `Neigh` per build is a mean too).
+    warm1_mean: f64,
     cold1: f64,
     warm_t: f64,
     cold_t: f64,
@@ -437,6 +439,7 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
     }
     let g_build_ms = BuildTimes {
         warm1: median(&times[0]),
+        warm1_mean: times[0].iter().sum::<f64>() / times[0].len().max(1) as f64,
         cold1: median(&times[1]),
         warm_t: median(&times[2]),
         cold_t: median(&times[3]),
@@ -837,17 +840,18 @@ pub fn main(args: &[String]) -> Result<()> {
     md.push_str("\n## Neighbour rebuild (ms per build)\n\n");
     let _ = writeln!(
         md,
-        "| state | granpack 1 thread, warm | cold | granpack {t} threads, warm | cold | speed-up {t} / 1 (warm) | granpack 1 thread, Morton order, warm | LAMMPS 1 thread (`Neigh`) | LAMMPS / granpack (1 thread, warm; cold; Morton) | LAMMPS history transfer (`Modify` excess) | rebuilds in the timed run: granpack | LAMMPS |"
+        "| state | granpack 1 thread, warm | (mean) | cold | granpack {t} threads, warm | cold | speed-up {t} / 1 (warm) | granpack 1 thread, Morton order, warm | LAMMPS 1 thread (`Neigh`) | LAMMPS / granpack (1 thread: warm; warm mean; cold; Morton) | LAMMPS history transfer (`Modify` excess) | rebuilds in the timed run: granpack | LAMMPS |"
     );
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in &rows {
         let b = r.g_build_ms;
         let l = median(&r.l_build_ms);
         let _ = writeln!(
             md,
-            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {:.3} | {:.2}; {:.2}; {:.2} | {:.3} | {} | {} |",
+            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {:.3} | {:.2}; {:.2}; {:.2}; {:.2} | {:.3} | {} | {} |",
             r.label,
             b.warm1,
+            b.warm1_mean,
             b.cold1,
             b.warm_t,
             b.cold_t,
@@ -855,6 +859,7 @@ pub fn main(args: &[String]) -> Result<()> {
             b.sorted1,
             l,
             l / b.warm1,
+            l / b.warm1_mean,
             l / b.cold1,
             l / b.sorted1,
             r.l_history_ms,
@@ -865,7 +870,8 @@ pub fn main(args: &[String]) -> Result<()> {
     let _ = writeln!(
         md,
         "\ngranpack: `NeighborList::build` timed directly on the imported state (its cell, positions and radii, skin = `skin_fraction` × mean diameter), \
-         median of all builds of {} interleaved rounds; warm: the same list rebuilt (buffers kept, as in a run), cold: a new list for every build \
+         median of all builds of {} interleaved rounds (and, for 1 thread warm, their mean: LAMMPS's figure is a mean, which a loaded machine \
+         inflates more than a median); warm: the same list rebuilt (buffers kept, as in a run), cold: a new list for every build \
          (allocation and first touch of every buffer included); {t} threads: the parallel build on a {t}-thread pool (bit-identical output); \
          Morton order: the same grains renumbered by `Simulation::sort_spatially` (LAMMPS sorts its atoms spatially too, `atom_modify sort`, at setup). \
          LAMMPS: `Neigh` time / `Neighbor list builds` of a {}-step run with `neigh_modify every 1 check no`, one run per round, median of the rounds \
