@@ -57,13 +57,16 @@ pub(crate) struct Scratch {
     /// Parallel build, `[c · T + t]`: `[grain, bin]` of the grains of grain chunk `c` whose bin
     /// belongs to task `t`.
     pub outboxes: Vec<Vec<[u32; 2]>>,
-    /// Parallel build, per task: bin cursors of its local counting sort.
+    /// Parallel build, per task: bin cursors of its local counting sort, then its counts by
+    /// second index in the sort of its pairs.
     pub hists: Vec<Vec<u32>>,
     /// Accepted pairs of each task's search (see [`Found`]).
     pub raws: Vec<Vec<u64>>,
     /// Parallel build, `[t · T + u]`: pairs `[min, max]` found by task `t` whose first index
     /// lies in the index range of task `u`.
     pub buckets: Vec<Vec<[u32; 2]>>,
+    /// Parallel build, per task: the pairs of its index range sorted by second index.
+    pub tmps: Vec<Vec<[u32; 2]>>,
 }
 
 impl Clone for Scratch {
@@ -726,12 +729,11 @@ pub(crate) fn x_ranges(b: usize, n: usize) -> ([(usize, usize); 2], usize) {
     }
 }
 
-/// Counting sort of the pairs whose first index lies in `lo..lo + starts.len()` into `out`
-/// (which receives exactly those pairs, `out[0]` being global slot `base`), sorted by `(i, j)`.
-///
-/// `pairs` holds exactly these pairs, in any order; with `counted`, `starts[i − lo]` already
-/// holds the number of pairs of first index `i`. On return `starts[i − lo]` is the global
-/// offset of grain `i`'s first pair and `cursor[i − lo]` the end of its pairs.
+/// Sort the pairs whose first index lies in `lo..lo + starts.len()` into `out` (which receives
+/// exactly those pairs, `out[0]` being global slot `base`) by `(i, j)`, as [`sort_lsd`] does:
+/// counts by `i` and by `j` (every `j` lies in `lo..lo + by_j.len()`), a scatter by `j` into
+/// `tmp`, then a stable scatter by `i`. `pairs` holds exactly these pairs, in any order. On
+/// return `starts[i − lo]` is the global offset of grain `i`'s first pair.
 #[inline(never)]
 pub(crate) fn sort_range(
     pairs: &impl Pairs,
@@ -739,13 +741,16 @@ pub(crate) fn sort_range(
     base: usize,
     starts: &mut [u32],
     cursor: &mut [u32],
+    by_j: &mut [u32],
+    tmp: &mut [[u32; 2]],
     out: &mut [[u32; 2]],
-    counted: bool,
 ) {
-    if !counted {
-        starts.fill(0);
-        pairs.each(|i, _| starts[i as usize - lo] += 1);
-    }
+    starts.fill(0);
+    by_j.fill(0);
+    pairs.each(|i, j| {
+        starts[i as usize - lo] += 1;
+        by_j[j as usize - lo] += 1;
+    });
     let mut running = base as u32;
     for (s, c) in starts.iter_mut().zip(cursor.iter_mut()) {
         let n = *s;
@@ -753,15 +758,21 @@ pub(crate) fn sort_range(
         *c = running;
         running += n;
     }
+    let mut run = 0u32;
+    for c in by_j.iter_mut() {
+        let n = *c;
+        *c = run;
+        run += n;
+    }
     pairs.each(|i, j| {
-        let c = &mut cursor[i as usize - lo];
-        out[*c as usize - base] = [i, j];
+        let c = &mut by_j[j as usize - lo];
+        tmp[*c as usize] = [i, j];
         *c += 1;
     });
-    for (&s, &e) in starts.iter().zip(cursor.iter()) {
-        if e > s + 1 {
-            sort_by_second(&mut out[s as usize - base..e as usize - base]);
-        }
+    for &p in tmp.iter() {
+        let c = &mut cursor[p[0] as usize - lo];
+        out[*c as usize - base] = p;
+        *c += 1;
     }
 }
 
@@ -804,23 +815,5 @@ pub(crate) fn sort_lsd(
         let c = &mut cursor[p[0] as usize];
         out[*c as usize] = p;
         *c += 1;
-    }
-}
-
-/// Sort a grain's partners by `j` (insertion sort for the usual handful, else the library).
-#[inline(always)]
-fn sort_by_second(seg: &mut [[u32; 2]]) {
-    if seg.len() > 24 {
-        seg.sort_unstable_by_key(|p| p[1]);
-        return;
-    }
-    for a in 1..seg.len() {
-        let x = seg[a];
-        let mut b = a;
-        while b > 0 && seg[b - 1][1] > x[1] {
-            seg[b] = seg[b - 1];
-            b -= 1;
-        }
-        seg[b] = x;
     }
 }

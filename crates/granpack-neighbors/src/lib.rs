@@ -630,6 +630,7 @@ impl NeighborList {
             hists,
             raws,
             buckets,
+            tmps,
             ..
         } = &mut self.scratch;
         if outboxes.len() < tt * tt {
@@ -639,6 +640,7 @@ impl NeighborList {
         if raws.len() < tt {
             raws.resize_with(tt, Vec::new);
             hists.resize_with(tt, Vec::new);
+            tmps.resize_with(tt, Vec::new);
         }
         // Task t owns the rows (by, bz) of `rows.of(row) == t`, a contiguous range of bins.
         let rows = cells::Ranges::new(ny * nz, tt);
@@ -768,14 +770,20 @@ impl NeighborList {
                 .par_iter_mut()
                 .zip(cs[..tt].par_iter_mut())
                 .zip(os[..tt].par_iter_mut())
+                .zip(hists[..tt].par_iter_mut())
+                .zip(tmps[..tt].par_iter_mut())
                 .enumerate()
-                .for_each(|(u, ((ps, cs), os))| {
+                .for_each(|(u, ((((ps, cs), os), by_j), tmp))| {
                     let all = cells::Buckets {
                         all: buckets,
                         tasks: tt,
                         u,
                     };
-                    cells::sort_range(&all, grain_bounds[u], pair_bounds[u], ps, cs, os, false);
+                    let lo = grain_bounds[u];
+                    // every second index lies in lo..n
+                    by_j.resize(n - lo, 0);
+                    tmp.resize(os.len(), [0, 0]);
+                    cells::sort_range(&all, lo, pair_bounds[u], ps, cs, by_j, tmp, os);
                 });
         }
         self.pair_start[n] = m as u32;
