@@ -215,7 +215,7 @@ fn bits(v: &[DVec3]) -> Vec<[u64; 3]> {
 #[test]
 fn parallel_forces_equal_serial_bit_for_bit() {
     let m = Material::default();
-    let (cell, g) = overlapping_lattice(8, 2e-5, &m, 9, 0.01);
+    let (cell, lattice) = overlapping_lattice(8, 2e-5, &m, 9, 0.01);
     let serial = MdParams {
         material: m,
         parallel_threshold: usize::MAX,
@@ -225,26 +225,37 @@ fn parallel_forces_equal_serial_bit_for_bit() {
         parallel_threshold: 0,
         ..serial
     };
-    let mut a = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
-    a.run_steps(300);
-    // Several stress blocks and several threads (1, 2, 3), on explicit pools.
-    assert!(a.contact_count() > 1024, "{}", a.contact_count());
-    for threads in [1, 2, 3] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        let mut b =
-            Simulation::new(cell, g.clone(), parallel, StressTarget::isotropic(2e4)).unwrap();
-        pool.install(|| b.run_steps(300));
-        assert_eq!(a.state().grains, b.state().grains, "{threads} threads");
-        // Bit patterns, so that even the sign of a zero must agree.
-        assert_eq!(bits(a.forces()), bits(b.forces()), "{threads} threads");
-        assert_eq!(bits(a.torques()), bits(b.torques()), "{threads} threads");
-        assert_eq!(bits(&a.grains().velocities), bits(&b.grains().velocities));
-        assert_eq!(bits(&a.grains().spins), bits(&b.grains().spins));
-        assert_eq!(a.stress(), b.stress(), "{threads} threads");
-        assert_eq!(a.cell(), b.cell(), "{threads} threads");
+    // Lattice order (neighbours mostly nearby) and a scrambled order (most pairs cross the
+    // partitions of the parallel path).
+    let n = lattice.len();
+    let mut scrambled = lattice.clone();
+    scrambled
+        .permute(&(0..n).map(|k| (k * 101 + 7) % n).collect::<Vec<_>>())
+        .unwrap();
+    for (order, g) in [("lattice", lattice), ("scrambled", scrambled)] {
+        let mut a =
+            Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
+        a.run_steps(300);
+        // Several stress blocks and several threads (1, 2, 3, 5), on explicit pools.
+        assert!(a.contact_count() > 1024, "{}", a.contact_count());
+        for threads in [1, 2, 3, 5] {
+            let tag = format!("{order}, {threads} threads");
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut b =
+                Simulation::new(cell, g.clone(), parallel, StressTarget::isotropic(2e4)).unwrap();
+            pool.install(|| b.run_steps(300));
+            assert_eq!(a.state().grains, b.state().grains, "{tag}");
+            // Bit patterns, so that even the sign of a zero must agree.
+            assert_eq!(bits(a.forces()), bits(b.forces()), "{tag}");
+            assert_eq!(bits(a.torques()), bits(b.torques()), "{tag}");
+            assert_eq!(bits(&a.grains().velocities), bits(&b.grains().velocities), "{tag}");
+            assert_eq!(bits(&a.grains().spins), bits(&b.grains().spins), "{tag}");
+            assert_eq!(a.stress(), b.stress(), "{tag}");
+            assert_eq!(a.cell(), b.cell(), "{tag}");
+        }
     }
 }
 
