@@ -1,5 +1,26 @@
 //! The compression cycle (SPEC §5): 10 kPa → 100 MPa → 10 kPa in steps of ratio √10,
-//! quasi-static (I ≤ 10⁻⁴), μ = 0.3, one equilibrium state recorded per pressure.
+//! quasi-static, μ = 0.3, one equilibrium state recorded per pressure.
+//!
+//! ## Two quasi-static caps: loading and unloading
+//!
+//! The cell's strain rate is capped per branch through the inertia number
+//! I = ε̇ √(m/(a P)) (dimensionless; ε̇ in 1/s, m in kg, a in m, P the stage's target in Pa):
+//! [`CycleParams::max_inertia`] = 10⁻⁴ (SPEC's I ≤ 10⁻⁴) on the ascending branch, including
+//! the assembled state re-checked at entry 0, and [`CycleParams::unloading_max_inertia`] =
+//! 10⁻⁵ on the descending branch (the paper asks for I ≤ 10⁻⁴; 10⁻⁵ satisfies it).
+//!
+//! Why the unloading branch gets a tighter cap, measured by `cargo xtask speed-accuracy`
+//! (`docs/speed-accuracy/SPEED-ACCURACY.md`, protocol A, N = 500, a segment
+//! 10 kPa → 1 MPa → 10 kPa, each cap against the reference run at 10⁻⁵): at 10⁻⁴ the errors at
+//! the top of the segment are within the accuracy targets (half the seed-to-seed relative
+//! r.m.s., scaled to N = 4000), but back at 10 kPa the shear modulus G is off by 6.3·10⁻³,
+//! 3.3 times its N = 4000 target (1.9·10⁻³), and z* by 1.0 target. Unloading opens contacts
+//! and lets the network rearrange (z* falls), so the unloaded state depends more on the
+//! decompression rate than the loaded one does on the compression rate. The sweep went
+//! 10⁻², 10⁻³, 10⁻⁴, 10⁻⁵ with 10⁻⁵ as the reference, so the data show that nothing looser
+//! than 10⁻⁵ meets the unloading targets, not that 10⁻⁵ is converged. The cost: the whole
+//! segment took 122 200 MD steps with 10⁻⁴ on both branches and 248 100 with 10⁻⁵ on both
+//! (the per-branch split was not measured).
 
 use crate::elastic::{ModuliRecord, moduli, options_for};
 use crate::{AssemblyParams, Progress, Protocol, ProtocolError, Record, equilibrate, make_record};
@@ -31,12 +52,28 @@ pub struct CycleParams {
     pub p_max: f64,
     /// Pressure steps per decade (2 gives the paper's ratio √10).
     pub steps_per_decade: u32,
-    /// Inertia-number cap I_max during the cycle.
+    /// Inertia-number cap I_max (dimensionless) on the loading (ascending) branch, including
+    /// the re-check of the starting state; allowed range [10⁻⁹, 1]. Default 10⁻⁴.
     pub max_inertia: f64,
+    /// Inertia-number cap I_max (dimensionless) on the unloading (descending) branch; allowed
+    /// range [10⁻⁹, 1]. Default 10⁻⁵: at 10⁻⁴ the shear modulus after unloading misses its
+    /// N = 4000 accuracy target by 3.3× (see the module docs). Configs saved before this field
+    /// existed load with the default.
+    #[serde(default = "default_unloading_max_inertia")]
+    pub unloading_max_inertia: f64,
     /// Step budget per pressure stage.
     pub max_steps: u64,
     /// When to compute moduli.
     pub moduli: ModuliWhen,
+}
+
+/// Default cap of the loading branch (dimensionless inertia number).
+pub const LOADING_MAX_INERTIA: f64 = 1e-4;
+/// Default cap of the unloading branch (dimensionless inertia number; see the module docs).
+pub const UNLOADING_MAX_INERTIA: f64 = 1e-5;
+
+fn default_unloading_max_inertia() -> f64 {
+    UNLOADING_MAX_INERTIA
 }
 
 impl Default for CycleParams {
@@ -45,7 +82,8 @@ impl Default for CycleParams {
             p_min: 1e4,
             p_max: 1e8,
             steps_per_decade: 2,
-            max_inertia: 1e-4,
+            max_inertia: LOADING_MAX_INERTIA,
+            unloading_max_inertia: UNLOADING_MAX_INERTIA,
             max_steps: 20_000_000,
             moduli: ModuliWhen::Ascending,
         }
@@ -65,10 +103,24 @@ impl CycleParams {
             ));
         }
         check_range("max_inertia", self.max_inertia, 1e-9, 1.0)?;
+        check_range(
+            "unloading_max_inertia",
+            self.unloading_max_inertia,
+            1e-9,
+            1.0,
+        )?;
         if self.max_steps == 0 {
             return Err(ParamError::new("max_steps", 0, ">= 1"));
         }
         Ok(())
+    }
+
+    /// The inertia-number cap of the stages on `branch`.
+    pub fn max_inertia_for(&self, branch: Branch) -> f64 {
+        match branch {
+            Branch::Ascending => self.max_inertia,
+            Branch::Descending => self.unloading_max_inertia,
+        }
     }
 
     /// The pressures of the cycle with their branch: the start, the ascending states up to
@@ -110,10 +162,12 @@ pub struct CycleRecord {
 }
 
 /// Run (or resume) the cycle on `sim`, which must be in equilibrium at the pressure of schedule
-/// entry `start_index` (0 for a freshly assembled state). State 0 is measured with the rattler
-/// rule of its assembly (`frictional_rule`); later states with the frictional rule when μ > 0,
-/// since their contacts formed or rearranged with friction (SPEC §6). `on_state` is called after each
-/// recorded state (to checkpoint it); an error from it stops the cycle.
+/// entry `start_index` (0 for a freshly assembled state). Each stage runs with the inertia cap
+/// of its branch ([`CycleParams::max_inertia_for`]); the other MD parameters are `sim`'s.
+/// State 0 is measured with the rattler rule of its assembly (`frictional_rule`); later states
+/// with the frictional rule when μ > 0, since their contacts formed or rearranged with friction
+/// (SPEC §6). `on_state` is called after each recorded state (to checkpoint it); an error from
+/// it stops the cycle.
 pub fn run_cycle(
     sim: &mut Simulation,
     protocol: Protocol,
@@ -134,12 +188,17 @@ pub fn run_cycle(
         )
         .into());
     }
-    let mut md = *sim.params();
-    md.max_inertia = params.max_inertia;
-    sim.set_params(md)?;
     let mut out = Vec::new();
     for (index, &(pressure, branch)) in schedule.iter().enumerate().skip(start_index) {
         let start = Instant::now();
+        // The cap of this stage's branch; the parameters are replaced only when it changes
+        // (at the start and at the turn of the cycle), before the new target is set.
+        let cap = params.max_inertia_for(branch);
+        if sim.params().max_inertia != cap {
+            let mut md = *sim.params();
+            md.max_inertia = cap;
+            sim.set_params(md)?;
+        }
         // The starting state is only re-checked (it may already be in equilibrium at this
         // pressure under the cycle's settings); every other state gets its new target first.
         let at_start = index == start_index
@@ -202,6 +261,192 @@ mod tests {
         for w in s[..9].windows(2) {
             assert!((w[1].0 / w[0].0 - 10f64.sqrt()).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn unloading_cap_defaults_to_1e_5_and_old_configs_load() {
+        let d = CycleParams::default();
+        assert_eq!(d.max_inertia, 1e-4);
+        assert_eq!(d.unloading_max_inertia, 1e-5);
+        assert_eq!(d.max_inertia_for(Branch::Ascending), 1e-4);
+        assert_eq!(d.max_inertia_for(Branch::Descending), 1e-5);
+        // A config saved before the field existed (every field it had, explicitly).
+        let old = r#"{"p_min":10000.0,"p_max":1e7,"steps_per_decade":2,"max_inertia":3e-4,
+                      "max_steps":1000,"moduli":"never"}"#;
+        let p: CycleParams = serde_json::from_str(old).unwrap();
+        assert_eq!(p.max_inertia, 3e-4);
+        assert_eq!(p.unloading_max_inertia, UNLOADING_MAX_INERTIA);
+        assert_eq!(p.p_max, 1e7);
+        assert_eq!(p.max_steps, 1000);
+        p.validate().unwrap();
+        // And the new field round-trips.
+        let q = CycleParams {
+            unloading_max_inertia: 2e-6,
+            ..p
+        };
+        let text = serde_json::to_string(&q).unwrap();
+        assert!(text.contains("\"unloading_max_inertia\":2e-6"), "{text}");
+        assert_eq!(serde_json::from_str::<CycleParams>(&text).unwrap(), q);
+        // A misspelt field is still refused.
+        assert!(serde_json::from_str::<CycleParams>(r#"{"unloading_inertia":1e-5}"#).is_err());
+    }
+
+    #[test]
+    fn bad_unloading_cap_names_the_field_and_the_range() {
+        for bad in [0.0, -1e-5, 2.0, f64::NAN, f64::INFINITY] {
+            let p = CycleParams {
+                unloading_max_inertia: bad,
+                ..CycleParams::default()
+            };
+            let e = p.validate().unwrap_err();
+            assert_eq!(e.field, "unloading_max_inertia", "{bad}");
+            let msg = e.to_string();
+            assert!(
+                msg.contains("unloading_max_inertia") && msg.contains("[0.000000001, 1]"),
+                "{msg}"
+            );
+        }
+        // run_cycle checks it before touching the state.
+        let md = granpack_md::MdParams::default();
+        let grains = granpack_core::Grains::at_rest(
+            vec![glam::DVec3::splat(2e-3), glam::DVec3::splat(6e-3)],
+            vec![5e-4; 2],
+            &md.material,
+        );
+        let mut sim = Simulation::new(
+            granpack_core::Cell::cubic(1e-2),
+            grains,
+            md,
+            StressTarget::isotropic(1e4),
+        )
+        .unwrap();
+        let before = sim.state().clone();
+        let p = CycleParams {
+            unloading_max_inertia: 0.0,
+            ..CycleParams::default()
+        };
+        let r = run_cycle(
+            &mut sim,
+            Protocol::A,
+            &AssemblyParams::default(),
+            false,
+            &p,
+            0,
+            &mut |_| {},
+            &mut |_, _| Ok(()),
+        );
+        assert!(
+            matches!(&r, Err(ProtocolError::Param(e)) if e.field == "unloading_max_inertia"),
+            "{r:?}"
+        );
+        assert_eq!(sim.state(), &before);
+        for good in [1e-9, 1e-5, 1.0] {
+            CycleParams {
+                unloading_max_inertia: good,
+                ..CycleParams::default()
+            }
+            .validate()
+            .unwrap();
+        }
+    }
+
+    /// What a stage ran with, seen from `on_state`.
+    struct Seen {
+        branch: Branch,
+        cap: f64,
+        time: f64,
+        lengths: glam::DVec3,
+        target: f64,
+    }
+
+    fn short_cycle(unloading: f64) -> (Vec<Seen>, Vec<CycleRecord>, Simulation) {
+        // Tiny jammed state at 1 MPa; cycle 1 MPa -> 1.26 MPa -> 1 MPa.
+        let mut sim = crate::jammed_state(120, 1e6, 5).unwrap().sim;
+        let params = CycleParams {
+            p_min: 1e6,
+            p_max: 1e6 * 10f64.powf(0.1),
+            steps_per_decade: 10,
+            unloading_max_inertia: unloading,
+            moduli: ModuliWhen::Never,
+            ..CycleParams::default()
+        };
+        assert_eq!(params.schedule().len(), 3);
+        let mut seen = Vec::new();
+        let recs = run_cycle(
+            &mut sim,
+            Protocol::A,
+            &AssemblyParams::default(),
+            true,
+            &params,
+            0,
+            &mut |_| {},
+            &mut |s, r| {
+                seen.push(Seen {
+                    branch: r.branch,
+                    cap: s.params().max_inertia,
+                    time: s.time(),
+                    lengths: s.cell().lengths,
+                    target: s.target().pressure_scale,
+                });
+                Ok(())
+            },
+        )
+        .unwrap();
+        (seen, recs, sim)
+    }
+
+    /// The driver gets the loading cap on the ascending stages and the unloading cap on the
+    /// descending one, and the descending stage's cell strain stays within what that cap allows
+    /// (and not with the loading cap on both branches).
+    #[test]
+    fn each_branch_runs_with_its_own_cap() {
+        let (seen, recs, sim) = short_cycle(1e-5);
+        let branches: Vec<Branch> = seen.iter().map(|s| s.branch).collect();
+        assert_eq!(
+            branches,
+            [Branch::Ascending, Branch::Ascending, Branch::Descending]
+        );
+        assert_eq!(seen[0].cap, 1e-4);
+        assert_eq!(seen[1].cap, 1e-4);
+        assert_eq!(seen[2].cap, 1e-5);
+        assert!(recs.iter().all(|r| r.record.stop_reason == "equilibrium"));
+        // |ε̇_α| ≤ I_max / √(m/(a P)) at every step, so over the stage's duration T the strain
+        // |ln(L_end/L_start)| of each axis is at most I_max T / √(m/(a P)) (to O(ε̇ Δt)).
+        let (strain, allowed) = descending_strain(&seen, &sim, 1e-5);
+        assert!(
+            strain > 0.0 && strain <= allowed * (1.0 + 1e-6),
+            "strain {strain:e}, allowed by I_max = 1e-5: {allowed:e}"
+        );
+        // With the loading cap on both branches the same decompression runs faster than the
+        // 1e-5 cap would allow: the bound above is the unloading cap at work.
+        let (seen4, recs4, sim4) = short_cycle(1e-4);
+        assert_eq!(seen4[2].cap, 1e-4);
+        let (strain4, allowed4) = descending_strain(&seen4, &sim4, 1e-5);
+        assert!(
+            strain4 > allowed4,
+            "at 1e-4: strain {strain4:e}, 1e-5 would allow {allowed4:e}"
+        );
+        assert!(recs4[2].record.steps < recs[2].record.steps);
+        // The loading branch is the same run either way.
+        assert_eq!(recs4[1].record.measurements, recs[1].record.measurements);
+        assert_eq!(recs4[1].record.steps, recs[1].record.steps);
+    }
+
+    /// Largest |ln(L_end/L_start)| over the axes in the descending stage (entries 1 → 2 of
+    /// `seen`), and the most that a cap `cap` allows in that stage's duration T:
+    /// |ε̇_α| ≤ cap / √(m/(a P)) at every step, so the strain is at most cap T / √(m/(a P))
+    /// (to O(ε̇ Δt)).
+    fn descending_strain(seen: &[Seen], sim: &Simulation, cap: f64) -> (f64, f64) {
+        let (up, down) = (&seen[1], &seen[2]);
+        let t_ref = (sim.grains().mean_mass() / (sim.mean_diameter() * down.target)).sqrt();
+        let duration = down.time - up.time;
+        assert!(duration > 0.0);
+        let strain = (down.lengths / up.lengths)
+            .to_array()
+            .map(|r| r.ln().abs())
+            .into_iter()
+            .fold(0.0, f64::max);
+        (strain, cap / t_ref * duration)
     }
 
     #[test]
