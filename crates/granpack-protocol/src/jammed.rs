@@ -34,6 +34,9 @@
 //!    exclude rattlers, and a packing that reached P dynamically with z < 6 has *every* grain
 //!    a rattler under the 4-contact rule, so it would pass the force and kinetic criteria
 //!    trivially (this happened: z = 5.06, all rattlers, "equilibrium" after 17 800 steps).
+//!    The grains are renumbered in Morton order ([`Simulation::sort_spatially`]) when the MD
+//!    starts from the gas (grain labels carry no meaning; the force loop reads memory
+//!    locally), and again after tiling (step 4).
 //! 3. **μ = [`JammedParams::friction`]** (0.3) and the final tolerances
 //!    ([`JammedParams::tolerances`]: force, torque and stress 10⁻³, kinetic 10⁻⁸) with the
 //!    frictional rattler rule (2 contacts); the state is re-equilibrated with friction if they
@@ -48,7 +51,8 @@
 //!    was still 0.2–0.3 after 125 000 frictionless steps (21 min; stopped there). So large
 //!    benchmark states are tiled; their periodicity is a half (k = 2) of the cell.
 //!
-//! Measured (`cargo xtask bench-peers`, one core, seed 1): N = 4000 builds in 79.5 s at 10 kPa
+//! Measured (`cargo xtask bench-peers`, one core, seed 1; builder version 1, before the
+//! renumbering): N = 4000 builds in 79.5 s at 10 kPa
 //! (ED 11.5 s, 74 450 frictionless + 6 500 frictional steps) and 41.6 s at 1 MPa (ED 11.1 s,
 //! 34 400 + 2 250 steps); CPU time equal to wall time within 0.3 %.
 //!
@@ -78,7 +82,9 @@ use std::time::Instant;
 
 /// Version tag of the builder; part of every cache key. Bump it whenever the construction
 /// changes what state a given (N, P, seed, parameters) produces.
-pub const JAMMED_VERSION: u32 = 1;
+/// Version 2: the grains are renumbered in Morton order ([`Simulation::sort_spatially`]) when
+/// the MD starts from the gas and after tiling, so grain order differs from version 1.
+pub const JAMMED_VERSION: u32 = 2;
 
 /// How many times the gas target is lowered (by 0.01) when the growth jams first.
 pub const GAS_RETRIES: usize = 3;
@@ -229,7 +235,7 @@ impl JammedParams {
     }
 
     /// The cache key: builder version, N, P, seed and a hash of every parameter, e.g.
-    /// `jammed-v1-n4000-p1e4-s1-3f9c0a12d4e5b6a7`.
+    /// `jammed-v2-n4000-p1e4-s1-3f9c0a12d4e5b6a7`.
     pub fn cache_key(&self) -> String {
         // FNV-1a over the Debug text (deterministic: shortest round-trip floats).
         let text = format!(
@@ -501,6 +507,7 @@ fn build_untiled(
         params.compress_params(base),
         StressTarget::isotropic(p_assembly),
     )?;
+    sim.sort_spatially();
     let (mut compress_steps, mut compress_seconds) = settle(
         &mut sim,
         &format!("jammed: compress to {p_assembly:e} Pa, mu=0"),
@@ -624,6 +631,8 @@ fn tile(
         md,
         StressTarget::isotropic(params.pressure),
     )?;
+    // The copies are numbered tile by tile; renumber the whole cell in Morton order.
+    sim.sort_spatially();
     let (tile_steps, tile_seconds) = settle(
         &mut sim,
         &format!("jammed: {k}x{k}x{k} tiles, mu={}", params.friction),
@@ -930,7 +939,12 @@ mod tests {
         assert!(r.rattler_fraction <= p.max_rattler_fraction, "{r:?}");
         assert!(r.gas_packing_fraction >= 0.6, "{r:?}");
         assert_eq!(JammedReport::from_meta(&r.to_meta()).as_ref(), Some(&r));
-        assert!(r.key.starts_with("jammed-v1-n120-p1e6-s3-"), "{}", r.key);
+        assert!(
+            r.key
+                .starts_with(&format!("jammed-v{JAMMED_VERSION}-n120-p1e6-s3-")),
+            "{}",
+            r.key
+        );
         let mut q = p;
         q.growth_rate *= 1.5;
         assert_ne!(q.cache_key(), p.cache_key());

@@ -18,12 +18,22 @@
 //! - The gas is grown to Φ0 = 0.45 by Lubachevsky–Stillinger event-driven dynamics
 //!   (`granpack-ed`); random sequential addition remains available for low Φ0.
 //! - Assembly from the gas uses a larger inertia cap than the quasi-static cycle
-//!   ([`AssemblyParams::assembly_inertia`], default 10⁻³; the cycle uses 10⁻⁴).
+//!   ([`AssemblyParams::assembly_inertia`], default 10⁻³; the cycle uses 10⁻⁴ while loading
+//!   and 10⁻⁵ while unloading, see [`CycleParams`]).
 //! - The grains of the gas start at rest (the gas's thermal velocities are discarded): the
 //!   compression, not the gas temperature, is what the paper controls.
 //! - A and B: once in equilibrium with μ0, μ is set to 0.3 and the state is re-equilibrated;
 //!   its rattlers are counted with the frictionless rule (4 contacts) for A, since its
 //!   contacts were formed without friction, and with the frictional rule (2) otherwise.
+//! - **Grain numbering.** The grains are identical-material beads whose labels carry no
+//!   meaning, so the order in which they are numbered is a free choice. Where the soft-sphere
+//!   MD starts from an event-driven state (the gas of A, B, D; the mixed packing of C), the
+//!   grains are renumbered once in Morton order of their positions
+//!   ([`Simulation::sort_spatially`]), so that grains in contact have nearby indices and the
+//!   force loop reads memory locally (6–13 % faster per step at N = 4000–32000, measured with
+//!   `cargo xtask bench-peers`). The renumbering is a deterministic function of the positions,
+//!   so a seed still gives the same sample, bit for bit, for any thread count; grain k of a
+//!   state is not grain k of the gas.
 
 mod cycle;
 mod elastic;
@@ -398,6 +408,8 @@ pub fn assemble(
     md.material.friction = mu0;
     md.max_inertia = params.assembly_inertia;
     let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
+    // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
+    sim.sort_spatially();
     let stage = format!("{protocol}: compress gas, mu={mu0}");
     let (mut steps, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
     let mut total = steps;
@@ -469,6 +481,8 @@ pub fn vibrate(
         md,
         StressTarget::isotropic(params.pressure),
     )?;
+    // The mixing moved the grains away from the A state's order: renumber again.
+    sim.sort_spatially();
     let (steps, _) = equilibrate(
         &mut sim,
         "C: dissipative compression, mu=0.3",
