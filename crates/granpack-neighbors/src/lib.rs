@@ -51,13 +51,14 @@
 //!   against its own and its 13 forward neighbour bins (neighbouring bins de-duplicated along
 //!   axes with fewer than 3 bins), every separation folded.
 //!
-//! The kernel writes every candidate index and advances the output only for accepted ones
-//! (branch-free). Its acceptance test is exactly that of [`brute_force_pairs`], with
-//! two shortcuts that cannot change the answer: when every radius is `> 0` and `skin ≥ 0` the
-//! `cutoff > 0` half is dropped, and when all radii are equal (monodisperse) the common
-//! `((R + R) + skin)²` is computed once. The pairs are counted by first and second index during
-//! the search and sorted by two counting passes (by `j`, then stably by `i`): the output order
-//! owes nothing to the order of the search. The number of bins is capped at about `8N` (dilute
+//! The kernel writes every candidate pair, as one `u64` `id_j << 32 | id_i` into one flat
+//! buffer, and advances the output only for accepted ones (branch-free). Its acceptance test is
+//! exactly that of [`brute_force_pairs`], with two shortcuts that cannot change the answer: when
+//! every radius is `> 0` and `skin ≥ 0` the `cutoff > 0` half is dropped, and when all radii are
+//! equal (monodisperse) the common `((R + R) + skin)²` is computed once. The pairs are then
+//! counted by first and second index in one flat pass and sorted by two counting passes (by
+//! `j`, then stably by `i`; in the parallel build, the same within each task's range of first
+//! indices): the output order owes nothing to the order of the search. The number of bins is capped at about `8N` (dilute
 //! systems, tiny radii): bigger bins are always correct, only slower. Below a small number of
 //! grains ([`DEFAULT_BRUTE_FORCE_BELOW`]) the O(N²) loop is used instead. Once the buffers are
 //! warm a rebuild does not allocate.
