@@ -12,9 +12,11 @@ use std::time::Instant;
 /// Size presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Preset {
-    /// Small N and few samples: about 10 minutes on 2 unloaded cores, same qualitative results.
+    /// Small N and few samples: 1069 CPU-s measured, about 10 minutes on 2 unloaded cores;
+    /// same qualitative results.
     Quick,
-    /// The paper: N = 4000, 5 samples per protocol.
+    /// The paper: N = 4000, 5 samples per protocol (estimated 8–10 h on 2 unloaded cores,
+    /// see xtask/paper-figures.md).
     Paper,
 }
 
@@ -80,6 +82,9 @@ pub struct RunInfo {
     pub wall_seconds: f64,
     /// Command line.
     pub command: String,
+    /// Cycle parameters of the run (absent from the `run.json` of older runs).
+    #[serde(default)]
+    pub cycle: Option<CycleParams>,
 }
 
 /// Throttled progress lines per job: a new stage at most once a second, else every 5 s.
@@ -186,6 +191,7 @@ pub fn main(args: &[String]) -> Result<()> {
         seed: args.seed,
         wall_seconds,
         command: std::env::args().collect::<Vec<_>>().join(" "),
+        cycle: params.cycle.clone(),
     };
     let written =
         crate::report::write_all(&args.out, &results, &info, &crate::report::reference_dir())?;
@@ -220,6 +226,7 @@ fn replot(records: &std::path::Path, out: &std::path::Path) -> Result<()> {
                 seed: results.iter().map(|r| r.seed).min().unwrap_or(0),
                 wall_seconds: f64::NAN,
                 command: "unknown".into(),
+                cycle: None,
             }
         }
     };

@@ -170,11 +170,18 @@ pub fn report_md(
     );
     s.push_str("## Run\n\n");
     s.push_str(&format!(
-        "- command: `{}`\n- preset: {}\n- grains N = {}, samples per protocol = {}, protocols A, B, C, D\n- cycle: 10 kPa → 100 MPa → 10 kPa, ratio √10, 17 states, I ≤ 10⁻⁴, μ = 0.3; moduli on the ascending branch\n- threads = {}, machine cores = {}, seed of sample 0 = {} (sample k uses seed + k)\n- wall time of the ensemble: {:.1} s ({:.1} min)\n",
+        "- command: `{}`\n- preset: {}\n- grains N = {}, samples per protocol = {}, protocols A, B, C, D\n- cycle: 10 kPa → 100 MPa → 10 kPa, ratio √10, 17 states, {}, μ = 0.3; moduli on the ascending branch\n- threads = {}, machine cores = {}, seed of sample 0 = {} (sample k uses seed + k)\n- wall time of the ensemble: {:.1} s ({:.1} min)\n",
         info.command,
         info.preset,
         info.grains,
         info.samples,
+        match &info.cycle {
+            Some(c) => format!(
+                "I ≤ {:e} loading, I ≤ {:e} unloading",
+                c.max_inertia, c.unloading_max_inertia
+            ),
+            None => "inertia caps not recorded in run.json".to_string(),
+        },
         info.threads,
         info.cores,
         info.seed,
@@ -193,10 +200,9 @@ pub fn report_md(
         failed_moduli
     ));
     s.push_str(
-        "Deviation from `granpack_protocol::run_ensemble` (see `xtask/src/ensemble.rs`): A's contacts are formed with μ = 0, so the \
-engine counts A's rattlers with the frictionless rule (4 contacts) through the whole cycle; after the load to 100 MPa with μ = 0.3 \
-that rule makes the recursive removal cascade (z* = 0, f0 = 1 at low P on the way down). Here A's descending branch is measured with \
-the frictional rule (2 contacts); the rule used is in `records.csv` (`rattler_min_contacts`).\n\n",
+        "Rattler rule: A's assembled state (Table 1, and state 0 of its cycle) is measured with the frictionless rule (4 contacts), \
+since its contacts were formed with μ = 0; every later state, and every state of B, C and D, with the frictional rule (2 contacts), \
+since the contacts rearranged under μ = 0.3 (`granpack_protocol::run_cycle`). The rule used is in `records.csv` (`rattler_min_contacts`).\n\n",
     );
     s.push_str("## Table 1 (10 kPa, assembled states, mean ± r.m.s. over samples)\n\n");
     if !paper_found {
@@ -212,7 +218,7 @@ the frictional rule (2 contacts); the rule used is in `records.csv` (`rattler_mi
     s.push_str("## Qualitative results of the paper (SPEC §7), tested on the data\n\n");
     s.push_str("Means over samples unless stated; thresholds come from the paper's statements, not from these results.\n\n");
     s.push_str(&claims_md(claims));
-    s.push_str("\n## Data\n\n- [records.csv](records.csv): one line per (protocol, sample, stage, state index); `stage = assembly` lines are the Table 1 states, `stage = cycle` the 17 states of the cycle (index 0 = the assembled state re-checked at I ≤ 10⁻⁴); moduli columns empty where not computed.\n- [records.json](records.json): every `SampleResult` in full.\n");
+    s.push_str("\n## Data\n\n- [records.csv](records.csv): one line per (protocol, sample, stage, state index); `stage = assembly` lines are the Table 1 states, `stage = cycle` the 17 states of the cycle (index 0 = the assembled state re-checked at the loading cap); moduli columns empty where not computed.\n- [records.json](records.json): every `SampleResult` in full.\n");
     s
 }
 
