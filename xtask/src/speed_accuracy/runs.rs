@@ -222,6 +222,8 @@ pub fn compress_a(
     md.max_inertia = params.assembly_inertia;
     let m = Meter::start();
     let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
+    // As `granpack_protocol::assemble` does: grains renumbered in Morton order before the MD.
+    sim.sort_spatially();
     equilibrate(
         &mut sim,
         "A: compress gas, mu=0",
