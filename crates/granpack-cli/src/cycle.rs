@@ -15,9 +15,13 @@ pub struct CycleArgs {
     /// Highest pressure of the cycle (Pa).
     #[arg(long, default_value_t = 1e8)]
     p_max: f64,
-    /// Inertia-number cap (quasi-static: 1e-4).
-    #[arg(long, default_value_t = 1e-4)]
+    /// Inertia-number cap on the loading branch (quasi-static: 1e-4).
+    #[arg(long, default_value_t = granpack_protocol::LOADING_MAX_INERTIA)]
     max_inertia: f64,
+    /// Inertia-number cap on the unloading branch (1e-5: the unloaded moduli need it, see
+    /// docs/speed-accuracy).
+    #[arg(long, default_value_t = granpack_protocol::UNLOADING_MAX_INERTIA)]
+    unloading_max_inertia: f64,
     /// When to compute moduli: never, ascending, always.
     #[arg(long, default_value = "ascending")]
     moduli: String,
@@ -62,6 +66,7 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
     let params = CycleParams {
         p_max: a.p_max,
         max_inertia: a.max_inertia,
+        unloading_max_inertia: a.unloading_max_inertia,
         moduli: parse_when(&a.moduli)?,
         ..CycleParams::default()
     };

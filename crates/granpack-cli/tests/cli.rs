@@ -80,6 +80,18 @@ fn bad_inputs_exit_2_and_name_the_field() {
             ],
             "collisions",
         ),
+        (
+            &[
+                "cycle",
+                "--from",
+                "nowhere/state.ckpt",
+                "--unloading-max-inertia",
+                "0",
+                "--out",
+                o,
+            ],
+            "unloading_max_inertia",
+        ),
     ];
     for (args, field) in cases {
         let (code, _, err) = run(args);

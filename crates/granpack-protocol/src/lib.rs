@@ -41,7 +41,10 @@ mod ensemble;
 pub mod jammed;
 mod measure;
 
-pub use cycle::{Branch, CycleParams, CycleRecord, ModuliWhen, run_cycle};
+pub use cycle::{
+    Branch, CycleParams, CycleRecord, LOADING_MAX_INERTIA, ModuliWhen, UNLOADING_MAX_INERTIA,
+    run_cycle,
+};
 pub use ensemble::{EnsembleParams, JobProgress, SampleResult, mean_rms, run_ensemble};
 pub use jammed::{JammedParams, JammedReport, jammed_state};
 
