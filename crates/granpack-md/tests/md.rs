@@ -233,8 +233,7 @@ fn parallel_forces_equal_serial_bit_for_bit() {
         .permute(&(0..n).map(|k| (k * 101 + 7) % n).collect::<Vec<_>>())
         .unwrap();
     for (order, g) in [("lattice", lattice), ("scrambled", scrambled)] {
-        let mut a =
-            Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
+        let mut a = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
         a.run_steps(300);
         // Several stress blocks and several threads (1, 2, 3, 5), on explicit pools.
         assert!(a.contact_count() > 1024, "{}", a.contact_count());
@@ -251,7 +250,11 @@ fn parallel_forces_equal_serial_bit_for_bit() {
             // Bit patterns, so that even the sign of a zero must agree.
             assert_eq!(bits(a.forces()), bits(b.forces()), "{tag}");
             assert_eq!(bits(a.torques()), bits(b.torques()), "{tag}");
-            assert_eq!(bits(&a.grains().velocities), bits(&b.grains().velocities), "{tag}");
+            assert_eq!(
+                bits(&a.grains().velocities),
+                bits(&b.grains().velocities),
+                "{tag}"
+            );
             assert_eq!(bits(&a.grains().spins), bits(&b.grains().spins), "{tag}");
             assert_eq!(a.stress(), b.stress(), "{tag}");
             assert_eq!(a.cell(), b.cell(), "{tag}");
