@@ -232,7 +232,16 @@ fn parallel_forces_equal_serial_bit_for_bit() {
     scrambled
         .permute(&(0..n).map(|k| (k * 101 + 7) % n).collect::<Vec<_>>())
         .unwrap();
-    for (order, g) in [("lattice", lattice), ("scrambled", scrambled)] {
+    // Unequal radii (±0.5 %), so that the torques on the two grains of a contact differ.
+    let radii: Vec<f64> = (0..n)
+        .map(|k| 0.5 * A * (1.0 + 0.001 * (((k * 37) % 11) as f64 - 5.0)))
+        .collect();
+    let polydisperse = Grains::at_rest(scrambled.positions.clone(), radii, &m);
+    for (order, g) in [
+        ("lattice", lattice),
+        ("scrambled", scrambled),
+        ("scrambled polydisperse", polydisperse),
+    ] {
         let mut a = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
         a.run_steps(300);
         // Several stress blocks and several threads (1, 2, 3, 5), on explicit pools.
