@@ -483,6 +483,7 @@ impl Isa {
         {
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512dq")
+                && std::arch::is_x86_feature_detected!("avx2")
             {
                 return Isa::Avx512;
             }
@@ -564,9 +565,9 @@ fn run_block<S: Sink>(
 ) -> BlockSum {
     #[cfg(target_arch = "x86_64")]
     match isa {
-        // SAFETY: `isa` is `Avx512` only when `Isa::detect` found AVX-512F and DQ on this CPU
-        // (which implies AVX2), and `Avx2` only when it found AVX2: the one requirement of
-        // these `#[target_feature]` functions.
+        // SAFETY: `isa` is `Avx512` only when `Isa::detect` found AVX-512F, AVX-512DQ and AVX2
+        // on this CPU, and `Avx2` only when it found AVX2: the one requirement of these
+        // `#[target_feature]` functions.
         Isa::Avx512 => {
             return unsafe {
                 process_block_avx512(inputs, pairs, constants, histories, outputs, sink)
