@@ -83,9 +83,6 @@ impl Real for f64 {
     }
 }
 
-/// Number of lanes of [`F64x4`].
-pub const LANES: usize = 4;
-
 #[inline(always)]
 fn mask(b: bool) -> u64 {
     (b as u64).wrapping_neg()
@@ -233,12 +230,6 @@ lanes_type!(
     "Eight `f64` lanes (the width of an AVX-512 register).",
     "Lane masks of [`F64x8`]: all bits set (true) or clear (false) per lane."
 );
-
-/// True where a [`Mask4`] lane is set.
-#[inline(always)]
-pub fn lane(m: &Mask4, l: usize) -> bool {
-    m[l] != 0
-}
 
 /// A 3-vector of [`Real`]s. Its dot and cross products associate exactly as glam's `DVec3`
 /// (`(x x' + y y') + z z'`, `y z' − y' z`, …), so `V3<f64>` reproduces glam bit for bit.

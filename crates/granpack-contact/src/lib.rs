@@ -130,9 +130,7 @@ use granpack_core::Material;
 use serde::{Deserialize, Serialize};
 
 pub mod lanes;
-pub use lanes::{
-    F64x4, F64x8, LANES, Lanes, LawInput, LawOutput, Mask4, Mask8, Real, V3, lane, law,
-};
+pub use lanes::{F64x4, F64x8, Lanes, LawInput, LawOutput, Mask4, Mask8, Real, V3, law};
 
 /// How the stored tangential force reacts to a decrease of the tangential stiffness.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

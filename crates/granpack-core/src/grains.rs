@@ -133,15 +133,12 @@ impl Grains {
     /// `0..N` (checked; the error says what is wrong).
     pub fn permute(&mut self, order: &[usize]) -> Result<(), String> {
         check_permutation(order, self.len())?;
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            *v = order.iter().map(|&i| v[i]).collect();
-        }
-        apply(&mut self.positions, order);
-        apply(&mut self.velocities, order);
-        apply(&mut self.spins, order);
-        apply(&mut self.radii, order);
-        apply(&mut self.masses, order);
-        apply(&mut self.inertia, order);
+        permute(&mut self.positions, order);
+        permute(&mut self.velocities, order);
+        permute(&mut self.spins, order);
+        permute(&mut self.radii, order);
+        permute(&mut self.masses, order);
+        permute(&mut self.inertia, order);
         Ok(())
     }
 
@@ -173,6 +170,12 @@ impl Grains {
         }
         Ok(())
     }
+}
+
+/// Reorder per-grain values as [`Grains::permute`] does: `values[order[k]]` moves to index k.
+/// `order` must be a permutation of `0..values.len()` (what `Grains::permute` checks).
+pub fn permute<T: Copy>(values: &mut Vec<T>, order: &[usize]) {
+    *values = order.iter().map(|&i| values[i]).collect();
 }
 
 /// Check that `order` is a permutation of `0..n`.

@@ -32,7 +32,7 @@ mod rng;
 pub mod scenes;
 
 pub use cell::{Cell, ImageShift};
-pub use grains::Grains;
+pub use grains::{Grains, permute};
 pub use material::Material;
 pub use rattlers::rattlers;
 pub use rng::Rng;

@@ -335,7 +335,7 @@ impl Sink for Slots<'_> {
 }
 
 /// One block of at most [`STRESS_BLOCK`] pairs: find the closed ones (pairs out of reach only
-/// reset their history), evaluate them [`LANES`] at a time with the lane law, send each to
+/// reset their history), evaluate them `T::N` at a time with the lane law, send each to
 /// `sink` in ascending pair order and return the block's partial sums. The lanes do the
 /// scalar law's operations bit for bit (`granpack_contact::lanes`), so the result does not
 /// depend on how the contacts are grouped or on the instruction set.
@@ -404,7 +404,7 @@ fn process_block<T: Lanes, S: Sink>(
 }
 
 /// The widest lane type (lanes of [`F64x8`]).
-const MAX_LANES: usize = 8;
+const MAX_LANES: usize = F64x8::N;
 
 /// Evaluate the first `count` lanes of `x` (pairs `lane_pair`) and hand them on in order.
 #[inline(always)]
@@ -465,8 +465,9 @@ fn get<T: Lanes>(v: &V3<T>, lane: usize) -> DVec3 {
 }
 
 /// The instruction set the force loop is built for (chosen at run time; every choice gives the
-/// same bits, because the lanes do the scalar law's IEEE operations).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// same bits, because the lanes do the scalar law's IEEE operations). Ordered by width: a CPU
+/// that runs one runs those before it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 enum Isa {
     /// Four lanes, for whatever the target compiles to.
     Portable,
@@ -500,14 +501,7 @@ impl Isa {
         let best = Self::detect();
         [Isa::Portable, Isa::Avx2, Isa::Avx512]
             .into_iter()
-            .filter(|i| {
-                matches!(
-                    (i, best),
-                    (Isa::Portable, _)
-                        | (Isa::Avx2, Isa::Avx2 | Isa::Avx512)
-                        | (Isa::Avx512, Isa::Avx512)
-                )
-            })
+            .filter(|&i| i <= best)
             .collect()
     }
 }
@@ -636,13 +630,6 @@ pub struct Simulation {
     nlist: NeighborList,
     /// Per-pair constants of the law (from radii, masses, E*), one per pair.
     constants: Vec<PairConstants>,
-    /// For each grain g, `incoming[incoming_start[g]..incoming_start[g + 1]]` lists the pairs
-    /// (m, g), m < g, in ascending order; the pairs (g, j), j > g, are the contiguous range
-    /// `outgoing_start[g]..outgoing_start[g + 1]` of the sorted list and come after them. In
-    /// that order the parallel gather adds what the serial loop adds.
-    incoming_start: Vec<u32>,
-    incoming: Vec<u32>,
-    outgoing_start: Vec<u32>,
     /// Scratch of the parallel force path: one slot per pair, [`PairForce::OPEN`] for every
     /// pair open at the last evaluation when `slots_hold_open` (a serial evaluation does not
     /// keep the slots, and clears the flag).
@@ -731,11 +718,13 @@ impl Simulation {
         }
         let contact = s.params.contact_params();
         Ok(Self {
-            nlist: NeighborList::new(skin),
+            // The parallel gather reads the list's per-grain incidence (`NeighborList::incidence`).
+            nlist: {
+                let mut list = NeighborList::new(skin);
+                list.set_track_incidence(true);
+                list
+            },
             constants: Vec::new(),
-            incoming_start: Vec::new(),
-            incoming: Vec::new(),
-            outgoing_start: Vec::new(),
             pair_forces: Vec::new(),
             slots_hold_open: false,
             block_sums: Vec::new(),
@@ -804,14 +793,16 @@ impl Simulation {
             .grains
             .permute(order)
             .map_err(|e| MdError::InvalidState(format!("renumber: {e}")))?;
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            *v = order.iter().map(|&i| v[i]).collect();
+        // `order` was checked by `Grains::permute`.
+        for v in [
+            &mut self.s.forces,
+            &mut self.s.torques,
+            &mut self.s.reference_positions,
+        ] {
+            granpack_core::permute(v, order);
         }
-        apply(&mut self.s.forces, order);
-        apply(&mut self.s.torques, order);
-        apply(&mut self.s.reference_positions, order);
-        apply(&mut self.inv_mass, order);
-        apply(&mut self.inv_inertia, order);
+        granpack_core::permute(&mut self.inv_mass, order);
+        granpack_core::permute(&mut self.inv_inertia, order);
         let mut new_index = vec![0u32; n];
         for (k, &i) in order.iter().enumerate() {
             new_index[i] = k as u32;
@@ -1456,8 +1447,7 @@ impl Simulation {
         self.refresh_pair_data();
     }
 
-    /// Recompute what is derived from the pair list: the pair constants, the incidence lists
-    /// and the scratch sizes.
+    /// Recompute what is derived from the pair list: the pair constants and the scratch sizes.
     fn refresh_pair_data(&mut self) {
         let g = &self.s.grains;
         let params = self.contact;
@@ -1466,32 +1456,6 @@ impl Simulation {
             let (i, j) = (p[0] as usize, p[1] as usize);
             PairConstants::new(&params, g.radii[i], g.radii[j], g.masses[i], g.masses[j])
         }));
-        let n = g.len();
-        // Counting sorts of the pair indices by second and by first grain; a pass in pair order
-        // keeps each grain's incoming list ascending.
-        let (incoming_start, outgoing_start) = (&mut self.incoming_start, &mut self.outgoing_start);
-        incoming_start.clear();
-        incoming_start.resize(n + 1, 0);
-        outgoing_start.clear();
-        outgoing_start.resize(n + 1, 0);
-        for p in &self.s.pairs {
-            outgoing_start[p[0] as usize + 1] += 1;
-            incoming_start[p[1] as usize + 1] += 1;
-        }
-        for k in 0..n {
-            outgoing_start[k + 1] += outgoing_start[k];
-            incoming_start[k + 1] += incoming_start[k];
-        }
-        self.incoming.clear();
-        self.incoming.resize(self.s.pairs.len(), 0);
-        // Fill from the back, so that the counts need no copy: each grain's list is filled from
-        // its end downwards while the pairs are visited in descending order.
-        let mut end: Vec<u32> = incoming_start[1..].to_vec();
-        for (k, p) in self.s.pairs.iter().enumerate().rev() {
-            let slot = &mut end[p[1] as usize];
-            *slot -= 1;
-            self.incoming[*slot as usize] = k as u32;
-        }
         self.pair_forces.clear();
         self.pair_forces.resize(self.s.pairs.len(), PairForce::OPEN);
         self.slots_hold_open = true;
@@ -1577,9 +1541,8 @@ impl Simulation {
         let (forces, torques) = (&mut self.s.forces, &mut self.s.torques);
         if parallel {
             let gather = Gather {
-                incoming_start: &self.incoming_start,
-                incoming: &self.incoming,
-                outgoing_start: &self.outgoing_start,
+                incidence: self.nlist.incidence(),
+                pair_offsets: self.nlist.pair_offsets(),
                 outputs: &self.s.outputs,
                 slots: &self.pair_forces,
                 rot,
@@ -1618,9 +1581,11 @@ impl Simulation {
 
 /// The parallel path's per-grain sum of its pairs' slots, in the serial loop's order.
 struct Gather<'a> {
-    incoming_start: &'a [u32],
-    incoming: &'a [u32],
-    outgoing_start: &'a [u32],
+    /// The neighbour list's incidence CSR `(offsets, pair indices)`: for grain k, its pairs
+    /// (m, k) in ascending order, then its own range (k, j).
+    incidence: (&'a [u32], &'a [u32]),
+    /// The neighbour list's offsets of the pairs (k, j) by first grain.
+    pair_offsets: &'a [u32],
     outputs: &'a [PairOut],
     slots: &'a [PairForce],
     rot: bool,
@@ -1635,15 +1600,16 @@ impl Gather<'_> {
     fn grain(&self, k: usize) -> (DVec3, DVec3) {
         let mut f = DVec3::ZERO;
         let mut t = DVec3::ZERO;
-        let incoming = self.incoming_start[k] as usize..self.incoming_start[k + 1] as usize;
-        for &p in &self.incoming[incoming] {
+        let (start, pairs) = self.incidence;
+        let outgoing = self.pair_offsets[k] as usize..self.pair_offsets[k + 1] as usize;
+        let all = &pairs[start[k] as usize..start[k + 1] as usize];
+        for &p in &all[..all.len() - outgoing.len()] {
             let slot = &self.slots[p as usize];
             f += slot.force;
             if self.rot {
                 t += slot.torque_j;
             }
         }
-        let outgoing = self.outgoing_start[k] as usize..self.outgoing_start[k + 1] as usize;
         for (slot, out) in self.slots[outgoing.clone()]
             .iter()
             .zip(&self.outputs[outgoing])
