@@ -59,7 +59,7 @@
 //! - Serial: each block's contacts are added to their two grains as they are produced.
 //!   Parallel (at least `parallel_threshold` pairs): blocks run on rayon into one slot per
 //!   pair (an open pair's slot holds −0, which changes no sum), then every grain gathers its
-//!   pairs in ascending order — the pairs (m, k) from an incoming list, then its own
+//!   pairs in ascending order — the pairs (m, k) from the neighbour list's incidence, then its own
 //!   contiguous range (k, j) — and takes its closing half kick in the same pass. A parallel
 //!   step is three passes (kick, drift and spin kick; force blocks; gather and kick) plus the
 //!   neighbour check. Both paths add the same terms in the same order, and the stress is
