@@ -44,6 +44,20 @@
 //!   contact stops as [`StopReason::Instability`] (it would otherwise finish with a wrong
 //!   energy and no blow-up), as does an overlap above [`MAX_OVERLAP`] of `R_i + R_j`; a
 //!   `cell_mass_factor` below [`MIN_CELL_MASS_FACTOR`] is refused by name.
+//! - **Parameter changes between steps** ([`Simulation::set_friction`],
+//!   [`Simulation::set_damping_ratio`], [`Simulation::set_params`] with another contact law,
+//!   [`Simulation::set_target`] with another strain rate on an uncontrolled axis) re-evaluate
+//!   the forces, torques, stress and cell acceleration from the current positions,
+//!   velocities and contact histories under the new law, without advancing the histories (as
+//!   LAMMPS's set-up force computation at the start of a `run`). The first half kick after a
+//!   change therefore uses forces of the new law, and the run equals, bit for bit, one
+//!   started by [`Simulation::new`] from the same state with the new law (tested). Without
+//!   it the first step carried the old law's forces: on a moving, overlapping N = 864 state,
+//!   ζ 0.98 → 0 moved the trajectory after 500 steps by ~1e-5 of a diameter. A change that
+//!   leaves the law alone (caps, tolerances, Δt, threads) keeps the stored forces and the
+//!   run's bits. [`Simulation::freeze`] (a quench inside a run) keeps the forces too.
+//!   [`Simulation::from_state`] takes the state's forces as stored: change the parameters of
+//!   a loaded state through the setters, not by editing [`SimulationState::params`].
 //!
 //! ## The force loop (how it is fast, and why it is deterministic)
 //! - Per pair the driver keeps only what cannot be recomputed: the tangential history

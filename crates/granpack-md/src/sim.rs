@@ -954,50 +954,94 @@ impl Simulation {
         self.constants[p].stiffness_coefficient * h.sqrt()
     }
 
-    /// Change the cell target (e.g. a new pressure stage); the time step and the runaway
-    /// detector are re-evaluated.
+    /// Change the cell target (e.g. a new pressure stage); the cell acceleration, the time step
+    /// and the runaway detector are re-evaluated. When the target changes the strain rate of an
+    /// axis it does not control, the forces are re-evaluated too (the affine velocity −ε̇·r
+    /// enters the contacts' relative velocity, hence the viscous normal force and the
+    /// tangential increment); see [`Simulation::set_params`].
     pub fn set_target(&mut self, target: StressTarget) -> Result<(), MdError> {
         target.validate()?;
         self.s.target = target;
+        let before = self.s.strain_rate;
         for a in 0..3 {
             if !target.controlled[a] {
                 self.s.strain_rate[a] = target.strain_rate[a];
             }
         }
-        self.s.strain_accel = self.cell_acceleration();
+        if self.s.strain_rate != before {
+            self.reevaluate_forces();
+        } else {
+            self.s.strain_accel = self.cell_acceleration();
+        }
         self.update_time_step();
         self.reset_runaway();
         Ok(())
     }
 
-    /// Change the friction coefficient μ (e.g. 0 during assembly A, then 0.3).
+    /// Change the friction coefficient μ (e.g. 0 during assembly A, then 0.3); the forces are
+    /// re-evaluated under the new law (see [`Simulation::set_params`]).
     pub fn set_friction(&mut self, friction: f64) -> Result<(), MdError> {
         granpack_core::check_range("friction", friction, 0.0, 1e3)?;
         self.s.params.material.friction = friction;
-        self.contact = self.s.params.contact_params();
+        self.adopt_contact_law();
         Ok(())
     }
 
-    /// Change the normal damping ratio ζ.
+    /// Change the normal damping ratio ζ; the forces are re-evaluated under the new law (see
+    /// [`Simulation::set_params`]).
     pub fn set_damping_ratio(&mut self, zeta: f64) -> Result<(), MdError> {
         granpack_core::check_range("damping_ratio", zeta, 0.0, 1e3)?;
         self.s.params.material.damping_ratio = zeta;
-        self.contact = self.s.params.contact_params();
+        self.adopt_contact_law();
         Ok(())
     }
 
-    /// Replace the numerical parameters that may change between stages (the material and
-    /// the contact law are kept); validated.
+    /// Replace the parameters (e.g. the numerics of a new stage); validated, and the time step
+    /// is re-evaluated.
+    ///
+    /// When the contact law changes (material, μ, ζ, tangential update, reduced model), the
+    /// forces, torques, stress and cell acceleration are re-evaluated under the new law from
+    /// the current positions, velocities, cell strain rate and contact histories, without
+    /// advancing the histories (as LAMMPS's set-up force computation does), so that the next
+    /// half kick uses forces of the new law: the run then continues exactly as one restarted
+    /// from a checkpoint of the same state with the new parameters and freshly evaluated
+    /// forces. A change that leaves the law alone (caps, tolerances, time step, threads) keeps
+    /// the stored forces, which are already the law's, and the run's bits.
     pub fn set_params(&mut self, params: MdParams) -> Result<(), MdError> {
         params.validate()?;
         self.s.params = params;
-        self.contact = params.contact_params();
-        self.refresh_pair_data();
+        self.adopt_contact_law();
         self.update_time_step();
         Ok(())
     }
 
+    /// Take the contact law of `self.s.params`; if it differs from the current one, rebuild the
+    /// pair constants and re-evaluate the forces.
+    fn adopt_contact_law(&mut self) {
+        let law = self.s.params.contact_params();
+        if law != self.contact {
+            self.contact = law;
+            self.refresh_pair_data();
+            self.reevaluate_forces();
+        }
+    }
+
+    /// The set-up force evaluation: forces, torques, per-pair outputs, stress and cell
+    /// acceleration from the current state under the current law, the contact histories left
+    /// as they are (a Δt = 0 evaluation would still re-project and re-cap the stored tangential
+    /// forces, so they are put back bit for bit).
+    fn reevaluate_forces(&mut self) {
+        let mut kept = std::mem::take(&mut self.spare_histories);
+        kept.clone_from(&self.s.histories);
+        self.compute_forces(0.0, None);
+        self.spare_histories = std::mem::replace(&mut self.s.histories, kept);
+        self.s.strain_accel = self.cell_acceleration();
+    }
+
     /// Set all velocities and spins to zero (and the cell strain rate on controlled axes).
+    /// The stored forces are kept, as in a quench inside a run: their viscous part, from the
+    /// former velocities, acts in the next half kick (unlike a parameter change, see
+    /// [`Simulation::set_params`]).
     pub fn freeze(&mut self) {
         self.s
             .grains
