@@ -52,8 +52,10 @@
 //!   LAMMPS's set-up force computation at the start of a `run`). The first half kick after a
 //!   change therefore uses forces of the new law, and the run equals, bit for bit, one
 //!   started by [`Simulation::new`] from the same state with the new law (tested). Without
-//!   it the first step carried the old law's forces: on a moving, overlapping N = 864 state,
-//!   ζ 0.98 → 0 moved the trajectory after 500 steps by ~1e-5 of a diameter. A change that
+//!   it the first step carried the old law's forces: on a moving, overlapping fcc state of
+//!   N = 864 (h/a = 2·10⁻³, μ = 0.3, Gaussian velocities 0.05 m/s and spins 100 rad/s per
+//!   component), ζ 0.98 → 0 on a fixed cell moved the positions after 500 steps by up to
+//!   1.6·10⁻⁷ of a diameter (r.m.s. 6·10⁻⁸, 3·10⁻⁴ of the grains' r.m.s. displacement). A change that
 //!   leaves the law alone (caps, tolerances, Δt, threads) keeps the stored forces and the
 //!   run's bits. [`Simulation::freeze`] (a quench inside a run) keeps the forces too.
 //!   [`Simulation::from_state`] takes the state's forces as stored: change the parameters of
