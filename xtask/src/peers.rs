@@ -56,6 +56,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
+mod moving;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "bench-peers",
@@ -99,6 +101,10 @@ struct Args {
     /// Only build (or load) the states and print how they were made.
     #[arg(long)]
     build_only: bool,
+    /// Only the agreement on the moving, sliding state (no speed or rebuild timing, no
+    /// agreement at rest); the report then holds the states and that table.
+    #[arg(long)]
+    agreement_only: bool,
     /// Working directory for the exported states and LAMMPS runs.
     #[arg(long, default_value = "target/bench-peers")]
     work: PathBuf,
@@ -113,6 +119,10 @@ const FORCE_TOL: f64 = 1e-9;
 /// times the stiffness number κ = (Ẽ/P)^(2/3) (tolerance 10/κ: 2.6e-4 at 10 kPa, 5.6e-3 at
 /// 1 MPa for glass).
 const POS_TOL_KAPPA: f64 = 10.0;
+/// Largest position difference on the moving, sliding state with `--lever-arm lammps`,
+/// relative to the largest displacement of the run ("near round-off": the two codes do the
+/// same physics in different operation orders).
+const MOVING_POS_TOL: f64 = 1e-9;
 
 /// A state to compare and where it came from.
 struct Source {
@@ -344,6 +354,20 @@ fn time_builds(
     });
 }
 
+/// The LAMMPS input up to the run: `state.data`, `pair granular` with the material `m`, the
+/// neighbour skin (m) and the time step (s).
+fn lammps_setup(m: &granpack_core::Material, skin: f64, dt: f64) -> String {
+    format!(
+        "units si\natom_style sphere\nboundary p p p\natom_modify map array\ncomm_modify vel yes\n\
+         read_data state.data\npair_style granular\n\
+         pair_coeff * * hertz/material {e:e} 0.0 {nu} tangential mindlin_rescale/force NULL 0.0 {mu} damping viscoelastic\n\
+         neighbor {skin:e} bin\ntimestep {dt:e}\nfix 1 all nve/sphere\n",
+        e = m.young_modulus,
+        nu = m.poisson_ratio,
+        mu = m.friction,
+    )
+}
+
 fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Row> {
     let dir = args.work.join(label);
     std::fs::create_dir_all(&dir)?;
@@ -367,15 +391,7 @@ fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Ro
 
     let m = params.material;
     let skin = params.skin_fraction * sim.mean_diameter();
-    let setup = format!(
-        "units si\natom_style sphere\nboundary p p p\natom_modify map array\ncomm_modify vel yes\n\
-         read_data state.data\npair_style granular\n\
-         pair_coeff * * hertz/material {e:e} 0.0 {nu} tangential mindlin_rescale/force NULL 0.0 {mu} damping viscoelastic\n\
-         neighbor {skin:e} bin\ntimestep {dt:e}\nfix 1 all nve/sphere\n",
-        e = m.young_modulus,
-        nu = m.poisson_ratio,
-        mu = m.friction,
-    );
+    let setup = lammps_setup(&m, skin, dt);
     let steps = args.steps;
     let traj = format!(
         "{setup}neigh_modify delay 0 every 1 check yes\n\
@@ -721,7 +737,28 @@ pub fn main(args: &[String]) -> Result<()> {
     }
     let lmp = lmp.expect("checked above");
     let mut rows = Vec::new();
+    let mut moving_rows = Vec::new();
     for s in &states {
+        eprintln!("bench-peers: moving, sliding state {}", s.label);
+        for r in moving::compare_moving(&lmp, &s.sim, &s.label, &args.work, args.steps)? {
+            println!(
+                "{} moving, lever arm {}: N={} dt={:.3e}s steps={}: sliding {:.1}% of contacts; positions diff {:.1e} a ({:.1e} of the largest displacement {:.1e} a); forces diff {:.1e} of <F_N>",
+                r.label,
+                r.lever_arm.name(),
+                r.grains,
+                r.dt,
+                r.steps,
+                100.0 * r.sliding_fraction,
+                r.pos_err_diam,
+                r.pos_err_disp,
+                r.max_disp_diam,
+                r.force_err
+            );
+            moving_rows.push(r);
+        }
+        if args.agreement_only {
+            continue;
+        }
         eprintln!("bench-peers: comparing {}", s.label);
         let r = compare(&lmp, &s.sim, &s.label, &args)?;
         println!(
@@ -784,6 +821,10 @@ pub fn main(args: &[String]) -> Result<()> {
     md.push_str("## States (`granpack_protocol::jammed`)\n\n");
     build_table(&mut md, &states);
     md.push_str("\nBuild times (wall, and CPU of the single build thread) are those measured when the state was built, also when it now comes from the cache; for tiled states they include the build of the copied state. Gas, frictionless and z* columns of a tiled state are those of the copied state. Residuals in reduced units (force / a²P, stress / P, kinetic / (P a³) per grain), frictional rattler rule.\n\n");
+    moving_table(&mut md, &moving_rows);
+    if args.agreement_only {
+        return finish(&args, &md, &rows, &moving_rows);
+    }
     md.push_str("## Agreement (same exported start, damping off)\n\n");
     md.push_str("| state | N | contacts | Δt (s) | steps | max force diff / ⟨F_N⟩ | max position diff / a | / max displacement | tolerance (10/κ) | max displacement / a |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
@@ -880,12 +921,54 @@ pub fn main(args: &[String]) -> Result<()> {
         args.rebuild_rounds.max(1),
         args.rebuild_steps
     );
+    finish(&args, &md, &rows, &moving_rows)
+}
+
+/// The moving-state table (see [`moving`]).
+fn moving_table(md: &mut String, rows: &[moving::MovingRow]) {
+    md.push_str("## Agreement on a moving, sliding state (same exported start, damping off)\n\n");
+    md.push_str("The state above with random velocities and spins (each grain moves by about three mean overlaps over the run), exported with them and stepped by both codes; granpack with `--lever-arm lammps` (the radii in the contact-point velocity, as `pair granular`) and with its default `consistent` (`R − h/2`). See `xtask/src/peers/moving.rs`.\n\n");
+    md.push_str("| state | granpack lever arm | N | Δt (s) | steps | sliding contacts at the end | max position diff / a | / max displacement | max force diff at the end / ⟨F_N⟩ | max displacement / a |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.3e} | {} | {:.1} % | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
+            r.label,
+            r.lever_arm.name(),
+            r.grains,
+            r.dt,
+            r.steps,
+            100.0 * r.sliding_fraction,
+            r.pos_err_diam,
+            r.pos_err_disp,
+            r.force_err,
+            r.max_disp_diam
+        );
+    }
+    md.push('\n');
+}
+
+/// Write the report and check the tolerances.
+fn finish(args: &Args, md: &str, rows: &[Row], moving_rows: &[moving::MovingRow]) -> Result<()> {
+    let t = args.threads;
     if let Some(dir) = args.out.parent() {
         std::fs::create_dir_all(dir)?;
     }
     granpack_io::write_atomic(&args.out, md.as_bytes())?;
     println!("wrote {}", args.out.display());
-    for r in &rows {
+    for r in moving_rows {
+        if r.lever_arm == granpack_md::LeverArm::Lammps
+            && !(r.pos_err_disp <= MOVING_POS_TOL)
+        {
+            bail!(
+                "{} moving: with the LAMMPS lever arms, positions differ by {:.1e} of the largest displacement (tolerance {MOVING_POS_TOL:e})",
+                r.label,
+                r.pos_err_disp
+            );
+        }
+    }
+    for r in rows {
         if r.force_err.is_nan() || r.force_err > FORCE_TOL {
             bail!(
                 "{}: forces differ by {:.1e} of <F_N> (tolerance {FORCE_TOL:e})",

@@ -6,6 +6,11 @@
 //!   pool of `T` threads (`parallel_threshold = 0`). Results are bit-identical for any thread
 //!   count (granpack-md sums per grain serially).
 //! * `--no-damping` sets the normal damping ratio ζ to 0 (kept in the written state).
+//! * `--lever-arm consistent|lammps` sets the contact law's lever arms
+//!   (`MdParams::lever_arm`, kept in the written state): `consistent` (the default of every
+//!   state) puts the contact point at `R − h/2` for the contact-point velocity and the
+//!   torques; `lammps` uses the radii in the velocity, as LAMMPS `pair granular` does, to
+//!   reproduce a LAMMPS trajectory. Without the flag the state's own setting is kept.
 //! * `--sort` renumbers the grains in spatial (Morton) order before the timed steps, as LAMMPS
 //!   does by default (`atom_modify sort`); the physical state is unchanged, the written state
 //!   keeps the new numbering.
@@ -16,7 +21,7 @@
 use crate::{UsageError, load_state};
 use anyhow::{Result, bail};
 use granpack_io::{Checkpoint, write_checkpoint};
-use granpack_md::{StopReason, StressTarget};
+use granpack_md::{LeverArm, StopReason, StressTarget};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -37,6 +42,11 @@ pub struct StepArgs {
     /// Switch the normal damping off (ζ = 0).
     #[arg(long)]
     pub no_damping: bool,
+    /// Lever arms of the contact law: `consistent` (R − h/2 for the contact-point velocity and
+    /// the torques) or `lammps` (radii in the velocity, as LAMMPS `pair granular`); default:
+    /// the state's own setting (consistent unless changed).
+    #[arg(long, value_name = "consistent|lammps")]
+    pub lever_arm: Option<String>,
     /// Renumber the grains in spatial (Morton) order first, as LAMMPS sorts its atoms.
     #[arg(long)]
     pub sort: bool,
@@ -58,6 +68,15 @@ pub fn run(a: &StepArgs) -> Result<()> {
     {
         return Err(UsageError(format!("--dt: {dt} must be finite and > 0")).into());
     }
+    let lever_arm = match &a.lever_arm {
+        None => None,
+        Some(name) => Some(LeverArm::from_name(name).ok_or_else(|| {
+            UsageError(format!(
+                "--lever-arm: `{name}` is not one of {}",
+                LeverArm::NAMES.join(", ")
+            ))
+        })?),
+    };
     let (mut sim, ckpt) = load_state(&a.state)?;
     let original = *sim.params();
     let p_scale = sim.target().pressure_scale;
@@ -66,6 +85,9 @@ pub fn run(a: &StepArgs) -> Result<()> {
         sim.set_damping_ratio(0.0)?;
     }
     let mut p = *sim.params();
+    if let Some(arm) = lever_arm {
+        p.lever_arm = arm;
+    }
     p.parallel_threshold = if a.threads > 1 { 0 } else { usize::MAX };
     if a.dt.is_some() {
         p.fixed_time_step = a.dt;
@@ -98,11 +120,12 @@ pub fn run(a: &StepArgs) -> Result<()> {
         write_checkpoint(out, &ckpt)?;
     }
     println!(
-        "step: N={n} steps={} dt={dt0:e} s threads={} isa={} damping={} wall={wall:.3}s -> {us:.4} us per grain-step; P={:.4e} Pa contacts={}{}",
+        "step: N={n} steps={} dt={dt0:e} s threads={} isa={} damping={} lever-arm={} wall={wall:.3}s -> {us:.4} us per grain-step; P={:.4e} Pa contacts={}{}",
         a.steps,
         a.threads,
         granpack_md::force_loop_isa(),
         sim.params().material.damping_ratio,
+        sim.params().lever_arm.name(),
         sim.pressure(),
         sim.contact_count(),
         a.out

@@ -92,6 +92,19 @@ fn bad_inputs_exit_2_and_name_the_field() {
             ],
             "unloading_max_inertia",
         ),
+        (
+            &[
+                "step",
+                "nowhere/state.ckpt",
+                "--steps",
+                "5",
+                "--lever-arm",
+                "R",
+                "--out",
+                o,
+            ],
+            "--lever-arm: `R` is not one of consistent, lammps",
+        ),
     ];
     for (args, field) in cases {
         let (code, _, err) = run(args);

@@ -8,7 +8,7 @@
 //! same input, whatever instruction set the compiler vectorises it for. The tests check this
 //! bit for bit on random contacts, for both widths.
 
-use crate::{ContactParams, TangentialUpdate};
+use crate::{ContactParams, LeverArm, TangentialUpdate};
 use std::ops::{Add, Mul, Neg, Sub};
 
 /// A floating-point type the law can run on: one `f64`, or several in lanes.
@@ -422,9 +422,15 @@ pub fn law<T: Real>(params: &ContactParams, dt: f64, x: &LawInput<T>) -> LawOutp
         );
         let mut ft = V3::select(carried, rot.scale(scale2.sqrt()), V3::zero());
         // 3. increment by the tangential displacement of j's contact point relative to i's.
+        //    The torques use the arms ℓ = R − h/2; the contact-point velocity uses them too
+        //    (consistent) or the radii (LAMMPS `pair granular`).
         let half = T::splat(0.5) * h;
         let (arm_i, arm_j) = (x.radius_i - half, x.radius_j - half);
-        let v_c = x.relative_velocity - (x.spin_i.scale(arm_i) + x.spin_j.scale(arm_j)).cross(n);
+        let (vel_i, vel_j) = match params.lever_arm {
+            LeverArm::Consistent => (arm_i, arm_j),
+            LeverArm::Lammps => (x.radius_i, x.radius_j),
+        };
+        let v_c = x.relative_velocity - (x.spin_i.scale(vel_i) + x.spin_j.scale(vel_j)).cross(n);
         let du_t = (v_c - n.scale(v_c.dot(n))).scale(T::splat(dt));
         ft = ft - du_t.scale(kt);
         // 4. Coulomb cap.

@@ -49,7 +49,8 @@
 //!    plain law is kept for the stability maps that show this.
 //! 3. *Increment*: `F_T ← F_T − K_T(h_new) δu_T`, where `δu_T = Δt (v_c − (v_c·n) n)` and
 //!    `v_c = (v_j − v_i) − (ℓ_i ω_i + ℓ_j ω_j) × n` is the velocity of j's contact point
-//!    relative to i's (the caller includes the affine cell term in `v_j − v_i`).
+//!    relative to i's (the caller includes the affine cell term in `v_j − v_i`); the arms are
+//!    `ℓ = R − h/2` by default, the radii with [`LeverArm::Lammps`] (below).
 //! 4. *Coulomb*: if `|F_T| > μ F_N^el`, `F_T ← μ F_N^el F_T/|F_T|` and the contact is
 //!    reported as sliding.
 //!
@@ -60,7 +61,8 @@
 //! ## Lever arms: the contact point at `R − h/2`
 //!
 //! SPEC §2 lets us put the contact point at distance `R` from each centre or at `R − h/2`.
-//! granpack uses **`ℓ_i = R_i − h/2`, `ℓ_j = R_j − h/2`** (as LAMMPS does), see [`lever_arms`]:
+//! granpack uses by default ([`LeverArm::Consistent`]) **`ℓ_i = R_i − h/2`, `ℓ_j = R_j − h/2`**
+//! for both the contact-point velocity and the torques, see [`lever_arms`]:
 //! then `ℓ_i + ℓ_j = d`, both grains share one contact point `r_c = r_i + ℓ_i n = r_j − ℓ_j n`,
 //! and
 //! * the torques `τ_i = ℓ_i n × (−f)`, `τ_j = −ℓ_j n × f` conserve the pair's angular momentum
@@ -73,7 +75,15 @@
 //! pair would gain angular momentum at the rate `−h n × F_T`). The difference between the two
 //! choices is `O(h/a)`, i.e. about `1/κ` (`3·10⁻⁵` at 10 kPa, `10⁻²` at 100 MPa). A linear
 //! response built on this law (the stiffness matrix of SPEC §6) is consistent with it when it
-//! uses the same arms, `δ_c = u_j − u_i − ε·r_c − (ℓ_i θ_i + ℓ_j θ_j) × n`.
+//! uses the same arms, `δ_c = u_j − u_i − ε·r_c − (ℓ_i θ_i + ℓ_j θ_j) × n` (granpack-moduli
+//! does, from the per-contact arms of its network).
+//!
+//! **LAMMPS is not this.** Its `pair granular` (checked in the source of the 29 Sep 2021
+//! release that Debian ships, and in the 2023 `GranularModel` rewrite) puts `R − h/2` in the
+//! torques (`dist_to_contact = radi − 0.5·delta`) but the full radii in the contact-point
+//! velocity (`wr = radi ω_i + radj ω_j`); the older `pair gran/hertz/history` uses the radii
+//! for both. [`LeverArm::Lammps`] reproduces `pair granular`: radii in step 3, `R − h/2` in the
+//! torques (then a rigid rotation of the pair loads the contact by `K_T h Ω Δt` per step).
 //!
 //! ## Round-off
 //!
@@ -145,6 +155,43 @@ pub enum TangentialUpdate {
     Plain,
 }
 
+/// Where the law puts the contact point of each grain: the lever arm of the contact-point
+/// velocity (step 3 of the tangential update) and of the torques.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum LeverArm {
+    /// `ℓ = R − h/2` for both (default): one shared contact point, exact conservation of the
+    /// pair's angular momentum, no tangential load from a rigid rotation (see the crate docs).
+    #[default]
+    Consistent,
+    /// LAMMPS `pair granular`: the radii `R_i`, `R_j` in the contact-point velocity
+    /// (`wr = radi ω_i + radj ω_j`), `R − h/2` in the torques (`dist_to_contact`). Differs from
+    /// [`LeverArm::Consistent`] by `O(h/R)` in the rotational part of the increments; kept so
+    /// that a LAMMPS trajectory can be reproduced.
+    Lammps,
+}
+
+impl LeverArm {
+    /// The names accepted on the command line, in order: `consistent`, `lammps`.
+    pub const NAMES: [&'static str; 2] = ["consistent", "lammps"];
+
+    /// Parse a command-line name (`consistent` or `lammps`); `None` for anything else.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "consistent" => Some(Self::Consistent),
+            "lammps" => Some(Self::Lammps),
+            _ => None,
+        }
+    }
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Consistent => "consistent",
+            Self::Lammps => "lammps",
+        }
+    }
+}
+
 /// Parameters of the contact law, shared by all contacts of one material.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactParams {
@@ -163,6 +210,10 @@ pub struct ContactParams {
     /// is skipped (no history, no torques). `false` runs the full law even at `μ = 0` (it then
     /// gives the same forces, `F_T` capped at 0); kept to measure what the skip saves.
     pub reduced_model: bool,
+    /// Lever arms of the contact-point velocity and the torques (default: consistent,
+    /// `R − h/2` for both); a state saved before this field existed loads with the default.
+    #[serde(default)]
+    pub lever_arm: LeverArm,
 }
 
 impl ContactParams {
@@ -176,6 +227,7 @@ impl ContactParams {
             damping_ratio: m.damping_ratio,
             tangential: TangentialUpdate::EnergyConsistent,
             reduced_model: true,
+            lever_arm: LeverArm::Consistent,
         }
     }
 
@@ -195,6 +247,11 @@ impl ContactParams {
     /// The same parameters with another tangential update rule.
     pub fn with_tangential(self, tangential: TangentialUpdate) -> Self {
         Self { tangential, ..self }
+    }
+
+    /// The same parameters with another lever-arm convention.
+    pub fn with_lever_arm(self, lever_arm: LeverArm) -> Self {
+        Self { lever_arm, ..self }
     }
 }
 
@@ -270,7 +327,9 @@ pub fn effective_radius(radius_i: f64, radius_j: f64) -> f64 {
 }
 
 /// Lever arms `(ℓ_i, ℓ_j) = (R_i − h/2, R_j − h/2)` (m): distances from the centres of i and j
-/// to their common contact point, for radii `R_i`, `R_j` (m) and deflection `h` (m).
+/// to their common contact point, for radii `R_i`, `R_j` (m) and deflection `h` (m). These are
+/// the arms of the torques under both [`LeverArm`] conventions, and of the contact-point
+/// velocity under [`LeverArm::Consistent`].
 /// `ℓ_i + ℓ_j = d`, which makes the law conserve angular momentum (see the crate docs).
 #[inline]
 pub fn lever_arms(radius_i: f64, radius_j: f64, deflection: f64) -> (f64, f64) {

@@ -862,8 +862,8 @@ fn eight_lanes_equal_eight_scalar_evaluations_bit_for_bit() {
 }
 
 /// Each lane of `T` equals the scalar law on the same input, bit for bit, over random
-/// contacts: open, new, carried and sliding, both tangential rules, μ = 0, damping on and off,
-/// and NaN.
+/// contacts: open, new, carried and sliding, both tangential rules, both lever arms, μ = 0,
+/// damping on and off, and NaN.
 fn lanes_equal_scalar_evaluations_bit_for_bit<T: Lanes>() {
     use granpack_core::Rng;
     let mut rng = Rng::new(7);
@@ -875,6 +875,7 @@ fn lanes_equal_scalar_evaluations_bit_for_bit<T: Lanes>() {
         let rule = [TangentialUpdate::EnergyConsistent, TangentialUpdate::Plain][(case / 6) % 2];
         let prm = ContactParams {
             reduced_model: case % 13 != 0,
+            lever_arm: [LeverArm::Consistent, LeverArm::Lammps][(case / 12) % 2],
             ..params(friction, damping, rule)
         };
         let dt = 1e-7;
@@ -966,4 +967,72 @@ fn lanes_equal_scalar_evaluations_bit_for_bit<T: Lanes>() {
         }
     }
     assert!(checked.iter().all(|&c| c > 100), "coverage {checked:?}");
+}
+
+/// The lever arms of the two conventions, against the closed-form increment of a pure spin:
+/// grain j spinning at ω ⟂ n (centres at rest) moves its contact point by `ℓ_v ω × (−n)` per
+/// unit time, so a new contact gets `F_T = −K_T Δt ℓ_v (ω × (−n))` with `ℓ_v = R_j − h/2`
+/// (consistent) or `R_j` (LAMMPS), and both conventions give the torques `τ = ℓ F_T × n` with
+/// `ℓ = R − h/2`. A rigid rotation of the pair loads the LAMMPS contact by `K_T Δt h Ω` per step
+/// (the two contact points are `h` apart) and not the consistent one.
+#[test]
+fn lever_arm_conventions_for_the_velocity_and_the_torques() {
+    let (ri, rj, h, dt) = (0.4e-3, 0.6e-3, 2e-6, 1e-7);
+    let n = DVec3::new(1.0, 2.0, -0.5).normalize();
+    let omega = n.any_orthonormal_vector() * 30.0; // ⟂ n
+    let pair = PairState {
+        spin_j: omega,
+        ..pair_at(n, ri, rj, h)
+    };
+    for (arm, l_v) in [(LeverArm::Consistent, rj - 0.5 * h), (LeverArm::Lammps, rj)] {
+        let prm = params(0.3, 0.0, TangentialUpdate::EnergyConsistent).with_lever_arm(arm);
+        let mut hist = ContactHistory::default();
+        let out = evaluate(&prm, &pair, dt, &mut hist).unwrap();
+        let expected = -out.tangential_stiffness * dt * l_v * omega.cross(-out.normal);
+        let ft = hist.tangential_force;
+        assert!(
+            (ft - expected).length() <= 1e-12 * expected.length(),
+            "{arm:?}"
+        );
+        let lever = ft.cross(out.normal);
+        let (li, lj) = (ri - 0.5 * out.deflection, rj - 0.5 * out.deflection);
+        assert!((out.torque_i - lever * li).length() <= 1e-14 * lever.length() * li);
+        assert!((out.torque_j - lever * lj).length() <= 1e-14 * lever.length() * lj);
+    }
+    // rigid rotation of the pair at Ω about an axis ⟂ n, one step from a new contact
+    let big = DVec3::new(0.0, 0.0, 50.0);
+    let m = DVec3::X;
+    let rigid = PairState {
+        relative_velocity: big.cross(m * (ri + rj - h)),
+        spin_i: big,
+        spin_j: big,
+        ..pair_at(m, ri, rj, h)
+    };
+    let kt = |p: &ContactParams| {
+        let mut hist = ContactHistory::default();
+        let out = evaluate(p, &rigid, dt, &mut hist).unwrap();
+        (hist.tangential_force, out.tangential_stiffness)
+    };
+    let base = params(0.3, 0.0, TangentialUpdate::EnergyConsistent);
+    let (ft_c, _) = kt(&base);
+    let (ft_l, k) = kt(&base.with_lever_arm(LeverArm::Lammps));
+    assert!(ft_c.length() <= 1e-12 * k * dt * h * big.length());
+    let expected = k * dt * h * big.length();
+    assert!(
+        (ft_l.length() / expected - 1.0).abs() < 1e-6,
+        "{ft_l:?} vs {expected:e}"
+    );
+}
+
+#[test]
+fn lever_arm_names_round_trip_and_old_params_load_with_the_default() {
+    for name in LeverArm::NAMES {
+        assert_eq!(LeverArm::from_name(name).unwrap().name(), name);
+    }
+    assert_eq!(LeverArm::from_name("R"), None);
+    assert_eq!(LeverArm::default(), LeverArm::Consistent);
+    let mut v = serde_json::to_value(ContactParams::from_material(&glass())).unwrap();
+    v.as_object_mut().unwrap().remove("lever_arm");
+    let old: ContactParams = serde_json::from_value(v).unwrap();
+    assert_eq!(old.lever_arm, LeverArm::Consistent);
 }

@@ -75,7 +75,7 @@ mod equilibrium;
 mod sim;
 
 pub use equilibrium::{Criterion, EquilibriumTolerances, Residuals, StopReason};
-pub use granpack_contact::{ContactHistory, ContactParams, TangentialUpdate};
+pub use granpack_contact::{ContactHistory, ContactParams, LeverArm, TangentialUpdate};
 pub use sim::{
     ContactView, DT_INTERVAL, MAX_OVERLAP, Simulation, SimulationState, StressTarget,
     TIME_STEP_LIMIT, force_loop_isa,
@@ -126,6 +126,11 @@ pub struct MdParams {
     /// law, the torques and the rotational degrees of freedom. `false` integrates them anyway
     /// (same trajectories to round-off; kept to measure the saving).
     pub reduced_model: bool,
+    /// Lever arms of the contact law (default: consistent, `R − h/2` for the contact-point
+    /// velocity and the torques); [`LeverArm::Lammps`] puts the radii in the velocity, as
+    /// LAMMPS `pair granular` does. States saved before this field existed load with the
+    /// default.
+    pub lever_arm: LeverArm,
 }
 
 impl Default for MdParams {
@@ -144,6 +149,7 @@ impl Default for MdParams {
             parallel_threshold: 4096,
             fixed_time_step: None,
             reduced_model: true,
+            lever_arm: LeverArm::Consistent,
         }
     }
 }
@@ -178,6 +184,7 @@ impl MdParams {
         ContactParams {
             tangential: self.tangential,
             reduced_model: self.reduced_model,
+            lever_arm: self.lever_arm,
             ..ContactParams::from_material(&self.material)
         }
     }

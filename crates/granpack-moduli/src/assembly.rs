@@ -9,12 +9,18 @@ use glam::DVec3;
 pub(crate) struct StructContact {
     pub p: usize,
     pub q: usize,
+    /// `ℓ_i/R_i` and `ℓ_j/R_j`: the rotation unknowns are `w = Rθ`, so the arm enters the
+    /// contact-point displacement as `(ℓ/R) w × n`.
+    pub arm_ratio_p: f64,
+    pub arm_ratio_q: f64,
     pub branch: DVec3,
     pub normal: DVec3,
     pub kn: f64,
     pub kt: f64,
     pub fn_: f64,
     pub ft: DVec3,
+    /// `F_N` above the force threshold (a weak contact kept as a spring has `false`).
+    pub carrying: bool,
 }
 
 /// Grain-level blocks of the (unreduced) stiffness matrix.
@@ -77,10 +83,11 @@ pub(crate) fn geometric_stiffness(n: DVec3, length: f64, fn_: f64, ft: DVec3) ->
 }
 
 /// Maps of one contact: (grain p, grain q, strain), each with the elastic map (on the
-/// contact-point displacement) and the geometric map (on the centres' displacement).
+/// contact-point displacement `δ_c = u_q − u_p − ε·r − (ℓ_p θ_p + ℓ_q θ_q) × n`) and the
+/// geometric map (on the centres' displacement).
 fn contact_maps(c: &StructContact) -> [(Node, A36, A36); 3] {
     let n = c.normal;
-    // N w = n × w ; −(w_i + w_j) × n = n × (w_i + w_j).
+    // N w = n × w ; −(ℓ_p θ_p + ℓ_q θ_q) × n = n × ((ℓ_p/R_p) w_p + (ℓ_q/R_q) w_q).
     let nx = [[0.0, -n.z, n.y], [n.z, 0.0, -n.x], [-n.y, n.x, 0.0]];
     let mut ai = [[0.0; 6]; 3];
     let mut aj = [[0.0; 6]; 3];
@@ -92,8 +99,8 @@ fn contact_maps(c: &StructContact) -> [(Node, A36, A36); 3] {
         gi[r][r] = -1.0;
         gj[r][r] = 1.0;
         for s in 0..3 {
-            ai[r][3 + s] = nx[r][s];
-            aj[r][3 + s] = nx[r][s];
+            ai[r][3 + s] = c.arm_ratio_p * nx[r][s];
+            aj[r][3 + s] = c.arm_ratio_q * nx[r][s];
         }
     }
     let ae = neg(&strain_map(c.branch));

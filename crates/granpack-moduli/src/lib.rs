@@ -18,8 +18,14 @@
 //!   rotations are scaled to `w_i = R_i θ_i` (a length) for conditioning.
 //! * Contact `c` from `i` to `j`: branch `r_c = r_j − r_i − shift⊙L`, normal `n` from `i` to `j`,
 //!   relative displacement of the contact point of `j` with respect to that of `i`
-//!   `δ_c = u_j − u_i − ε·r_c − (R_i θ_i + R_j θ_j) × n`, energy `½ δ_c·K_c·δ_c` with
-//!   `K_c = K_N n⊗n + K_T (1 − n⊗n)`. Sliding is ignored (linear response).
+//!   `δ_c = u_j − u_i − ε·r_c − (ℓ_i θ_i + ℓ_j θ_j) × n`, energy `½ δ_c·K_c·δ_c` with
+//!   `K_c = K_N n⊗n + K_T (1 − n⊗n)`. Sliding is ignored (linear response). The lever arms
+//!   `ℓ_i`, `ℓ_j` are the contact's ([`NetworkContact::arm_i`]): for a network of the MD driver
+//!   the MD law's `R − h/2`, so that the matrix is the tangent of the law the packing was made
+//!   with (`tests/lever_arms.rs` checks it against finite differences through the MD driver);
+//!   the radii when a network records none.
+//!
+//!   The measured effect of the arms on B and G is in *Lever arms and weak contacts* below.
 //! * A stress increment `Δσ` is applied by minimising `Σ_c ½ δ_c·K_c·δ_c − V Δσ·ε` (Voigt dot
 //!   product with engineering shear: this is the factor 2 on the off-diagonal strain components),
 //!   i.e. `K [u; θ; ε] = [0; 0; V Δσ]`. Eliminating the grains gives the strain Schur complement
@@ -29,8 +35,10 @@
 //!
 //! # Force-carrying structure and zero modes
 //!
-//! 1. Contacts with `F_N ≤ force_threshold` are dropped; rattlers are removed recursively with
-//!    [`granpack_core::rattlers`] (fewer than `min_contacts`: 2 with friction, 4 without).
+//! 1. Contacts with `F_N ≤ force_threshold` are not force-carrying; rattlers are removed
+//!    recursively with [`granpack_core::rattlers`] (fewer than `min_contacts` force-carrying
+//!    contacts: 2 with friction, 4 without), the rule of the records. Weak contacts between two
+//!    grains of the backbone stay in the matrix as springs by default ([`WeakContacts`]).
 //! 2. Local zero modes are removed **exactly**: the diagonal block of each grain (or of each
 //!    connected cluster of frictional two-contact grains) with its neighbours held fixed is
 //!    diagonalised; a null vector of that block is an exact null vector of the whole matrix
@@ -54,6 +62,27 @@
 //!    deforms the cell), CG cannot converge and the result is [`ModuliError::NoRigidity`].
 //! 5. A matrix singular on the strain dofs (no macroscopic rigidity: `S` has an eigenvalue below
 //!    `1e-8` of the largest eigenvalue of `K_εε`) gives [`ModuliError::NoRigidity`].
+//!
+//! # Lever arms and weak contacts
+//!
+//! **Arms.** The MD law (`granpack-contact`) puts the contact point at `ℓ = R − h/2` from each
+//! centre, for the contact-point velocity and the torques; the matrix uses the same arms,
+//! recorded per contact by the MD bridge (`granpack_protocol::network`), so that `K` is the
+//! tangent of the MD law: `tests/lever_arms.rs` checks `K [u; θ; ε]` ([`stiffness_action`])
+//! against central finite differences through the MD driver to 10⁻⁶ at the overlaps of 10 kPa
+//! and 100 MPa, where the arms `R` miss by `h/2R` (3·10⁻⁵ and 6·10⁻³). The geometric terms act on
+//! the centres only; their lever-arm and twist parts (`δℓ F_T × n`, `ℓ F_T × δn`, the spin
+//! twist of `F_T`), which vanish with the tangential forces, are not modelled.
+//!
+//! LEVER_TABLE
+//!
+//! **Weak contacts.** The force threshold (SPEC: `10⁻⁴ a²P`) decides which contacts carry force
+//! and hence the backbone, as in the records. It is not a stiffness rule: a Hertz contact at that
+//! force still has `K_N ∝ F^{1/3}` ≈ 5 % of a mean contact's. Dropping such contacts between two
+//! backbone grains removed stiffness for no reason, so by default they are kept as springs with
+//! their own `K_N`, `K_T` ([`WeakContacts::Keep`]); the threshold then removes no stiffness from
+//! the backbone, and the backbone is the records' (same rattler set, same force-carrying
+//! contact count in [`statistics`]). [`WeakContacts::Drop`] keeps the former rule.
 //!
 //! # Solvers
 //!
@@ -96,6 +125,7 @@
 //! assert!(m.residual < 1e-12);
 //! ```
 
+mod action;
 mod assembly;
 mod cg;
 mod dense;
@@ -103,6 +133,7 @@ pub mod networks;
 mod ordering;
 mod reduce;
 
+pub use action::{StiffnessAction, stiffness_action};
 use assembly::{StructContact, assemble, contact_stiffness, strain_map};
 use dense::{M6, Z6, inverse6, m6_to_mat, sym_eigen, symmetrize6};
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -121,7 +152,8 @@ pub struct Network {
     pub cell_lengths: DVec3,
     /// Grain centres (m); any periodic image is fine, the contacts carry the image shift.
     pub positions: Vec<DVec3>,
-    /// Grain radii (m); the contact point sits at distance `R` from each centre.
+    /// Grain radii (m); they scale the rotation unknowns (`w = Rθ`) and are the lever arms of a
+    /// contact that records none ([`NetworkContact::arm_i`]).
     pub radii: Vec<f64>,
     /// The contacts.
     pub contacts: Vec<NetworkContact>,
@@ -146,6 +178,26 @@ pub struct NetworkContact {
     pub normal_force: f64,
     /// Tangential force `F_T` exerted by `i` on `j` (N, perpendicular to the normal).
     pub tangential_force: DVec3,
+    /// Lever arm `ℓ_i` (m): distance from the centre of `i` to the contact point, the arm of
+    /// `θ_i` in the contact-point displacement and of the torque on `i`. The MD law's is
+    /// `R_i − h/2` (`granpack_contact::lever_arms`), which the MD bridge records. `None`
+    /// (default; networks written before arms were recorded, hand-built networks): `R_i`.
+    #[serde(default)]
+    pub arm_i: Option<f64>,
+    /// Lever arm `ℓ_j` (m) of grain `j`, as [`NetworkContact::arm_i`]; `None`: `R_j`.
+    #[serde(default)]
+    pub arm_j: Option<f64>,
+}
+
+impl NetworkContact {
+    /// The lever arms `(ℓ_i, ℓ_j)` (m) of this contact in `network`: the recorded ones, or the
+    /// radii when none is recorded.
+    pub fn arms(&self, network: &Network) -> (f64, f64) {
+        (
+            self.arm_i.unwrap_or(network.radii[self.i]),
+            self.arm_j.unwrap_or(network.radii[self.j]),
+        )
+    }
 }
 
 /// Fill-reducing ordering for the direct solver.
@@ -197,6 +249,19 @@ pub enum FloppyPolicy {
     Error,
 }
 
+/// What the stiffness matrix does with a contact below the force threshold whose two grains
+/// are on the backbone (see *Lever arms and weak contacts* in the crate docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum WeakContacts {
+    /// Keep it as a spring with its own `K_N`, `K_T` (default): the threshold then decides the
+    /// backbone (the rattler set, as in the records) and removes no stiffness from it.
+    #[default]
+    Keep,
+    /// Drop it (the rule before weak contacts were kept): lowers the moduli by the stiffness
+    /// of the dropped contacts.
+    Drop,
+}
+
 /// Options of [`compute`].
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ModuliOptions {
@@ -215,8 +280,15 @@ pub struct ModuliOptions {
     /// Rattler rule: a grain needs at least this many force-carrying contacts (2 with friction,
     /// 4 without; SPEC §6).
     pub min_contacts: usize,
-    /// Contacts with `F_N ≤ force_threshold` (N) are not force-carrying (SPEC: 10⁻⁴ a² P).
+    /// Contacts with `F_N ≤ force_threshold` (N) are not force-carrying (SPEC: 10⁻⁴ a² P): they
+    /// do not count in the rattler rule, so the backbone is the record's. What happens to their
+    /// stiffness is [`ModuliOptions::weak_contacts`].
     pub force_threshold: f64,
+    /// Contacts at or below `force_threshold` between two backbone grains (default: kept as
+    /// springs with their own stiffness, which the threshold would otherwise remove: a Hertz
+    /// contact at `10⁻⁴ a²P` still has ≈ 5 % of a mean contact's `K_N`).
+    #[serde(default)]
+    pub weak_contacts: WeakContacts,
     /// Handling of exact local zero modes.
     pub floppy: FloppyPolicy,
     /// Relative eigenvalue below which a unit's eigenvector is a zero mode.
@@ -232,6 +304,7 @@ impl Default for ModuliOptions {
             solver: Solver::default(),
             min_contacts: 2,
             force_threshold: 0.0,
+            weak_contacts: WeakContacts::Keep,
             floppy: FloppyPolicy::Remove,
             null_tolerance: 1e-9,
             singularity_tolerance: 1e-6,
@@ -340,7 +413,8 @@ pub struct Moduli {
     pub dof: usize,
     /// Grains of the force-carrying structure.
     pub grains: usize,
-    /// Force-carrying contacts between structure grains.
+    /// Contacts in the matrix: the force-carrying contacts between structure grains, plus the
+    /// weak ones kept as springs ([`WeakContacts::Keep`]).
     pub contacts: usize,
     /// Cell volume (m³).
     pub volume: f64,
@@ -483,6 +557,13 @@ impl Network {
             if !c.normal_force.is_finite() || !c.tangential_force.is_finite() {
                 return bad(format!("contact {k}: forces must be finite"));
             }
+            for (name, arm) in [("arm_i", c.arm_i), ("arm_j", c.arm_j)] {
+                if let Some(l) = arm
+                    && !(l > 0.0 && l.is_finite())
+                {
+                    return bad(format!("contact {k}: {name} must be positive and finite"));
+                }
+            }
             if c.i == c.j && c.shift == IVec3::ZERO {
                 return bad(format!(
                     "contact {k}: grain {} touches itself with no shift",
@@ -531,12 +612,13 @@ struct Structure {
 
 fn structure(network: &Network, options: &ModuliOptions) -> Structure {
     let n = network.positions.len();
-    let carrying: Vec<&NetworkContact> = network
+    let is_carrying = |c: &NetworkContact| c.normal_force > options.force_threshold;
+    let pairs: Vec<(usize, usize)> = network
         .contacts
         .iter()
-        .filter(|c| c.normal_force > options.force_threshold)
+        .filter(|c| is_carrying(c))
+        .map(|c| (c.i, c.j))
         .collect();
-    let pairs: Vec<(usize, usize)> = carrying.iter().map(|c| (c.i, c.j)).collect();
     let rattler = granpack_core::rattlers(n, &pairs, options.min_contacts);
     let mut index = vec![usize::MAX; n];
     let mut grains = Vec::new();
@@ -551,8 +633,12 @@ fn structure(network: &Network, options: &ModuliOptions) -> Structure {
     let mut degree = vec![0; m];
     let mut frictional = vec![false; m];
     let mut neighbours = vec![Vec::new(); m];
-    for c in carrying {
-        if rattler[c.i] || rattler[c.j] {
+    for c in &network.contacts {
+        let carrying = is_carrying(c);
+        if rattler[c.i]
+            || rattler[c.j]
+            || (!carrying && options.weak_contacts == WeakContacts::Drop)
+        {
             continue;
         }
         let (p, q) = (index[c.i], index[c.j]);
@@ -566,15 +652,19 @@ fn structure(network: &Network, options: &ModuliOptions) -> Structure {
             neighbours[p].push(q);
             neighbours[q].push(p);
         }
+        let (arm_i, arm_j) = c.arms(network);
         contacts.push(StructContact {
             p,
             q,
+            arm_ratio_p: arm_i / network.radii[c.i],
+            arm_ratio_q: arm_j / network.radii[c.j],
             branch: network.branch(c),
             normal: c.normal,
             kn: c.normal_stiffness,
             kt: c.tangential_stiffness,
             fn_: c.normal_force,
             ft: c.tangential_force,
+            carrying,
         });
     }
     for nb in neighbours.iter_mut() {
@@ -1205,7 +1295,10 @@ impl NetworkStatistics {
 /// Measure the [`NetworkStatistics`] of a network with the contact selection and rattler rule
 /// of `options`, so that `statistics(net, o).paper_bounds(Ẽ)` brackets `compute(net, o)`.
 pub fn statistics(network: &Network, options: &ModuliOptions) -> NetworkStatistics {
-    let st = structure(network, options);
+    let mut st = structure(network, options);
+    // the statistics describe the force-carrying contacts (those of the record's z), also when
+    // weak contacts are kept as springs in the matrix
+    st.contacts.retain(|c| c.carrying);
     let n = network.positions.len();
     let nc = st.contacts.len();
     let nf = nc.max(1) as f64;

@@ -76,6 +76,8 @@ pub fn fcc_hertz_mindlin(
                 tangential_stiffness: stiffness_ratio * kn,
                 normal_force: fnorm,
                 tangential_force: DVec3::ZERO,
+                arm_i: None,
+                arm_j: None,
             }
         })
         .collect();
@@ -156,6 +158,8 @@ pub fn jittered_fcc(cells: usize, seed: u64, jitter: f64, keep_fraction: f64) ->
             tangential_stiffness: 0.8235 * kn,
             normal_force: fnorm,
             tangential_force: ft,
+            arm_i: None,
+            arm_j: None,
         });
     }
     Network {

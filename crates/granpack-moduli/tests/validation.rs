@@ -340,6 +340,8 @@ fn floating_cluster_is_detected() {
                 tangential_stiffness: 3e5,
                 normal_force: 1e-2,
                 tangential_force: DVec3::ZERO,
+                arm_i: None,
+                arm_j: None,
             });
         }
     }
@@ -393,6 +395,8 @@ fn no_rigidity_is_an_error() {
             tangential_stiffness: 0.0,
             normal_force: 1e-3,
             tangential_force: DVec3::ZERO,
+            arm_i: None,
+            arm_j: None,
         });
     }
     let net = Network {
@@ -592,6 +596,8 @@ fn sliding_planes_without_shear_rigidity_are_refused() {
                         tangential_stiffness: 0.0,
                         normal_force: 1e-3,
                         tangential_force: DVec3::ZERO,
+                        arm_i: None,
+                        arm_j: None,
                     });
                 }
             }

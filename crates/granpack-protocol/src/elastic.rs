@@ -40,25 +40,37 @@ pub struct ModuliRecord {
     pub wall_seconds: f64,
 }
 
-/// The contact network of a state, as `granpack-moduli` takes it.
+/// The contact network of a state, as `granpack-moduli` takes it, with the lever arms of the
+/// MD law: `ℓ = R − h/2` for each grain (`granpack_contact::lever_arms`), the arms of its
+/// contact-point velocity and torques, so that the stiffness matrix is the tangent of the law
+/// the state was made with. (A state run with `LeverArm::Lammps` has the radii in the velocity
+/// and `R − h/2` in the torques, a tangent that is not symmetric; its network gets the
+/// consistent arms too, an `O(h/R)` difference.)
 pub fn network(sim: &Simulation) -> Network {
     let g = sim.grains();
     let contacts = sim
         .contacts()
         .into_iter()
-        .map(|c| NetworkContact {
-            i: c.i,
-            j: c.j,
-            shift: c.shift,
-            normal: c.normal,
-            normal_stiffness: c.normal_stiffness,
-            tangential_stiffness: if sim.params().material.friction > 0.0 {
-                c.tangential_stiffness
-            } else {
-                0.0
-            },
-            normal_force: c.normal_force,
-            tangential_force: c.tangential_force,
+        .map(|c| {
+            // granpack_contact::lever_arms, with the law's own h
+            let half = 0.5 * c.deflection;
+            let (arm_i, arm_j) = (g.radii[c.i] - half, g.radii[c.j] - half);
+            NetworkContact {
+                i: c.i,
+                j: c.j,
+                shift: c.shift,
+                normal: c.normal,
+                normal_stiffness: c.normal_stiffness,
+                tangential_stiffness: if sim.params().material.friction > 0.0 {
+                    c.tangential_stiffness
+                } else {
+                    0.0
+                },
+                normal_force: c.normal_force,
+                tangential_force: c.tangential_force,
+                arm_i: Some(arm_i),
+                arm_j: Some(arm_j),
+            }
         })
         .collect();
     Network {

@@ -1,0 +1,138 @@
+//! The agreement on a **moving, sliding** state, with the LAMMPS lever arms on and off.
+//!
+//! The jammed state of the main comparison is given random velocities and spins (uniform in a
+//! cube, `|v| ≤ v0`, `|ω| ≤ v0/R` per component, a fixed seed), with `v0` such that each grain
+//! moves by about three mean overlaps over the run: the contacts load tangentially well beyond
+//! `μ F_N/K_T` and slide, some open and new ones close. The state is exported as a LAMMPS data
+//! file with its velocities and spins and imported back (fresh contacts, as LAMMPS starts), then
+//! both codes step it with damping off and the same Δt, granpack once with
+//! `LeverArm::Lammps` (the radii in the contact-point velocity, as `pair granular`) and once
+//! with its default `LeverArm::Consistent` (`R − h/2`). The table reports the largest position
+//! and force differences after the run and the fraction of granpack's contacts at the Coulomb
+//! limit at the end.
+
+use anyhow::{Result, bail};
+use glam::DVec3;
+use granpack_io::Format;
+use granpack_md::{LeverArm, Simulation, StopReason};
+use std::path::Path;
+
+/// One moving-state comparison.
+pub(super) struct MovingRow {
+    pub label: String,
+    pub lever_arm: LeverArm,
+    pub grains: usize,
+    pub steps: u64,
+    pub dt: f64,
+    /// Contacts at the Coulomb limit at the end of granpack's run / contacts.
+    pub sliding_fraction: f64,
+    /// Largest displacement of the run / mean diameter.
+    pub max_disp_diam: f64,
+    /// Largest position difference / mean diameter and / largest displacement.
+    pub pos_err_diam: f64,
+    pub pos_err_disp: f64,
+    /// Largest per-grain force difference at the end / mean normal force.
+    pub force_err: f64,
+}
+
+/// Compare granpack and LAMMPS on `sim0` set in motion, for each lever-arm convention.
+pub(super) fn compare_moving(
+    lmp: &Path,
+    sim0: &Simulation,
+    label: &str,
+    work: &Path,
+    steps: u64,
+) -> Result<Vec<MovingRow>> {
+    let dir = work.join(format!("{label}-moving"));
+    std::fs::create_dir_all(&dir)?;
+    // Δt of the imported state, as the main comparison uses
+    let mut params = *sim0.params();
+    params.material.damping_ratio = 0.0;
+    params.parallel_threshold = usize::MAX;
+    let mean_h = {
+        let c = sim0.contacts();
+        c.iter().map(|c| c.deflection).sum::<f64>() / c.len().max(1) as f64
+    };
+    let dt = sim0.dt();
+    let v0 = 3.0 * mean_h / (steps as f64 * dt);
+    let mut state = sim0.state().clone();
+    let mut rng = granpack_core::Rng::new(20261217);
+    let mut cube = |s: f64| {
+        DVec3::new(
+            2.0 * rng.uniform() - 1.0,
+            2.0 * rng.uniform() - 1.0,
+            2.0 * rng.uniform() - 1.0,
+        ) * s
+    };
+    for k in 0..state.grains.len() {
+        state.grains.velocities[k] = cube(v0);
+        state.grains.spins[k] = cube(v0 / state.grains.radii[k]);
+    }
+    let moving = Simulation::from_state(state)?;
+    let data = dir.join("state.data");
+    granpack_io::export(&moving, Format::LammpsData, &data)?;
+    let particles = granpack_io::import(&data, Format::LammpsData)?;
+
+    let m = params.material;
+    let skin = params.skin_fraction * sim0.mean_diameter();
+    let input = format!(
+        "{}neigh_modify delay 0 every 1 check yes\n\
+         dump 1 all custom {steps} out.dump id x y z fx fy fz\ndump_modify 1 format float %.17g sort id\n\
+         thermo {steps}\nrun {steps}\n",
+        super::lammps_setup(&m, skin, dt)
+    );
+    super::run_lammps(lmp, &dir, &input, "moving")?;
+    let frames = super::read_frames(&dir.join("out.dump"))?;
+    if frames.len() < 2 {
+        bail!(
+            "{label}: LAMMPS dump has {} frames, expected 2",
+            frames.len()
+        );
+    }
+    let mut rows = Vec::new();
+    for arm in [LeverArm::Lammps, LeverArm::Consistent] {
+        let mut p = params;
+        p.lever_arm = arm;
+        p.fixed_time_step = Some(dt);
+        let mut sim = particles.to_simulation(p, sim0.target().pressure_scale, &data)?;
+        let start: Vec<DVec3> = sim.grains().positions.clone();
+        if let StopReason::Instability { detail } = sim.run_steps(steps) {
+            bail!("{label}: granpack unstable: {detail}");
+        }
+        let cell = *sim.cell();
+        let end = &sim.grains().positions;
+        let max_dist = |a: &[DVec3], b: &[DVec3]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| cell.branch(*x - *y).length())
+                .fold(0.0, f64::max)
+        };
+        let pos_err = max_dist(&frames[1].0, end);
+        let disp = max_dist(&start, end);
+        let contacts = sim.contacts();
+        let mean_fn = contacts.iter().map(|c| c.normal_force).sum::<f64>()
+            / contacts.len().max(1) as f64;
+        let force_err = frames[1]
+            .1
+            .iter()
+            .zip(sim.forces())
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f64::max)
+            / mean_fn;
+        let a = sim.mean_diameter();
+        rows.push(MovingRow {
+            label: label.to_string(),
+            lever_arm: arm,
+            grains: end.len(),
+            steps,
+            dt,
+            sliding_fraction: contacts.iter().filter(|c| c.sliding).count() as f64
+                / contacts.len().max(1) as f64,
+            max_disp_diam: disp / a,
+            pos_err_diam: pos_err / a,
+            pos_err_disp: pos_err / disp,
+            force_err,
+        });
+    }
+    Ok(rows)
+}
