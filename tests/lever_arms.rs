@@ -33,7 +33,12 @@ fn cluster(h0_over_a: f64, seed: u64) -> Simulation {
     let mut jitter = |s: f64| s * (2.0 * rng.uniform() - 1.0);
     let mut pos = Vec::new();
     let mut radii = Vec::new();
-    let basis = [[0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]];
+    let basis = [
+        [0.0, 0.0, 0.0],
+        [0.5, 0.5, 0.0],
+        [0.5, 0.0, 0.5],
+        [0.0, 0.5, 0.5],
+    ];
     for x in 0..2 {
         for y in 0..2 {
             for z in 0..2 {
@@ -217,7 +222,10 @@ fn check(h0_over_a: f64, seed: u64) {
             err[0], err[1], err[2], err_r[0], err_r[1], err_r[2]
         );
         for (what, e) in ["forces", "torques", "stress"].iter().zip(err) {
-            assert!(e < TOL, "h/a = {h0_over_a:e}, {name}: {what} differ by {e:e}");
+            assert!(
+                e < TOL,
+                "h/a = {h0_over_a:e}, {name}: {what} differ by {e:e}"
+            );
         }
         if *name == "grain rotations" {
             // the arms matter for rotations: the R matrix misses every row by ≈ h/(2R)

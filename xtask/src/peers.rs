@@ -37,12 +37,14 @@
 //! viscoelastic` (normal damping coefficient 0, no tangential damping), `fix nve/sphere`,
 //! `neighbor <granpack skin> bin`, `neigh_modify delay 0 every 1 check yes`.
 //!
-//! **Lever arm.** granpack's contact point is at `R − h/2` from each centre for both the torque
-//! and the contact-point velocity. LAMMPS (checked in the 2021 source of `pair granular`) uses
-//! `R − h/2` for the torque but the full radii `R_i, R_j` in the relative rotational velocity
-//! (`wr = radi ω_i + radj ω_j`). The difference is `O(h/R) ≈ 1/κ` in the rotational part of
-//! the tangential increments; its effect on the trajectory is part of the reported position
-//! difference (not corrected for).
+//! **Lever arm.** granpack's contact point is by default at `R − h/2` from each centre for both
+//! the torque and the contact-point velocity. LAMMPS (checked in the 2021 source of `pair
+//! granular`) uses `R − h/2` for the torque but the full radii `R_i, R_j` in the relative
+//! rotational velocity (`wr = radi ω_i + radj ω_j`). The difference is `O(h/R) ≈ 1/κ` in the
+//! rotational part of the tangential increments; in the comparison at rest above its effect on
+//! the trajectory is part of the reported position difference. The comparison on a moving,
+//! sliding state ([`moving`]) runs granpack with `LeverArm::Lammps` (LAMMPS's arms) and with the
+//! default, and with `--agreement-only` only that comparison runs.
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
@@ -958,9 +960,7 @@ fn finish(args: &Args, md: &str, rows: &[Row], moving_rows: &[moving::MovingRow]
     granpack_io::write_atomic(&args.out, md.as_bytes())?;
     println!("wrote {}", args.out.display());
     for r in moving_rows {
-        if r.lever_arm == granpack_md::LeverArm::Lammps
-            && !(r.pos_err_disp <= MOVING_POS_TOL)
-        {
+        if r.lever_arm == granpack_md::LeverArm::Lammps && !(r.pos_err_disp <= MOVING_POS_TOL) {
             bail!(
                 "{} moving: with the LAMMPS lever arms, positions differ by {:.1e} of the largest displacement (tolerance {MOVING_POS_TOL:e})",
                 r.label,

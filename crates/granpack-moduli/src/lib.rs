@@ -413,9 +413,12 @@ pub struct Moduli {
     pub dof: usize,
     /// Grains of the force-carrying structure.
     pub grains: usize,
-    /// Contacts in the matrix: the force-carrying contacts between structure grains, plus the
-    /// weak ones kept as springs ([`WeakContacts::Keep`]).
+    /// Force-carrying contacts between structure grains (the records' backbone contacts).
     pub contacts: usize,
+    /// Contacts at or below the force threshold between structure grains kept in the matrix as
+    /// springs ([`WeakContacts::Keep`]; 0 with [`WeakContacts::Drop`]).
+    #[serde(default)]
+    pub weak_contacts: usize,
     /// Cell volume (m³).
     pub volume: f64,
     /// Ordering used (direct solver; never `Auto`).
@@ -1169,7 +1172,8 @@ pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, Mod
         nonlocal_mechanisms: out.mechanisms,
         dof: nr + 6,
         grains: n,
-        contacts: st.contacts.len(),
+        contacts: st.contacts.iter().filter(|c| c.carrying).count(),
+        weak_contacts: st.contacts.iter().filter(|c| !c.carrying).count(),
         volume,
         ordering: out.ordering,
         factor_nonzeros: out.factor_nonzeros,

@@ -110,8 +110,8 @@ pub(super) fn compare_moving(
         let pos_err = max_dist(&frames[1].0, end);
         let disp = max_dist(&start, end);
         let contacts = sim.contacts();
-        let mean_fn = contacts.iter().map(|c| c.normal_force).sum::<f64>()
-            / contacts.len().max(1) as f64;
+        let mean_fn =
+            contacts.iter().map(|c| c.normal_force).sum::<f64>() / contacts.len().max(1) as f64;
         let force_err = frames[1]
             .1
             .iter()
