@@ -1,14 +1,16 @@
 //! What the lever arms and the weak-contact rule do to the moduli of real states.
 //!
-//! `cargo run --release --example lever_arm_moduli -- STATE.ckpt...` prints, per state, B and G
+//! `cargo run --release --example lever_arm_moduli -- STATE.ckpt... [FILE.data:P...]` prints,
+//! per state (a checkpoint, or a LAMMPS data file and its pressure scale P in Pa: fresh contacts,
+//! the same stiffness matrix without geometric terms, which do not read `F_T`), B and G
 //! of the stiffness matrix with the MD law's arms `R − h/2` (the bridge's network, the default
 //! options of the records: `options_for` with the frictional rattler rule), their relative
 //! change when the arms are put at `R` (the rule before), and when the contacts at or below the
 //! force threshold are dropped instead of kept as springs (`WeakContacts::Drop`), with the
 //! number of such contacts and their share of `Σ K_N`.
 
-use granpack::io::read_checkpoint;
-use granpack::md::Simulation;
+use granpack::io::{Format, read_checkpoint};
+use granpack::md::{MdParams, Simulation};
 use granpack::moduli::{WeakContacts, compute};
 use granpack::protocol::{network, options_for};
 use std::path::Path;
@@ -19,8 +21,22 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for arg in std::env::args().skip(1) {
-        let ck = read_checkpoint(Path::new(&arg)).expect("checkpoint");
-        let sim = Simulation::from_state(ck.state).expect("state");
+        let (sim, name) = match arg.rsplit_once(".data:") {
+            Some((stem, p)) => {
+                let path = format!("{stem}.data");
+                let particles = granpack::io::import(Path::new(&path), Format::LammpsData)
+                    .expect("LAMMPS data");
+                let pressure: f64 = p.parse().expect("pressure scale after ':'");
+                let sim = particles
+                    .to_simulation(MdParams::default(), pressure, Path::new(&path))
+                    .expect("state");
+                (sim, path)
+            }
+            None => {
+                let ck = read_checkpoint(Path::new(&arg)).expect("checkpoint");
+                (Simulation::from_state(ck.state).expect("state"), arg.clone())
+            }
+        };
         let net = network(&sim);
         let opts = options_for(&sim, true);
         let m = compute(&net, &opts).expect("moduli");
@@ -44,7 +60,7 @@ fn main() {
         let kn_weak: f64 = weak.iter().map(|c| c.normal_stiffness).sum();
         println!(
             "| {} | {:.3e} | {:.4e} | {:.4e} | {:+.2e} | {:+.2e} | {} | {:.1e} | {:+.2e} | {:+.2e} |",
-            Path::new(&arg).file_name().unwrap().to_string_lossy(),
+            Path::new(&name).file_name().unwrap().to_string_lossy(),
             sim.pressure(),
             m.bulk,
             m.shear,

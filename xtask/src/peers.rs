@@ -960,7 +960,9 @@ fn finish(args: &Args, md: &str, rows: &[Row], moving_rows: &[moving::MovingRow]
     granpack_io::write_atomic(&args.out, md.as_bytes())?;
     println!("wrote {}", args.out.display());
     for r in moving_rows {
-        if r.lever_arm == granpack_md::LeverArm::Lammps && !(r.pos_err_disp <= MOVING_POS_TOL) {
+        if r.lever_arm == granpack_md::LeverArm::Lammps
+            && (r.pos_err_disp.is_nan() || r.pos_err_disp > MOVING_POS_TOL)
+        {
             bail!(
                 "{} moving: with the LAMMPS lever arms, positions differ by {:.1e} of the largest displacement (tolerance {MOVING_POS_TOL:e})",
                 r.label,
