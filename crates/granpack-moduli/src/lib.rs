@@ -30,7 +30,9 @@
 //! # Force-carrying structure and zero modes
 //!
 //! 1. Contacts with `F_N ≤ force_threshold` are dropped; rattlers are removed recursively with
-//!    [`granpack_core::rattlers`] (fewer than `min_contacts`: 2 with friction, 4 without).
+//!    [`granpack_core::rattlers`] (fewer than `min_contacts`: 2 with friction, 4 without). This
+//!    is [`backbone`], the one definition shared with the state measurements of
+//!    `granpack-protocol`; [`Moduli::backbone`] returns the structure solved.
 //! 2. Local zero modes are removed **exactly**: the diagonal block of each grain (or of each
 //!    connected cluster of frictional two-contact grains) with its neighbours held fixed is
 //!    diagonalised; a null vector of that block is an exact null vector of the whole matrix
@@ -54,6 +56,15 @@
 //!    deforms the cell), CG cannot converge and the result is [`ModuliError::NoRigidity`].
 //! 5. A matrix singular on the strain dofs (no macroscopic rigidity: `S` has an eigenvalue below
 //!    `1e-8` of the largest eigenvalue of `K_εε`) gives [`ModuliError::NoRigidity`].
+//!
+//! # Bounds, averages and the relaxed field
+//!
+//! [`Moduli`] also carries what is computed on the same structure and matrix ([`bounds`] has
+//! the derivations): the affine moduli from the strain block `K_εε` (exact upper bounds,
+//! [`Moduli::affine`]); the exact lower bound on `B` from the scaled-force trial field
+//! ([`Moduli::exact_bounds`]); the compliance (Reuss-type) average of the shear modulus
+//! ([`Moduli::shear_compliance`]); and the non-affinity of the relaxed displacement field
+//! ([`Moduli::non_affinity`]). [`compute_with_field`] also returns that field ([`Relaxation`]).
 //!
 //! # Solvers
 //!
@@ -97,13 +108,15 @@
 //! ```
 
 mod assembly;
+pub mod bounds;
 mod cg;
 mod dense;
 pub mod networks;
 mod ordering;
 mod reduce;
 
-use assembly::{StructContact, assemble, contact_stiffness, strain_map};
+use assembly::{StructContact, assemble};
+pub use bounds::{Backbone, ExactBounds, NonAffinity, Relaxation};
 use dense::{M6, Z6, inverse6, m6_to_mat, sym_eigen, symmetrize6};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
@@ -316,6 +329,24 @@ pub struct Moduli {
     pub bulk: f64,
     /// Isotropic shear average `[(C11+C22+C33) − (C12+C13+C23) + 3(C44+C55+C66)]/15` (Pa).
     pub shear: f64,
+    /// Reuss-type shear average from the compliance `S = C⁻¹` (engineering shear):
+    /// `15 / [4(S11+S22+S33) − 4(S12+S13+S23) + 3(S44+S55+S66)]` (Pa); equals [`Moduli::shear`]
+    /// for an isotropic tensor, at most it otherwise.
+    #[serde(default)]
+    pub shear_compliance: f64,
+    /// Affine moduli from the strain block `K_εε` of the very matrix solved (same backbone,
+    /// stiffnesses and geometric-terms setting): exact upper bounds of `bulk` and `shear`.
+    #[serde(default)]
+    pub affine: AffineModuli,
+    /// Exact lower bound on `bulk` from the scaled-force trial field ([`bounds`]).
+    #[serde(default)]
+    pub exact_bounds: ExactBounds,
+    /// Non-affinity of the relaxed displacement field ([`bounds::NonAffinity`]).
+    #[serde(default)]
+    pub non_affinity: NonAffinity,
+    /// The force-carrying structure solved (rattler flags, contacts kept); not serialized.
+    #[serde(skip)]
+    pub backbone: Backbone,
     /// Anisotropy of `C`.
     pub anisotropy: Anisotropy,
     /// Largest relative residual `‖b − K x‖/‖b‖` of the six strain solves.
@@ -355,7 +386,7 @@ pub struct Moduli {
 }
 
 /// Affine (Voigt-type) moduli: the strain block of the stiffness matrix alone, no relaxation.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct AffineModuli {
     /// Affine stiffness `K_εε / V` (Pa, Voigt).
     pub stiffness: [[f64; 6]; 6],
@@ -523,21 +554,39 @@ struct Structure {
     /// Input index of each structure grain.
     grains: Vec<usize>,
     contacts: Vec<StructContact>,
+    /// Rattler flags and kept contacts, in the input's numbering.
+    backbone: Backbone,
     rattlers: usize,
     degree: Vec<usize>,
     frictional: Vec<bool>,
     neighbours: Vec<Vec<usize>>,
 }
 
+/// The force-carrying structure of `network` under `options`: contacts with
+/// `F_N > force_threshold`, then recursive rattler removal ([`granpack_core::rattlers`]) with
+/// `min_contacts`. This is the one definition of the backbone: [`compute`], [`affine_moduli`],
+/// [`statistics`] and the state measurements of `granpack-protocol` all call it.
+pub fn backbone(network: &Network, options: &ModuliOptions) -> Backbone {
+    let n = network.positions.len();
+    let carrying: Vec<usize> = (0..network.contacts.len())
+        .filter(|&k| network.contacts[k].normal_force > options.force_threshold)
+        .collect();
+    let pairs: Vec<(usize, usize)> = carrying
+        .iter()
+        .map(|&k| (network.contacts[k].i, network.contacts[k].j))
+        .collect();
+    let rattler = granpack_core::rattlers(n, &pairs, options.min_contacts);
+    let contacts = carrying
+        .into_iter()
+        .filter(|&k| !rattler[network.contacts[k].i] && !rattler[network.contacts[k].j])
+        .collect();
+    Backbone { rattler, contacts }
+}
+
 fn structure(network: &Network, options: &ModuliOptions) -> Structure {
     let n = network.positions.len();
-    let carrying: Vec<&NetworkContact> = network
-        .contacts
-        .iter()
-        .filter(|c| c.normal_force > options.force_threshold)
-        .collect();
-    let pairs: Vec<(usize, usize)> = carrying.iter().map(|c| (c.i, c.j)).collect();
-    let rattler = granpack_core::rattlers(n, &pairs, options.min_contacts);
+    let bb = backbone(network, options);
+    let rattler = &bb.rattler;
     let mut index = vec![usize::MAX; n];
     let mut grains = Vec::new();
     for g in 0..n {
@@ -551,10 +600,8 @@ fn structure(network: &Network, options: &ModuliOptions) -> Structure {
     let mut degree = vec![0; m];
     let mut frictional = vec![false; m];
     let mut neighbours = vec![Vec::new(); m];
-    for c in carrying {
-        if rattler[c.i] || rattler[c.j] {
-            continue;
-        }
+    for &k in &bb.contacts {
+        let c = &network.contacts[k];
         let (p, q) = (index[c.i], index[c.j]);
         degree[p] += 1;
         degree[q] += 1;
@@ -584,6 +631,7 @@ fn structure(network: &Network, options: &ModuliOptions) -> Structure {
     Structure {
         grains,
         contacts,
+        backbone: bb,
         rattlers: n - m,
         degree,
         frictional,
@@ -965,6 +1013,14 @@ fn shear_average(c: &M6) -> f64 {
 
 /// Elastic moduli of the force-carrying structure of `network` (see the crate docs).
 pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, ModuliError> {
+    compute_with_field(network, options).map(|(m, _)| m)
+}
+
+/// [`compute`], also returning the relaxed displacement field of the six unit strains.
+pub fn compute_with_field(
+    network: &Network,
+    options: &ModuliOptions,
+) -> Result<(Moduli, Relaxation), ModuliError> {
     let start = Instant::now();
     network.validate()?;
     let st = structure(network, options);
@@ -1063,11 +1119,20 @@ pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, Mod
         contacts: st.contacts.len(),
     })?;
     let compliance = symmetrize6(&compliance);
-    Ok(Moduli {
+    let relaxation = bounds::relaxation(&red, &st, &out.x);
+    let affine = bounds::affine_of(&asm.kee, volume);
+    let exact_bounds = bounds::exact(&st, volume, &compliance, affine.bulk);
+    let non_affinity = bounds::non_affinity(&relaxation, network);
+    let moduli = Moduli {
         stiffness: c,
         compliance,
         bulk: bulk_from_compliance(&compliance),
         shear: shear_average(&c),
+        shear_compliance: bounds::shear_from_compliance(&compliance),
+        affine,
+        exact_bounds,
+        non_affinity,
+        backbone: st.backbone.clone(),
         anisotropy: Anisotropy::of(&c),
         residual: out.residual,
         probe_residual: out.probe_residual,
@@ -1090,44 +1155,21 @@ pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, Mod
             factorization: out.factorization,
             solve: out.solve,
         },
-    })
+    };
+    Ok((moduli, relaxation))
 }
 
-/// Affine (Voigt-type) moduli from the force-carrying contacts of the structure (same contact
-/// selection and rattler rule as [`compute`]): `C_aff = (1/V) Σ_c E(r_c)ᵀ K_c E(r_c)`, which is
-/// `K_εε / V`. Since relaxation can only lower the energy, `C_aff − C` is positive semi-definite
-/// and both `bulk` and `shear` bound [`compute`]'s values from above. Geometric terms are not
-/// included.
+/// Affine (Voigt-type) moduli of the structure [`compute`] solves (same [`backbone`], contact
+/// stiffnesses and [`ModuliOptions::geometric_terms`] setting): `C_aff = K_εε / V`, the strain
+/// block of the very stiffness matrix, i.e. the energy of the affine displacement field
+/// `−ε·r_i` with no grain rotation. That field is kinematically admissible, so relaxation can
+/// only lower the energy: `C_aff − C` is positive semi-definite and `bulk`, `shear` and
+/// `bulk_strain_controlled` bound [`compute`]'s values from above exactly. [`Moduli::affine`]
+/// holds the same numbers, taken from the solved matrix itself.
 pub fn affine_moduli(network: &Network, options: &ModuliOptions) -> AffineModuli {
     let st = structure(network, options);
-    let mut kee = Z6;
-    for c in &st.contacts {
-        let k = contact_stiffness(c.normal, c.kn, c.kt);
-        let e = strain_map(c.branch);
-        dense::add_atka(&mut kee, &e, &k, &e);
-    }
-    let v = network.volume();
-    let mut c = Z6;
-    for a in 0..6 {
-        for b in 0..6 {
-            c[a][b] = kee[a][b] / v;
-        }
-    }
-    let bulk = inverse6(&c)
-        .map(|s| bulk_from_compliance(&s))
-        .unwrap_or(0.0);
-    let mut sum = 0.0;
-    for a in 0..3 {
-        for b in 0..3 {
-            sum += c[a][b];
-        }
-    }
-    AffineModuli {
-        stiffness: c,
-        bulk,
-        shear: shear_average(&c),
-        bulk_strain_controlled: sum / 9.0,
-    }
+    let asm = assemble(st.grains.len(), &st.contacts, options.geometric_terms);
+    bounds::affine_of(&asm.kee, network.volume())
 }
 
 /// The paper's Voigt and Reuss estimates (eq. 5–6) from the total coordination number `z`,
