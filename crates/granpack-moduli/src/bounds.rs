@@ -32,13 +32,21 @@
 //!
 //! * If `σ_c = P·1` exactly, `σ_c·S·σ_c = P²/B` and `B ≥ B_R = V P²/W` with `P = tr σ_c / 3`
 //!   ([`ExactBounds::bulk_reuss`]).
-//! * A real state is isotropic only to the MD's stress tolerance (10⁻⁴ P). Writing
-//!   `σ_c = P (1 + d)` with `d` deviatoric, the rigorous statement is about the modulus along the
-//!   stress actually carried, `B_σ = P²/(σ_c·S·σ_c) ≥ B_R` ([`ExactBounds::bulk_stress_direction`]).
-//!   `B_σ` differs from `B` by `P²[2·1·S·d + d·S·d]` in the compliance: the first term vanishes
-//!   when `S·1 ∝ 1` (isotropic or cubic `S`), so `|B_σ − B|/B` is of order `|d|` times the
-//!   anisotropy of `S`, i.e. 10⁻⁵–10⁻⁶ here against gaps `B − B_R` of several per cent; both
-//!   numbers are recorded so the comparison can be checked.
+//! * A real state is not exactly isotropic. The MD's orthorhombic cell controls the diagonal
+//!   stresses (to the stress tolerance, 10⁻⁴ P) but not the shear stresses, which keep residuals
+//!   of a few per cent of P in small samples (measured: |σ_c − P·1|/|P·1| = 3.2·10⁻² for an
+//!   A packing of 200 grains at 10 kPa). Writing `σ_c = P (1 + d)` with `d` deviatoric, the
+//!   rigorous statement is about the modulus along the stress actually carried,
+//!   `B_σ = P²/(σ_c·S·σ_c) ≥ B_R` ([`ExactBounds::bulk_stress_direction`]). `B_σ` differs from
+//!   `B` through `2·1·S·d + d·S·d` in the compliance: the first term vanishes when `S·1 ∝ 1`
+//!   (isotropic or cubic `S`), so `|B_σ − B|/B` is of order `|d|` times the anisotropy of `S`
+//!   plus `|d|²`. Measured in the short cycles of `tests/packings.rs` (200 grains, 10 and
+//!   31.6 kPa): `|d|` = 1–3 % (A), 7–9 % (B), 5–7 % (C), 10–11 % (D); `|B_σ − B|/B` up to
+//!   0.13 % (A), 0.7 % (B), 1.4 % (C), 4 % (D), against gaps `(B − B_R)/B` of 3–14 %.
+//!   `B_R ≤ B` itself is therefore exact only up to that term (it held in every state, with
+//!   the smallest margin 2.9 %); `B_R ≤ B_σ` is exact. Both numbers and
+//!   [`ExactBounds::stress_anisotropy`] are recorded so this can be checked; the residual shear
+//!   stress falls with the sample size (about as `N^{-1/2}`).
 //! * Admissibility needs the trial field to balance every grain in the solver's own equations.
 //!   Forces balance to the MD's equilibrium tolerance (10⁻⁴ a² P per grain;
 //!   [`ExactBounds::force_imbalance`] records the largest net force of the field over ⟨F_N⟩).
@@ -52,7 +60,8 @@
 //! normal, proportional to the forces: the trial field *is* the solution, and
 //! `B_R = B = B_aff = 2√2 K_N / (3 d0)` (d0 = a − h; the test uses
 //! `reference/fcc-hertz-mindlin-moduli.csv`). In a disordered packing the force increments are
-//! not proportional to the forces and both inequalities are strict.
+//! not proportional to the forces and both inequalities are strict (A, 200 grains, 10 kPa:
+//! B_R = 0.868 B, B_aff = 1.049 B; D: 0.941 B and 1.166 B).
 //!
 //! # Non-affinity
 //!

@@ -223,11 +223,8 @@ pub fn run_cycle(
             ModuliWhen::Always => true,
         };
         let (moduli, moduli_error) = if want {
-            match moduli(
-                sim,
-                &record.measurements,
-                &options_for(sim, frictional_rule),
-            ) {
+            // The record's rattler rule, so that the moduli are solved on the record's backbone.
+            match moduli(sim, &record.measurements, &options_for(sim, rule)) {
                 Ok(m) => (Some(m), None),
                 Err(e) => (None, Some(e.to_string())),
             }

@@ -49,7 +49,7 @@ pub use ensemble::{EnsembleParams, JobProgress, SampleResult, mean_rms, run_ense
 pub use jammed::{JammedParams, JammedReport, jammed_state};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
-pub use measure::{MOBILIZATION_BINS, Measurements, measure};
+pub use measure::{MOBILIZATION_BINS, Measurements, backbone, measure};
 
 use glam::DVec3;
 use granpack_core::{Cell, Grains, ParamError, Rng, check_positive, check_range};

@@ -1,6 +1,8 @@
 //! Measurements on an equilibrium state (SPEC §6).
 
+use crate::elastic::{network, options_for};
 use granpack_md::Simulation;
+use granpack_moduli::Backbone;
 use serde::{Deserialize, Serialize};
 
 /// Number of bins of the friction-mobilization histogram of r_TN/μ over [0, 1].
@@ -51,27 +53,26 @@ pub struct Measurements {
     pub stress_diagonal_pa: [f64; 3],
 }
 
+/// The force-carrying structure of a state under a rattler rule (`frictional_rule`: 2 contacts,
+/// else 4): contacts with F_N above the simulation's force tolerance × a² P, then recursive
+/// rattler removal. This is `granpack_moduli::backbone` with [`options_for`]'s threshold and rule,
+/// the very function the moduli solver uses, so a record and its moduli computed with the same
+/// rule share one backbone. Contact indices refer to `sim.contacts()`.
+pub fn backbone(sim: &Simulation, frictional_rule: bool) -> Backbone {
+    granpack_moduli::backbone(&network(sim), &options_for(sim, frictional_rule))
+}
+
 /// Measure a state. `frictional_rule` selects the rattler rule (true: 2 contacts, false: 4),
-/// to be set from the friction its contacts were formed with; contacts count as force-carrying
-/// when F_N exceeds the simulation's force tolerance × a² P.
+/// to be set from the friction its contacts were formed with; the force-carrying structure is
+/// [`backbone`].
 pub fn measure(sim: &Simulation, frictional_rule: bool) -> Measurements {
-    let p_target = sim.target().pressure_scale;
     let a = sim.mean_diameter();
-    let threshold = sim.params().tolerances.force * a * a * p_target;
-    let min_contacts = if frictional_rule { 2 } else { 4 };
+    let min_contacts = options_for(sim, frictional_rule).min_contacts;
     let contacts = sim.contacts();
     let n = sim.grains().len();
-    let carrying: Vec<_> = contacts
-        .iter()
-        .filter(|c| c.normal_force > threshold)
-        .collect();
-    let pairs: Vec<(usize, usize)> = carrying.iter().map(|c| (c.i, c.j)).collect();
-    let rattler = granpack_core::rattlers(n, &pairs, min_contacts);
-    let backbone: Vec<_> = carrying
-        .iter()
-        .filter(|c| !rattler[c.i] && !rattler[c.j])
-        .collect();
-    let n_rattlers = rattler.iter().filter(|&&r| r).count();
+    let structure = backbone(sim, frictional_rule);
+    let backbone: Vec<_> = structure.contacts.iter().map(|&k| &contacts[k]).collect();
+    let n_rattlers = structure.rattler.iter().filter(|&&r| r).count();
     let n_star = n - n_rattlers;
     let nc = backbone.len();
     let z_star = if n_star > 0 {
