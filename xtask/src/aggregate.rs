@@ -28,6 +28,20 @@ pub struct ModuliRow {
     pub anisotropy_shear: f64,
     /// Zero modes removed.
     pub floppy_modes: usize,
+    /// Exact lower bound B_R (scaled-force trial field on the solver's backbone).
+    pub bulk_reuss_exact_pa: f64,
+    /// B_σ: modulus along the stress the backbone carries (≥ B_R rigorously, ≈ B).
+    pub bulk_stress_direction_pa: f64,
+    /// Shear modulus from the compliance S = C⁻¹.
+    pub shear_compliance_pa: f64,
+    /// P-wave speed √((B + 4G/3)/(ρΦ)) (m/s).
+    pub p_wave_speed_m_s: f64,
+    /// S-wave speed √(G/(ρΦ)) (m/s).
+    pub s_wave_speed_m_s: f64,
+    /// Non-affinity of the relaxed field, unit isotropic strain.
+    pub non_affinity_isotropic: f64,
+    /// Non-affinity of the relaxed field, unit simple shear.
+    pub non_affinity_shear: f64,
 }
 
 /// One equilibrium state of one sample, flattened.
@@ -144,6 +158,13 @@ pub fn rows(results: &[SampleResult]) -> (Vec<Row>, Vec<Row>) {
                 anisotropy_normal: m.anisotropy_normal,
                 anisotropy_shear: m.anisotropy_shear,
                 floppy_modes: m.floppy_modes,
+                bulk_reuss_exact_pa: m.bulk_reuss_exact_pa,
+                bulk_stress_direction_pa: m.bulk_stress_direction_pa,
+                shear_compliance_pa: m.shear_compliance_pa,
+                p_wave_speed_m_s: m.p_wave_speed_m_s,
+                s_wave_speed_m_s: m.s_wave_speed_m_s,
+                non_affinity_isotropic: m.non_affinity_isotropic,
+                non_affinity_shear: m.non_affinity_shear,
             });
             row.moduli_error = c.moduli_error.clone();
             cycle.push(row);
@@ -156,7 +177,8 @@ pub fn rows(results: &[SampleResult]) -> (Vec<Row>, Vec<Row>) {
 pub const CSV_HEADER: &str = "protocol,sample,seed,stage,index,branch,pressure_pa,measured_pressure_pa,phi,z_star,z,f0,rattler_min_contacts,mean_deflection,\
 mean_force_n,mean_force_identity_n,z1_3,z2,z5_3_tilde,sliding_fraction,mean_mobilization,steps,wall_seconds,stop_reason,\
 bulk_pa,shear_pa,bulk_voigt_pa,shear_voigt_pa,bulk_reuss_pa,affine_bulk_pa,affine_shear_pa,anisotropy_normal,anisotropy_shear,\
-floppy_modes,moduli_error";
+floppy_modes,bulk_reuss_exact_pa,bulk_stress_direction_pa,shear_compliance_pa,p_wave_speed_m_s,s_wave_speed_m_s,\
+non_affinity_isotropic,non_affinity_shear,moduli_error";
 
 fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
@@ -204,7 +226,7 @@ pub fn csv(rows: &[Row]) -> String {
         ));
         match &r.moduli {
             Some(m) => out.push_str(&format!(
-                "{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},",
+                "{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{:e},{:e},{:e},{},{},{:e},{:e},",
                 m.bulk,
                 m.shear,
                 m.bulk_voigt,
@@ -214,9 +236,16 @@ pub fn csv(rows: &[Row]) -> String {
                 m.affine_shear,
                 m.anisotropy_normal,
                 m.anisotropy_shear,
-                m.floppy_modes
+                m.floppy_modes,
+                m.bulk_reuss_exact_pa,
+                m.bulk_stress_direction_pa,
+                m.shear_compliance_pa,
+                m.p_wave_speed_m_s,
+                m.s_wave_speed_m_s,
+                m.non_affinity_isotropic,
+                m.non_affinity_shear
             )),
-            None => out.push_str(",,,,,,,,,,"),
+            None => out.push_str(",,,,,,,,,,,,,,,,,"),
         }
         out.push_str(&csv_field(r.moduli_error.as_deref().unwrap_or("")));
         out.push('\n');
@@ -1027,6 +1056,13 @@ pub(crate) mod tests {
             anisotropy_normal: 0.01,
             anisotropy_shear: 0.01,
             floppy_modes: 0,
+            bulk_reuss_exact_pa: 0.9 * bulk,
+            bulk_stress_direction_pa: bulk,
+            shear_compliance_pa: 0.98 * shear,
+            p_wave_speed_m_s: ((bulk + 4.0 * shear / 3.0) / (2500.0 * 0.64)).sqrt(),
+            s_wave_speed_m_s: (shear / (2500.0 * 0.64)).sqrt(),
+            non_affinity_isotropic: 0.1,
+            non_affinity_shear: 0.5,
         });
         let mob0 = if protocol == Protocol::A { 0.0 } else { 0.5 };
         let mobilization = if protocol == Protocol::A {

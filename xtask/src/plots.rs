@@ -543,6 +543,56 @@ pub fn fig3(path: &Path, rows: &[Row]) -> Result<()> {
     )
 }
 
+/// Figure 4: the wave speeds V_P = √((B + 4G/3)/ρ*) and V_S = √(G/ρ*), ρ* = ρΦ, against P on
+/// the ascending branch (where the moduli are computed), A, C, D; P^(1/6) and P^(1/4) guides
+/// (the Hertz-network exponents of B^(1/2) at fixed and at rising coordination).
+pub fn fig4(path: &Path, rows: &[Row]) -> Result<()> {
+    let ps = [Protocol::A, Protocol::C, Protocol::D];
+    let speed = |f: fn(&Row) -> Option<f64>| -> Vec<Curve> {
+        ps.iter()
+            .map(|&p| Curve {
+                label: format!("{p}"),
+                protocol: p,
+                points: series(rows, p, f),
+                line: Line::Solid,
+                size: 5,
+                light: false,
+            })
+            .collect()
+    };
+    // Records written before the wave speeds existed load them as 0: left out.
+    let positive = |v: f64| (v > 0.0).then_some(v);
+    let guides = vec![
+        (1.0 / 6.0, "∝ P^(1/6)".to_string()),
+        (0.25, "∝ P^(1/4)".to_string()),
+    ];
+    let panels = [
+        Panel {
+            title: "compression waves".into(),
+            y_label: "V_P = √((B + 4G/3)/(ρΦ)) (m/s)".into(),
+            log_y: true,
+            curves: speed(|r| r.moduli.and_then(|m| positive(m.p_wave_speed_m_s))),
+            guides: guides.clone(),
+        },
+        Panel {
+            title: "shear waves".into(),
+            y_label: "V_S = √(G/(ρΦ)) (m/s)".into(),
+            log_y: true,
+            curves: speed(|r| r.moduli.and_then(|m| positive(m.s_wave_speed_m_s))),
+            guides,
+        },
+    ];
+    write_svg(
+        path,
+        &render(
+            "Fig. 4 — wave speeds on the ascending branch (mean ± r.m.s. over samples; ρ = bead density)",
+            1,
+            2,
+            &panels,
+        )?,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -581,14 +631,16 @@ mod tests {
     fn svg_writers_produce_labelled_files() {
         let dir = tempfile::tempdir().unwrap();
         let rows = synthetic(2);
-        let (p1, p2, p3) = (
+        let (p1, p2, p3, p4) = (
             dir.path().join("f1.svg"),
             dir.path().join("f2.svg"),
             dir.path().join("f3.svg"),
+            dir.path().join("f4.svg"),
         );
         fig1(&p1, &rows).unwrap();
         fig2(&p2, &rows).unwrap();
         fig3(&p3, &rows).unwrap();
+        fig4(&p4, &rows).unwrap();
         check_svg(
             &p1,
             &[
@@ -610,5 +662,13 @@ mod tests {
             ],
         );
         check_svg(&p3, &["Z(2)", "r_TN/μ > 0.98", "B, P increasing"]);
+        check_svg(
+            &p4,
+            &[
+                "V_P = √((B + 4G/3)/(ρΦ)) (m/s)",
+                "V_S = √(G/(ρΦ)) (m/s)",
+                "∝ P^(1/6)",
+            ],
+        );
     }
 }

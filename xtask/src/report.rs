@@ -13,6 +13,8 @@ pub const FIG1: &str = "fig1-density-coordination.svg";
 pub const FIG2: &str = "fig2-moduli.svg";
 /// Figure 3.
 pub const FIG3: &str = "fig3-force-moments.svg";
+/// Figure 4 (not in the paper: the wave speeds its conclusion compares with experiment).
+pub const FIG4: &str = "fig4-wave-speeds.svg";
 
 /// `shared/reference` next to the workspace.
 pub fn reference_dir() -> PathBuf {
@@ -213,7 +215,7 @@ since the contacts rearranged under μ = 0.3 (`granpack_protocol::run_cycle`). T
     s.push_str(&table_md(table));
     s.push_str("\nAlso in [table1.csv](table1.csv).\n\n## Figures\n\n");
     s.push_str(&format!(
-        "- [Figure 1: Φ and z* over the cycle]({FIG1})\n- [Figure 2: bulk and shear moduli with Voigt/Reuss bounds]({FIG2})\n- [Figure 3: Z(2) and friction mobilization]({FIG3})\n\n![fig1]({FIG1})\n\n![fig2]({FIG2})\n\n![fig3]({FIG3})\n\n"
+        "- [Figure 1: Φ and z* over the cycle]({FIG1})\n- [Figure 2: bulk and shear moduli with Voigt/Reuss bounds]({FIG2})\n- [Figure 3: Z(2) and friction mobilization]({FIG3})\n- [Figure 4: wave speeds V_P, V_S]({FIG4})\n\n![fig1]({FIG1})\n\n![fig2]({FIG2})\n\n![fig3]({FIG3})\n\n![fig4]({FIG4})\n\n"
     ));
     s.push_str("## Qualitative results of the paper (SPEC §7), tested on the data\n\n");
     s.push_str("Means over samples unless stated; thresholds come from the paper's statements, not from these results.\n\n");
@@ -259,6 +261,7 @@ pub fn write_all(
         (FIG1, crate::plots::fig1 as fn(&Path, &[Row]) -> Result<()>),
         (FIG2, crate::plots::fig2),
         (FIG3, crate::plots::fig3),
+        (FIG4, crate::plots::fig4),
     ] {
         let p = out.join(name);
         f(&p, &cycle).with_context(|| format!("writing {}", p.display()))?;

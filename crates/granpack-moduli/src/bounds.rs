@@ -6,7 +6,9 @@
 //! `K_T`, so the inequalities below compare like with like. The paper's closed forms (eqs. 5–6,
 //! [`crate::paper_bounds`]) are approximations of these: they take every branch length equal to
 //! the diameter `a` and use the rigid-limit identity `⟨F_N⟩ = π a² P/(zΦ)` (eq. 4), both off by
-//! `O(h/a)` (about 2 % at 100 MPa), so they can cross `B`; the bounds here cannot.
+//! `O(h/a)` (about 2 % at 100 MPa), so they can cross `B`. The bounds here cannot: `B_aff`
+//! exactly, `B_R` exactly for the stress the backbone carries (see below for what that means
+//! when that stress keeps a residual shear part).
 //!
 //! # Upper bound: the affine field
 //!
@@ -50,8 +52,10 @@
 //! * Admissibility needs the trial field to balance every grain in the solver's own equations.
 //!   Forces balance to the MD's equilibrium tolerance (10⁻⁴ a² P per grain;
 //!   [`ExactBounds::force_imbalance`] records the largest net force of the field over ⟨F_N⟩).
-//!   Torques balance with the MD's lever arms; the bound is exact for the solver when its
-//!   rotation columns use the same arms (issue 12 item 8).
+//!   Torques balance with the MD's lever arms `R − h/2`; while the solver's rotation columns
+//!   use `R`, the trial field's torques are off in the solver's equations by `(h/2) n × F_T`
+//!   per contact (relative size `O(h/a · |F_T|/F_N)`, ≈ 10⁻³ at 100 MPa); the bound is exact
+//!   for the solver once its columns use the MD's arms (issue 12 item 8).
 //! * Contacts with `K_T = 0` must carry no tangential force (a frictionless contact cannot take
 //!   a tangential increment): otherwise `W` is infinite and `B_R = 0`.
 //!
@@ -71,7 +75,10 @@
 //! grains (`a` their mean diameter; the uniform translation, fixed by pinning, is removed) for
 //! the isotropic strain `ε = e·1` and, averaged, for the three simple shears of engineering
 //! strain `γ = e`. It is 0 for the FCC crystal (every grain is a centre of inversion, so the
-//! affine field is already in equilibrium) and of order 0.1–1 in disordered packings.
+//! affine field is already in equilibrium). Measured at N = 200, 10–31.6 kPa (isotropic /
+//! shear): A 0.09–0.11 / 0.04–0.05, B 0.09–0.11 / 0.04–0.05, C 0.46–0.69 / 0.34–0.54,
+//! D 0.8–2.0 / 0.4–1.9: C and D, the poorly coordinated packings, are the least affine (the
+//! paper: "the largest level of strain fluctuations").
 
 use crate::dense::{M6, Z6, inverse6};
 use crate::reduce::Reduction;
@@ -209,12 +216,7 @@ pub fn shear_from_compliance(s: &M6) -> f64 {
 }
 
 /// The scaled-force bound on the structure `st` with compliance `compliance` (module docs).
-pub(crate) fn exact(
-    st: &Structure,
-    volume: f64,
-    compliance: &M6,
-    bulk_affine: f64,
-) -> ExactBounds {
+pub(crate) fn exact(st: &Structure, volume: f64, compliance: &M6, bulk_affine: f64) -> ExactBounds {
     let mut w = 0.0;
     let mut admissible = true;
     let mut s = [[0.0; 3]; 3];
@@ -298,10 +300,7 @@ pub(crate) fn non_affinity(relax: &Relaxation, network: &Network) -> NonAffinity
         u.iter().map(|v| (*v - mean).length_squared()).sum::<f64>() / m as f64 / (a * a)
     };
     let iso = relax.field([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
-    let shear = (3..6)
-        .map(|k| spread(&relax.translations[k]))
-        .sum::<f64>()
-        / 3.0;
+    let shear = (3..6).map(|k| spread(&relax.translations[k])).sum::<f64>() / 3.0;
     NonAffinity {
         isotropic: spread(&iso),
         shear,
@@ -369,11 +368,22 @@ mod tests {
             let m = compute(&net, &ModuliOptions::default()).unwrap();
             let b = m.exact_bounds;
             assert!(rel(m.bulk, bulk) < 1e-9, "B {} vs {bulk}", m.bulk);
-            assert!(rel(b.bulk_reuss, bulk) < 1e-9, "B_R {} vs {bulk}", b.bulk_reuss);
-            assert!(rel(b.bulk_affine, bulk) < 1e-9, "B_aff {} vs {bulk}", b.bulk_affine);
+            assert!(
+                rel(b.bulk_reuss, bulk) < 1e-9,
+                "B_R {} vs {bulk}",
+                b.bulk_reuss
+            );
+            assert!(
+                rel(b.bulk_affine, bulk) < 1e-9,
+                "B_aff {} vs {bulk}",
+                b.bulk_affine
+            );
             assert!(rel(m.affine.bulk, bulk) < 1e-9);
             assert!(rel(b.bulk_stress_direction, bulk) < 1e-9);
-            assert!(b.stress_anisotropy < 1e-12 && b.force_imbalance < 1e-12, "{b:?}");
+            assert!(
+                b.stress_anisotropy < 1e-12 && b.force_imbalance < 1e-12,
+                "{b:?}"
+            );
             let d = c11 - c12;
             let g_reuss = 5.0 * d * c44 / (4.0 * c44 + 3.0 * d);
             assert!(rel(m.shear_compliance, g_reuss) < 1e-9);
@@ -442,11 +452,18 @@ mod tests {
             }
             let scale = forces.iter().map(|f| f.abs()).sum::<f64>() / forces.len() as f64;
             let worst = net_force.iter().map(|f| f.length()).fold(0.0, f64::max);
-            assert!(worst < 1e-9 * scale, "seed {seed}: imbalance {worst:e} of {scale:e}");
+            assert!(
+                worst < 1e-9 * scale,
+                "seed {seed}: imbalance {worst:e} of {scale:e}"
+            );
             for x in 0..3 {
                 for y in 0..3 {
                     let want = if x == y { 1.0 } else { 0.0 };
-                    assert!((sigma[x][y] - want).abs() < 1e-9, "σ{x}{y} = {}", sigma[x][y]);
+                    assert!(
+                        (sigma[x][y] - want).abs() < 1e-9,
+                        "σ{x}{y} = {}",
+                        sigma[x][y]
+                    );
                 }
             }
             // The random forces of the network are not balanced: the bound is not saturated.
@@ -458,8 +475,16 @@ mod tests {
             let m2 = compute(&net, &o).unwrap();
             assert!(rel(m2.bulk, m.bulk) < 1e-12);
             let b = m2.exact_bounds;
-            assert!(b.force_imbalance < 1e-9 && b.stress_anisotropy < 1e-9, "{b:?}");
-            assert!(rel(b.bulk_reuss, m.bulk) < 1e-9, "B_R {} vs B {}", b.bulk_reuss, m.bulk);
+            assert!(
+                b.force_imbalance < 1e-9 && b.stress_anisotropy < 1e-9,
+                "{b:?}"
+            );
+            assert!(
+                rel(b.bulk_reuss, m.bulk) < 1e-9,
+                "B_R {} vs B {}",
+                b.bulk_reuss,
+                m.bulk
+            );
             assert!(rel(b.bulk_stress_direction, m.bulk) < 1e-9);
             assert!(m.bulk < b.bulk_affine);
         }
