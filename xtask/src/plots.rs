@@ -561,7 +561,6 @@ pub fn fig4(path: &Path, rows: &[Row]) -> Result<()> {
             .collect()
     };
     // Records written before the wave speeds existed load them as 0: left out.
-    let positive = |v: f64| (v > 0.0).then_some(v);
     let guides = vec![
         (1.0 / 6.0, "∝ P^(1/6)".to_string()),
         (0.25, "∝ P^(1/4)".to_string()),
@@ -571,14 +570,14 @@ pub fn fig4(path: &Path, rows: &[Row]) -> Result<()> {
             title: "compression waves".into(),
             y_label: "V_P = √((B + 4G/3)/(ρΦ)) (m/s)".into(),
             log_y: true,
-            curves: speed(|r| r.moduli.and_then(|m| positive(m.p_wave_speed_m_s))),
+            curves: speed(|r| r.moduli.map(|m| m.p_wave_speed_m_s).filter(|v| *v > 0.0)),
             guides: guides.clone(),
         },
         Panel {
             title: "shear waves".into(),
             y_label: "V_S = √(G/(ρΦ)) (m/s)".into(),
             log_y: true,
-            curves: speed(|r| r.moduli.and_then(|m| positive(m.s_wave_speed_m_s))),
+            curves: speed(|r| r.moduli.map(|m| m.s_wave_speed_m_s).filter(|v| *v > 0.0)),
             guides,
         },
     ];
