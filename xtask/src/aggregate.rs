@@ -1,8 +1,8 @@
-//! Flat per-state rows, mean ± r.m.s. over samples, Table 1 rows and the qualitative claims of
-//! SPEC §7 as tests on the data. Plain functions on plain data, so they are unit-tested on
-//! synthetic rows.
+//! Flat per-state rows, mean ± r.m.s. over samples and Table 1 rows (the qualitative claims of
+//! SPEC §7 that test them are in [`crate::claims`]). Plain functions on plain data, so they are
+//! unit-tested on synthetic rows.
 
-use granpack_protocol::{Branch, Protocol, Record, SampleResult, mean_rms};
+use granpack_protocol::{Branch, ModuliRecord, Protocol, Record, SampleResult, mean_rms};
 use serde::Serialize;
 
 /// Moduli of one state (Pa).
@@ -28,6 +28,25 @@ pub struct ModuliRow {
     pub anisotropy_shear: f64,
     /// Zero modes removed.
     pub floppy_modes: usize,
+    /// Exact lower bound of B from the contact list (minimum complementary energy with the
+    /// scaled-force trial field); `None` for records written before the field existed
+    /// (read by [`bulk_reuss_exact`]).
+    pub bulk_reuss_exact: Option<f64>,
+}
+
+/// `bulk_reuss_exact_pa` of a moduli record, read by name from its serialized form, so that
+/// this code neither depends on the field being declared in [`ModuliRecord`] nor changes when
+/// it is: absent, `null`, non-finite or non-positive (a `#[serde(default)]` 0 of an old record)
+/// all give `None`, and the claims that need it say NO DATA.
+pub fn bulk_reuss_exact(m: &ModuliRecord) -> Option<f64> {
+    reuss_exact_of_value(&serde_json::to_value(m).ok()?)
+}
+
+/// `bulk_reuss_exact_pa` of a serialized moduli record, when present, finite and positive.
+pub fn reuss_exact_of_value(v: &serde_json::Value) -> Option<f64> {
+    v.get("bulk_reuss_exact_pa")?
+        .as_f64()
+        .filter(|v| v.is_finite() && *v > 0.0)
 }
 
 /// One equilibrium state of one sample, flattened.
@@ -69,6 +88,8 @@ pub struct Row {
     pub z1_3: f64,
     /// Z(2).
     pub z2: f64,
+    /// Z(5/3) (plain, without the friction weights of Z̃(5/3)).
+    pub z5_3: f64,
     /// Z̃(5/3).
     pub z5_3_tilde: f64,
     /// Fraction of contacts with r_TN/μ > 0.98.
@@ -108,6 +129,7 @@ fn row_of(s: &SampleResult, stage: &'static str, index: usize, ascending: bool, 
         mean_force_identity: m.mean_normal_force_identity_n,
         z1_3: m.force_moment_z1_3,
         z2: m.force_moment_z2,
+        z5_3: m.force_moment_z5_3,
         z5_3_tilde: m.force_moment_z5_3_tilde,
         sliding: m.sliding_fraction,
         mobilization: m.mean_mobilization,
@@ -144,6 +166,7 @@ pub fn rows(results: &[SampleResult]) -> (Vec<Row>, Vec<Row>) {
                 anisotropy_normal: m.anisotropy_normal,
                 anisotropy_shear: m.anisotropy_shear,
                 floppy_modes: m.floppy_modes,
+                bulk_reuss_exact: bulk_reuss_exact(m),
             });
             row.moduli_error = c.moduli_error.clone();
             cycle.push(row);
@@ -406,59 +429,6 @@ pub fn sigmas(ours: (f64, f64), paper: (f64, f64)) -> f64 {
     }
 }
 
-/// Verdict of a claim.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Verdict {
-    /// The data satisfy the claim.
-    Pass,
-    /// The data contradict the claim.
-    Fail,
-    /// The data needed are missing (e.g. no moduli at that state).
-    NoData,
-}
-
-impl std::fmt::Display for Verdict {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Verdict::Pass => "PASS",
-            Verdict::Fail => "FAIL",
-            Verdict::NoData => "NO DATA",
-        })
-    }
-}
-
-/// One qualitative statement of the paper, tested on the data.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Claim {
-    /// What the paper says (SPEC §7 or the paper's text).
-    pub paper: &'static str,
-    /// The test applied, with its threshold.
-    pub test: String,
-    /// Outcome.
-    pub verdict: Verdict,
-    /// The numbers.
-    pub numbers: String,
-}
-
-fn verdict(ok: bool) -> Verdict {
-    if ok { Verdict::Pass } else { Verdict::Fail }
-}
-
-/// Index of the last state of the cycle and of the 1 MPa state, from the rows.
-fn last_index(rows: &[Row]) -> Option<usize> {
-    rows.iter().map(|r| r.index).max()
-}
-
-fn index_at_pressure(rows: &[Row], pressure: f64, ascending: bool) -> Option<usize> {
-    rows.iter()
-        .find(|r| r.ascending == ascending && (r.pressure / pressure - 1.0).abs() < 1e-6)
-        .map(|r| r.index)
-}
-
-fn fmt_pm(p: Point) -> String {
-    format!("{:.4} ± {:.4}", p.mean, p.rms)
-}
-
 /// Per-sample effective exponent d ln X / d ln P between schedule indices `i0` and `i1`,
 /// mean ± r.m.s. over samples.
 pub fn exponent(
@@ -496,497 +466,13 @@ pub fn exponent(
     }
 }
 
-/// The qualitative results of SPEC §7 (and the paper's text) as tests on the cycle rows.
-/// Thresholds come from the paper's statements, not from our results.
-pub fn claims(cycle: &[Row]) -> Vec<Claim> {
-    use Protocol::*;
-    let mut out = Vec::new();
-    let Some(last) = last_index(cycle) else {
-        return out;
-    };
-    let i_start = 0;
-    let i_1mpa = index_at_pressure(cycle, 1e6, true);
-    let phi = |p| series(cycle, p, |r| Some(r.phi));
-    let zs = |p| series(cycle, p, |r| Some(r.z_star));
-    let no_data = |paper: &'static str, test: String| Claim {
-        paper,
-        test,
-        verdict: Verdict::NoData,
-        numbers: "missing states".into(),
-    };
-
-    // 1. Φ nearly reversible.
-    {
-        let paper = "Φ nearly reversible over the cycle (changes in Φ very nearly reversible)";
-        let test =
-            "|Φ_end − Φ_start| < 0.01 (a third of the Φ_A − Φ_D gap of Table 1) for A, C and D"
-                .to_string();
-        let mut ok = true;
-        let mut nums = Vec::new();
-        let mut missing = false;
-        for p in [A, C, D] {
-            let s = phi(p);
-            match (at(&s, i_start), at(&s, last)) {
-                (Some(a), Some(b)) => {
-                    let d = (b.mean - a.mean).abs();
-                    ok &= d < 0.01;
-                    nums.push(format!("{p}: {:.4} → {:.4} (|Δ| = {d:.4})", a.mean, b.mean));
-                }
-                _ => missing = true,
-            }
-        }
-        out.push(if missing {
-            no_data(paper, test)
-        } else {
-            Claim {
-                paper,
-                test,
-                verdict: verdict(ok),
-                numbers: nums.join("; "),
-            }
-        });
-    }
-    // 2. Density differences maintained after one cycle.
-    {
-        let paper =
-            "density differences between A, C and D are maintained at low pressure after one cycle";
-        let test = "after the cycle Φ_D < Φ_A and Φ_D < Φ_C, each by more than 0.01".to_string();
-        match (at(&phi(A), last), at(&phi(C), last), at(&phi(D), last)) {
-            (Some(a), Some(c), Some(d)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(a.mean - d.mean > 0.01 && c.mean - d.mean > 0.01),
-                numbers: format!(
-                    "Φ_A = {:.4}, Φ_C = {:.4}, Φ_D = {:.4}",
-                    a.mean, c.mean, d.mean
-                ),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 3. z* of A drops irreversibly.
-    {
-        let paper =
-            "z* of A drops irreversibly over the cycle (large coordination numbers do not survive)";
-        let test = "z*_A(end) < z*_A(start) by more than 3 σ (σ = combined r.m.s. of the two states) and by more than 0.1".to_string();
-        let s = zs(A);
-        match (at(&s, i_start), at(&s, last)) {
-            (Some(a), Some(b)) => {
-                let drop = a.mean - b.mean;
-                let sig = (a.rms * a.rms + b.rms * b.rms).sqrt();
-                out.push(Claim {
-                    paper,
-                    test,
-                    verdict: verdict(drop > 3.0 * sig && drop > 0.1),
-                    numbers: format!(
-                        "z*_A: {} → {} (drop {drop:.3}, 3σ = {:.3})",
-                        fmt_pm(a),
-                        fmt_pm(b),
-                        3.0 * sig
-                    ),
-                });
-            }
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 4. The change of z* is specific to the highly coordinated A.
-    {
-        let paper =
-            "the cycle substantially reduces the coordination number when it was initially high";
-        let test = "|Δz*| over the cycle smaller for C and for D than for A".to_string();
-        let d = |p| {
-            let s = zs(p);
-            Some(at(&s, last)?.mean - at(&s, i_start)?.mean)
-        };
-        match (d(A), d(C), d(D)) {
-            (Some(a), Some(c), Some(dd)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(c.abs() < a.abs() && dd.abs() < a.abs()),
-                numbers: format!("Δz*: A {a:+.3}, C {c:+.3}, D {dd:+.3}"),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 5. Same density, different coordination at 10 kPa.
-    {
-        let paper = "configurations of a given density can vary considerably in coordination number (A vs C)";
-        let test =
-            "at 10 kPa |Φ_A − Φ_C| < 0.01 while z*_A − z*_C > 1 (paper: 0.002 and 1.5)".to_string();
-        match (
-            at(&phi(A), i_start),
-            at(&phi(C), i_start),
-            at(&zs(A), i_start),
-            at(&zs(C), i_start),
-        ) {
-            (Some(pa), Some(pc), Some(za), Some(zc)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict((pa.mean - pc.mean).abs() < 0.01 && za.mean - zc.mean > 1.0),
-                numbers: format!(
-                    "Φ_A − Φ_C = {:+.4}, z*_A − z*_C = {:+.3}",
-                    pa.mean - pc.mean,
-                    za.mean - zc.mean
-                ),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 6. Z(2) decreases with P, fastest for A.
-    {
-        let paper = "Z(2) decreases at growing P, the fastest in well-coordinated A samples";
-        let top = cycle.iter().filter(|r| r.ascending).map(|r| r.index).max();
-        let test = "on the ascending branch Z(2)(P_max) < Z(2)(10 kPa) for A, B, C, D, and the relative decrease of A exceeds those of C and D".to_string();
-        let rel = |p| {
-            let s = series(cycle, p, |r| Some(r.z2));
-            let (a, b) = (at(&s, i_start)?, at(&s, top?)?);
-            Some((a.mean, b.mean, (a.mean - b.mean) / a.mean))
-        };
-        let all: Vec<_> = [A, B, C, D].into_iter().map(|p| (p, rel(p))).collect();
-        if all.iter().any(|(_, r)| r.is_none()) {
-            out.push(no_data(paper, test));
-        } else {
-            let get = |p: Protocol| all.iter().find(|x| x.0 == p).unwrap().1.unwrap();
-            let ok = all.iter().all(|(_, r)| r.unwrap().2 > 0.0)
-                && get(A).2 > get(C).2
-                && get(A).2 > get(D).2;
-            let nums = all
-                .iter()
-                .map(|(p, r)| {
-                    let r = r.unwrap();
-                    format!("{p}: {:.3} → {:.3} ({:.0} %)", r.0, r.1, -100.0 * r.2)
-                })
-                .collect::<Vec<_>>()
-                .join("; ");
-            out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(ok),
-                numbers: nums,
-            });
-        }
-    }
-    // 7. Friction mobilization.
-    {
-        let paper = "as P grows, friction mobilization first decreases in C and D and increases in A (where it starts at zero)";
-        let test = "mean r_TN/μ at the second state (31.6 kPa) vs the first: higher for A, lower for C and D".to_string();
-        let step = |p| {
-            let s = series(cycle, p, |r| Some(r.mobilization));
-            Some((at(&s, 0)?.mean, at(&s, 1)?.mean))
-        };
-        match (step(A), step(C), step(D)) {
-            (Some(a), Some(c), Some(d)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(a.1 > a.0 && c.1 < c.0 && d.1 < d.0),
-                numbers: format!(
-                    "A: {:.3} → {:.3}; C: {:.3} → {:.3}; D: {:.3} → {:.3}",
-                    a.0, a.1, c.0, c.1, d.0, d.1
-                ),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    let bulk = |r: &Row| r.moduli.map(|m| m.bulk);
-    let shear = |r: &Row| r.moduli.map(|m| m.shear);
-    // 8. B ∝ P^{1/3} for A, a little faster for C, D.
-    {
-        let paper = "B ∝ ~P^{1/3} for A, and a little faster for C and D";
-        let test = "effective exponent d ln B/d ln P between 10 kPa and 1 MPa (per sample, mean ± r.m.s.): A within 1/3 ± 0.08; C and D larger than A".to_string();
-        match i_1mpa.map(|i| {
-            (
-                exponent(cycle, A, 0, i, bulk),
-                exponent(cycle, C, 0, i, bulk),
-                exponent(cycle, D, 0, i, bulk),
-            )
-        }) {
-            Some((Some(a), Some(c), Some(d))) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict((a.0 - 1.0 / 3.0).abs() <= 0.08 && c.0 > a.0 && d.0 > a.0),
-                numbers: format!(
-                    "A {:.3} ± {:.3}, C {:.3} ± {:.3}, D {:.3} ± {:.3}",
-                    a.0, a.1, c.0, c.1, d.0, d.1
-                ),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 9. G of C and D nearly as P^{1/2}.
-    {
-        let paper = "G of C and D rises nearly as P^{1/2}";
-        let test = "effective exponent d ln G/d ln P between 10 kPa and 1 MPa closer to 1/2 than to 1/3 (> 5/12) for C and D".to_string();
-        match i_1mpa.map(|i| {
-            (
-                exponent(cycle, C, 0, i, shear),
-                exponent(cycle, D, 0, i, shear),
-                exponent(cycle, A, 0, i, shear),
-            )
-        }) {
-            Some((Some(c), Some(d), a)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(c.0 > 5.0 / 12.0 && d.0 > 5.0 / 12.0),
-                numbers: format!(
-                    "C {:.3} ± {:.3}, D {:.3} ± {:.3} (A {})",
-                    c.0,
-                    c.1,
-                    d.0,
-                    d.1,
-                    a.map(|a| format!("{:.3} ± {:.3}", a.0, a.1))
-                        .unwrap_or("n/a".into())
-                ),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 10. G < B/2 at low P for C and D.
-    {
-        let paper = "G < B/2 at low pressure for C and D";
-        let test = "mean G < mean B / 2 at 10 kPa for C and D".to_string();
-        let ratio =
-            |p| Some(at(&series(cycle, p, shear), 0)?.mean / at(&series(cycle, p, bulk), 0)?.mean);
-        match (ratio(C), ratio(D)) {
-            (Some(c), Some(d)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(c < 0.5 && d < 0.5),
-                numbers: format!(
-                    "G/B: C {c:.3}, D {d:.3} (A {})",
-                    ratio(A).map(|a| format!("{a:.3}")).unwrap_or("n/a".into())
-                ),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 11. Bounds bracket B.
-    let with_moduli: Vec<(&Row, ModuliRow)> = cycle
-        .iter()
-        .filter_map(|r| r.moduli.map(|m| (r, m)))
-        .collect();
-    {
-        let paper = "B_Reuss ≤ B ≤ B_Voigt (paper eq. 5–6)";
-        let test = "B_Reuss (1 − ε) ≤ B ≤ B_Voigt (1 + ε) in every sample and state with moduli, ε = 10⁻⁶ \
-                    (strict; the count within an O(h/a) allowance of 2⟨h⟩/a is reported beside it, since the \
-                    formulas take branch length a; the exact affine bound is checked separately)"
-            .to_string();
-        if with_moduli.is_empty() {
-            out.push(no_data(paper, test));
-        } else {
-            let outside = |_: &Row, m: &ModuliRow, eps: f64| {
-                m.bulk < m.bulk_reuss * (1.0 - eps) || m.bulk > m.bulk_voigt * (1.0 + eps)
-            };
-            let bad: Vec<String> = with_moduli
-                .iter()
-                .filter(|(r, m)| outside(r, m, 1e-6))
-                .map(|(r, m)| {
-                    format!(
-                        "{}#{} state {}: {:.4e} ≤ {:.4e} ≤ {:.4e}",
-                        r.protocol, r.sample, r.index, m.bulk_reuss, m.bulk, m.bulk_voigt
-                    )
-                })
-                .collect();
-            let allowed = with_moduli
-                .iter()
-                .filter(|(r, m)| outside(r, m, 1e-6 + 2.0 * r.mean_deflection))
-                .count();
-            let (lo, hi) = with_moduli
-                .iter()
-                .fold((f64::INFINITY, 0.0f64), |(lo, hi), (_, m)| {
-                    (lo.min(m.bulk / m.bulk_voigt), hi.max(m.bulk_reuss / m.bulk))
-                });
-            out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(bad.is_empty()),
-                numbers: format!(
-                    "{} of {} states outside{}; with the O(h/a) allowance {allowed} outside; min B/B_Voigt = {lo:.4}, max B_Reuss/B = {hi:.4}",
-                    bad.len(),
-                    with_moduli.len(),
-                    if bad.is_empty() { String::new() } else { format!(" ({})", bad.iter().take(4).cloned().collect::<Vec<_>>().join("; ")) }
-                ),
-            });
-        }
-    }
-    // 11b. The exact upper bound: the affine moduli from the contact list (a theorem).
-    {
-        let paper = "the relaxed moduli never exceed the affine (Voigt-type) ones computed from the contact list";
-        let test = "B ≤ B_affine (1 + 10⁻⁹) and G ≤ G_affine (1 + 10⁻⁹) in every state with moduli"
-            .to_string();
-        if with_moduli.is_empty() {
-            out.push(no_data(paper, test));
-        } else {
-            let bad = with_moduli
-                .iter()
-                .filter(|(_, m)| {
-                    m.bulk > m.affine_bulk * (1.0 + 1e-9) || m.shear > m.affine_shear * (1.0 + 1e-9)
-                })
-                .count();
-            out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(bad == 0),
-                numbers: format!(
-                    "{bad} of {} states above the affine moduli",
-                    with_moduli.len()
-                ),
-            });
-        }
-    }
-    // 12. Narrow bracketing.
-    {
-        let paper = "relatively narrow bracketing of B in all cases (Z(1/3)Z(5/3) exceeds 1.15 only at low P with few contacts; r_TN²/α_T ≤ 0.11)";
-        let test =
-            "B_Voigt/B_Reuss < 1.3 (≈ 1.15 × 1.11) for every A and C state with moduli".to_string();
-        let ac: Vec<f64> = with_moduli
-            .iter()
-            .filter(|(r, _)| matches!(r.protocol, A | C))
-            .map(|(_, m)| m.bulk_voigt / m.bulk_reuss)
-            .collect();
-        if ac.is_empty() {
-            out.push(no_data(paper, test));
-        } else {
-            let max = ac.iter().cloned().fold(0.0, f64::max);
-            out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(max < 1.3),
-                numbers: format!("max B_Voigt/B_Reuss = {max:.3} over {} states", ac.len()),
-            });
-        }
-    }
-    // 13. G_Voigt = 1.34 B_Voigt.
-    {
-        let paper = "G_Voigt = 1.34 B_Voigt (ν = 0.3)";
-        let test = "G_Voigt/B_Voigt within 1.34 ± 0.01 in every state with moduli".to_string();
-        if with_moduli.is_empty() {
-            out.push(no_data(paper, test));
-        } else {
-            let (lo, hi) = with_moduli
-                .iter()
-                .fold((f64::INFINITY, 0.0f64), |(lo, hi), (_, m)| {
-                    let r = m.shear_voigt / m.bulk_voigt;
-                    (lo.min(r), hi.max(r))
-                });
-            out.push(Claim {
-                paper,
-                test,
-                verdict: verdict((lo - 1.34).abs() <= 0.01 && (hi - 1.34).abs() <= 0.01),
-                numbers: format!("range [{lo:.4}, {hi:.4}]"),
-            });
-        }
-    }
-    // 14. G_Voigt overestimates G badly for C.
-    {
-        let paper = "G_Voigt overestimates G badly for C (with G < B/2 and G_Voigt = 1.34 B_Voigt ≥ 1.34 B the paper implies G_Voigt/G > 2.68)";
-        let test =
-            "mean G_Voigt / mean G at 10 kPa > 2 for C, and larger for C than for A".to_string();
-        let r = |p| {
-            Some(
-                at(&series(cycle, p, |r| r.moduli.map(|m| m.shear_voigt)), 0)?.mean
-                    / at(&series(cycle, p, shear), 0)?.mean,
-            )
-        };
-        match (r(C), r(A)) {
-            (Some(c), Some(a)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(c > 2.0 && c > a),
-                numbers: format!("G_Voigt/G: C {c:.2}, A {a:.2}"),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 15. Moduli governed by z, not Φ.
-    {
-        let paper = "moduli governed by coordination, not density: C ≈ D although Φ_C > Φ_D";
-        let test = "at 10 kPa |B_C − B_D|/B_D < 0.2 and |G_C − G_D|/G_D < 0.2, while Φ_C − Φ_D > 0.015 (paper: 0.029)".to_string();
-        let m = |p, f: fn(&Row) -> Option<f64>| Some(at(&series(cycle, p, f), 0)?.mean);
-        match (
-            m(C, bulk),
-            m(D, bulk),
-            m(C, shear),
-            m(D, shear),
-            m(C, |r| Some(r.phi)),
-            m(D, |r| Some(r.phi)),
-        ) {
-            (Some(bc), Some(bd), Some(gc), Some(gd), Some(pc), Some(pd)) => {
-                let (db, dg) = ((bc - bd).abs() / bd, (gc - gd).abs() / gd);
-                out.push(Claim {
-                    paper,
-                    test,
-                    verdict: verdict(db < 0.2 && dg < 0.2 && pc - pd > 0.015),
-                    numbers: format!(
-                        "|ΔB|/B_D = {db:.3}, |ΔG|/G_D = {dg:.3}, Φ_C − Φ_D = {:+.4}",
-                        pc - pd
-                    ),
-                });
-            }
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    {
-        let paper = "moduli governed by coordination, not density: A and C have the same Φ but different moduli";
-        let test = "at 10 kPa |G_A − G_C| > |G_C − G_D| and |B_A − B_C| > |B_C − B_D|".to_string();
-        let m = |p, f: fn(&Row) -> Option<f64>| Some(at(&series(cycle, p, f), 0)?.mean);
-        match (
-            m(A, bulk),
-            m(C, bulk),
-            m(D, bulk),
-            m(A, shear),
-            m(C, shear),
-            m(D, shear),
-        ) {
-            (Some(ba), Some(bc), Some(bd), Some(ga), Some(gc), Some(gd)) => out.push(Claim {
-                paper,
-                test,
-                verdict: verdict(
-                    (ga - gc).abs() > (gc - gd).abs() && (ba - bc).abs() > (bc - bd).abs(),
-                ),
-                numbers: format!(
-                    "B (MPa): A {:.1}, C {:.1}, D {:.1}; G (MPa): A {:.1}, C {:.1}, D {:.1}",
-                    ba / 1e6,
-                    bc / 1e6,
-                    bd / 1e6,
-                    ga / 1e6,
-                    gc / 1e6,
-                    gd / 1e6
-                ),
-            }),
-            _ => out.push(no_data(paper, test)),
-        }
-    }
-    // 17. Built-in consistency: paper eq. 4.
-    {
-        let paper = "⟨F_N⟩ = π a² P/(z Φ) (paper eq. 4, monosized rigid-limit beads)";
-        let test = "|⟨F_N⟩ / (π a² P/(z Φ)) − 1| < 0.01 in every state with P ≤ 1 MPa (⟨h⟩/a ≲ 10⁻³; the identity \
-                    holds up to O(h/a) and the spread of deflections)"
-            .to_string();
-        let dev = |r: &Row| {
-            let d = (r.mean_force / r.mean_force_identity - 1.0).abs();
-            if d.is_finite() { d } else { f64::INFINITY }
-        };
-        let low: Vec<&Row> = cycle
-            .iter()
-            .filter(|r| r.pressure <= 1e6 * (1.0 + 1e-9))
-            .collect();
-        let worst_low = low.iter().map(|r| dev(r)).fold(0.0, f64::max);
-        let worst_all = cycle.iter().map(dev).fold(0.0, f64::max);
-        out.push(Claim {
-            paper,
-            test,
-            verdict: verdict(worst_low < 0.01),
-            numbers: format!("largest relative deviation {worst_low:.2e} over {} states with P ≤ 1 MPa ({worst_all:.2e} over all {})", low.len(), cycle.len()),
-        });
-    }
-    out
-}
-
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
 
-    /// A synthetic row following the paper's trends (B ∝ P^{1/3} for A, G ∝ P^{1/2} for C, D).
+    /// A synthetic row following the paper's trends (B ∝ P^{1/3} for A, G ∝ P^{1/2} for C, D;
+    /// z* rising with P to the same 7.2 in every protocol at 100 MPa, where the moduli of A and
+    /// C meet; B's moduli equal to A's).
     pub(crate) fn synthetic_row(protocol: Protocol, sample: usize, index: usize) -> Row {
         let up = index <= 8;
         let k = if up { index } else { 16 - index };
@@ -999,15 +485,20 @@ pub(crate) mod tests {
             Protocol::C => (0.635, 4.56),
             Protocol::D => (0.606, 4.62),
         };
-        let z_star = if protocol == Protocol::A && !up {
+        let z_low = if protocol == Protocol::A && !up {
             5.0
         } else {
             z0
-        } + 0.02 * x / 2.0
-            + noise;
+        };
+        let z_star = z_low + (7.2 - z_low) * (k as f64 / 8.0).powi(2) + noise;
+        // C's and D's G meets A's at 100 MPa (G_A = 0.7 B_A there).
         let (nb, ng, g0) = match protocol {
             Protocol::A | Protocol::B => (1.0 / 3.0, 1.0 / 3.0, 0.7),
-            _ => (0.38, 0.5, 0.3),
+            _ => (
+                0.38,
+                0.5,
+                0.7 * (100.0 / 70.0) * 1e4f64.powf(1.0 / 3.0 - 0.5),
+            ),
         };
         let b0 = if matches!(protocol, Protocol::A | Protocol::B) {
             100e6
@@ -1023,10 +514,11 @@ pub(crate) mod tests {
             shear_voigt: 1.341 * 1.1 * bulk,
             bulk_reuss: 0.95 * bulk,
             affine_bulk: 1.1 * bulk,
-            affine_shear: 1.341 * 1.1 * bulk,
+            affine_shear: 1.341 * 1.1 * bulk * (1.0 + 1e-4),
             anisotropy_normal: 0.01,
             anisotropy_shear: 0.01,
             floppy_modes: 0,
+            bulk_reuss_exact: Some(0.97 * bulk),
         });
         let mob0 = if protocol == Protocol::A { 0.0 } else { 0.5 };
         let mobilization = if protocol == Protocol::A {
@@ -1054,6 +546,7 @@ pub(crate) mod tests {
             mean_force_identity: 1.001,
             z1_3: 0.9,
             z2: 1.6 - z2_rate * k as f64,
+            z5_3: 1.2,
             z5_3_tilde: 1.3,
             sliding: mobilization / 5.0,
             mobilization,
@@ -1114,55 +607,6 @@ pub(crate) mod tests {
         assert!((t[0].f0_percent.0 - 5.0).abs() < 1e-9);
         assert!((sigmas((1.0, 3.0), (5.0, 4.0)) - 0.8).abs() < 1e-12);
         assert!(parse_paper_table("state,phi\nA,0.6\n").is_err());
-    }
-
-    #[test]
-    fn claims_pass_on_data_that_follow_the_paper() {
-        let c = claims(&synthetic(3));
-        assert!(c.len() >= 15);
-        for claim in &c {
-            assert_eq!(claim.verdict, Verdict::Pass, "{claim:?}");
-        }
-    }
-
-    #[test]
-    fn claims_fail_when_the_data_contradict_them() {
-        // z* of A fully recovers over the cycle and Φ of C drifts by 0.05: both claims must FAIL.
-        let mut rows = synthetic(3);
-        for r in rows.iter_mut() {
-            if r.protocol == Protocol::A {
-                r.z_star = 6.07 + 1e-3 * r.sample as f64;
-            }
-            if r.protocol == Protocol::C && !r.ascending {
-                r.phi += 0.05;
-            }
-            if let Some(m) = r.moduli.as_mut() {
-                m.bulk_reuss = 1.5 * m.bulk; // violates the lower bound
-            }
-        }
-        let c = claims(&rows);
-        let find = |s: &str| c.iter().find(|c| c.test.contains(s)).unwrap().verdict;
-        assert_eq!(find("|Φ_end − Φ_start| < 0.01"), Verdict::Fail);
-        assert_eq!(find("z*_A(end) < z*_A(start)"), Verdict::Fail);
-        assert_eq!(find("≤ B ≤ B_Voigt (1 + ε)"), Verdict::Fail);
-        // Untouched claims still pass.
-        assert_eq!(find("G < mean B / 2"), Verdict::Pass);
-    }
-
-    #[test]
-    fn claims_report_missing_moduli() {
-        let mut rows = synthetic(1);
-        for r in rows.iter_mut() {
-            r.moduli = None;
-        }
-        let c = claims(&rows);
-        assert_eq!(
-            c.iter()
-                .find(|c| c.test.contains("G < mean B / 2"))
-                .unwrap()
-                .verdict,
-            Verdict::NoData
-        );
     }
 
     #[test]

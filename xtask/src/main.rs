@@ -1,6 +1,7 @@
 //! granpack's task runner: `cargo xtask <task>`.
 
 mod aggregate;
+mod claims;
 mod paper;
 mod peers;
 mod plots;

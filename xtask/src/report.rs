@@ -1,6 +1,7 @@
 //! Output files of `paper-figures`: table1.{md,csv}, records.{csv,json}, figures, REPORT.md.
 
-use crate::aggregate::{self, Claim, Row, TableRow, Verdict, sigmas};
+use crate::aggregate::{self, Row, TableRow, sigmas};
+use crate::claims::{self, Claim, Verdict};
 use crate::paper::RunInfo;
 use anyhow::{Context, Result};
 use granpack_io::{write_atomic, write_json};
@@ -147,12 +148,18 @@ pub fn claims_md(claims: &[Claim]) -> String {
         ));
     }
     let count = |v| claims.iter().filter(|c| c.verdict == v).count();
+    let info = count(Verdict::Info);
     s.push_str(&format!(
-        "\n{} PASS, {} FAIL, {} NO DATA of {} claims.\n",
+        "\n{} PASS, {} FAIL, {} NO DATA of {} claims{}.\n",
         count(Verdict::Pass),
         count(Verdict::Fail),
         count(Verdict::NoData),
-        claims.len()
+        claims.len() - info,
+        if info > 0 {
+            format!(" ({info} INFO lines beside them, not counted)")
+        } else {
+            String::new()
+        }
     ));
     s
 }
@@ -216,7 +223,16 @@ since the contacts rearranged under μ = 0.3 (`granpack_protocol::run_cycle`). T
         "- [Figure 1: Φ and z* over the cycle]({FIG1})\n- [Figure 2: bulk and shear moduli with Voigt/Reuss bounds]({FIG2})\n- [Figure 3: Z(2) and friction mobilization]({FIG3})\n\n![fig1]({FIG1})\n\n![fig2]({FIG2})\n\n![fig3]({FIG3})\n\n"
     ));
     s.push_str("## Qualitative results of the paper (SPEC §7), tested on the data\n\n");
-    s.push_str("Means over samples unless stated; thresholds come from the paper's statements, not from these results.\n\n");
+    s.push_str(
+        "Means over samples unless stated; thresholds come from the paper's statements, not from these results \
+(each test says where its threshold comes from). No claim holds by construction: the paper's G_Voigt = 1.34 B_Voigt, \
+true of its formula, is tested through the affine moduli computed from the contact list; rate statements are tested \
+on slopes, not end points; the paper's bound formulas (eq. 5–6), which take branch length a and the rigid-limit \
+⟨F_N⟩ and so are off by O(h/a) at high P, are compared with B for information (INFO, not counted), while the exact \
+bounds from the contact list (B_Reuss,exact ≤ B ≤ B_affine, G ≤ G_affine) are the tests. NO DATA means the records \
+lack a quantity (e.g. `bulk_reuss_exact_pa` in records written before it existed). The claims are \
+`xtask/src/claims.rs`, one function each.\n\n",
+    );
     s.push_str(&claims_md(claims));
     s.push_str("\n## Data\n\n- [records.csv](records.csv): one line per (protocol, sample, stage, state index); `stage = assembly` lines are the Table 1 states, `stage = cycle` the 17 states of the cycle (index 0 = the assembled state re-checked at the loading cap); moduli columns empty where not computed.\n- [records.json](records.json): every `SampleResult` in full.\n");
     s
@@ -232,7 +248,7 @@ pub fn write_all(
     let (assembly, cycle) = aggregate::rows(results);
     let paper = paper_table(reference);
     let table = aggregate::table(&assembly, paper.as_deref());
-    let claims = aggregate::claims(&cycle);
+    let claims = claims::claims(&cycle);
     let mut written = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
         let p = out.join(name);
