@@ -231,7 +231,7 @@ on slopes, not end points; the paper's bound formulas (eq. 5–6), which take br
 ⟨F_N⟩ and so are off by O(h/a) at high P, are compared with B for information (INFO, not counted), while the exact \
 bounds from the contact list (B_Reuss,exact ≤ B ≤ B_affine, G ≤ G_affine) are the tests. NO DATA means the records \
 lack a quantity (e.g. `bulk_reuss_exact_pa` in records written before it existed). The claims are \
-`xtask/src/claims.rs`, one function each.\n\n",
+`xtask/src/claims.rs` and `claims/moduli.rs`, one function each.\n\n",
     );
     s.push_str(&claims_md(claims));
     s.push_str("\n## Data\n\n- [records.csv](records.csv): one line per (protocol, sample, stage, state index); `stage = assembly` lines are the Table 1 states, `stage = cycle` the 17 states of the cycle (index 0 = the assembled state re-checked at the loading cap); moduli columns empty where not computed.\n- [records.json](records.json): every `SampleResult` in full.\n");

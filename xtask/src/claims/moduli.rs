@@ -239,7 +239,7 @@ pub fn shear_below_affine(cycle: &[Row]) -> Claim {
     }
     let bad = states
         .iter()
-        .filter(|(_, m)| !(m.shear <= m.affine_shear * (1.0 + 1e-9)))
+        .filter(|(_, m)| m.shear.is_nan() || m.shear > m.affine_shear * (1.0 + 1e-9))
         .count();
     let max = states
         .iter()
@@ -349,7 +349,10 @@ pub fn moment_product(cycle: &[Row]) -> Claim {
     if tested.is_empty() {
         return no_data(paper, test);
     }
-    let bad: Vec<&&Row> = tested.iter().filter(|r| !(product(r) <= 1.15)).collect();
+    let bad: Vec<&&Row> = tested
+        .iter()
+        .filter(|r| product(r).is_nan() || product(r) > 1.15)
+        .collect();
     let list = bad
         .iter()
         .take(6)
