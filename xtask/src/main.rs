@@ -4,6 +4,7 @@ mod aggregate;
 mod paper;
 mod peers;
 mod plots;
+mod progress;
 mod report;
 mod speed_accuracy;
 mod stability;

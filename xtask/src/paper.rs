@@ -1,12 +1,15 @@
 //! `cargo xtask paper-figures`: run protocols A–D through the paper's pressure cycle and write
 //! Table 1, Figures 1–3, the per-state records and REPORT.md.
 
+use crate::progress::Display;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, ValueEnum};
-use granpack_protocol::{AssemblyParams, CycleParams, EnsembleParams, JobProgress, Protocol};
-use std::collections::HashMap;
+use granpack_protocol::{
+    AssemblyParams, CycleParams, EnsembleDir, EnsembleParams, Protocol, ProtocolError,
+};
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Size presets.
@@ -48,9 +51,19 @@ pub struct Args {
     /// Samples per protocol.
     #[arg(long)]
     pub samples: Option<usize>,
-    /// Output directory.
+    /// Output directory. The jobs keep their checkpoints in OUT/jobs/: rerunning the same
+    /// command reuses finished jobs and resumes unfinished ones bit-exactly; a run with other
+    /// parameters in the same OUT is refused (exit status 2).
     #[arg(long, default_value = "paper-figures")]
     pub out: PathBuf,
+    /// Protocols to run, comma-separated (default: all four; C needs A's assembly, which it
+    /// makes without recording A when A is not asked for).
+    #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
+    pub protocols: Vec<Protocol>,
+    /// Highest pressure of the cycle (Pa; default: the paper's 1e8, 17 states). A smaller value
+    /// gives a shorter cycle (1e5: 5 states), for quick looks and tests.
+    #[arg(long, default_value_t = 1e8)]
+    pub p_max: f64,
     /// Worker threads (default: available cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -85,34 +98,21 @@ pub struct RunInfo {
     /// Cycle parameters of the run (absent from the `run.json` of older runs).
     #[serde(default)]
     pub cycle: Option<CycleParams>,
+    /// The pieces the run was made in (one per invocation; several when it was interrupted
+    /// and resumed); `wall_seconds` is their sum. Empty in the `run.json` of older runs.
+    #[serde(default)]
+    pub pieces: Vec<RunPiece>,
 }
 
-/// Throttled progress lines per job: a new stage at most once a second, else every 5 s.
-struct Ticker {
-    start: Instant,
-    last: Mutex<HashMap<String, (String, f64)>>,
-}
-
-impl Ticker {
-    fn tick(&self, jp: &JobProgress) {
-        let now = self.start.elapsed().as_secs_f64();
-        let p = jp.progress;
-        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
-        let entry = last
-            .entry(jp.job.to_string())
-            .or_insert_with(|| (String::new(), -1e9));
-        // New stage: at most one line a second per job; same stage: one line every 5 s.
-        let interval = if entry.0 == p.stage { 5.0 } else { 1.0 };
-        if now - entry.1 < interval {
-            return;
-        }
-        *entry = (p.stage.to_string(), now);
-        drop(last);
-        eprintln!(
-            "[{now:7.1}s] {:4} {} | P = {:.3e} Pa (target {:.2e}) | phi = {:.4} | steps = {}",
-            jp.job, p.stage, p.pressure, p.target, p.packing_fraction, p.steps
-        );
-    }
+/// One invocation of a (possibly resumed) run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunPiece {
+    /// Wall seconds of the piece.
+    pub wall_seconds: f64,
+    /// `complete`, or the signal that interrupted it (`SIGINT`, `SIGTERM`).
+    pub outcome: String,
+    /// Worker threads of the piece.
+    pub threads: usize,
 }
 
 /// Entry point; `args[0]` is the task name.
@@ -146,7 +146,7 @@ pub fn main(args: &[String]) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let params = EnsembleParams {
-        protocols: vec![Protocol::A, Protocol::B, Protocol::C, Protocol::D],
+        protocols: args.protocols.clone(),
         samples,
         seed: args.seed,
         assembly: AssemblyParams {
@@ -154,10 +154,19 @@ pub fn main(args: &[String]) -> Result<()> {
             seed: args.seed,
             ..AssemblyParams::default()
         },
-        cycle: Some(CycleParams::default()),
+        cycle: Some(CycleParams {
+            p_max: args.p_max,
+            ..CycleParams::default()
+        }),
     };
+    if let Err(e) = params.cycle.as_ref().map_or(Ok(()), |c| c.validate()) {
+        eprintln!("paper-figures: --p-max: {e}");
+        std::process::exit(2);
+    }
+    let protocols: Vec<String> = params.protocols.iter().map(|p| p.to_string()).collect();
     eprintln!(
-        "paper-figures: preset {preset}, N = {grains}, {samples} sample(s) x protocols A B C D, {threads} thread(s) on {cores} core(s), seed {}, out {}",
+        "paper-figures: preset {preset}, N = {grains}, {samples} sample(s) x protocols {}, {threads} thread(s) on {cores} core(s), seed {}, out {}",
+        protocols.join(" "),
         args.seed,
         args.out.display()
     );
@@ -165,21 +174,80 @@ pub fn main(args: &[String]) -> Result<()> {
         .num_threads(threads)
         .build()
         .context("building the thread pool")?;
-    let ticker = Ticker {
-        start: Instant::now(),
-        last: Mutex::new(HashMap::new()),
-    };
+    // SIGINT / SIGTERM: the running jobs checkpoint at their next equilibrium-check poll and the
+    // run stops; a second signal ends the process at once (exit status 1).
+    let stop = Arc::new(AtomicBool::new(false));
+    let which = Arc::new(AtomicUsize::new(0));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&stop))
+            .context("installing the signal handlers")?;
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .context("installing the signal handlers")?;
+        signal_hook::flag::register_usize(sig, Arc::clone(&which), sig as usize)
+            .context("installing the signal handlers")?;
+    }
+    let display = Display::new(&params, threads);
     let start = Instant::now();
-    let results = pool.install(|| granpack_protocol::run_ensemble(&params, &|jp| ticker.tick(jp)));
-    let wall_seconds = start.elapsed().as_secs_f64();
+    let dir = EnsembleDir {
+        out: &args.out,
+        stop: &stop,
+    };
+    let results = pool.install(|| {
+        granpack_protocol::run_ensemble_in(&params, Some(&dir), &|jp| display.event(jp))
+    });
+    let piece_seconds = start.elapsed().as_secs_f64();
+    display.finish();
+    let pieces_path = args.out.join("jobs").join("pieces.json");
+    let mut pieces: Vec<RunPiece> = if pieces_path.exists() {
+        granpack_io::read_json(&pieces_path)
+            .with_context(|| format!("reading {}", pieces_path.display()))?
+    } else {
+        Vec::new()
+    };
+    let signal = match which.load(Ordering::Relaxed) as i32 {
+        signal_hook::consts::SIGINT => Some(("SIGINT", 130)),
+        signal_hook::consts::SIGTERM => Some(("SIGTERM", 143)),
+        _ => None,
+    };
     let results = match results {
         Ok(r) => r,
+        Err(e) if e.is_interrupted() => {
+            let (name, code) = signal.unwrap_or(("a stop request", 130));
+            pieces.push(RunPiece {
+                wall_seconds: piece_seconds,
+                outcome: name.to_string(),
+                threads,
+            });
+            granpack_io::write_json(&pieces_path, &pieces)?;
+            eprintln!(
+                "paper-figures: interrupted by {name} after {piece_seconds:.1} s; {}; the running jobs are checkpointed in {}. Resume with the same command:\n  {}",
+                display.summary(),
+                args.out.join("jobs").display(),
+                resume_command()
+            );
+            std::process::exit(code);
+        }
+        Err(e) if matches!(e.root(), ProtocolError::OtherRun { .. }) => {
+            eprintln!("paper-figures: {e}");
+            std::process::exit(2);
+        }
         Err(e) => {
-            bail!("paper-figures: failed after {wall_seconds:.0} s: {e} (no output files written)")
+            bail!(
+                "paper-figures: failed after {piece_seconds:.0} s: {e} (finished jobs and states are kept in {}; no report written)",
+                args.out.join("jobs").display()
+            )
         }
     };
+    pieces.push(RunPiece {
+        wall_seconds: piece_seconds,
+        outcome: "complete".into(),
+        threads,
+    });
+    granpack_io::write_json(&pieces_path, &pieces)?;
+    let wall_seconds = pieces.iter().map(|p| p.wall_seconds).sum();
     eprintln!(
-        "paper-figures: ensemble done in {wall_seconds:.1} s; writing {}",
+        "paper-figures: ensemble done in {piece_seconds:.1} s ({} piece(s), {wall_seconds:.1} s in all); writing {}",
+        pieces.len(),
         args.out.display()
     );
     let info = RunInfo {
@@ -190,8 +258,9 @@ pub fn main(args: &[String]) -> Result<()> {
         cores,
         seed: args.seed,
         wall_seconds,
-        command: std::env::args().collect::<Vec<_>>().join(" "),
+        command: command_line(),
         cycle: params.cycle.clone(),
+        pieces,
     };
     let written =
         crate::report::write_all(&args.out, &results, &info, &crate::report::reference_dir())?;
@@ -199,6 +268,16 @@ pub fn main(args: &[String]) -> Result<()> {
         println!("wrote {}", w.display());
     }
     Ok(())
+}
+
+fn command_line() -> String {
+    std::env::args().collect::<Vec<_>>().join(" ")
+}
+
+/// The command to type to resume: `cargo xtask` and this invocation's arguments.
+fn resume_command() -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!("cargo xtask {}", args.join(" "))
 }
 
 fn replot(records: &std::path::Path, out: &std::path::Path) -> Result<()> {
@@ -227,6 +306,7 @@ fn replot(records: &std::path::Path, out: &std::path::Path) -> Result<()> {
                 wall_seconds: f64::NAN,
                 command: "unknown".into(),
                 cycle: None,
+                pieces: Vec::new(),
             }
         }
     };

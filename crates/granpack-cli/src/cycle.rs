@@ -2,9 +2,11 @@
 
 use crate::{UsageError, load_state, meta_of, prepare_out_dir, print_summary};
 use anyhow::Result;
-use granpack_io::{Checkpoint, read_json, write_checkpoint, write_json};
-use granpack_protocol::{AssemblyParams, CycleParams, CycleRecord, ModuliWhen, ProtocolError};
-use std::path::{Path, PathBuf};
+use granpack_protocol::{AssemblyParams, CycleParams, CycleRecord, JobDir, ModuliWhen, ProtocolError};
+use signal_hook::consts::{SIGINT, SIGTERM};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Arguments of `granpack cycle`.
 #[derive(clap::Args, Debug)]
@@ -26,7 +28,8 @@ pub struct CycleArgs {
     #[arg(long, default_value = "ascending")]
     moduli: String,
     /// Output directory: one checkpoint per state (state-NN.ckpt), cycle.json with all records.
-    /// If it holds an unfinished cycle of the same start, the cycle resumes at the last state.
+    /// If it holds an unfinished cycle of the same start and arguments, the cycle resumes
+    /// where it stopped (inside a stage after SIGINT/SIGTERM); other arguments are refused.
     #[arg(long)]
     out: PathBuf,
 }
@@ -57,11 +60,23 @@ fn parse_when(s: &str) -> Result<ModuliWhen> {
     })
 }
 
-fn state_path(out: &Path, index: usize) -> PathBuf {
-    out.join(format!("state-{index:02}.ckpt"))
+/// What the output directory's manifest (`job.json`) holds: a rerun with other arguments is
+/// refused instead of mixing two cycles.
+#[derive(serde::Serialize)]
+struct CycleManifest<'a> {
+    format: u32,
+    from: String,
+    from_steps: u64,
+    protocol: String,
+    seed: u64,
+    cycle: &'a CycleParams,
 }
 
-/// Run or resume a cycle.
+/// Run or resume a cycle. The output directory is a job directory of
+/// `granpack_protocol::jobs`: one checkpoint per state (state-NN.ckpt), cycle.json with the
+/// records so far, the latest in-stage state (current.ckpt) and the manifest. SIGINT or SIGTERM
+/// checkpoints the running stage and exits (status 130 / 143); the same command resumes it
+/// bit-exactly.
 pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
     let params = CycleParams {
         p_max: a.p_max,
@@ -71,60 +86,56 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
         ..CycleParams::default()
     };
     params.validate()?;
-    let (mut sim, ckpt) = load_state(&a.from)?;
+    let (sim, ckpt) = load_state(&a.from)?;
     let (protocol, seed, frictional) = meta_of(&a.from, &ckpt)?;
     let assembly = AssemblyParams {
         seed,
         ..AssemblyParams::default()
     };
-    let journal = a.out.join("cycle.json");
-    let mut records: Vec<CycleRecord> = Vec::new();
-    let mut start_index = 0;
-    if journal.exists() {
-        records = read_json(&journal)?;
-        let last = records.last().map(|r| r.index);
-        if let Some(last) = last {
-            let (resumed, _) = load_state(&state_path(&a.out, last))?;
-            if last + 1 >= params.schedule().len() {
-                eprintln!("granpack: cycle in {} is already complete", a.out.display());
-                return Ok(());
-            }
-            eprintln!("granpack: resuming the cycle after state {last}");
-            sim = resumed;
-            start_index = last + 1;
-        }
-    } else {
+    let resumable = a.out.join("job.json").exists() || a.out.join("cycle.json").exists();
+    if !resumable {
         prepare_out_dir(&a.out, false)?;
     }
-    if start_index == 0 && !records.is_empty() {
-        return Err(
-            UsageError(format!("{}: inconsistent cycle journal", journal.display())).into(),
-        );
+    let stop = Arc::new(AtomicBool::new(false));
+    let which = Arc::new(AtomicUsize::new(0));
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&stop))?;
+        signal_hook::flag::register(sig, Arc::clone(&stop))?;
+        signal_hook::flag::register_usize(sig, Arc::clone(&which), sig as usize)?;
+    }
+    let manifest = CycleManifest {
+        format: 1,
+        from: a.from.display().to_string(),
+        from_steps: sim.steps(),
+        protocol: protocol.to_string(),
+        seed,
+        cycle: &params,
+    };
+    let mut job = JobDir::open(&a.out, &manifest, ckpt.meta.clone(), &stop).map_err(|e| match e {
+        e @ ProtocolError::OtherRun { .. } => anyhow::Error::new(UsageError(e.to_string())),
+        e => e.into(),
+    })?;
+    job.set_rng(ckpt.rng.clone());
+    let before = job.cycle_records()?;
+    if before.len() == params.schedule().len() {
+        eprintln!("granpack: cycle in {} is already complete", a.out.display());
+        return Ok(());
+    }
+    if let Some(last) = before.last() {
+        eprintln!("granpack: resuming the cycle after state {}", last.index);
     }
     let mut bar = crate::progress::Progress::new();
-    let out_dir = a.out.clone();
-    let meta = ckpt.meta.clone();
-    let rng = ckpt.rng.clone();
-    let mut on_state =
-        |s: &granpack_md::Simulation, r: &CycleRecord| -> Result<(), ProtocolError> {
-            // Record the rattler rule this state was measured with (the cycle switches A to the
-            // frictional rule after its assembled state), so `inspect` and `moduli` agree with
-            // the journal.
-            let mut meta = meta.clone();
-            meta.insert(
-                "frictional_rule".into(),
-                (r.record.measurements.rattler_min_contacts == 2).to_string(),
-            );
-            let c = Checkpoint {
-                state: s.state().clone(),
-                rng: rng.clone(),
-                meta,
-            };
-            write_checkpoint(&state_path(&out_dir, r.index), &c)
-                .map_err(|e| ProtocolError::Output(e.to_string()))?;
-            records.push(r.clone());
-            write_json(&out_dir.join("cycle.json"), &records)
-                .map_err(|e| ProtocolError::Output(e.to_string()))?;
+    let result = job.cycle(
+        &sim,
+        protocol,
+        &assembly,
+        frictional,
+        &params,
+        &mut |p| bar.update(p),
+        &mut |r: &CycleRecord, reused| {
+            if reused {
+                return;
+            }
             print_summary(&r.record);
             if let Some(m) = &r.moduli {
                 println!(
@@ -132,22 +143,24 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
                     m.bulk_pa, m.shear_pa, m.bulk_voigt_pa, m.bulk_reuss_pa, m.shear_voigt_pa
                 );
             }
-            Ok(())
-        };
-    // A resumed state was checkpointed in equilibrium at the pressure of entry `start_index - 1`;
-    // run_cycle raises it to the next pressure.
-    granpack_protocol::run_cycle(
-        &mut sim,
-        protocol,
-        &assembly,
-        frictional,
-        &params,
-        start_index,
-        &mut |p| bar.update(p),
-        &mut on_state,
-    )?;
+        },
+    );
     bar.finish();
-    Ok(())
+    match result {
+        Ok(_) => Ok(()),
+        Err(e) if e.is_interrupted() => {
+            let (name, code) = match which.load(Ordering::Relaxed) as i32 {
+                SIGTERM => ("SIGTERM", 143),
+                _ => ("SIGINT", 130),
+            };
+            eprintln!(
+                "granpack: {e}; stopped by {name}. Resume with the same command: granpack {}",
+                std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+            );
+            std::process::exit(code);
+        }
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// Moduli of one state.

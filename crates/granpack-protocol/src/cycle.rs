@@ -23,7 +23,10 @@
 //! (the per-branch split was not measured).
 
 use crate::elastic::{ModuliRecord, moduli, options_for};
-use crate::{AssemblyParams, Progress, Protocol, ProtocolError, Record, equilibrate, make_record};
+use crate::{
+    AssemblyParams, Progress, Protocol, ProtocolError, Record, StageControl, Uninterrupted,
+    equilibrate_with, make_record,
+};
 use granpack_core::{ParamError, check_range};
 use granpack_md::{Simulation, StressTarget};
 use serde::{Deserialize, Serialize};
@@ -178,6 +181,31 @@ pub fn run_cycle(
     progress: &mut dyn FnMut(&Progress),
     on_state: &mut dyn FnMut(&Simulation, &CycleRecord) -> Result<(), ProtocolError>,
 ) -> Result<Vec<CycleRecord>, ProtocolError> {
+    run_cycle_with(
+        sim,
+        protocol,
+        assembly,
+        frictional_rule,
+        params,
+        start_index,
+        &mut Uninterrupted,
+        progress,
+        on_state,
+    )
+}
+
+/// [`run_cycle`] with its MD stages under a [`StageControl`] (resumable, interruptible).
+pub fn run_cycle_with(
+    sim: &mut Simulation,
+    protocol: Protocol,
+    assembly: &AssemblyParams,
+    frictional_rule: bool,
+    params: &CycleParams,
+    start_index: usize,
+    control: &mut dyn StageControl,
+    progress: &mut dyn FnMut(&Progress),
+    on_state: &mut dyn FnMut(&Simulation, &CycleRecord) -> Result<(), ProtocolError>,
+) -> Result<Vec<CycleRecord>, ProtocolError> {
     params.validate()?;
     let schedule = params.schedule();
     if start_index >= schedule.len() {
@@ -207,7 +235,7 @@ pub fn run_cycle(
             sim.set_target(StressTarget::isotropic(pressure))?;
         }
         let stage = format!("{protocol}: state {index} at {pressure:.3e} Pa");
-        let steps = equilibrate(sim, &stage, params.max_steps, progress)?.0;
+        let steps = equilibrate_with(sim, &stage, params.max_steps, control, progress)?.0;
         let wall = start.elapsed().as_secs_f64();
         // The assembled state keeps the rattler rule of its assembly (A: contacts formed without
         // friction); every later state has rearranged under μ = 0.3, so the frictional rule holds.

@@ -1,13 +1,15 @@
 //! Ensembles: protocol × sample jobs run in parallel (rayon across samples, each with its own
 //! seed stream), and the paper's mean ± r.m.s. over samples.
 
-use crate::cycle::{CycleParams, CycleRecord, run_cycle};
-use crate::{
-    Assembled, AssemblyParams, Progress, Protocol, ProtocolError, Record, assemble, vibrate,
-};
+use crate::cycle::{Branch, CycleParams, CycleRecord};
+use crate::jobs::JobDir;
+use crate::{Assembled, AssemblyParams, Progress, Protocol, ProtocolError, Record};
 use granpack_core::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// One sample: its assembly and its cycle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -44,151 +46,347 @@ pub struct EnsembleParams {
 pub struct JobProgress<'a> {
     /// Job label, e.g. `A#0`.
     pub job: &'a str,
-    /// The stage progress.
-    pub progress: &'a Progress<'a>,
+    /// What happened.
+    pub event: JobEvent<'a>,
 }
 
-fn cycle_of(
-    a: &mut Assembled,
-    protocol: Protocol,
-    params: &AssemblyParams,
-    cycle: &Option<CycleParams>,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<Vec<CycleRecord>, ProtocolError> {
-    match cycle {
-        None => Ok(Vec::new()),
-        Some(c) => run_cycle(
-            &mut a.sim,
-            protocol,
-            params,
-            a.frictional_rule,
-            c,
-            0,
-            progress,
-            &mut |_, _| Ok(()),
-        ),
+/// What a job reports.
+#[derive(Debug, Clone)]
+pub enum JobEvent<'a> {
+    /// An equilibrium check inside an MD stage.
+    Check(&'a Progress<'a>),
+    /// The assembled state is ready.
+    Assembled {
+        /// Wall seconds of the assembly (of the run that made it).
+        wall_seconds: f64,
+        /// Read back from the job directory rather than computed now.
+        reused: bool,
+    },
+    /// A state of the cycle is recorded.
+    State {
+        /// Its index in the schedule (0-based).
+        index: usize,
+        /// States in the schedule (17 for the paper).
+        states: usize,
+        /// Its branch.
+        branch: Branch,
+        /// Wall seconds of the state (of the run that made it).
+        wall_seconds: f64,
+        /// Read back from the job directory rather than computed now.
+        reused: bool,
+    },
+    /// The job is complete.
+    Done,
+}
+
+/// Where a resumable ensemble keeps its jobs, and the flag that stops it.
+#[derive(Debug, Clone, Copy)]
+pub struct EnsembleDir<'a> {
+    /// Output directory; job `A#0` lives in `OUT/jobs/A-0/` (see [`crate::jobs`]).
+    pub out: &'a Path,
+    /// Set (e.g. by a signal handler) to checkpoint the running jobs and stop.
+    pub stop: &'a AtomicBool,
+}
+
+/// One job of an ensemble: a sample of B or D, or sample k of A and/or C (C is made from A's
+/// assembled state, so the two share the assembly).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobSpec {
+    /// Sample number.
+    pub sample: usize,
+    /// The protocols whose results the job gives (`[A]`, `[C]`, `[A, C]`, `[B]` or `[D]`).
+    pub chain: Vec<Protocol>,
+}
+
+/// The jobs of an ensemble, in the order they are scheduled.
+pub fn ensemble_jobs(params: &EnsembleParams) -> Vec<JobSpec> {
+    let want = |p: Protocol| params.protocols.contains(&p);
+    let mut jobs = Vec::new();
+    for k in 0..params.samples {
+        if want(Protocol::A) || want(Protocol::C) {
+            let chain = [Protocol::A, Protocol::C]
+                .into_iter()
+                .filter(|p| want(*p))
+                .collect();
+            jobs.push(JobSpec { sample: k, chain });
+        }
+        for p in [Protocol::B, Protocol::D] {
+            if want(p) {
+                jobs.push(JobSpec {
+                    sample: k,
+                    chain: vec![p],
+                });
+            }
+        }
     }
+    jobs
+}
+
+/// What a job directory's manifest holds: everything its results depend on.
+#[derive(Serialize)]
+struct JobManifest<'a> {
+    format: u32,
+    protocol: Protocol,
+    sample: usize,
+    seed: u64,
+    assembly: &'a AssemblyParams,
+    cycle: &'a Option<CycleParams>,
+}
+
+fn open_job<'a>(
+    dir: Option<&EnsembleDir<'a>>,
+    protocol: Protocol,
+    sample: usize,
+    ap: &AssemblyParams,
+    cycle: &Option<CycleParams>,
+) -> Result<JobDir<'a>, ProtocolError> {
+    let Some(d) = dir else {
+        return Ok(JobDir::in_memory());
+    };
+    let path = d.out.join("jobs").join(format!("{protocol}-{sample}"));
+    let manifest = JobManifest {
+        format: 1,
+        protocol,
+        sample,
+        seed: ap.seed,
+        assembly: ap,
+        cycle,
+    };
+    let mut meta = BTreeMap::new();
+    meta.insert("protocol".to_string(), protocol.to_string());
+    meta.insert("seed".to_string(), ap.seed.to_string());
+    meta.insert(
+        "params".to_string(),
+        serde_json::to_string(ap).map_err(|e| ProtocolError::Output(e.to_string()))?,
+    );
+    JobDir::open(&path, &manifest, meta, d.stop)
+}
+
+/// Run an ensemble in memory; see [`run_ensemble_in`].
+pub fn run_ensemble(
+    params: &EnsembleParams,
+    progress: &(dyn Fn(&JobProgress) + Sync),
+) -> Result<Vec<SampleResult>, ProtocolError> {
+    run_ensemble_in(params, None, progress)
 }
 
 /// Run an ensemble; jobs run in parallel on the current rayon pool, each job serially inside
 /// (parallelism is across samples). Protocol C sample k is made from the A state of sample k
 /// (assembled once and shared when both are asked for). Results come back sorted by protocol
 /// and sample, identical for any thread count.
-pub fn run_ensemble(
+///
+/// With a directory, every job keeps its progress in `OUT/jobs/<P>-<k>/` ([`crate::jobs`]): a
+/// rerun with the same parameters reuses finished jobs and states and continues unfinished
+/// stages bit-exactly; a job directory made with other parameters is refused
+/// ([`ProtocolError::OtherRun`]). When `stop` is set, every running job checkpoints at its next
+/// poll (within 20 equilibrium checks), jobs not started do not start, and the result is
+/// [`ProtocolError::Interrupted`] (inside [`ProtocolError::InJob`]).
+pub fn run_ensemble_in(
     params: &EnsembleParams,
+    dir: Option<&EnsembleDir>,
     progress: &(dyn Fn(&JobProgress) + Sync),
 ) -> Result<Vec<SampleResult>, ProtocolError> {
     params.assembly.validate()?;
     if let Some(c) = &params.cycle {
         c.validate()?;
     }
-    let want = |p: Protocol| params.protocols.contains(&p);
-    // Jobs: (sample, protocol-chain). A and C share a job.
-    let mut jobs: Vec<(usize, Vec<Protocol>)> = Vec::new();
-    for k in 0..params.samples {
-        if want(Protocol::A) || want(Protocol::C) {
-            jobs.push((
-                k,
-                [Protocol::A, Protocol::C]
-                    .into_iter()
-                    .filter(|p| want(*p))
-                    .collect(),
-            ));
-        }
-        for p in [Protocol::B, Protocol::D] {
-            if want(p) {
-                jobs.push((k, vec![p]));
-            }
-        }
-    }
-    let in_job = |job: &str| {
-        let job = job.to_string();
-        move |e: ProtocolError| ProtocolError::InJob {
-            job,
-            error: Box::new(e),
-        }
-    };
+    let stopped = || dir.is_some_and(|d| d.stop.load(Ordering::Relaxed));
+    let jobs = ensemble_jobs(params);
     let results: Vec<Result<Vec<SampleResult>, ProtocolError>> = jobs
         .par_iter()
-        .map(|(k, chain)| {
-            let seed = params.seed + *k as u64;
-            let mut ap = params.assembly.clone();
-            ap.seed = seed;
-            ap.md.parallel_threshold = usize::MAX; // parallel across samples, serial inside
-            let first = chain[0];
-            let base_protocol = if first == Protocol::C {
-                Protocol::A
-            } else {
-                first
-            };
-            let label = format!("{base_protocol}#{k}");
-            let mut report = |p: &Progress| {
-                progress(&JobProgress {
-                    job: &label,
-                    progress: p,
-                })
-            };
-            let mut a = assemble(base_protocol, &ap, &mut report).map_err(in_job(&label))?;
-            let a_state = a.sim.clone();
-            let a_steps = a.record.total_steps;
-            // A's cycle and the C chain made from A's assembled state run as two parallel tasks.
-            let run_base = || -> Result<Option<SampleResult>, ProtocolError> {
-                if !chain.contains(&base_protocol) {
-                    return Ok(None);
-                }
-                let mut report = |p: &Progress| {
-                    progress(&JobProgress {
-                        job: &label,
-                        progress: p,
-                    })
-                };
-                let assembly = a.record.clone();
-                let cycle = cycle_of(&mut a, base_protocol, &ap, &params.cycle, &mut report)
-                    .map_err(in_job(&label))?;
-                Ok(Some(SampleResult {
-                    protocol: base_protocol,
-                    sample: *k,
-                    seed,
-                    assembly,
-                    cycle,
-                }))
-            };
-            let run_c = || -> Result<Option<SampleResult>, ProtocolError> {
-                if !chain.contains(&Protocol::C) {
-                    return Ok(None);
-                }
-                let label_c = format!("C#{k}");
-                let mut report_c = |p: &Progress| {
-                    progress(&JobProgress {
-                        job: &label_c,
-                        progress: p,
-                    })
-                };
-                let mut rng = Rng::stream(seed, Protocol::C as u64);
-                let mut c =
-                    vibrate(&a_state, &ap, &mut rng, &mut report_c).map_err(in_job(&label_c))?;
-                c.record.total_steps += a_steps;
-                let assembly = c.record.clone();
-                let cycle = cycle_of(&mut c, Protocol::C, &ap, &params.cycle, &mut report_c)
-                    .map_err(in_job(&label_c))?;
-                Ok(Some(SampleResult {
-                    protocol: Protocol::C,
-                    sample: *k,
-                    seed,
-                    assembly,
-                    cycle,
-                }))
-            };
-            let (ra, rc) = rayon::join(run_base, run_c);
-            Ok([ra?, rc?].into_iter().flatten().collect())
+        .map(|spec| {
+            if stopped() {
+                return Err(ProtocolError::Interrupted {
+                    stage: "not started".into(),
+                });
+            }
+            run_job(params, spec, dir, progress)
         })
         .collect();
     let mut all = Vec::new();
+    let mut interrupted = None;
     for r in results {
-        all.extend(r?);
+        match r {
+            Ok(r) => all.extend(r),
+            Err(e) if e.is_interrupted() => {
+                interrupted.get_or_insert(e);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    if let Some(e) = interrupted {
+        return Err(e);
     }
     all.sort_by_key(|s| (s.protocol as u8, s.sample));
     Ok(all)
+}
+
+fn in_job(job: &str) -> impl FnOnce(ProtocolError) -> ProtocolError + '_ {
+    move |e| match e {
+        e @ ProtocolError::InJob { .. } => e,
+        e => ProtocolError::InJob {
+            job: job.to_string(),
+            error: Box::new(e),
+        },
+    }
+}
+
+/// One job: the assembly of its base protocol, then (in parallel) the base protocol's cycle and
+/// C's vibration and cycle.
+fn run_job(
+    params: &EnsembleParams,
+    spec: &JobSpec,
+    dir: Option<&EnsembleDir>,
+    progress: &(dyn Fn(&JobProgress) + Sync),
+) -> Result<Vec<SampleResult>, ProtocolError> {
+    let k = spec.sample;
+    let chain = &spec.chain;
+    let seed = params.seed + k as u64;
+    let mut ap = params.assembly.clone();
+    ap.seed = seed;
+    ap.md.parallel_threshold = usize::MAX; // parallel across samples, serial inside
+    let base_protocol = if chain[0] == Protocol::C {
+        Protocol::A
+    } else {
+        chain[0]
+    };
+    let label = format!("{base_protocol}#{k}");
+    let report = |label: &str, event: JobEvent| progress(&JobProgress { job: label, event });
+    let mut base_job =
+        open_job(dir, base_protocol, k, &ap, &params.cycle).map_err(in_job(&label))?;
+    let mut reused = true;
+    let a = base_job
+        .assembled(|job| {
+            reused = false;
+            job.control(|control| {
+                crate::assemble_with(base_protocol, &ap, control, &mut |p| {
+                    report(&label, JobEvent::Check(p))
+                })
+            })
+        })
+        .map_err(in_job(&label))?;
+    if chain.contains(&base_protocol) {
+        report(
+            &label,
+            JobEvent::Assembled {
+                wall_seconds: a.record.wall_seconds,
+                reused,
+            },
+        );
+    }
+    // A's cycle and the C chain made from A's assembled state run as two parallel tasks.
+    let run_base = || -> Result<Option<SampleResult>, ProtocolError> {
+        if !chain.contains(&base_protocol) {
+            return Ok(None);
+        }
+        let cycle = cycle_of(&mut base_job, &a, base_protocol, &ap, &params.cycle, &|e| {
+            report(&label, e)
+        })
+        .map_err(in_job(&label))?;
+        report(&label, JobEvent::Done);
+        Ok(Some(SampleResult {
+            protocol: base_protocol,
+            sample: k,
+            seed,
+            assembly: a.record.clone(),
+            cycle,
+        }))
+    };
+    let run_c = || -> Result<Option<SampleResult>, ProtocolError> {
+        if !chain.contains(&Protocol::C) {
+            return Ok(None);
+        }
+        let label_c = format!("C#{k}");
+        let mut c_job =
+            open_job(dir, Protocol::C, k, &ap, &params.cycle).map_err(in_job(&label_c))?;
+        let mut reused = true;
+        let c = c_job
+            .assembled(|job| {
+                reused = false;
+                let mut rng = Rng::stream(seed, Protocol::C as u64);
+                let mut c = job.control(|control| {
+                    crate::vibrate_with(&a.sim, &ap, &mut rng, control, &mut |p| {
+                        report(&label_c, JobEvent::Check(p))
+                    })
+                })?;
+                c.record.total_steps += a.record.total_steps;
+                Ok(c)
+            })
+            .map_err(in_job(&label_c))?;
+        report(
+            &label_c,
+            JobEvent::Assembled {
+                wall_seconds: c.record.wall_seconds,
+                reused,
+            },
+        );
+        let cycle = cycle_of(&mut c_job, &c, Protocol::C, &ap, &params.cycle, &|e| {
+            report(&label_c, e)
+        })
+        .map_err(in_job(&label_c))?;
+        report(&label_c, JobEvent::Done);
+        Ok(Some(SampleResult {
+            protocol: Protocol::C,
+            sample: k,
+            seed,
+            assembly: c.record.clone(),
+            cycle,
+        }))
+    };
+    let (ra, rc) = rayon::join(run_base, run_c);
+    match (ra, rc) {
+        (Ok(a), Ok(c)) => Ok([a, c].into_iter().flatten().collect()),
+        // A real error wins over an interruption of the other half.
+        (Err(e), Err(f)) if e.is_interrupted() => Err(f),
+        (Err(e), _) | (_, Err(e)) => Err(e),
+    }
+}
+
+fn cycle_of(
+    job: &mut JobDir,
+    a: &Assembled,
+    protocol: Protocol,
+    params: &AssemblyParams,
+    cycle: &Option<CycleParams>,
+    report: &(dyn Fn(JobEvent) + Sync),
+) -> Result<Vec<CycleRecord>, ProtocolError> {
+    let Some(c) = cycle else {
+        return Ok(Vec::new());
+    };
+    let states = c.schedule().len();
+    job.set_rng(a.rng.clone());
+    job.cycle(
+        &a.sim,
+        protocol,
+        params,
+        a.frictional_rule,
+        c,
+        &mut |p| report(JobEvent::Check(p)),
+        &mut |r, reused| {
+            report(JobEvent::State {
+                index: r.index,
+                states,
+                branch: r.branch,
+                wall_seconds: r.record.wall_seconds,
+                reused,
+            })
+        },
+    )
+}
+
+impl ProtocolError {
+    /// The error inside any [`ProtocolError::InJob`] wrapping.
+    pub fn root(&self) -> &ProtocolError {
+        match self {
+            ProtocolError::InJob { error, .. } => error.root(),
+            e => e,
+        }
+    }
+
+    /// Whether this is (or wraps) [`ProtocolError::Interrupted`].
+    pub fn is_interrupted(&self) -> bool {
+        matches!(self.root(), ProtocolError::Interrupted { .. })
+    }
 }
 
 /// Mean and r.m.s. deviation over samples (the paper's error bars: one r.m.s. deviation,

@@ -39,14 +39,19 @@ mod cycle;
 mod elastic;
 mod ensemble;
 pub mod jammed;
+pub mod jobs;
 mod measure;
 
 pub use cycle::{
     Branch, CycleParams, CycleRecord, LOADING_MAX_INERTIA, ModuliWhen, UNLOADING_MAX_INERTIA,
-    run_cycle,
+    run_cycle, run_cycle_with,
 };
-pub use ensemble::{EnsembleParams, JobProgress, SampleResult, mean_rms, run_ensemble};
+pub use ensemble::{
+    EnsembleDir, EnsembleParams, JobEvent, JobProgress, JobSpec, SampleResult, ensemble_jobs,
+    mean_rms, run_ensemble, run_ensemble_in,
+};
 pub use jammed::{JammedParams, JammedReport, jammed_state};
+pub use jobs::{JobDir, StageControl, StageStart, Uninterrupted};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, measure};
@@ -205,6 +210,24 @@ pub enum ProtocolError {
     /// Writing a result (checkpoint, record) failed.
     #[error("output: {0}")]
     Output(String),
+    /// A stop was requested (SIGINT, SIGTERM): the stage was checkpointed and can be resumed.
+    #[error("interrupted in stage `{stage}` (checkpointed)")]
+    Interrupted {
+        /// The stage that was suspended.
+        stage: String,
+    },
+    /// A job directory holds a run made with other parameters.
+    #[error("{dir}: holds a run made with other parameters ({field}: {found} there, {wanted} now); use another output directory or remove it")]
+    OtherRun {
+        /// The job directory.
+        dir: String,
+        /// The first parameter that differs (JSON path).
+        field: String,
+        /// Its value in the directory.
+        found: String,
+        /// Its value asked for now.
+        wanted: String,
+    },
     /// An error inside one job of an ensemble (e.g. `C#1`).
     #[error("job {job}: {error}")]
     InJob {
@@ -363,25 +386,76 @@ pub fn equilibrate(
     max_steps: u64,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(u64, f64), ProtocolError> {
+    equilibrate_with(sim, stage, max_steps, &mut Uninterrupted, progress)
+}
+
+/// Equilibrium checks between two polls of [`StageControl::stop_requested`]. The check is a pure
+/// function of the state, so where the loop is cut does not change the trajectory (only the
+/// check at a cut is evaluated twice); 20 checks are 1000 steps with the default cadence, about
+/// a second at N = 4000.
+const CHECKS_PER_POLL: u64 = 20;
+
+/// [`equilibrate`] under a [`StageControl`]: the stage may be skipped (finished before), continued
+/// from a checkpoint taken inside it, or suspended at an equilibrium check when a stop is
+/// requested (then `Err(ProtocolError::Interrupted)`). The check cadence counts from the stage's
+/// start (`stage_start_steps`), so a continued stage checks at the same steps as an
+/// uninterrupted one and ends bit-identically.
+pub fn equilibrate_with(
+    sim: &mut Simulation,
+    stage: &str,
+    max_steps: u64,
+    control: &mut dyn StageControl,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(u64, f64), ProtocolError> {
     let start = Instant::now();
-    let s0 = sim.steps();
-    let stop = sim.run_to_equilibrium(max_steps, &mut |s, r| {
-        progress(&Progress {
-            stage,
-            steps: s.steps() - s0,
-            pressure: s.pressure(),
-            target: s.target().pressure_scale,
-            packing_fraction: s.packing_fraction(),
-            residuals: *r,
-            wall_seconds: start.elapsed().as_secs_f64(),
-        })
-    });
-    match stop {
-        StopReason::Equilibrium => Ok((sim.steps() - s0, start.elapsed().as_secs_f64())),
-        reason => Err(ProtocolError::NoEquilibrium {
-            stage: stage.to_string(),
-            reason,
-        }),
+    let (s0, wall0) = match control.begin(stage, sim)? {
+        StageStart::Fresh => (sim.steps(), 0.0),
+        StageStart::Continue {
+            stage_start_steps,
+            wall_seconds,
+        } => (stage_start_steps, wall_seconds),
+        StageStart::Finished {
+            steps,
+            wall_seconds,
+        } => return Ok((steps, wall_seconds)),
+    };
+    let poll = CHECKS_PER_POLL * sim.params().check_interval;
+    loop {
+        let done = sim.steps() - s0;
+        let segment = poll.min(max_steps.saturating_sub(done));
+        let stop = sim.run_to_equilibrium(segment, &mut |s, r| {
+            progress(&Progress {
+                stage,
+                steps: s.steps() - s0,
+                pressure: s.pressure(),
+                target: s.target().pressure_scale,
+                packing_fraction: s.packing_fraction(),
+                residuals: *r,
+                wall_seconds: wall0 + start.elapsed().as_secs_f64(),
+            })
+        });
+        let wall = wall0 + start.elapsed().as_secs_f64();
+        match stop {
+            StopReason::Equilibrium => {
+                let steps = sim.steps() - s0;
+                control.finish(stage, sim, steps, wall)?;
+                return Ok((steps, wall));
+            }
+            StopReason::StepBudget { .. } if sim.steps() - s0 < max_steps => {
+                if control.stop_requested() {
+                    control.suspend(stage, sim, s0, wall)?;
+                    return Err(ProtocolError::Interrupted {
+                        stage: stage.to_string(),
+                    });
+                }
+            }
+            reason => {
+                return Err(ProtocolError::NoEquilibrium {
+                    stage: stage.to_string(),
+                    reason,
+                });
+            }
+        }
     }
 }
 
@@ -391,12 +465,22 @@ pub fn assemble(
     params: &AssemblyParams,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Assembled, ProtocolError> {
+    assemble_with(protocol, params, &mut Uninterrupted, progress)
+}
+
+/// [`assemble`] with its MD stages under a [`StageControl`] (resumable, interruptible).
+pub fn assemble_with(
+    protocol: Protocol,
+    params: &AssemblyParams,
+    control: &mut dyn StageControl,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Assembled, ProtocolError> {
     params.validate()?;
     let start = Instant::now();
     let mut rng = Rng::stream(params.seed, protocol as u64);
     if protocol == Protocol::C {
-        let a = assemble(Protocol::A, params, progress)?;
-        let mut c = vibrate(&a.sim, params, &mut rng, progress)?;
+        let a = assemble_with(Protocol::A, params, control, progress)?;
+        let mut c = vibrate_with(&a.sim, params, &mut rng, control, progress)?;
         c.record.total_steps += a.record.total_steps;
         c.record.wall_seconds = start.elapsed().as_secs_f64();
         return Ok(c);
@@ -414,12 +498,12 @@ pub fn assemble(
     // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
     sim.sort_spatially();
     let stage = format!("{protocol}: compress gas, mu={mu0}");
-    let (mut steps, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
+    let (mut steps, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
     let mut total = steps;
     if mu0 != params.friction {
         sim.set_friction(params.friction)?;
         let stage = format!("{protocol}: set mu={}", params.friction);
-        let (s, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
+        let (s, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
         steps = s;
         total += s;
     }
@@ -457,6 +541,17 @@ pub fn vibrate(
     rng: &mut Rng,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Assembled, ProtocolError> {
+    vibrate_with(a_state, params, rng, &mut Uninterrupted, progress)
+}
+
+/// [`vibrate`] with its MD stage under a [`StageControl`] (resumable, interruptible).
+pub fn vibrate_with(
+    a_state: &Simulation,
+    params: &AssemblyParams,
+    rng: &mut Rng,
+    control: &mut dyn StageControl,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Assembled, ProtocolError> {
     params.validate()?;
     let start = Instant::now();
     let lambda = params.dilation;
@@ -486,10 +581,11 @@ pub fn vibrate(
     )?;
     // The mixing moved the grains away from the A state's order: renumber again.
     sim.sort_spatially();
-    let (steps, _) = equilibrate(
+    let (steps, _) = equilibrate_with(
         &mut sim,
         "C: dissipative compression, mu=0.3",
         params.max_steps,
+        control,
         progress,
     )?;
     let record = make_record(

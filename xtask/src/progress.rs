@@ -1,0 +1,374 @@
+//! Progress of an ensemble that a person can plan with: jobs done / total, state k of 17 per
+//! running job, elapsed time and an ETA for the whole ensemble from the states finished so far.
+//! A live bar (`indicatif`) on a terminal; a plain line every 10 s when standard error is piped
+//! or `CI` is set.
+//!
+//! ## The ETA
+//! Work is counted in units: a job's assembly and each of its cycle states. The mean wall time
+//! of the units finished in this invocation is taken per kind (assembly, loading state,
+//! unloading state); a kind with no finished unit yet is estimated from one that has, with the
+//! step ratios measured at N = 4000 (issue 13: assembly 1.41 M steps, a loading state 33 k, an
+//! unloading state 101 k at the 10⁻⁵ cap). The remaining work of the unfinished jobs, divided by
+//! the workers that can be busy (threads, at most the unfinished jobs), is the ETA. Units read
+//! back from a previous invocation count as done but not in the means. Before the first unit
+//! finishes there is no ETA.
+
+use granpack_protocol::{Branch, EnsembleParams, JobEvent, JobProgress, ensemble_jobs};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Seconds between two plain progress lines.
+const PLAIN_INTERVAL: f64 = 10.0;
+/// Prior cost ratios of the unit kinds (MD steps at N = 4000, issue 13), used only until a unit
+/// of the kind has finished.
+const PRIOR_STEPS: [f64; 3] = [1.41e6, 33.4e3, 101e3];
+
+#[derive(Debug, Clone, Default)]
+struct Job {
+    assembled: bool,
+    states_done: usize,
+    done: bool,
+    stage: String,
+}
+
+#[derive(Debug)]
+struct Tracker {
+    jobs: BTreeMap<String, Job>,
+    states: usize,
+    /// Cycle states of each branch in the schedule: [ascending, descending].
+    per_branch: [usize; 2],
+    /// (sum of wall seconds, count) of units finished in this invocation: assembly, loading
+    /// state, unloading state.
+    kinds: [(f64, usize); 3],
+    /// Units finished by job: (assembly done, ascending done, descending done).
+    branch_done: BTreeMap<String, [usize; 2]>,
+    last_line: f64,
+}
+
+/// The progress display of `paper-figures`.
+pub struct Display {
+    start: Instant,
+    threads: usize,
+    bar: Option<ProgressBar>,
+    t: Mutex<Tracker>,
+}
+
+fn hms(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    if s >= 3600 {
+        format!("{}h{:02}m", s / 3600, (s % 3600) / 60)
+    } else if s >= 60 {
+        format!("{}m{:02}s", s / 60, s % 60)
+    } else {
+        format!("{s}s")
+    }
+}
+
+impl Tracker {
+    fn units(&self) -> (usize, usize) {
+        let total = self.jobs.len() * (1 + self.states);
+        let done = self
+            .jobs
+            .values()
+            .map(|j| usize::from(j.assembled) + j.states_done)
+            .sum();
+        (done, total)
+    }
+
+    /// Mean wall seconds of a unit of each kind, from finished units (or the priors).
+    fn means(&self) -> Option<[f64; 3]> {
+        let known: Vec<(usize, f64)> = self
+            .kinds
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, n))| *n > 0)
+            .map(|(k, (s, n))| (k, s / *n as f64))
+            .collect();
+        let &(k0, m0) = known.first()?;
+        let mut m = [0.0; 3];
+        for (k, slot) in m.iter_mut().enumerate() {
+            *slot = known
+                .iter()
+                .find(|(j, _)| *j == k)
+                .map(|(_, v)| *v)
+                .unwrap_or(m0 * PRIOR_STEPS[k] / PRIOR_STEPS[k0]);
+        }
+        Some(m)
+    }
+
+    fn eta(&self, threads: usize) -> Option<f64> {
+        let m = self.means()?;
+        let mut remaining = 0.0;
+        let mut open = 0;
+        for (label, j) in &self.jobs {
+            if j.done {
+                continue;
+            }
+            open += 1;
+            let [up, down] = self.branch_done.get(label).copied().unwrap_or([0, 0]);
+            if !j.assembled {
+                remaining += m[0];
+            }
+            remaining += (self.per_branch[0].saturating_sub(up)) as f64 * m[1];
+            remaining += (self.per_branch[1].saturating_sub(down)) as f64 * m[2];
+        }
+        if open == 0 {
+            return Some(0.0);
+        }
+        Some(remaining / threads.min(open).max(1) as f64)
+    }
+
+    fn line(&self, elapsed: f64, threads: usize) -> String {
+        let done_jobs = self.jobs.values().filter(|j| j.done).count();
+        let (units, total) = self.units();
+        let running: Vec<String> = self
+            .jobs
+            .iter()
+            .filter(|(_, j)| !j.done && !j.stage.is_empty())
+            .map(|(l, j)| {
+                if j.assembled {
+                    format!("{l} state {}/{}", (j.states_done + 1).min(self.states), self.states)
+                } else {
+                    format!("{l} assembling")
+                }
+            })
+            .collect();
+        let eta = match self.eta(threads) {
+            Some(s) => format!("ETA {}", hms(s)),
+            None => "ETA after the first finished state".to_string(),
+        };
+        format!(
+            "jobs {done_jobs}/{} done | stages {units}/{total} | {} | elapsed {} | {eta}",
+            self.jobs.len(),
+            if running.is_empty() {
+                "-".to_string()
+            } else {
+                running.join(", ")
+            },
+            hms(elapsed)
+        )
+    }
+}
+
+impl Display {
+    /// A display for the jobs of `params` on `threads` workers.
+    pub fn new(params: &EnsembleParams, threads: usize) -> Self {
+        let mut jobs = BTreeMap::new();
+        for spec in ensemble_jobs(params) {
+            for p in &spec.chain {
+                jobs.insert(format!("{p}#{}", spec.sample), Job::default());
+            }
+        }
+        let schedule = params
+            .cycle
+            .as_ref()
+            .map(|c| c.schedule())
+            .unwrap_or_default();
+        let up = schedule
+            .iter()
+            .filter(|s| s.1 == Branch::Ascending)
+            .count();
+        let t = Tracker {
+            states: schedule.len(),
+            per_branch: [up, schedule.len() - up],
+            kinds: [(0.0, 0); 3],
+            branch_done: BTreeMap::new(),
+            last_line: f64::NEG_INFINITY,
+            jobs,
+        };
+        let live = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
+        let bar = live.then(|| {
+            let (_, total) = t.units();
+            let bar = ProgressBar::with_draw_target(
+                Some(total as u64),
+                ProgressDrawTarget::stderr_with_hz(4),
+            );
+            bar.set_style(
+                ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {pos}/{len} {wide_msg}")
+                    .expect("valid template"),
+            );
+            bar
+        });
+        Self {
+            start: Instant::now(),
+            threads,
+            bar,
+            t: Mutex::new(t),
+        }
+    }
+
+    /// Take one event of a job.
+    pub fn event(&self, jp: &JobProgress) {
+        let elapsed = self.start.elapsed().as_secs_f64();
+        let mut t = self.t.lock().unwrap_or_else(|e| e.into_inner());
+        let mut note = None;
+        {
+            let Some(job) = t.jobs.get_mut(jp.job) else {
+                return;
+            };
+            match &jp.event {
+                JobEvent::Check(p) => {
+                    if job.stage != p.stage {
+                        job.stage = p.stage.to_string();
+                    }
+                }
+                JobEvent::Assembled {
+                    wall_seconds,
+                    reused,
+                } => {
+                    job.assembled = true;
+                    if job.stage.is_empty() {
+                        job.stage = "assembled".into();
+                    }
+                    if !reused {
+                        note = Some((0, *wall_seconds, None));
+                    }
+                }
+                JobEvent::State {
+                    branch,
+                    wall_seconds,
+                    reused,
+                    ..
+                } => {
+                    job.states_done += 1;
+                    let b = usize::from(*branch == Branch::Descending);
+                    note = Some((1 + b, *wall_seconds, Some(!*reused)));
+                }
+                JobEvent::Done => {
+                    job.done = true;
+                }
+            }
+        }
+        if let Some((kind, wall, counted)) = note {
+            if let Some(b) = kind.checked_sub(1) {
+                t.branch_done.entry(jp.job.to_string()).or_insert([0, 0])[b] += 1;
+            }
+            if counted != Some(false) {
+                t.kinds[kind].0 += wall;
+                t.kinds[kind].1 += 1;
+            }
+        }
+        let line = t.line(elapsed, self.threads);
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position(t.units().0 as u64);
+                bar.set_message(line);
+                if matches!(jp.event, JobEvent::Done) {
+                    bar.println(format!("{} done", jp.job));
+                }
+            }
+            None => {
+                let done = matches!(jp.event, JobEvent::Done);
+                if done || elapsed - t.last_line >= PLAIN_INTERVAL {
+                    t.last_line = elapsed;
+                    eprintln!("[{elapsed:7.1}s] {line}");
+                }
+            }
+        }
+    }
+
+    /// Jobs done, as a sentence.
+    pub fn summary(&self) -> String {
+        let t = self.t.lock().unwrap_or_else(|e| e.into_inner());
+        let (units, total) = t.units();
+        format!(
+            "{} of {} jobs finished, {units} of {total} stages",
+            t.jobs.values().filter(|j| j.done).count(),
+            t.jobs.len()
+        )
+    }
+
+    /// Remove the live bar.
+    pub fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use granpack_protocol::{AssemblyParams, CycleParams, Progress, Protocol, Residuals};
+
+    fn params() -> EnsembleParams {
+        EnsembleParams {
+            protocols: vec![Protocol::A, Protocol::B],
+            samples: 2,
+            seed: 1,
+            assembly: AssemblyParams::default(),
+            cycle: Some(CycleParams::default()),
+        }
+    }
+
+    /// The ETA is the remaining units at the measured means over the busy workers: checked
+    /// against the sum written out by hand.
+    #[test]
+    fn eta_from_finished_states() {
+        let d = Display::new(&params(), 2);
+        let ev = |job: &str, event: JobEvent| d.event(&JobProgress { job, event });
+        assert!(d.t.lock().unwrap().eta(2).is_none());
+        ev(
+            "A#0",
+            JobEvent::Assembled {
+                wall_seconds: 100.0,
+                reused: false,
+            },
+        );
+        ev(
+            "A#0",
+            JobEvent::State {
+                index: 0,
+                states: 17,
+                branch: Branch::Ascending,
+                wall_seconds: 4.0,
+                reused: false,
+            },
+        );
+        // A reused state counts as done, not in the means.
+        ev(
+            "B#1",
+            JobEvent::State {
+                index: 0,
+                states: 17,
+                branch: Branch::Ascending,
+                wall_seconds: 1000.0,
+                reused: true,
+            },
+        );
+        let t = d.t.lock().unwrap();
+        let unloading = 4.0 * PRIOR_STEPS[2] / PRIOR_STEPS[1];
+        // A#0: 8 loading + 8 unloading states left; B#1: assembly + 8 + 8; A#1, B#0: all.
+        let remaining = (8.0 * 4.0 + 8.0 * unloading)
+            + (100.0 + 8.0 * 4.0 + 8.0 * unloading)
+            + 2.0 * (100.0 + 9.0 * 4.0 + 8.0 * unloading);
+        let eta = t.eta(2).unwrap();
+        assert!((eta - remaining / 2.0).abs() < 1e-9 * eta, "{eta} vs {}", remaining / 2.0);
+        assert_eq!(t.units(), (3, 4 * 18));
+        let line = t.line(10.0, 2);
+        assert!(line.starts_with("jobs 0/4 done | stages 3/72"), "{line}");
+        drop(t);
+        let r = Residuals {
+            force: 1.0,
+            torque: 1.0,
+            stress: 1.0,
+            kinetic: 1.0,
+            rotational_kinetic: 0.0,
+        };
+        let p = Progress {
+            stage: "A: state 1 at 3.162e4 Pa",
+            steps: 10,
+            pressure: 1.0,
+            target: 1.0,
+            packing_fraction: 0.6,
+            residuals: r,
+            wall_seconds: 1.0,
+        };
+        ev("A#0", JobEvent::Check(&p));
+        let line = d.t.lock().unwrap().line(10.0, 2);
+        assert!(line.contains("A#0 state 2/17"), "{line}");
+    }
+}
