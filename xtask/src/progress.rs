@@ -292,7 +292,8 @@ impl Display {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use granpack_protocol::{AssemblyParams, CycleParams, Progress, Protocol, Residuals};
+    use granpack_md::Residuals;
+    use granpack_protocol::{AssemblyParams, CycleParams, Progress, Protocol};
 
     fn params() -> EnsembleParams {
         EnsembleParams {
