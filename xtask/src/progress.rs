@@ -130,7 +130,11 @@ impl Tracker {
             .filter(|(_, j)| !j.done && !j.stage.is_empty())
             .map(|(l, j)| {
                 if j.assembled {
-                    format!("{l} state {}/{}", (j.states_done + 1).min(self.states), self.states)
+                    format!(
+                        "{l} state {}/{}",
+                        (j.states_done + 1).min(self.states),
+                        self.states
+                    )
                 } else {
                     format!("{l} assembling")
                 }
@@ -167,10 +171,7 @@ impl Display {
             .as_ref()
             .map(|c| c.schedule())
             .unwrap_or_default();
-        let up = schedule
-            .iter()
-            .filter(|s| s.1 == Branch::Ascending)
-            .count();
+        let up = schedule.iter().filter(|s| s.1 == Branch::Ascending).count();
         let t = Tracker {
             states: schedule.len(),
             per_branch: [up, schedule.len() - up],
@@ -347,7 +348,11 @@ mod tests {
             + (100.0 + 8.0 * 4.0 + 8.0 * unloading)
             + 2.0 * (100.0 + 9.0 * 4.0 + 8.0 * unloading);
         let eta = t.eta(2).unwrap();
-        assert!((eta - remaining / 2.0).abs() < 1e-9 * eta, "{eta} vs {}", remaining / 2.0);
+        assert!(
+            (eta - remaining / 2.0).abs() < 1e-9 * eta,
+            "{eta} vs {}",
+            remaining / 2.0
+        );
         assert_eq!(t.units(), (3, 4 * 18));
         let line = t.line(10.0, 2);
         assert!(line.starts_with("jobs 0/4 done | stages 3/72"), "{line}");

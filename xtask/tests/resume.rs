@@ -68,7 +68,10 @@ fn killed_and_terminated_runs_resume_bit_exactly() {
         .unwrap()
         .subsec_nanos();
     let fraction = 0.1 + 0.5 * (seed % 1000) as f64 / 1000.0;
-    eprintln!("SIGKILL after {:.0} % of {wall:.1} s (seed {seed})", 100.0 * fraction);
+    eprintln!(
+        "SIGKILL after {:.0} % of {wall:.1} s (seed {seed})",
+        100.0 * fraction
+    );
     let killed = tmp.path().join("killed");
     let mut child = start(&killed);
     std::thread::sleep(Duration::from_secs_f64(fraction * wall));
@@ -79,29 +82,52 @@ fn killed_and_terminated_runs_resume_bit_exactly() {
         "the run finished before the kill; the test needs a longer run"
     );
     finish(&killed);
-    assert!(full == records(&killed), "records differ after SIGKILL + rerun");
+    assert!(
+        full == records(&killed),
+        "records differ after SIGKILL + rerun"
+    );
 
     // SIGTERM: the running job checkpoints and the process exits 143 saying how to resume.
     let termed = tmp.path().join("termed");
     let child = start(&termed);
     std::thread::sleep(Duration::from_secs_f64(0.5 * wall));
     let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(143), "{err}");
-    assert!(err.contains("interrupted by SIGTERM") && err.contains("Resume with"), "{err}");
+    assert!(
+        err.contains("interrupted by SIGTERM") && err.contains("Resume with"),
+        "{err}"
+    );
     let pieces = std::fs::read_to_string(termed.join("jobs/pieces.json")).unwrap();
     assert!(pieces.contains("SIGTERM"), "{pieces}");
     let err = finish(&termed);
-    assert!(full == records(&termed), "records differ after SIGTERM + rerun: {err}");
+    assert!(
+        full == records(&termed),
+        "records differ after SIGTERM + rerun: {err}"
+    );
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(termed.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["pieces"].as_array().unwrap().len(), 2);
 
     // Another size in the same directory is refused with exit status 2, naming the field.
     let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["paper-figures", "--grains", "70", "--samples", "1", "--protocols", "A,D"])
+        .args([
+            "paper-figures",
+            "--grains",
+            "70",
+            "--samples",
+            "1",
+            "--protocols",
+            "A,D",
+        ])
         .args(["--p-max", "31622.776601683792", "--seed", "5", "--out"])
         .arg(&termed)
         .output()

@@ -2,7 +2,9 @@
 
 use crate::{UsageError, load_state, meta_of, prepare_out_dir, print_summary};
 use anyhow::Result;
-use granpack_protocol::{AssemblyParams, CycleParams, CycleRecord, JobDir, ModuliWhen, ProtocolError};
+use granpack_protocol::{
+    AssemblyParams, CycleParams, CycleRecord, JobDir, ModuliWhen, ProtocolError,
+};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -111,10 +113,11 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
         seed,
         cycle: &params,
     };
-    let mut job = JobDir::open(&a.out, &manifest, ckpt.meta.clone(), &stop).map_err(|e| match e {
-        e @ ProtocolError::OtherRun { .. } => anyhow::Error::new(UsageError(e.to_string())),
-        e => e.into(),
-    })?;
+    let mut job =
+        JobDir::open(&a.out, &manifest, ckpt.meta.clone(), &stop).map_err(|e| match e {
+            e @ ProtocolError::OtherRun { .. } => anyhow::Error::new(UsageError(e.to_string())),
+            e => e.into(),
+        })?;
     job.set_rng(ckpt.rng.clone());
     let before = job.cycle_records()?;
     if before.len() == params.schedule().len() {

@@ -300,7 +300,10 @@ impl<'a> JobDir<'a> {
     /// Save an assembled state and its record.
     pub fn save_assembled(&self, a: &Assembled) -> Result<(), ProtocolError> {
         let Some(dir) = &self.dir else { return Ok(()) };
-        let mut c = self.checkpoint(&a.sim, &[("frictional_rule", a.frictional_rule.to_string())]);
+        let mut c = self.checkpoint(
+            &a.sim,
+            &[("frictional_rule", a.frictional_rule.to_string())],
+        );
         c.rng = a.rng.clone();
         write_checkpoint(&dir.join(ASSEMBLED), &c).map_err(out_err)?;
         write_json(&dir.join(ASSEMBLY), &a.record).map_err(out_err)
@@ -435,7 +438,9 @@ impl StageControl for JobControl<'_, '_> {
                     c.meta
                         .get(k)
                         .and_then(|v| v.parse::<f64>().ok())
-                        .ok_or_else(|| out_err(format!("{}: no `{k}` in metadata", current.display())))
+                        .ok_or_else(|| {
+                            out_err(format!("{}: no `{k}` in metadata", current.display()))
+                        })
                 };
                 let (start, steps, wall) = (
                     num("stage_start_steps")? as u64,

@@ -217,7 +217,9 @@ pub enum ProtocolError {
         stage: String,
     },
     /// A job directory holds a run made with other parameters.
-    #[error("{dir}: holds a run made with other parameters ({field}: {found} there, {wanted} now); use another output directory or remove it")]
+    #[error(
+        "{dir}: holds a run made with other parameters ({field}: {found} there, {wanted} now); use another output directory or remove it"
+    )]
     OtherRun {
         /// The job directory.
         dir: String,

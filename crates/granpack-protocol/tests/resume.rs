@@ -37,10 +37,7 @@ fn text(r: &[SampleResult]) -> String {
 
 /// Run in `out`, raising the stop flag after `stop_after` equilibrium checks (never if `None`);
 /// returns the result and the number of checks seen.
-fn run(
-    out: &Path,
-    stop_after: Option<usize>,
-) -> (Result<Vec<SampleResult>, ProtocolError>, usize) {
+fn run(out: &Path, stop_after: Option<usize>) -> (Result<Vec<SampleResult>, ProtocolError>, usize) {
     let stop = AtomicBool::new(false);
     let checks = AtomicUsize::new(0);
     let dir = EnsembleDir { out, stop: &stop };
@@ -77,13 +74,19 @@ fn interrupted_ensemble_resumes_bit_exactly() {
             Ok(r) => break r,
             Err(e) => {
                 assert!(e.is_interrupted(), "{e}");
-                assert!(seen >= stop_after, "stopped before the flag: {seen} < {stop_after}");
+                assert!(
+                    seen >= stop_after,
+                    "stopped before the flag: {seen} < {stop_after}"
+                );
             }
         }
         stop_after += checks / 5;
         assert!(pieces < 20, "no progress");
     };
-    assert!(pieces >= 3, "only {pieces} pieces: the test did not interrupt");
+    assert!(
+        pieces >= 3,
+        "only {pieces} pieces: the test did not interrupt"
+    );
     assert_eq!(text(&full), text(&result));
     // The per-state checkpoints are bit-identical too.
     for job in ["A-0", "C-0"] {
@@ -114,5 +117,8 @@ fn interrupted_ensemble_resumes_bit_exactly() {
     )
     .unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("assembly.grains") && msg.contains("60 there, 70 now"), "{msg}");
+    assert!(
+        msg.contains("assembly.grains") && msg.contains("60 there, 70 now"),
+        "{msg}"
+    );
 }
