@@ -5,6 +5,7 @@ mod claims;
 mod paper;
 mod peers;
 mod plots;
+mod progress;
 mod report;
 mod speed_accuracy;
 mod stability;
