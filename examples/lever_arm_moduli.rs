@@ -34,7 +34,10 @@ fn main() {
             }
             None => {
                 let ck = read_checkpoint(Path::new(&arg)).expect("checkpoint");
-                (Simulation::from_state(ck.state).expect("state"), arg.clone())
+                (
+                    Simulation::from_state(ck.state).expect("state"),
+                    arg.clone(),
+                )
             }
         };
         let net = network(&sim);

@@ -51,8 +51,10 @@ fn cluster(h0_over_a: f64, seed: u64) -> Simulation {
             }
         }
     }
-    let mut material = Material::default(); // glass, μ = 0.3
-    material.damping_ratio = 0.0;
+    let material = Material {
+        damping_ratio: 0.0,
+        ..Material::default() // glass, μ = 0.3
+    };
     let grains = Grains::at_rest(pos, radii, &material);
     let params = MdParams {
         material,

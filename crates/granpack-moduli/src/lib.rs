@@ -74,7 +74,23 @@
 //! the centres only; their lever-arm and twist parts (`δℓ F_T × n`, `ℓ F_T × δn`, the spin
 //! twist of `F_T`), which vanish with the tangential forces, are not modelled.
 //!
-//! LEVER_TABLE
+//! Measured effect of the arms (`examples/lever_arm_moduli.rs`: protocol A, N = 300, seed 1,
+//! the states of one compression cycle, imported with fresh contacts, default options of the
+//! records; relative change of B and G when the arms are put at `R` instead of `R − h/2`):
+//!
+//! | state | P (Pa) | B (Pa) | G (Pa) | ΔB/B, arms R | ΔG/G, arms R |
+//! |---|---|---|---|---|---|
+//! | loading | 10⁴ | 9.472·10⁷ | 9.395·10⁷ | −2.1·10⁻⁷ | −6.2·10⁻⁶ |
+//! | loading | 10⁶ | 4.659·10⁸ | 4.916·10⁸ | −2.0·10⁻⁶ | −4.9·10⁻⁵ |
+//! | loading | 10⁸ | 2.446·10⁹ | 2.859·10⁹ | −2.4·10⁻⁵ | −7.9·10⁻⁴ |
+//! | unloading | 10⁶ | 4.359·10⁸ | 4.055·10⁸ | −3.5·10⁻⁶ | −1.4·10⁻⁴ |
+//! | unloading | 10⁴ | 6.862·10⁷ | 3.882·10⁷ | −3.2·10⁻⁷ | −1.3·10⁻⁵ |
+//!
+//! With the arms at `R` a rotation moves the contact points by `Rθ` instead of `(R − h/2)θ`, so
+//! the rotations relax the tangential displacements more cheaply than the MD law allows, which
+//! lowers G by `O(h/a)` (the independent model found −6·10⁻⁶, −1.3·10⁻⁴, −1.7·10⁻³ on
+//! other states); B, whose response has little rotation, moves 30× less. None of these states has a contact at or below the force
+//! threshold between backbone grains, so the weak-contact rule below changes nothing there.
 //!
 //! **Weak contacts.** The force threshold (SPEC: `10⁻⁴ a²P`) decides which contacts carry force
 //! and hence the backbone, as in the records. It is not a stiffness rule: a Hertz contact at that
