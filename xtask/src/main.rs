@@ -4,6 +4,7 @@ mod aggregate;
 mod paper;
 mod peers;
 mod plots;
+mod protocol_d;
 mod report;
 mod speed_accuracy;
 mod stability;
@@ -31,6 +32,11 @@ const TASKS: &[(&str, &str, bool)] = &[
         "granpack against LAMMPS on the same state",
         true,
     ),
+    (
+        "protocol-d",
+        "what moves protocol D's density: assembly cap, damping, gas velocities",
+        true,
+    ),
 ];
 
 fn list() {
@@ -55,6 +61,7 @@ fn main() -> Result<()> {
         Some(("bench-peers", _, true)) => peers::main(&args),
         Some(("stability", _, true)) => stability::main(&args),
         Some(("speed-accuracy", _, true)) => speed_accuracy::main(&args),
+        Some(("protocol-d", _, true)) => protocol_d::main(&args),
         Some((name, _, false)) => {
             eprintln!(
                 "cargo xtask {name}: not built yet (see `cargo xtask` for the tasks that are)"

@@ -21,7 +21,12 @@
 //!   ([`AssemblyParams::assembly_inertia`], default 10⁻³; the cycle uses 10⁻⁴ while loading
 //!   and 10⁻⁵ while unloading, see [`CycleParams`]).
 //! - The grains of the gas start at rest (the gas's thermal velocities are discarded): the
-//!   compression, not the gas temperature, is what the paper controls.
+//!   compression, not the gas temperature, is what the paper controls
+//!   ([`GasVelocities::AtRest`], the default). [`GasVelocities::Thermal`] keeps the
+//!   event-driven velocities instead, rescaled to a stated granular temperature (below).
+//! - The contact damping during the compression of the gas is the material's ζ = 0.98
+//!   unless [`AssemblyParams::assembly_damping_ratio`] sets another; the paper states no
+//!   damping. `docs/protocol-d.md` measures what the cap, ζ and the gas velocities do to D.
 //! - A and B: once in equilibrium with μ0, μ is set to 0.3 and the state is re-equilibrated;
 //!   its rattlers are counted with the frictionless rule (4 contacts) for A, since its
 //!   contacts were formed without friction, and with the frictional rule (2) otherwise.
@@ -99,6 +104,46 @@ pub enum GasMethod {
     RandomSequentialAddition,
 }
 
+/// What the grains of the gas carry into the soft-sphere compression.
+///
+/// The event-driven gas ([`GasMethod::Growth`]) ends with Maxwellian-like velocities at an
+/// arbitrary scale (thermal speed one diameter per second, [`granpack_ed::reference_kt`]),
+/// which means nothing for the granular material. [`GasVelocities::Thermal`] therefore keeps
+/// their directions and relative sizes but rescales all of them by one common factor, so that
+/// the granular temperature T (k T = (2/3) E_kin / N, translational) gives the gas at Φ0 the
+/// hard-sphere pressure `n k T Z_CS(Φ0) = pressure_ratio · P` (n = N/V, Z_CS the
+/// Carnahan–Starling factor): with `pressure_ratio = 1` the gas starts in mechanical balance
+/// with the confining pressure, k T ≈ 0.124 P a³ at Φ0 = 0.45 (thermal speed ≈ 0.4 √(P/ρ),
+/// about 0.8 m/s for glass at 10 kPa). Spins start at zero (the hard spheres are smooth).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GasVelocities {
+    /// Grains at rest: the event-driven velocities are discarded (the default).
+    AtRest,
+    /// The event-driven velocities, rescaled so that the gas's hard-sphere pressure is
+    /// `pressure_ratio` × P (see the type's docs). Needs [`GasMethod::Growth`].
+    Thermal {
+        /// Hard-sphere pressure of the gas over the confining pressure P, in (0, 100]
+        /// (1 = in balance with P).
+        pressure_ratio: f64,
+    },
+}
+
+impl GasVelocities {
+    /// The granular temperature k T (J) that gives a gas of `grains` grains in `volume` (m³)
+    /// at packing fraction `phi` the hard-sphere pressure `pressure_ratio · pressure`
+    /// (Carnahan–Starling); `None` for [`GasVelocities::AtRest`].
+    pub fn temperature(&self, grains: usize, volume: f64, phi: f64, pressure: f64) -> Option<f64> {
+        match *self {
+            GasVelocities::AtRest => None,
+            GasVelocities::Thermal { pressure_ratio } => {
+                let n = grains as f64 / volume;
+                Some(pressure_ratio * pressure / (n * granpack_ed::carnahan_starling(phi)))
+            }
+        }
+    }
+}
+
 /// Parameters of an assembly run; `Default` = the paper (except N, which the caller sets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -121,6 +166,13 @@ pub struct AssemblyParams {
     pub lubricated_friction: f64,
     /// Inertia-number cap while compressing the gas.
     pub assembly_inertia: f64,
+    /// What the gas's grains carry into the compression (default: at rest).
+    pub gas_velocities: GasVelocities,
+    /// Normal damping ratio ζ of the contacts while the gas is compressed (protocols A, B, D
+    /// and the A state of C; not C's recompression), in [0, 1000]; the state is then
+    /// re-equilibrated with `md.material.damping_ratio`, which every later stage uses
+    /// (default: none, i.e. `md.material.damping_ratio` = 0.98 throughout).
+    pub assembly_damping_ratio: Option<f64>,
     /// Protocol C: dilation factor λ of the A state (coordinates and cell).
     pub dilation: f64,
     /// Protocol C: mean collisions per grain of the event-driven mixing.
@@ -144,6 +196,8 @@ impl Default for AssemblyParams {
             friction: 0.3,
             lubricated_friction: 0.02,
             assembly_inertia: 1e-3,
+            gas_velocities: GasVelocities::AtRest,
+            assembly_damping_ratio: None,
             dilation: 1.005,
             mixing_collisions: 50.0,
             max_steps: 20_000_000,
@@ -173,6 +227,25 @@ impl AssemblyParams {
         check_range("friction", self.friction, 0.0, 10.0)?;
         check_range("lubricated_friction", self.lubricated_friction, 0.0, 10.0)?;
         check_range("assembly_inertia", self.assembly_inertia, 1e-7, 1.0)?;
+        if let GasVelocities::Thermal { pressure_ratio } = self.gas_velocities {
+            if !(pressure_ratio > 0.0 && pressure_ratio <= 100.0) {
+                return Err(ParamError::new(
+                    "gas_velocities.pressure_ratio",
+                    pressure_ratio,
+                    "(0, 100]",
+                ));
+            }
+            if self.gas_method != GasMethod::Growth {
+                return Err(ParamError::new(
+                    "gas_velocities",
+                    "thermal",
+                    "at_rest unless gas_method = growth (only the event-driven gas has velocities)",
+                ));
+            }
+        }
+        if let Some(zeta) = self.assembly_damping_ratio {
+            check_range("assembly_damping_ratio", zeta, 0.0, 1e3)?;
+        }
         check_range("dilation", self.dilation, 1.0, 2.0)?;
         check_range("mixing_collisions", self.mixing_collisions, 0.0, 1e6)?;
         if self.max_steps == 0 {
@@ -275,7 +348,8 @@ pub struct Assembled {
     pub rng: Rng,
 }
 
-/// Make the initial gas: positions in a cubic cell, grains at rest.
+/// Make the initial gas: positions in a cubic cell; grains at rest, or with the event-driven
+/// velocities rescaled to the granular temperature of [`AssemblyParams::gas_velocities`].
 pub fn gas(params: &AssemblyParams, rng: &mut Rng) -> Result<(Cell, Grains), ProtocolError> {
     params.validate()?;
     let n = params.grains;
@@ -287,13 +361,39 @@ pub fn gas(params: &AssemblyParams, rng: &mut Rng) -> Result<(Cell, Grains), Pro
             let g = grains_at(vec![DVec3::ZERO; n]);
             let gas = granpack_ed::grow_gas(&g.radii, &g.masses, params.gas_packing_fraction, rng)
                 .map_err(|e| ProtocolError::Gas(e.to_string()))?;
-            Ok((gas.cell, grains_at(gas.positions)))
+            let mut grains = grains_at(gas.positions);
+            let phi = params.gas_packing_fraction;
+            let volume = gas.cell.volume();
+            if let Some(kt) = params
+                .gas_velocities
+                .temperature(n, volume, phi, params.pressure)
+            {
+                let kt_ed = granular_temperature(&grains.masses, &gas.velocities);
+                if !(kt_ed.is_finite() && kt_ed > 0.0) {
+                    return Err(ProtocolError::Gas(format!(
+                        "the event-driven gas has no kinetic energy to rescale (k T = {kt_ed:e} J)"
+                    )));
+                }
+                let scale = (kt / kt_ed).sqrt();
+                grains.velocities = gas.velocities.iter().map(|v| *v * scale).collect();
+            }
+            Ok((gas.cell, grains))
         }
         GasMethod::RandomSequentialAddition => {
             let (cell, pos) = random_sequential_addition(n, a, params.gas_packing_fraction, rng)?;
             Ok((cell, grains_at(pos)))
         }
     }
+}
+
+/// Granular temperature k T = (2/3) E_kin / N (J) of translational `velocities`.
+pub fn granular_temperature(masses: &[f64], velocities: &[DVec3]) -> f64 {
+    let ke: f64 = masses
+        .iter()
+        .zip(velocities)
+        .map(|(m, v)| 0.5 * m * v.length_squared())
+        .sum();
+    2.0 / 3.0 * ke / masses.len().max(1) as f64
 }
 
 /// Random sequential addition of `n` grains of diameter `a` in a cubic cell at packing
@@ -410,6 +510,9 @@ pub fn assemble(
     let mut md = params.md;
     md.material.friction = mu0;
     md.max_inertia = params.assembly_inertia;
+    let zeta = params.md.material.damping_ratio;
+    let assembly_zeta = params.assembly_damping_ratio.unwrap_or(zeta);
+    md.material.damping_ratio = assembly_zeta;
     let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
     // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
     sim.sort_spatially();
@@ -419,6 +522,14 @@ pub fn assemble(
     if mu0 != params.friction {
         sim.set_friction(params.friction)?;
         let stage = format!("{protocol}: set mu={}", params.friction);
+        let (s, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
+        steps = s;
+        total += s;
+    }
+    if assembly_zeta != zeta {
+        // Later stages (and the state's parameters) carry the material's damping.
+        sim.set_damping_ratio(zeta)?;
+        let stage = format!("{protocol}: set damping ratio {zeta}");
         let (s, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
         steps = s;
         total += s;
@@ -575,5 +686,148 @@ mod tests {
             ..AssemblyParams::default()
         };
         assert_eq!(p.validate().unwrap_err().field, "pressure");
+    }
+
+    #[test]
+    fn bad_gas_velocities_and_assembly_damping_name_the_field() {
+        for (gv, method, field) in [
+            (0.0, GasMethod::Growth, "gas_velocities.pressure_ratio"),
+            (-1.0, GasMethod::Growth, "gas_velocities.pressure_ratio"),
+            (f64::NAN, GasMethod::Growth, "gas_velocities.pressure_ratio"),
+            (101.0, GasMethod::Growth, "gas_velocities.pressure_ratio"),
+            (1.0, GasMethod::RandomSequentialAddition, "gas_velocities"),
+        ] {
+            let p = AssemblyParams {
+                gas_velocities: GasVelocities::Thermal { pressure_ratio: gv },
+                gas_method: method,
+                gas_packing_fraction: 0.3,
+                ..AssemblyParams::default()
+            };
+            assert_eq!(p.validate().unwrap_err().field, field, "{gv} {method:?}");
+        }
+        for zeta in [-0.1, f64::INFINITY, 1e4] {
+            let p = AssemblyParams {
+                assembly_damping_ratio: Some(zeta),
+                ..AssemblyParams::default()
+            };
+            assert_eq!(p.validate().unwrap_err().field, "assembly_damping_ratio");
+        }
+        let ok = AssemblyParams {
+            gas_velocities: GasVelocities::Thermal {
+                pressure_ratio: 1.0,
+            },
+            assembly_damping_ratio: Some(0.05),
+            ..AssemblyParams::default()
+        };
+        ok.validate().unwrap();
+    }
+
+    #[test]
+    fn older_configs_load_with_the_new_fields_at_their_defaults() {
+        // A config written before the fields existed: they take their defaults.
+        let p: AssemblyParams = serde_json::from_str(r#"{"grains": 300, "seed": 4}"#).unwrap();
+        assert_eq!(p.gas_velocities, GasVelocities::AtRest);
+        assert_eq!(p.assembly_damping_ratio, None);
+        let thermal = AssemblyParams {
+            gas_velocities: GasVelocities::Thermal {
+                pressure_ratio: 2.0,
+            },
+            assembly_damping_ratio: Some(0.3),
+            ..AssemblyParams::default()
+        };
+        let back: AssemblyParams =
+            serde_json::from_str(&serde_json::to_string(&thermal).unwrap()).unwrap();
+        assert_eq!(back, thermal);
+    }
+
+    /// The thermal gas keeps the event-driven velocities (one common factor), at the
+    /// temperature whose hard-sphere pressure is P: checked against the collider's own
+    /// virial pressure measured in an elastic run from the rescaled velocities.
+    #[test]
+    fn thermal_gas_keeps_the_event_driven_velocities_at_the_pressure_of_p() {
+        let base = AssemblyParams {
+            grains: 400,
+            ..AssemblyParams::default()
+        };
+        let thermal = AssemblyParams {
+            gas_velocities: GasVelocities::Thermal {
+                pressure_ratio: 1.0,
+            },
+            ..base.clone()
+        };
+        let (cell0, rest) = gas(&base, &mut Rng::new(7)).unwrap();
+        let (cell1, hot) = gas(&thermal, &mut Rng::new(7)).unwrap();
+        assert!(rest.velocities.iter().all(|v| *v == DVec3::ZERO));
+        assert_eq!(cell0, cell1);
+        assert_eq!(rest.positions, hot.positions);
+        assert!(hot.spins.iter().all(|w| *w == DVec3::ZERO));
+        // The same event-driven run, made directly: its velocities times one factor.
+        let ed = granpack_ed::grow_gas(&rest.radii, &rest.masses, 0.45, &mut Rng::new(7)).unwrap();
+        let scale = hot.velocities[0].x / ed.velocities[0].x;
+        assert!(scale > 0.0);
+        for (h, e) in hot.velocities.iter().zip(&ed.velocities) {
+            assert!((*h - *e * scale).length() <= 1e-12 * h.length().max(1e-300));
+        }
+        // k T from the definition, against P V / (N Z_CS(0.45)) written out here.
+        let n = 400.0;
+        let ke: f64 = hot
+            .masses
+            .iter()
+            .zip(&hot.velocities)
+            .map(|(m, v)| 0.5 * m * v.length_squared())
+            .sum();
+        let kt = 2.0 / 3.0 * ke / n;
+        let eta: f64 = 0.45;
+        let z_cs = (1.0 + eta + eta * eta - eta.powi(3)) / (1.0 - eta).powi(3);
+        let want = 1e4 * cell1.volume() / (n * z_cs);
+        assert!((kt / want - 1.0).abs() < 1e-12, "kT {kt:e} vs {want:e}");
+        // The collider's virial pressure of that gas is the confining pressure.
+        let mixed = granpack_ed::mix(
+            &cell1,
+            &hot.positions,
+            &hot.radii,
+            &hot.masses,
+            &hot.velocities,
+            40.0,
+        )
+        .unwrap();
+        let p_hs = mixed.report.reduced_pressure * n * kt / cell1.volume();
+        assert!(
+            (p_hs / 1e4 - 1.0).abs() < 0.05,
+            "hard-sphere pressure {p_hs} Pa"
+        );
+    }
+
+    /// A lower damping during the compression is used there and then replaced by the
+    /// material's: the returned state carries ζ = 0.98 and is in equilibrium with it.
+    #[test]
+    fn assembly_damping_is_restored_and_the_state_reequilibrated() {
+        let low = AssemblyParams {
+            grains: 150,
+            seed: 3,
+            assembly_damping_ratio: Some(0.3),
+            ..AssemblyParams::default()
+        };
+        let out = assemble(Protocol::D, &low, &mut |_| {}).unwrap();
+        assert_eq!(out.sim.params().material.damping_ratio, 0.98);
+        assert_eq!(out.record.stop_reason, "equilibrium");
+        assert!(
+            out.sim
+                .residuals()
+                .worst(&out.sim.params().tolerances)
+                .is_none()
+        );
+        let plain = assemble(
+            Protocol::D,
+            &AssemblyParams {
+                assembly_damping_ratio: None,
+                ..low.clone()
+            },
+            &mut |_| {},
+        )
+        .unwrap();
+        // Different dynamics, different packings (same gas).
+        assert_ne!(out.sim.grains().positions, plain.sim.grains().positions);
+        assert!(out.record.total_steps > out.record.steps);
     }
 }
