@@ -367,6 +367,9 @@ fn family(s: &Setting) -> (String, RGBColor) {
     (name, c)
 }
 
+/// (I_max, (mean, r.m.s.)) of one setting.
+type CapPoint = (f64, (f64, f64));
+
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     sums: &[Summary],
@@ -375,7 +378,7 @@ fn draw_panel<DB: DrawingBackend>(
     refs: &[(f64, &str)],
 ) -> Result<()> {
     let e = |e: plotters::drawing::DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
-    let pts: Vec<(f64, (f64, f64))> = sums
+    let pts: Vec<CapPoint> = sums
         .iter()
         .filter(|s| s.n > 0)
         .map(|s| (s.setting.cap, y(s)))
@@ -424,7 +427,7 @@ fn draw_panel<DB: DrawingBackend>(
             )))
             .map_err(e)?;
     }
-    let mut fams: BTreeMap<String, (RGBColor, Vec<(f64, (f64, f64))>)> = BTreeMap::new();
+    let mut fams: BTreeMap<String, (RGBColor, Vec<CapPoint>)> = BTreeMap::new();
     for s in sums.iter().filter(|s| s.n > 0) {
         let (name, c) = family(&s.setting);
         fams.entry(name)

@@ -113,8 +113,9 @@ pub enum GasMethod {
 /// the granular temperature T (k T = (2/3) E_kin / N, translational) gives the gas at Φ0 the
 /// hard-sphere pressure `n k T Z_CS(Φ0) = pressure_ratio · P` (n = N/V, Z_CS the
 /// Carnahan–Starling factor): with `pressure_ratio = 1` the gas starts in mechanical balance
-/// with the confining pressure, k T ≈ 0.124 P a³ at Φ0 = 0.45 (thermal speed ≈ 0.4 √(P/ρ),
-/// about 0.8 m/s for glass at 10 kPa). Spins start at zero (the hard spheres are smooth).
+/// with the confining pressure, k T ≈ 0.124 P a³ at Φ0 = 0.45 (thermal speed √(kT/m) ≈
+/// 0.49 √(P/ρ), about 1 m/s for glass at 10 kPa). Spins start at zero (the hard spheres are
+/// smooth).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GasVelocities {
