@@ -15,6 +15,22 @@ pub(crate) struct StructContact {
     pub kt: f64,
     pub fn_: f64,
     pub ft: DVec3,
+    /// Sliding direction of a contact treated as sliding ([`crate::SlidingContacts`]), else 0.
+    pub slide: DVec3,
+}
+
+impl StructContact {
+    /// The contact stiffness, less `K_T t⊗t` along the sliding direction `t` of a sliding one.
+    pub fn stiffness(&self) -> M3 {
+        let mut k = contact_stiffness(self.normal, self.kn, self.kt);
+        let t = self.slide.to_array();
+        for a in 0..3 {
+            for b in 0..3 {
+                k[a][b] -= self.kt * t[a] * t[b];
+            }
+        }
+        k
+    }
 }
 
 /// Grain-level blocks of the (unreduced) stiffness matrix.
@@ -117,7 +133,7 @@ pub(crate) fn assemble(n_grains: usize, contacts: &[StructContact], geometric: b
     let mut kee = Z6;
     let mut off: Vec<(usize, usize, M6)> = Vec::with_capacity(contacts.len());
     for c in contacts {
-        let k = contact_stiffness(c.normal, c.kn, c.kt);
+        let k = c.stiffness();
         let g = if geometric {
             Some(geometric_stiffness(
                 c.normal,

@@ -103,7 +103,7 @@ pub mod networks;
 mod ordering;
 mod reduce;
 
-use assembly::{StructContact, assemble, contact_stiffness, strain_map};
+use assembly::{StructContact, assemble, strain_map};
 use dense::{M6, Z6, inverse6, m6_to_mat, sym_eigen, symmetrize6};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{SymmetricOrdering, factorize_symbolic_cholesky};
@@ -197,6 +197,71 @@ pub enum FloppyPolicy {
     Error,
 }
 
+/// How the stiffness matrix treats contacts at the Coulomb limit `|F_T| = μ F_N`.
+///
+/// A contact at the limit responds elastically when the increment unloads it (turns `F_T`
+/// back into the cone) and slides when it pushes `F_T` further along its direction, so its
+/// linear response depends on the sign of the increment; a symmetric stiffness matrix can only
+/// hold one of the two. `docs/dynamic-moduli.md` compares both with the MD response.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SlidingContacts {
+    /// Every contact is elastic, `K_T (1 − n⊗n)` in the whole tangent plane, whatever its
+    /// mobilization (default; the paper's matrix, and what a wave or an unloading sees).
+    #[default]
+    Elastic,
+    /// Contacts with `|F_T| ≥ mobilization · friction · F_N` slide: their tangential stiffness
+    /// vanishes along the sliding direction `t = F_T/|F_T|` and stays `K_T` perpendicular to it
+    /// in the tangent plane, `K_c = K_N n⊗n + K_T (1 − n⊗n − t⊗t)`. This is the tangent of the
+    /// radial-return Coulomb cap of the MD law for an increment that keeps the contact
+    /// sliding, without its non-symmetric term `μ K_N t⊗n` (the sliding force follows
+    /// `μ F_N`), which a symmetric matrix cannot hold.
+    Sliding {
+        /// Friction coefficient μ of the contacts (dimensionless, ≥ 0).
+        friction: f64,
+        /// Mobilization `|F_T|/(μ F_N)` from which a contact counts as sliding
+        /// (dimensionless, in (0, 1]).
+        mobilization: f64,
+    },
+}
+
+impl SlidingContacts {
+    /// Check the fields of [`SlidingContacts::Sliding`]; the error names the field.
+    pub fn validate(&self) -> Result<(), granpack_core::ParamError> {
+        if let SlidingContacts::Sliding {
+            friction,
+            mobilization,
+        } = *self
+        {
+            granpack_core::check_range("sliding.friction", friction, 0.0, 1e6)?;
+            if !(mobilization > 0.0 && mobilization <= 1.0) {
+                return Err(granpack_core::ParamError::new(
+                    "sliding.mobilization",
+                    mobilization,
+                    "(0, 1]",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The sliding direction `t` of a contact treated as sliding, `None` for an elastic one.
+    fn direction(&self, c: &NetworkContact) -> Option<DVec3> {
+        match *self {
+            SlidingContacts::Elastic => None,
+            SlidingContacts::Sliding {
+                friction,
+                mobilization,
+            } => {
+                let ft = c.tangential_force.length();
+                let cap = friction * c.normal_force;
+                (c.tangential_stiffness > 0.0 && ft > 0.0 && ft >= mobilization * cap)
+                    .then(|| c.tangential_force / ft)
+            }
+        }
+    }
+}
+
 /// Options of [`compute`].
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ModuliOptions {
@@ -223,6 +288,9 @@ pub struct ModuliOptions {
     pub null_tolerance: f64,
     /// Largest acceptable relative residual of the probe and strain solves (direct solver).
     pub singularity_tolerance: f64,
+    /// Contacts at the Coulomb limit (default: [`SlidingContacts::Elastic`]).
+    #[serde(default)]
+    pub sliding: SlidingContacts,
 }
 
 impl Default for ModuliOptions {
@@ -235,6 +303,7 @@ impl Default for ModuliOptions {
             floppy: FloppyPolicy::Remove,
             null_tolerance: 1e-9,
             singularity_tolerance: 1e-6,
+            sliding: SlidingContacts::Elastic,
         }
     }
 }
@@ -420,6 +489,9 @@ pub enum ModuliError {
     /// Malformed input.
     #[error("invalid network: {0}")]
     InvalidNetwork(String),
+    /// An option is out of range (e.g. [`ModuliOptions::sliding`]).
+    #[error(transparent)]
+    Param(#[from] granpack_core::ParamError),
     /// Failure inside faer that is not a pivot problem.
     #[error("linear algebra failure: {0}")]
     LinearAlgebra(String),
@@ -575,6 +647,7 @@ fn structure(network: &Network, options: &ModuliOptions) -> Structure {
             kt: c.tangential_stiffness,
             fn_: c.normal_force,
             ft: c.tangential_force,
+            slide: options.sliding.direction(c).unwrap_or(DVec3::ZERO),
         });
     }
     for nb in neighbours.iter_mut() {
@@ -967,6 +1040,7 @@ fn shear_average(c: &M6) -> f64 {
 pub fn compute(network: &Network, options: &ModuliOptions) -> Result<Moduli, ModuliError> {
     let start = Instant::now();
     network.validate()?;
+    options.sliding.validate()?;
     let st = structure(network, options);
     if st.contacts.is_empty() {
         return Err(ModuliError::NoRigidity {
@@ -1102,7 +1176,7 @@ pub fn affine_moduli(network: &Network, options: &ModuliOptions) -> AffineModuli
     let st = structure(network, options);
     let mut kee = Z6;
     for c in &st.contacts {
-        let k = contact_stiffness(c.normal, c.kn, c.kt);
+        let k = c.stiffness();
         let e = strain_map(c.branch);
         dense::add_atka(&mut kee, &e, &k, &e);
     }

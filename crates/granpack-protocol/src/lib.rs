@@ -36,6 +36,7 @@
 //!   state is not grain k of the gas.
 
 mod cycle;
+pub mod dynamic;
 mod elastic;
 mod ensemble;
 pub mod jammed;
