@@ -19,7 +19,8 @@
 //! * Contact `c` from `i` to `j`: branch `r_c = r_j − r_i − shift⊙L`, normal `n` from `i` to `j`,
 //!   relative displacement of the contact point of `j` with respect to that of `i`
 //!   `δ_c = u_j − u_i − ε·r_c − (R_i θ_i + R_j θ_j) × n`, energy `½ δ_c·K_c·δ_c` with
-//!   `K_c = K_N n⊗n + K_T (1 − n⊗n)`. Sliding is ignored (linear response).
+//!   `K_c = K_N n⊗n + K_T (1 − n⊗n)`. Sliding is ignored (linear response) unless
+//!   [`ModuliOptions::sliding`] says otherwise ([`SlidingContacts`], `docs/dynamic-moduli.md`).
 //! * A stress increment `Δσ` is applied by minimising `Σ_c ½ δ_c·K_c·δ_c − V Δσ·ε` (Voigt dot
 //!   product with engineering shear: this is the factor 2 on the off-diagonal strain components),
 //!   i.e. `K [u; θ; ε] = [0; 0; V Δσ]`. Eliminating the grains gives the strain Schur complement
