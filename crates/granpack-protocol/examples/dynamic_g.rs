@@ -176,9 +176,7 @@ fn run(args: &[String]) -> Result<(), Box<dyn std::error::Error>> {
     } else {
         None
     };
-    if let Some(a) = &a
-        && which.contains('A')
-    {
+    if let (Some(a), true) = (&a, which.contains('A')) {
         states.push((Protocol::A, a.sim.clone()));
     }
     if which.contains('D') {
@@ -186,9 +184,7 @@ fn run(args: &[String]) -> Result<(), Box<dyn std::error::Error>> {
         eprintln!("D assembled at {:.0} s", t0.elapsed().as_secs_f64());
         states.push((Protocol::D, d.sim));
     }
-    if let Some(a) = &a
-        && which.contains('C')
-    {
+    if let (Some(a), true) = (&a, which.contains('C')) {
         // The random stream of assemble(C): the same C state as `assemble(Protocol::C, ..)`.
         let mut rng = Rng::stream(seed, Protocol::C as u64);
         let c = vibrate(&a.sim, &params, &mut rng, &mut |_| {})?;
