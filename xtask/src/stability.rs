@@ -562,6 +562,7 @@ fn outcome(r: &Result<granpack_moduli::Moduli, ModuliError>) -> String {
         Err(ModuliError::NotConverged { iterations, .. }) => format!("NotConverged({iterations})"),
         Err(ModuliError::InvalidNetwork(_)) => "InvalidNetwork".into(),
         Err(ModuliError::LinearAlgebra(_)) => "LinearAlgebra".into(),
+        Err(ModuliError::Param(_)) => "Param".into(),
     }
 }
 
