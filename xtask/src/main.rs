@@ -1,6 +1,7 @@
 //! granpack's task runner: `cargo xtask <task>`.
 
 mod aggregate;
+mod cost;
 mod paper;
 mod peers;
 mod plots;
@@ -19,6 +20,11 @@ const TASKS: &[(&str, &str, bool)] = &[
     (
         "speed-accuracy",
         "cost against error for each numerical knob, and what modelling less saves",
+        true,
+    ),
+    (
+        "cost-table",
+        "where the CPU time of one sample goes, stage by stage (steps, CPU s, µs per grain-step)",
         true,
     ),
     (
@@ -55,6 +61,7 @@ fn main() -> Result<()> {
         Some(("bench-peers", _, true)) => peers::main(&args),
         Some(("stability", _, true)) => stability::main(&args),
         Some(("speed-accuracy", _, true)) => speed_accuracy::main(&args),
+        Some(("cost-table", _, true)) => cost::main(&args),
         Some((name, _, false)) => {
             eprintln!(
                 "cargo xtask {name}: not built yet (see `cargo xtask` for the tasks that are)"

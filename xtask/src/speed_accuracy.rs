@@ -30,10 +30,13 @@ mod chart;
 mod report;
 mod runs;
 
+pub use runs::thread_cpu_seconds;
+
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use granpack_md::{EquilibriumTolerances, MdParams, Simulation};
+use granpack_md::{EquilibriumTolerances, MdParams, RateCap, Simulation};
 use granpack_moduli::{Ordering, Solver};
+use granpack_protocol::{LOADING_MAX_INERTIA, UNLOADING_MAX_INERTIA};
 use rayon::prelude::*;
 use runs::{Assembled, Cost, Drift, Quantities, WithWithout};
 use serde::{Deserialize, Serialize};
@@ -72,9 +75,22 @@ pub struct Args {
     /// code path in seconds; the numbers mean little.
     #[arg(long)]
     pub quick: bool,
+    /// Which sweeps: `full` (every knob) or `rate` (the cycle's rate control, with only the
+    /// default value of the other knobs; see [`Plan::rate`]). Ignored with `--quick`.
+    #[arg(long, value_enum, default_value_t = PlanChoice::Full)]
+    pub plan: PlanChoice,
     /// Do not simulate: redraw the charts and rewrite the report from this `results.json`.
     #[arg(long, value_name = "RESULTS_JSON")]
     pub from_results: Option<PathBuf>,
+}
+
+/// The sweeps of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlanChoice {
+    /// Every knob.
+    Full,
+    /// The cycle's rate control only.
+    Rate,
 }
 
 /// Assembly cap of `--quick` (fewer steps than the default 10⁻³; quick numbers mean little).
@@ -102,6 +118,18 @@ pub struct Plan {
     pub cg_geometric: Vec<f64>,
     /// Repeats of each moduli solve (the smallest time is kept).
     pub repeats: usize,
+    /// Bands of [`RateCap::Proportional`] on the cycle's split caps (loading
+    /// [`LOADING_MAX_INERTIA`], unloading [`UNLOADING_MAX_INERTIA`]), judged against the
+    /// I_max reference; the fixed cap on the same split caps is always run beside them.
+    #[serde(default)]
+    pub rate_band: Vec<f64>,
+    /// Far inertia of those runs.
+    #[serde(default = "default_rate_far")]
+    pub rate_far: f64,
+}
+
+fn default_rate_far() -> f64 {
+    1e-3
 }
 
 impl Plan {
@@ -116,6 +144,26 @@ impl Plan {
             cg: vec![1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12],
             cg_geometric: vec![1e-6, 1e-10],
             repeats: 5,
+            rate_band: vec![0.3, 0.1, 0.03, 0.01],
+            rate_far: default_rate_far(),
+        }
+    }
+
+    /// `--plan rate`: the cycle's rate control only, with what its judgement needs (the
+    /// default segment on every seed for the targets, the I_max reference 10⁻⁵) and one value
+    /// of every other knob, so that every section of the report still has its default point.
+    pub fn rate() -> Self {
+        let d = MdParams::default();
+        Self {
+            inertia: vec![d.max_inertia, UNLOADING_MAX_INERTIA],
+            dt_factor: vec![d.time_step_factor],
+            drift_factor: vec![d.time_step_factor],
+            tolerance: vec![d.tolerances.force],
+            assembly_cap: vec![],
+            cg: vec![1e-10],
+            cg_geometric: vec![1e-10],
+            repeats: 1,
+            ..Self::full()
         }
     }
 
@@ -130,6 +178,8 @@ impl Plan {
             cg: vec![1e-4, 1e-10],
             cg_geometric: vec![1e-10],
             repeats: 1,
+            rate_band: vec![0.1],
+            rate_far: default_rate_far(),
         }
     }
 }
@@ -143,6 +193,12 @@ pub struct SegKey {
     pub dt_factor: f64,
     /// Force tolerance (torque and stress scaled with it, kinetic with its square).
     pub tolerance: f64,
+    /// I_max of the unloading stages (after the top); `None`: `inertia` on both branches.
+    #[serde(default)]
+    pub unloading_inertia: Option<f64>,
+    /// How the cap follows the stress error.
+    #[serde(default)]
+    pub rate_cap: RateCap,
 }
 
 impl SegKey {
@@ -157,6 +213,18 @@ impl SegKey {
             inertia: d.max_inertia,
             dt_factor: d.time_step_factor,
             tolerance: d.tolerances.force,
+            unloading_inertia: None,
+            rate_cap: d.rate_cap,
+        }
+    }
+
+    /// The cycle's split caps (loading, unloading) with rate control `rate_cap`.
+    pub fn split(rate_cap: RateCap) -> Self {
+        Self {
+            inertia: LOADING_MAX_INERTIA,
+            unloading_inertia: Some(UNLOADING_MAX_INERTIA),
+            rate_cap,
+            ..Self::defaults()
         }
     }
 
@@ -167,6 +235,7 @@ impl SegKey {
             max_inertia: self.inertia,
             time_step_factor: self.dt_factor,
             tolerances: tolerances(self.tolerance),
+            rate_cap: self.rate_cap,
             ..d
         }
     }
@@ -449,7 +518,11 @@ fn simulate(args: &Args) -> Result<Raw> {
     let (grains, p_top, plan) = if args.quick {
         (args.grains.min(40), args.p_top.min(1e5), Plan::quick())
     } else {
-        (args.grains, args.p_top, Plan::full())
+        let plan = match args.plan {
+            PlanChoice::Full => Plan::full(),
+            PlanChoice::Rate => Plan::rate(),
+        };
+        (args.grains, args.p_top, plan)
     };
     let mut sizes = args.sizes.clone().unwrap_or_else(|| {
         if args.quick {
@@ -621,6 +694,13 @@ fn simulate(args: &Args) -> Result<Raw> {
             ..defaults
         });
     }
+    add(SegKey::split(RateCap::Fixed));
+    for &band in &plan.rate_band {
+        add(SegKey::split(RateCap::Proportional {
+            band,
+            far_inertia: plan.rate_far,
+        }));
+    }
     let mut jobs2: Vec<Job2> = keys.iter().map(|&k| Job2::Segment(k, args.seed)).collect();
     for s in 1..seeds {
         jobs2.push(Job2::Segment(defaults, args.seed + s));
@@ -641,11 +721,16 @@ fn simulate(args: &Args) -> Result<Raw> {
             .map(|j| match j {
                 Job2::Segment(k, seed) => {
                     let r = state_of(grains, *seed)
-                        .and_then(|b| runs::segment(b, k.md(), p_top, max_steps))
+                        .and_then(|b| {
+                            runs::segment(b, k.md(), k.unloading_inertia, p_top, max_steps)
+                        })
                         .map_err(|e| format!("{e:#}"));
                     clock.say(&format!(
-                        "segment seed {seed}, I_max = {:.0e}, c_dt = {}, tol = {:.0e}: {}",
+                        "segment seed {seed}, I_max = {:.0e} (unloading {:?}, {:?}), c_dt = {}, \
+                         tol = {:.0e}: {}",
                         k.inertia,
+                        k.unloading_inertia,
+                        k.rate_cap,
                         k.dt_factor,
                         k.tolerance,
                         match &r {

@@ -35,7 +35,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Current checkpoint format version.
-pub const CHECKPOINT_VERSION: u32 = 5;
+pub const CHECKPOINT_VERSION: u32 = 6;
 const MAGIC: &[u8; 8] = b"GRANPACK";
 const HEADER: usize = 8 + 4 + 8 + 8;
 

@@ -111,6 +111,9 @@ pub struct MdParams {
     pub cell_damping: f64,
     /// Inertia-number cap I_max on the cell strain rate (dimensionless).
     pub max_inertia: f64,
+    /// How the strain-rate cap follows the stress error (default: [`RateCap::Fixed`], the cap
+    /// I_max at all times).
+    pub rate_cap: RateCap,
     /// Verlet skin as a fraction of the mean diameter (dimensionless).
     pub skin_fraction: f64,
     /// Equilibrium tolerances (SPEC §4).
@@ -138,6 +141,7 @@ impl Default for MdParams {
             cell_mass_factor: 1.0,
             cell_damping: 0.0,
             max_inertia: 1e-4,
+            rate_cap: RateCap::Fixed,
             skin_fraction: 0.05,
             tolerances: EquilibriumTolerances::default(),
             check_interval: 50,
@@ -162,6 +166,7 @@ impl MdParams {
         )?;
         check_range("cell_damping", self.cell_damping, 0.0, 1e6)?;
         check_range("max_inertia", self.max_inertia, 1e-9, 10.0)?;
+        self.rate_cap.validate()?;
         check_range("skin_fraction", self.skin_fraction, 1e-4, 1.0)?;
         self.tolerances.validate()?;
         if let Some(dt) = self.fixed_time_step {
@@ -179,6 +184,58 @@ impl MdParams {
             tangential: self.tangential,
             reduced_model: self.reduced_model,
             ..ContactParams::from_material(&self.material)
+        }
+    }
+}
+
+/// How the cell's strain-rate cap depends on the stress error of the axis.
+///
+/// With [`RateCap::Fixed`] the cell moves at most at |ε̇| = I_max √(a P/m) (P the target
+/// pressure scale) however far the stress is from its target, so a stage that must travel a
+/// strain Δε takes at least Δε/(I_max √(aP/m)): on the cycle's unloading branch at I_max =
+/// 10⁻⁵ this travel is most of the MD steps. [`RateCap::Proportional`] keeps the cap I_max
+/// within `band` of the target (the final approach, where contacts open and the network
+/// settles, is unchanged) and raises it in proportion to the stress error outside,
+/// |ε̇_α| ≤ I_max √(aP/m) · max(1, |σ_αα − σ_t,αα| / (band P)), never above
+/// `far_inertia` √(aP/m). Far from the target the stress error then decays exponentially
+/// instead of the strain growing linearly.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum RateCap {
+    /// The cap I_max at all times (default).
+    #[default]
+    Fixed,
+    /// The cap grows with the stress error beyond `band`.
+    Proportional {
+        /// Relative stress error |σ_αα − σ_t,αα|/P within which the cap is I_max
+        /// (dimensionless; allowed range [10⁻⁶, 10]).
+        band: f64,
+        /// Upper bound of the raised cap as an inertia number (dimensionless; allowed range
+        /// [10⁻⁹, 10]; below `max_inertia` it has no effect).
+        far_inertia: f64,
+    },
+}
+
+impl RateCap {
+    /// Validate; the error names the field.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        if let RateCap::Proportional { band, far_inertia } = *self {
+            check_range("rate_cap.band", band, 1e-6, 10.0)?;
+            check_range("rate_cap.far_inertia", far_inertia, 1e-9, 10.0)?;
+        }
+        Ok(())
+    }
+
+    /// The factor (≥ 1) by which the cap I_max is raised at relative stress error `error`
+    /// (|σ_αα − σ_t,αα|/P), for a base cap `max_inertia`.
+    pub fn factor(&self, error: f64, max_inertia: f64) -> f64 {
+        match *self {
+            RateCap::Fixed => 1.0,
+            RateCap::Proportional { band, far_inertia } => {
+                let limit = (far_inertia / max_inertia).max(1.0);
+                // NaN errors (a broken state) fall back to the plain cap.
+                (error / band).clamp(1.0, limit).max(1.0)
+            }
         }
     }
 }

@@ -1098,10 +1098,16 @@ impl Simulation {
         acc
     }
 
+    /// Half kick of the cell, the strain rate of each controlled axis then capped at
+    /// `strain_rate_cap()` times the [`crate::RateCap`] factor of the axis's current stress error.
     fn kick_cell(&mut self, half_dt: f64) {
         let cap = self.strain_rate_cap();
+        let p = self.s.target.pressure_scale;
+        let rule = self.s.params.rate_cap;
         for a in 0..3 {
             if self.s.target.controlled[a] {
+                let error = (self.s.target.stress[a] - self.s.stress.col(a)[a]).abs() / p;
+                let cap = cap * rule.factor(error, self.s.params.max_inertia);
                 let r = self.s.strain_rate[a] + half_dt * self.s.strain_accel[a];
                 self.s.strain_rate[a] = r.clamp(-cap, cap);
             }

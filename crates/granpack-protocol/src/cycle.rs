@@ -22,10 +22,21 @@
 //! segment took 122 200 MD steps with 10⁻⁴ on both branches and 248 100 with 10⁻⁵ on both
 //! (the per-branch split was not measured).
 
+//!
+//! ## Rate control far from the target ([`CycleParams::rate_cap`])
+//!
+//! With a fixed cap, a stage that must travel a strain Δε takes at least Δε/ε̇_cap: on the
+//! unloading branch at 10⁻⁵ the cell spends most of its steps travelling at the cap (measured
+//! by `cargo xtask cost-table`, `xtask/paper-figures.md`). [`RateCap::Proportional`] keeps the
+//! branch's cap within a band of stress error around the target and raises it in proportion
+//! to the error outside, so only the far part of the travel is faster; whether the states
+//! stay within their accuracy targets is measured by `cargo xtask speed-accuracy` (section
+//! "Rate control of the cycle" of `docs/speed-accuracy/SPEED-ACCURACY.md`).
+
 use crate::elastic::{ModuliRecord, moduli, options_for};
 use crate::{AssemblyParams, Progress, Protocol, ProtocolError, Record, equilibrate, make_record};
 use granpack_core::{ParamError, check_range};
-use granpack_md::{Simulation, StressTarget};
+use granpack_md::{RateCap, Simulation, StressTarget};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -61,6 +72,11 @@ pub struct CycleParams {
     /// existed load with the default.
     #[serde(default = "default_unloading_max_inertia")]
     pub unloading_max_inertia: f64,
+    /// How the cap of both branches follows the stress error of a stage (default:
+    /// [`RateCap::Fixed`], the branch's cap at all times; see [`RateCap`]). Configs saved
+    /// before this field existed load with the default.
+    #[serde(default)]
+    pub rate_cap: RateCap,
     /// Step budget per pressure stage.
     pub max_steps: u64,
     /// When to compute moduli.
@@ -84,6 +100,7 @@ impl Default for CycleParams {
             steps_per_decade: 2,
             max_inertia: LOADING_MAX_INERTIA,
             unloading_max_inertia: UNLOADING_MAX_INERTIA,
+            rate_cap: RateCap::Fixed,
             max_steps: 20_000_000,
             moduli: ModuliWhen::Ascending,
         }
@@ -109,6 +126,7 @@ impl CycleParams {
             1e-9,
             1.0,
         )?;
+        self.rate_cap.validate()?;
         if self.max_steps == 0 {
             return Err(ParamError::new("max_steps", 0, ">= 1"));
         }
@@ -194,9 +212,10 @@ pub fn run_cycle(
         // The cap of this stage's branch; the parameters are replaced only when it changes
         // (at the start and at the turn of the cycle), before the new target is set.
         let cap = params.max_inertia_for(branch);
-        if sim.params().max_inertia != cap {
+        if sim.params().max_inertia != cap || sim.params().rate_cap != params.rate_cap {
             let mut md = *sim.params();
             md.max_inertia = cap;
+            md.rate_cap = params.rate_cap;
             sim.set_params(md)?;
         }
         // The starting state is only re-checked (it may already be in equilibrium at this

@@ -4,6 +4,7 @@
 use super::runs::{Cost, JUDGED};
 use super::{Raw, SegKey, SegRaw};
 use anyhow::{Context, Result, bail};
+use granpack_md::RateCap;
 use serde::{Deserialize, Serialize};
 
 /// One point of a knob sweep, with its errors against the sweep's reference.
@@ -305,6 +306,66 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
             ..k
         }),
     ];
+    let judge = |pt: &mut KnobPoint, key: SegKey, reference: &SegRaw| -> Result<()> {
+        match base_seg(key).context("segment missing")? {
+            Ok(s) => {
+                pt.cost = s.cost;
+                let (q, r) = (both(s), both(reference));
+                for i in 0..8 {
+                    let sp = &segment_spread[i];
+                    let zq = z_quantum(sp.mean);
+                    let quantum: &dyn Fn(f64) -> f64 = if i % 4 == 1 { &zq } else { &no_quantum };
+                    pt.errors.push(ErrorEntry::judged(
+                        seg_names[i].clone(),
+                        q[i],
+                        r[i],
+                        sp.rms / sp.mean,
+                        m.grains,
+                        quantum,
+                    ));
+                }
+                pt.target_samples = seed_runs.len();
+                pt.finish();
+            }
+            Err(e) => pt.failed = Some(e.clone()),
+        }
+        Ok(())
+    };
+    // The cycle's rate control on its split caps, against the I_max reference (a fixed cap
+    // of the smallest I_max on both branches). Value: the band (∞ for the fixed cap).
+    if !raw.plan.rate_band.is_empty() {
+        let ref_value = min_of(&raw.plan.inertia);
+        let ref_key = SegKey {
+            inertia: ref_value,
+            ..defaults
+        };
+        let reference = match base_seg(ref_key) {
+            Some(Ok(r)) => r,
+            _ => bail!("the reference run of I_max ({ref_value}) failed or is missing"),
+        };
+        let mut keys = vec![(f64::INFINITY, "fixed".to_string(), RateCap::Fixed)];
+        for &band in &raw.plan.rate_band {
+            let rc = RateCap::Proportional {
+                band,
+                far_inertia: raw.plan.rate_far,
+            };
+            keys.push((band, format!("band {}", super::report::fmt_value(band)), rc));
+        }
+        let cycle_default = granpack_protocol::CycleParams::default().rate_cap;
+        let mut pts = Vec::new();
+        let label = format!("reference: fixed {ref_value:.0e} on both branches");
+        let mut r = KnobPoint::new("rate_cap", f64::NAN, label, m.grains);
+        r.reference = true;
+        judge(&mut r, ref_key, reference)?;
+        pts.push(r);
+        for (value, label, rc) in keys {
+            let mut pt = KnobPoint::new("rate_cap", value, label, m.grains);
+            pt.default = rc == cycle_default;
+            judge(&mut pt, SegKey::split(rc), reference)?;
+            pts.push(pt);
+        }
+        points.extend(pts);
+    }
     for (knob, values, set) in knobs {
         let ref_value = min_of(values);
         let reference = match base_seg(set(defaults, ref_value)) {

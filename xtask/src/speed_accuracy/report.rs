@@ -154,6 +154,13 @@ fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
         "Quasi-static cap I_max: cost against error (dots: Φ, z*, B, G; lines: their targets)",
         &error_panels(&by(an, "I_max"), &wheres, &seg_x),
     )?;
+    if !raw.plan.rate_band.is_empty() {
+        chart::render(
+            &out.join("rate-cap.svg"),
+            "Rate control of the cycle (split caps, cap raised beyond a band): cost against error",
+            &error_panels(&by(an, "rate_cap"), &wheres, &seg_x),
+        )?;
+    }
     chart::render(
         &out.join("tolerances.svg"),
         "Equilibrium tolerances: cost against error (dots: Φ, z*, B, G; lines: their targets)",
@@ -678,6 +685,46 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
         v,
     ));
     writeln!(md)?;
+
+    // Rate control of the cycle.
+    if !raw.plan.rate_band.is_empty() {
+        writeln!(
+            md,
+            "## Rate control of the cycle (`CycleParams::rate_cap`, `MdParams::rate_cap`)\n\n\
+             ![rate cap](rate-cap.svg)\n\n\
+             The segment with the cycle's split caps (I_max = {} loading, {} unloading), the cap \
+             fixed or raised in proportion to the stress error beyond a band \
+             (`RateCap::Proportional`, far inertia {}), against the I_max reference (a fixed cap \
+             {} on both branches). Relative errors:\n",
+            fmt_value(granpack_protocol::LOADING_MAX_INERTIA),
+            fmt_value(granpack_protocol::UNLOADING_MAX_INERTIA),
+            fmt_value(raw.plan.rate_far),
+            fmt_value(
+                raw.plan
+                    .inertia
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min)
+            ),
+        )?;
+        let pts = by(an, "rate_cap");
+        knob_table(&mut md, &pts, &seg_cols)?;
+        let partials = [
+            (top.as_str(), "at the top of the segment (loading)"),
+            ("10 kPa back", "back at 10 kPa (unloading)"),
+        ];
+        let current = match granpack_protocol::CycleParams::default().rate_cap {
+            granpack_md::RateCap::Fixed => "fixed".to_string(),
+            granpack_md::RateCap::Proportional { band, .. } => format!("band {}", fmt_value(band)),
+        };
+        let v = verdict(&mut md, &pts, &|_| true, &current, &partials)?;
+        summary.push((
+            "cycle rate control `CycleParams::rate_cap`".into(),
+            current,
+            v,
+        ));
+        writeln!(md)?;
+    }
 
     // Assembly cap.
     writeln!(

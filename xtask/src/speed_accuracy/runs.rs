@@ -293,7 +293,14 @@ pub struct Segment {
 
 /// Run a cycle segment from `base` (in equilibrium at 10 kPa) with MD parameters `md` (the
 /// material of `base` is kept): one equilibrium stage per pressure of [`segment_schedule`].
-pub fn segment(base: &Simulation, md: MdParams, p_top: f64, max_steps: u64) -> Result<Segment> {
+/// With `unloading` the stages after the top run with that I_max (the cycle's split caps).
+pub fn segment(
+    base: &Simulation,
+    md: MdParams,
+    unloading: Option<f64>,
+    p_top: f64,
+    max_steps: u64,
+) -> Result<Segment> {
     let mut sim = base.clone();
     let md = MdParams {
         material: base.params().material,
@@ -307,6 +314,14 @@ pub fn segment(base: &Simulation, md: MdParams, p_top: f64, max_steps: u64) -> R
         // The cost counts the MD only, not the measurements in between.
         let m = Meter::start();
         let s0 = sim.steps();
+        if let (Some(cap), true) = (unloading, top.is_some()) {
+            if sim.params().max_inertia != cap {
+                sim.set_params(MdParams {
+                    max_inertia: cap,
+                    ..*sim.params()
+                })?;
+            }
+        }
         sim.set_target(StressTarget::isotropic(p))?;
         let stage = format!("segment stage {k} at {p:.3e} Pa");
         equilibrate(&mut sim, &stage, max_steps, &mut |_| {})
