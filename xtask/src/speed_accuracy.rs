@@ -13,6 +13,10 @@
 //!   at 1 MPa and back at 10 kPa are compared with the tightest value of the sweep. The default
 //!   segment is also run from the other seeds' base states: half the seed-to-seed r.m.s. of each
 //!   quantity is its accuracy target (an error below it is invisible in an ensemble at that N).
+//! - **Rate control of the cycle** ([`RateCap`]): the segment with the cycle's split caps
+//!   (10⁻⁴ loading, 10⁻⁵ unloading), the cap fixed or proportional with several bands, judged
+//!   against the I_max reference. `--plan rate` runs only this sweep (and the default of every
+//!   other knob, so that every section keeps its default point).
 //! - **Assembly cap**: protocol A assembled with several `assembly_inertia` at N/2.
 //! - **Energy drift**: the base configuration, fixed cell, ζ = 0, μ = 0, random velocities
 //!   with kinetic = elastic energy, for each c_Δt.
