@@ -2,6 +2,7 @@
 
 mod aggregate;
 mod claims;
+mod cost;
 mod paper;
 mod peers;
 mod plots;
@@ -22,6 +23,11 @@ const TASKS: &[(&str, &str, bool)] = &[
     (
         "speed-accuracy",
         "cost against error for each numerical knob, and what modelling less saves",
+        true,
+    ),
+    (
+        "cost-table",
+        "where the CPU time of one sample goes, stage by stage (steps, CPU s, µs per grain-step)",
         true,
     ),
     (
@@ -64,6 +70,7 @@ fn main() -> Result<()> {
         Some(("stability", _, true)) => stability::main(&args),
         Some(("speed-accuracy", _, true)) => speed_accuracy::main(&args),
         Some(("protocol-d", _, true)) => protocol_d::main(&args),
+        Some(("cost-table", _, true)) => cost::main(&args),
         Some((name, _, false)) => {
             eprintln!(
                 "cargo xtask {name}: not built yet (see `cargo xtask` for the tasks that are)"
