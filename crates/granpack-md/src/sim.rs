@@ -1576,13 +1576,33 @@ impl Simulation {
         }
         let g = &mut self.s.grains;
         let mut sigma = total.sigma;
-        for (v, m) in g.velocities.iter().zip(&g.masses) {
-            sigma += outer(*v * *m, *v);
+        let rot = self.contact.tangential_active();
+        let (forces, torques) = (&mut self.s.forces, &mut self.s.torques);
+        match kick {
+            // Serial with a kick: the kinetic term (velocities before the kick) and the kick
+            // share one pass over the grains, in the same grain order as the plain sum.
+            Some(h) if !parallel => {
+                for ((v, m), (f, im)) in g
+                    .velocities
+                    .iter_mut()
+                    .zip(&g.masses)
+                    .zip(forces.iter().zip(&self.inv_mass))
+                {
+                    sigma += outer(*v * *m, *v);
+                    *v += *f * (h * *im);
+                }
+                if rot {
+                    half_kick(&mut g.spins, torques, &self.inv_inertia, h);
+                }
+            }
+            _ => {
+                for (v, m) in g.velocities.iter().zip(&g.masses) {
+                    sigma += outer(*v * *m, *v);
+                }
+            }
         }
         self.s.stress = sigma * (1.0 / self.s.cell.volume());
         self.s.overlap_excess = total.overlap_excess;
-        let rot = self.contact.tangential_active();
-        let (forces, torques) = (&mut self.s.forces, &mut self.s.torques);
         if parallel {
             let gather = Gather {
                 incidence: self.nlist.incidence(),
@@ -1613,11 +1633,6 @@ impl Simulation {
                     .enumerate()
                     .with_min_len(256)
                     .for_each(|(k, (f, t))| (*f, *t) = gather.grain(k)),
-            }
-        } else if let Some(h) = kick {
-            half_kick(&mut g.velocities, forces, &self.inv_mass, h);
-            if rot {
-                half_kick(&mut g.spins, torques, &self.inv_inertia, h);
             }
         }
     }
