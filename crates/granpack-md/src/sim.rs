@@ -145,16 +145,81 @@ impl Default for BlockSum {
 }
 
 impl BlockSum {
-    #[inline(always)]
-    fn add(&mut self, force: DVec3, branch: DVec3, deflection: f64, reach: f64) {
-        self.sigma += outer(force, branch);
-        self.overlap_excess = self.overlap_excess.max(deflection - MAX_OVERLAP * reach);
-    }
-
     #[inline]
     fn merge(&mut self, other: &BlockSum) {
         self.sigma += other.sigma;
         self.overlap_excess = self.overlap_excess.max(other.overlap_excess);
+    }
+}
+
+/// Number of partial stress sums per block ([`StressLanes`]): the widest lane count.
+const STRESS_LANES: usize = MAX_LANES;
+
+/// The contact stress of one block as [`STRESS_LANES`] interleaved partial sums: the block's
+/// candidates (pairs within reach, in ascending pair order) are numbered c = 0, 1, 2, … as
+/// they enter the lanes, and contact c adds f ⊗ r to sum c mod 8 (an open candidate adds −0,
+/// which changes no sum); the sums are then added in order, `((s₀ + s₁) + …) + s₇`. The 8-lane
+/// build keeps the eight sums in the lanes of one vector; the 4-lane build in two, used by
+/// alternate batches. The numbering depends only on the block's pairs, so the result is the
+/// same in every build and on any thread count, and the products and sums run a whole batch
+/// of contacts at a time.
+#[derive(Debug, Clone, Copy)]
+struct StressLanes<T> {
+    /// Partial sums of f_a r_b, entry `3 b + a` (the column-major order of `DMat3`), in
+    /// `STRESS_LANES / T::N` copies.
+    sigma: [[T; 9]; 2],
+    /// Partial maxima of h − MAX_OVERLAP (R_i + R_j).
+    excess: [T; 2],
+    /// Batches added so far.
+    batches: usize,
+}
+
+impl<T: Lanes> Default for StressLanes<T> {
+    fn default() -> Self {
+        Self {
+            sigma: [[T::splat(0.0); 9]; 2],
+            excess: [T::splat(f64::NEG_INFINITY); 2],
+            batches: 0,
+        }
+    }
+}
+
+impl<T: Lanes> StressLanes<T> {
+    /// Add one batch: lane l of `product` (and of `excess`) to partial sum (batch · N + l) mod 8.
+    #[inline(always)]
+    fn add(&mut self, product: [T; 9], excess: T) {
+        let copy = self.batches % (STRESS_LANES / T::N);
+        self.batches += 1;
+        let sums = &mut self.sigma[copy];
+        for k in 0..9 {
+            sums[k] = sums[k] + product[k];
+        }
+        self.excess[copy] = self.excess[copy].max(excess);
+    }
+
+    /// The block's sums.
+    #[inline(always)]
+    fn total(&self) -> BlockSum {
+        let copies = STRESS_LANES / T::N;
+        let lane = |c: usize| (c / T::N, c % T::N);
+        let s = |k: usize| {
+            let (c0, l0) = lane(0);
+            let mut v = self.sigma[c0][k].get(l0);
+            for c in 1..STRESS_LANES {
+                let (ci, li) = lane(c);
+                v += self.sigma[ci][k].get(li);
+            }
+            v
+        };
+        let mut e = f64::NEG_INFINITY;
+        for c in 0..copies * T::N {
+            let (ci, li) = lane(c);
+            e = e.max(self.excess[ci].get(li));
+        }
+        BlockSum {
+            sigma: DMat3::from_cols_array(&std::array::from_fn(s)),
+            overlap_excess: e,
+        }
     }
 }
 
@@ -176,9 +241,6 @@ struct Contribution {
     force: DVec3,
     torque_i: DVec3,
     torque_j: DVec3,
-    branch: DVec3,
-    deflection: f64,
-    reach: f64,
 }
 
 impl<'a> ForceInputs<'a> {
@@ -199,7 +261,9 @@ impl<'a> ForceInputs<'a> {
     }
 
     /// Evaluate pair `pair` (constants `k`) with the scalar law, updating its history and output
-    /// slot: the reference that the lane kernel [`process_block`] is tested against.
+    /// slot: the reference that the lane kernel [`process_block`] is tested against. `None`:
+    /// out of reach (not a candidate of the lanes); `Some(None)`: a candidate the law finds
+    /// open; `Some(Some(contact))`: closed, with its branch, deflection and R_i + R_j.
     #[cfg(test)]
     fn pair(
         &self,
@@ -207,7 +271,7 @@ impl<'a> ForceInputs<'a> {
         k: &PairConstants,
         hist: &mut ContactHistory,
         out: &mut PairOut,
-    ) -> Option<Contribution> {
+    ) -> Option<Option<(Contribution, DVec3, f64, f64)>> {
         let (i, j) = (pair[0] as usize, pair[1] as usize);
         let branch = self
             .cell
@@ -238,18 +302,20 @@ impl<'a> ForceInputs<'a> {
                     active: true,
                     sliding: c.sliding,
                 };
-                Some(Contribution {
-                    force: c.force,
-                    torque_i: c.torque_i,
-                    torque_j: c.torque_j,
+                Some(Some((
+                    Contribution {
+                        force: c.force,
+                        torque_i: c.torque_i,
+                        torque_j: c.torque_j,
+                    },
                     branch,
-                    deflection: c.deflection,
+                    c.deflection,
                     reach,
-                })
+                )))
             }
             None => {
                 *out = PairOut::default();
-                None
+                Some(None)
             }
         }
     }
@@ -348,7 +414,7 @@ fn process_block<T: Lanes, S: Sink>(
     outputs: &mut [PairOut],
     sink: &mut S,
 ) -> BlockSum {
-    let mut part = BlockSum::default();
+    let mut part = StressLanes::<T>::default();
     // Lanes are filled with closed candidates as they are found and evaluated T::N at a time;
     // lanes past `count` in the last batch hold stale data that is never read back.
     let mut x = LawInput::<T>::default();
@@ -400,7 +466,7 @@ fn process_block<T: Lanes, S: Sink>(
             inputs, &x, &lane_pair, count, pairs, histories, outputs, sink, &mut part,
         );
     }
-    part
+    part.total()
 }
 
 /// The widest lane type (lanes of [`F64x8`]).
@@ -418,9 +484,34 @@ fn flush<T: Lanes, S: Sink>(
     histories: &mut [ContactHistory],
     outputs: &mut [PairOut],
     sink: &mut S,
-    part: &mut BlockSum,
+    part: &mut StressLanes<T>,
 ) {
     let o = law(&inputs.params, inputs.dt, x);
+    // Lanes past `count` hold stale data: they and the open lanes add −0 (and −∞ to the
+    // maximum), which changes no partial sum.
+    let mut index = T::default();
+    for l in 0..T::N {
+        index.set(l, l as f64);
+    }
+    let take = T::and(o.closed, T::lt(index, T::splat(count as f64)));
+    let (f, b) = (&o.force, &x.branch);
+    let product = [
+        f.x * b.x,
+        f.y * b.x,
+        f.z * b.x,
+        f.x * b.y,
+        f.y * b.y,
+        f.z * b.y,
+        f.x * b.z,
+        f.y * b.z,
+        f.z * b.z,
+    ]
+    .map(|p| T::select(take, p, T::splat(-0.0)));
+    let excess = o.deflection - T::splat(MAX_OVERLAP) * (x.radius_i + x.radius_j);
+    part.add(
+        product,
+        T::select(take, excess, T::splat(f64::NEG_INFINITY)),
+    );
     for l in 0..count {
         let k = lane_pair[l];
         if !T::lane(&o.closed, l) {
@@ -443,12 +534,8 @@ fn flush<T: Lanes, S: Sink>(
             force: get(&o.force, l),
             torque_i: get(&o.torque_i, l),
             torque_j: get(&o.torque_j, l),
-            branch: get(&x.branch, l),
-            deflection: h,
-            reach: x.radius_i.get(l) + x.radius_j.get(l),
         };
         sink.put(k, pairs[k], &c);
-        part.add(c.force, c.branch, c.deflection, c.reach);
     }
 }
 
@@ -1731,7 +1818,10 @@ mod tests {
                 .enumerate()
             {
                 let _ = b;
-                let mut part = BlockSum::default();
+                // Candidate c of the block adds to partial sum c mod 8 (`StressLanes`).
+                let mut sums = [DMat3::ZERO; STRESS_LANES];
+                let mut excess = f64::NEG_INFINITY;
+                let mut candidate = 0;
                 for (k, (((p, kk), hist), out)) in pc
                     .iter()
                     .zip(kc)
@@ -1739,12 +1829,20 @@ mod tests {
                     .zip(oc.iter_mut())
                     .enumerate()
                 {
-                    if let Some(c) = inputs.pair(*p, kk, hist, out) {
+                    let Some(closed) = inputs.pair(*p, kk, hist, out) else {
+                        continue;
+                    };
+                    if let Some((c, branch, h, reach)) = closed {
                         sink.put(k, *p, &c);
-                        part.add(c.force, c.branch, c.deflection, c.reach);
+                        sums[candidate % STRESS_LANES] += outer(c.force, branch);
+                        excess = excess.max(h - MAX_OVERLAP * reach);
                     }
+                    candidate += 1;
                 }
-                total.merge(&part);
+                total.merge(&BlockSum {
+                    sigma: sums[1..].iter().fold(sums[0], |a, b| a + *b),
+                    overlap_excess: excess,
+                });
             }
             let mut sigma = total.sigma;
             for i in 0..g.len() {
