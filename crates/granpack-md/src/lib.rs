@@ -81,6 +81,27 @@
 //!   neighbour check. Both paths add the same terms in the same order, and the stress is
 //!   summed per block and then over blocks in order, so results are bit-identical for any
 //!   thread count (tested on 1-, 2- and 3-thread pools, on bit patterns).
+//! - **Stress sum.** Within a block, the candidates (pairs within reach, ascending) are
+//!   numbered c = 0, 1, … as they enter the lanes, and contact c adds f ⊗ r to partial sum
+//!   c mod 8 (open lanes add −0); the eight sums are added in order at the end of the block.
+//!   The products and sums then run a lane vector at a time instead of 18 scalar flops per
+//!   contact, and since the numbering depends only on the block's pairs, the 4- and 8-lane
+//!   builds and every thread count give the same bits. This order replaced the plain
+//!   contact-by-contact sum in December 2026: it changed the last bits of the stress (and so
+//!   of stress-controlled trajectories), not of fixed-cell ones. The serial kick shares the
+//!   pass of the kinetic term (same grain order, same bits).
+//! - **Where the instructions go** (`valgrind --tool=callgrind` on `examples/step_profile`,
+//!   serial AVX2 build, jammed N = 4000 benchmark states, (Ir(40 steps) − Ir(10 steps)) /
+//!   (30 · 4000)): 1242 instructions per grain-step at 10 kPa and 1286 at 1 MPa (1295 and
+//!   1342 before the stress sum above, −4.1 %; the same −4.1 % stress-controlled). Of the
+//!   1242: the force loop's blocks 1022 (≈ 340 per contact, 2.98 contacts per grain), of which
+//!   the lines of the lane law (its arithmetic and the lane `set`/`get`) about 345; the rest
+//!   of `compute_forces` (zeroing, kinetic term, kick) about 110; kick and drift, the
+//!   neighbour check (≈ 24) and the cell about 110. So the glue around the law — gathering
+//!   each pair's grain data, packing it into lanes, unpacking the results into the histories,
+//!   outputs and both grains' forces and torques — costs about twice the law; that is where
+//!   the next factor must come from (the LAMMPS/granpack ≥ 3 goal of issue 13 needs ≈ 1.5×
+//!   fewer cycles per step).
 //! - **Grain order** matters for speed, not for physics: [`Simulation::sort_spatially`]
 //!   renumbers the grains in Morton order (neighbours get nearby indices, as LAMMPS's
 //!   `atom_modify sort` does), which made the step 5 % faster at N = 4000 and 13 % at
