@@ -138,10 +138,13 @@ fn shear_and_bulk_moduli_of_a_c_d_match_md_stress_steps() {
                     r.elastic.static_pa
                 );
             }
+            // Both moduli of this ratio are MD measurements, each known to 3·RES, so their
+            // ratio is known to 6·RES (a sample re-drawn by a change of summation order gave
+            // −2.7e-2 at −δ and +1.2e-2 at −10δ against the matrix: 3.9e-2 apart).
             for sign in [1.0, -1.0] {
                 let (s, l) = (dev(&rows, sign * SMALL), dev(&rows, sign * LARGE));
                 let lin = l.elastic.dynamic_pa / s.elastic.dynamic_pa - 1.0;
-                assert!(lin.abs() < 3.0 * RES, "A: G(10δ)/G(δ) − 1 = {lin:.3e}");
+                assert!(lin.abs() < 6.0 * RES, "A: G(10δ)/G(δ) − 1 = {lin:.3e}");
             }
         }
     }
