@@ -78,7 +78,10 @@ impl Tracker {
         (done, total)
     }
 
-    /// Mean wall seconds of a unit of each kind, from finished units (or the priors).
+    /// Mean wall seconds of a unit of each kind, from finished units; a kind not measured yet is
+    /// scaled by the prior step ratios from the latest measured kind (kinds in order assembly,
+    /// loading, unloading: a loading state predicts an unloading state better than the
+    /// assembly does, the cost per step being the same).
     fn means(&self) -> Option<[f64; 3]> {
         let known: Vec<(usize, f64)> = self
             .kinds
@@ -87,7 +90,7 @@ impl Tracker {
             .filter(|(_, (_, n))| *n > 0)
             .map(|(k, (s, n))| (k, s / *n as f64))
             .collect();
-        let &(k0, m0) = known.first()?;
+        let &(k0, m0) = known.last()?;
         let mut m = [0.0; 3];
         for (k, slot) in m.iter_mut().enumerate() {
             *slot = known

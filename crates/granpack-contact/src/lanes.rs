@@ -404,7 +404,11 @@ pub fn law<T: Real>(params: &ContactParams, dt: f64, x: &LawInput<T>) -> LawOutp
         // 2. rescale it when K_T decreased (Elata–Berryman).
         let old = x.tangential_force;
         let old2 = old.dot(old);
-        let twist = T::splat(0.5 * dt) * (x.spin_i + x.spin_j).dot(n);
+        // LAMMPS's `pair granular` carries the stored force by projection only (no twist).
+        let twist = match params.lever_arm {
+            LeverArm::Consistent => T::splat(0.5 * dt) * (x.spin_i + x.spin_j).dot(n),
+            LeverArm::Lammps => zero,
+        };
         let rot = (old - n.scale(old.dot(n))) + n.cross(old).scale(twist);
         let rot2 = rot.dot(rot);
         // restore |F_T|, and multiply by K_T(h)/K_T(h_old) = √(h/h_old) when the stiffness

@@ -163,10 +163,14 @@ pub enum LeverArm {
     /// pair's angular momentum, no tangential load from a rigid rotation (see the crate docs).
     #[default]
     Consistent,
-    /// LAMMPS `pair granular`: the radii `R_i`, `R_j` in the contact-point velocity
-    /// (`wr = radi ω_i + radj ω_j`), `R − h/2` in the torques (`dist_to_contact`). Differs from
-    /// [`LeverArm::Consistent`] by `O(h/R)` in the rotational part of the increments; kept so
-    /// that a LAMMPS trajectory can be reproduced.
+    /// LAMMPS `pair granular` (29 Sep 2021): the radii `R_i`, `R_j` in the contact-point
+    /// velocity (`wr = radi ω_i + radj ω_j`), `R − h/2` in the torques (`dist_to_contact`), and
+    /// the stored tangential force carried to the new contact plane by projection and magnitude
+    /// restore only, without the twist by the mean spin about `n` of step 1. Differs from
+    /// [`LeverArm::Consistent`] by `O(h/R)` in the rotational part of the increments and by the
+    /// twist; kept so that a LAMMPS trajectory can be reproduced (`docs/bench-peers-moving.md`:
+    /// with both, a moving, sliding N = 4000 state agrees with LAMMPS to 3·10⁻¹⁰ of the largest
+    /// displacement over 300 steps; with the arms alone to 6·10⁻⁷).
     Lammps,
 }
 
