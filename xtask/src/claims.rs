@@ -96,6 +96,15 @@ fn claim(paper: &'static str, test: &'static str, ok: bool, numbers: String) -> 
     }
 }
 
+/// The first four offending states, as ` (a; b; c; d)`, or nothing when there are none.
+fn first_offenders(bad: &[String]) -> String {
+    if bad.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", bad[..bad.len().min(4)].join("; "))
+    }
+}
+
 fn no_data(paper: &'static str, test: &'static str) -> Claim {
     Claim {
         paper,

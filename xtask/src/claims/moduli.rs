@@ -2,8 +2,8 @@
 //! tests, the paper's formulas for information) and the affine ratio.
 
 use super::{
-    Claim, Verdict, ascending_exponent, bulk, claim, fmt_mr, index_at_pressure, mean_at, no_data,
-    phi, shear, with_moduli,
+    Claim, Verdict, ascending_exponent, bulk, claim, first_offenders, fmt_mr, index_at_pressure,
+    mean_at, no_data, phi, shear, with_moduli,
 };
 use crate::aggregate::{ModuliRow, Row, at, exponent, series};
 use granpack_protocol::Protocol::*;
@@ -217,14 +217,7 @@ pub fn exact_bulk_bracket(cycle: &[Row]) -> Claim {
             "{} of {} states outside{}; min B/B_Reuss,exact = {lo:.4}, max B/B_affine = {hi:.4}",
             bad.len(),
             states.len(),
-            if bad.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    " ({})",
-                    bad.iter().take(4).cloned().collect::<Vec<_>>().join("; ")
-                )
-            }
+            first_offenders(&bad)
         ),
     )
 }
@@ -301,14 +294,7 @@ pub fn paper_formula_bracket(cycle: &[Row]) -> Claim {
             "{} of {} states outside{}; with the O(h/a) allowance {allowed} outside; min B/B_Voigt = {lo:.4}, max B_Reuss/B = {hi:.4}",
             bad.len(),
             states.len(),
-            if bad.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    " ({})",
-                    bad.iter().take(4).cloned().collect::<Vec<_>>().join("; ")
-                )
-            }
+            first_offenders(&bad)
         ),
     }
 }
@@ -437,14 +423,7 @@ pub fn affine_ratio(cycle: &[Row]) -> Claim {
             "c = {c_seen:.4}; G_aff/(c B_aff) − 1 in [{lo:+.2e}, {hi:+.2e}] over {} states; {} outside{}",
             states.len(),
             bad.len(),
-            if bad.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    " ({})",
-                    bad.iter().take(4).cloned().collect::<Vec<_>>().join("; ")
-                )
-            }
+            first_offenders(&bad)
         ),
     )
 }
