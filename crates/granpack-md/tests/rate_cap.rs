@@ -79,7 +79,9 @@ fn unload(
         if travel.is_none() && (sim.pressure() - p).abs() < 1e-2 * p {
             travel = Some(sim.steps() - s0);
         }
-        if sim.steps() % 50 == 0 && sim.residuals().worst(&sim.params().tolerances).is_none() {
+        if sim.steps().is_multiple_of(50)
+            && sim.residuals().worst(&sim.params().tolerances).is_none()
+        {
             println!(
                 "{rate_cap:?}: {} steps, {travel:?} to 1 % of the target",
                 sim.steps() - s0

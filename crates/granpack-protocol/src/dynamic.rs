@@ -106,10 +106,10 @@ impl Default for DynamicParams {
 impl DynamicParams {
     /// Validate every field; the error names the field.
     pub fn validate(&self) -> Result<(), ParamError> {
-        if let StressDirection::Deviatoric { axis } = self.direction {
-            if axis > 2 {
-                return Err(ParamError::new("direction.axis", axis, "0, 1 or 2"));
-            }
+        if let StressDirection::Deviatoric { axis } = self.direction
+            && axis > 2
+        {
+            return Err(ParamError::new("direction.axis", axis, "0, 1 or 2"));
         }
         check_range("magnitude", self.magnitude.abs(), 1e-6, 0.2)?;
         check_range("resolution", self.resolution, 1e-6, 0.1)?;

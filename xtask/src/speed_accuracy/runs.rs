@@ -314,13 +314,13 @@ pub fn segment(
         // The cost counts the MD only, not the measurements in between.
         let m = Meter::start();
         let s0 = sim.steps();
-        if let (Some(cap), true) = (unloading, top.is_some()) {
-            if sim.params().max_inertia != cap {
-                sim.set_params(MdParams {
-                    max_inertia: cap,
-                    ..*sim.params()
-                })?;
-            }
+        if let (Some(cap), true) = (unloading, top.is_some())
+            && sim.params().max_inertia != cap
+        {
+            sim.set_params(MdParams {
+                max_inertia: cap,
+                ..*sim.params()
+            })?;
         }
         sim.set_target(StressTarget::isotropic(p))?;
         let stage = format!("segment stage {k} at {p:.3e} Pa");
