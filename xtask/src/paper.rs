@@ -4,6 +4,7 @@
 use crate::progress::Display;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, ValueEnum};
+use granpack_md::RateCap;
 use granpack_protocol::{
     AssemblyParams, CycleParams, EnsembleDir, EnsembleParams, Protocol, ProtocolError,
 };
@@ -70,6 +71,12 @@ pub struct Args {
     /// Seed of sample 0 (sample k uses seed + k).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Rate control of the cycle's stages (`CycleParams::rate_cap`): `fixed` (the branch's
+    /// inertia cap at all times) or `proportional:BAND:FAR` (the cap raised in proportion to
+    /// the relative stress error beyond BAND, at most to the inertia number FAR).
+    /// (default: the code's default, `fixed`)
+    #[arg(long, value_parser = parse_rate_cap)]
+    pub rate_cap: Option<RateCap>,
     /// Do not simulate: rewrite the tables, figures and report from a previous run's
     /// `records.json` (its `run.json`, when beside it, supplies the run's parameters).
     #[arg(long, value_name = "RECORDS_JSON")]
@@ -95,6 +102,9 @@ pub struct RunInfo {
     pub wall_seconds: f64,
     /// Command line.
     pub command: String,
+    /// Commit of the code of the last piece (absent from older runs).
+    #[serde(default)]
+    pub commit: Option<String>,
     /// Cycle parameters of the run (absent from the `run.json` of older runs).
     #[serde(default)]
     pub cycle: Option<CycleParams>,
@@ -113,6 +123,16 @@ pub struct RunPiece {
     pub outcome: String,
     /// Worker threads of the piece.
     pub threads: usize,
+    /// Commit of the code that ran the piece (`git describe --always --dirty`; absent from
+    /// older runs, `unknown` outside a git checkout).
+    #[serde(default)]
+    pub commit: Option<String>,
+    /// CPU seconds of the process during the piece (user + system; absent from older runs).
+    #[serde(default)]
+    pub cpu_seconds: Option<f64>,
+    /// Load average (1 min) of the machine at the end of the piece.
+    #[serde(default)]
+    pub load_average: Option<f64>,
 }
 
 /// Entry point; `args[0]` is the task name.
@@ -154,13 +174,17 @@ pub fn main(args: &[String]) -> Result<()> {
             seed: args.seed,
             ..AssemblyParams::default()
         },
-        cycle: Some(CycleParams {
-            p_max: args.p_max,
-            ..CycleParams::default()
+        cycle: Some({
+            let d = CycleParams::default();
+            CycleParams {
+                p_max: args.p_max,
+                rate_cap: args.rate_cap.unwrap_or(d.rate_cap),
+                ..d
+            }
         }),
     };
     if let Err(e) = params.cycle.as_ref().map_or(Ok(()), |c| c.validate()) {
-        eprintln!("paper-figures: --p-max: {e}");
+        eprintln!("paper-figures: --p-max / --rate-cap: {e}");
         std::process::exit(2);
     }
     let protocols: Vec<String> = params.protocols.iter().map(|p| p.to_string()).collect();
@@ -186,6 +210,7 @@ pub fn main(args: &[String]) -> Result<()> {
         signal_hook::flag::register_usize(sig, Arc::clone(&which), sig as usize)
             .context("installing the signal handlers")?;
     }
+    let commit = git_commit();
     let display = Display::new(&params, threads);
     let start = Instant::now();
     let dir = EnsembleDir {
@@ -217,6 +242,9 @@ pub fn main(args: &[String]) -> Result<()> {
                 wall_seconds: piece_seconds,
                 outcome: name.to_string(),
                 threads,
+                commit: Some(commit.clone()),
+                cpu_seconds: process_cpu(),
+                load_average: load_average(),
             });
             granpack_io::write_json(&pieces_path, &pieces)?;
             eprintln!(
@@ -242,6 +270,9 @@ pub fn main(args: &[String]) -> Result<()> {
         wall_seconds: piece_seconds,
         outcome: "complete".into(),
         threads,
+        commit: Some(commit.clone()),
+        cpu_seconds: process_cpu(),
+        load_average: load_average(),
     });
     granpack_io::write_json(&pieces_path, &pieces)?;
     let wall_seconds = pieces.iter().map(|p| p.wall_seconds).sum();
@@ -259,6 +290,7 @@ pub fn main(args: &[String]) -> Result<()> {
         seed: args.seed,
         wall_seconds,
         command: command_line(),
+        commit: Some(commit),
         cycle: params.cycle.clone(),
         pieces,
     };
@@ -268,6 +300,52 @@ pub fn main(args: &[String]) -> Result<()> {
         println!("wrote {}", w.display());
     }
     Ok(())
+}
+
+/// `fixed` or `proportional:BAND:FAR` (the values are checked by `CycleParams::validate`).
+fn parse_rate_cap(s: &str) -> Result<RateCap, String> {
+    let bad = || {
+        format!(
+            "`{s}`: allowed values are `fixed` and `proportional:BAND:FAR` (two numbers, e.g. proportional:0.1:1e-3)"
+        )
+    };
+    let parts: Vec<&str> = s.split(':').collect();
+    match parts.as_slice() {
+        ["fixed"] => Ok(RateCap::Fixed),
+        ["proportional", band, far] => Ok(RateCap::Proportional {
+            band: band.parse().map_err(|_| bad())?,
+            far_inertia: far.parse().map_err(|_| bad())?,
+        }),
+        _ => Err(bad()),
+    }
+}
+
+/// `git describe --always --dirty` of the source tree, or `unknown`.
+fn git_commit() -> String {
+    std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--abbrev=12"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// CPU seconds (user + system) of this process so far.
+fn process_cpu() -> Option<f64> {
+    crate::speed_accuracy::runs::process_cpu_seconds()
+}
+
+/// 1-minute load average of the machine.
+fn load_average() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }
 
 fn command_line() -> String {
@@ -305,6 +383,7 @@ fn replot(records: &std::path::Path, out: &std::path::Path) -> Result<()> {
                 seed: results.iter().map(|r| r.seed).min().unwrap_or(0),
                 wall_seconds: f64::NAN,
                 command: "unknown".into(),
+                commit: None,
                 cycle: None,
                 pieces: Vec::new(),
             }
@@ -316,4 +395,34 @@ fn replot(records: &std::path::Path, out: &std::path::Path) -> Result<()> {
         println!("wrote {}", w.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rate_cap_values_parse_and_bad_ones_name_the_allowed_values() {
+        assert_eq!(parse_rate_cap("fixed"), Ok(RateCap::Fixed));
+        assert_eq!(
+            parse_rate_cap("proportional:0.1:1e-3"),
+            Ok(RateCap::Proportional {
+                band: 0.1,
+                far_inertia: 1e-3
+            })
+        );
+        for bad in [
+            "",
+            "prop",
+            "proportional:0.1",
+            "proportional:x:1e-3",
+            "fixed:1",
+        ] {
+            let e = parse_rate_cap(bad).unwrap_err();
+            assert!(
+                e.contains("allowed values are `fixed` and `proportional:BAND:FAR`"),
+                "{e}"
+            );
+        }
+    }
 }

@@ -32,7 +32,7 @@
 mod analysis;
 mod chart;
 mod report;
-mod runs;
+pub(crate) mod runs;
 
 pub use runs::thread_cpu_seconds;
 
