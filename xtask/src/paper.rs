@@ -335,7 +335,7 @@ fn git_commit() -> String {
 
 /// CPU seconds (user + system) of this process so far.
 fn process_cpu() -> Option<f64> {
-    crate::speed_accuracy::runs::process_cpu_seconds()
+    granpack_core::cpu::process_cpu_seconds()
 }
 
 /// 1-minute load average of the machine.

@@ -32,7 +32,7 @@
 mod analysis;
 mod chart;
 mod report;
-pub(crate) mod runs;
+mod runs;
 
 pub use runs::thread_cpu_seconds;
 

@@ -25,6 +25,7 @@
 //! ```
 
 mod cell;
+pub mod cpu;
 mod grains;
 mod material;
 mod rattlers;

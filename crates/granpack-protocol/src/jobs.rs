@@ -11,8 +11,9 @@
 //!                     (ProtocolError::OtherRun, naming the first field that differs)
 //! DIR/current.ckpt    the latest state: inside a stage (suspended on a stop request) or at
 //!                     the end of the last finished stage; metadata stage, status,
-//!                     stage_start_steps, stage_steps, wall_seconds
-//! DIR/stages.json     the finished MD stages: name, steps, wall seconds
+//!                     stage_start_steps, stage_steps, wall_seconds, cpu_seconds
+//! DIR/stages.json     the finished MD stages: name, steps, wall and CPU seconds (the CPU
+//!                     of the job's thread, summed over the pieces of a resumed run)
 //! DIR/assembled.ckpt  the assembled state, DIR/assembly.json its record (ensemble jobs)
 //! DIR/state-NN.ckpt   one checkpoint per finished cycle state, DIR/cycle.json the records so far
 //! ```
@@ -113,6 +114,10 @@ struct StageEntry {
     name: String,
     steps: u64,
     wall_seconds: f64,
+    /// CPU seconds of the job's thread in the stage, summed over the pieces of a resumed run
+    /// (absent from older logs and where the thread's CPU time cannot be read).
+    #[serde(default)]
+    cpu_seconds: Option<f64>,
 }
 
 const CURRENT: &str = "current.ckpt";
@@ -260,20 +265,21 @@ impl<'a> JobDir<'a> {
         stage: &str,
         status: &str,
         sim: &Simulation,
-        numbers: (u64, u64, f64),
+        numbers: (u64, u64, f64, Option<f64>),
     ) -> Result<(), ProtocolError> {
         let Some(dir) = &self.dir else { return Ok(()) };
-        let (start, steps, wall) = numbers;
-        let c = self.checkpoint(
-            sim,
-            &[
-                ("stage", stage.to_string()),
-                ("status", status.to_string()),
-                ("stage_start_steps", start.to_string()),
-                ("stage_steps", steps.to_string()),
-                ("wall_seconds", wall.to_string()),
-            ],
-        );
+        let (start, steps, wall, cpu) = numbers;
+        let mut meta = vec![
+            ("stage", stage.to_string()),
+            ("status", status.to_string()),
+            ("stage_start_steps", start.to_string()),
+            ("stage_steps", steps.to_string()),
+            ("wall_seconds", wall.to_string()),
+        ];
+        if let Some(cpu) = cpu {
+            meta.push(("cpu_seconds", cpu.to_string()));
+        }
+        let c = self.checkpoint(sim, &meta);
         write_checkpoint(&dir.join(CURRENT), &c).map_err(out_err)
     }
 
@@ -387,6 +393,7 @@ impl<'a> JobDir<'a> {
         let mut control = JobControl {
             job: this,
             stages: this.stages.clone(),
+            cpu: StageCpu::default(),
         };
         let result = run_cycle_with(
             &mut sim,
@@ -412,6 +419,7 @@ impl<'a> JobDir<'a> {
         let mut control = JobControl {
             job: &*self,
             stages: self.stages.clone(),
+            cpu: StageCpu::default(),
         };
         let r = f(&mut control);
         self.stages = control.stages;
@@ -423,6 +431,29 @@ impl<'a> JobDir<'a> {
 struct JobControl<'j, 'a> {
     job: &'j JobDir<'a>,
     stages: Vec<StageEntry>,
+    cpu: StageCpu,
+}
+
+/// CPU meter of the running stage: seconds carried over from earlier pieces and the thread's
+/// CPU time when this piece of the stage began (`None`: not measurable).
+#[derive(Debug, Clone, Copy, Default)]
+struct StageCpu {
+    carried: f64,
+    at_begin: Option<f64>,
+}
+
+impl StageCpu {
+    fn start(carried: f64) -> Self {
+        StageCpu {
+            carried,
+            at_begin: granpack_core::cpu::thread_cpu_seconds(),
+        }
+    }
+
+    fn so_far(&self) -> Option<f64> {
+        let t0 = self.at_begin?;
+        Some(self.carried + granpack_core::cpu::thread_cpu_seconds()? - t0)
+    }
 }
 
 impl StageControl for JobControl<'_, '_> {
@@ -447,15 +478,20 @@ impl StageControl for JobControl<'_, '_> {
                     num("stage_steps")? as u64,
                     num("wall_seconds")?,
                 );
+                let cpu = c
+                    .meta
+                    .get("cpu_seconds")
+                    .and_then(|v| v.parse::<f64>().ok());
                 let finished = c.meta.get("status").map(String::as_str) == Some("finished");
                 *sim = Simulation::from_state(c.state)?;
                 if finished {
-                    self.log(stage, steps, wall)?;
+                    self.log(stage, steps, wall, cpu)?;
                     return Ok(StageStart::Finished {
                         steps,
                         wall_seconds: wall,
                     });
                 }
+                self.cpu = StageCpu::start(cpu.unwrap_or(0.0));
                 return Ok(StageStart::Continue {
                     stage_start_steps: start,
                     wall_seconds: wall,
@@ -468,6 +504,7 @@ impl StageControl for JobControl<'_, '_> {
                 wall_seconds: e.wall_seconds,
             });
         }
+        self.cpu = StageCpu::start(0.0);
         Ok(StageStart::Fresh)
     }
 
@@ -487,7 +524,7 @@ impl StageControl for JobControl<'_, '_> {
             stage,
             "running",
             sim,
-            (stage_start_steps, steps, wall_seconds),
+            (stage_start_steps, steps, wall_seconds, self.cpu.so_far()),
         )
     }
 
@@ -498,18 +535,25 @@ impl StageControl for JobControl<'_, '_> {
         steps: u64,
         wall_seconds: f64,
     ) -> Result<(), ProtocolError> {
+        let cpu = self.cpu.so_far();
         self.job.write_current(
             stage,
             "finished",
             sim,
-            (sim.steps() - steps, steps, wall_seconds),
+            (sim.steps() - steps, steps, wall_seconds, cpu),
         )?;
-        self.log(stage, steps, wall_seconds)
+        self.log(stage, steps, wall_seconds, cpu)
     }
 }
 
 impl JobControl<'_, '_> {
-    fn log(&mut self, stage: &str, steps: u64, wall_seconds: f64) -> Result<(), ProtocolError> {
+    fn log(
+        &mut self,
+        stage: &str,
+        steps: u64,
+        wall_seconds: f64,
+        cpu_seconds: Option<f64>,
+    ) -> Result<(), ProtocolError> {
         if self.stages.iter().any(|e| e.name == stage) {
             return Ok(());
         }
@@ -517,6 +561,7 @@ impl JobControl<'_, '_> {
             name: stage.to_string(),
             steps,
             wall_seconds,
+            cpu_seconds,
         });
         match &self.job.dir {
             Some(dir) => write_json(&dir.join(STAGES), &self.stages).map_err(out_err),

@@ -98,6 +98,35 @@ fn interrupted_ensemble_resumes_bit_exactly() {
         }
     }
 
+    // The stage logs: the same stages with the same steps, each with the CPU time of its
+    // thread (summed over the pieces where the stage was interrupted).
+    for job in ["A-0", "C-0"] {
+        let log = |d: &Path| -> Vec<serde_json::Value> {
+            let t = std::fs::read_to_string(d.join("jobs").join(job).join("stages.json")).unwrap();
+            serde_json::from_str(&t).unwrap()
+        };
+        let (a, b) = (log(&full_dir), log(&cut));
+        let key = |v: &[serde_json::Value]| -> Vec<(String, u64)> {
+            v.iter()
+                .map(|e| {
+                    (
+                        e["name"].as_str().unwrap().to_string(),
+                        e["steps"].as_u64().unwrap(),
+                    )
+                })
+                .collect()
+        };
+        assert_eq!(key(&a), key(&b), "{job}: stage logs differ");
+        for e in a.iter().chain(&b) {
+            let cpu = e["cpu_seconds"]
+                .as_f64()
+                .expect("cpu_seconds in the stage log");
+            assert!(cpu >= 0.0, "{e}");
+        }
+        let busy: f64 = a.iter().map(|e| e["cpu_seconds"].as_f64().unwrap()).sum();
+        assert!(busy > 0.0, "{job}: no CPU time logged");
+    }
+
     // A finished directory is reused: no MD stage runs again, same records.
     let (again, checks_again) = run(&cut, None);
     assert_eq!(checks_again, 0);
