@@ -29,9 +29,21 @@
 //! unloading branch at 10⁻⁵ the cell spends most of its steps travelling at the cap (measured
 //! by `cargo xtask cost-table`, `xtask/paper-figures.md`). [`RateCap::Proportional`] keeps the
 //! branch's cap within a band of stress error around the target and raises it in proportion
-//! to the error outside, so only the far part of the travel is faster; whether the states
-//! stay within their accuracy targets is measured by `cargo xtask speed-accuracy` (section
-//! "Rate control of the cycle" of `docs/speed-accuracy/SPEED-ACCURACY.md`).
+//! to the error outside, so only the far part of the travel is faster.
+//!
+//! The default is `Proportional { band: 0.1, far_inertia: 10⁻⁴ }` ([`DEFAULT_RATE_CAP`]):
+//! the raised cap never exceeds the paper's quasi-static bound I < 10⁻⁴, so the loading
+//! branch (cap 10⁻⁴) is unchanged bit for bit, and the unloading branch travels at up to 10⁻⁴
+//! while the stress is more than 10 % from its target and at 10⁻⁵ inside. Measured by a
+//! paired comparison (the same 5 samples of A, C and D at N = 400 run with both methods,
+//! `docs/rate-control.md`): the cycle takes 2.3–2.6 times fewer MD steps and the ensemble half
+//! the CPU; the descending states' z and z* differ from the fixed cap's by what a re-drawn
+//! path gives (paired t within Student's 95 % range in 43 of 48 state-quantities), Φ by at
+//! most 10⁻⁵ in A and C and 8·10⁻⁴ in D (whose sample-to-sample r.m.s. is 2·10⁻³), except one
+//! D sample that compacted by 1 % on unloading with the fixed cap (a collapse over 10⁶ MD
+//! steps at 31.6 kPa) and did not with either proportional variant. A far
+//! cap of 10⁻³ saves a little more (2.2× in CPU) but exceeds the paper's bound and also moves
+//! the loading branch; it stays an option (`paper-figures --rate-cap proportional:0.1:1e-3`).
 
 use crate::elastic::{ModuliRecord, moduli, options_for};
 use crate::{
@@ -76,9 +88,13 @@ pub struct CycleParams {
     #[serde(default = "default_unloading_max_inertia")]
     pub unloading_max_inertia: f64,
     /// How the cap of both branches follows the stress error of a stage (default:
-    /// [`RateCap::Fixed`], the branch's cap at all times; see [`RateCap`]). Configs saved
-    /// before this field existed load with the default.
-    #[serde(default)]
+    /// [`DEFAULT_RATE_CAP`], `Proportional { band: 0.1, far_inertia: 10⁻⁴ }`: the branch's cap
+    /// within 10 % of relative stress error, raised in proportion to the error outside, at
+    /// most to the paper's 10⁻⁴, so that only the unloading branch changes; see the module
+    /// docs and [`RateCap`]). Configs saved before this field
+    /// existed ran with a fixed cap and load with [`RateCap::Fixed`], so that an old run
+    /// resumes with its own method.
+    #[serde(default = "legacy_rate_cap")]
     pub rate_cap: RateCap,
     /// Step budget per pressure stage.
     pub max_steps: u64,
@@ -95,6 +111,17 @@ fn default_unloading_max_inertia() -> f64 {
     UNLOADING_MAX_INERTIA
 }
 
+/// Default rate control of the cycle (see the module docs for the measurement behind it).
+pub const DEFAULT_RATE_CAP: RateCap = RateCap::Proportional {
+    band: 0.1,
+    far_inertia: 1e-4,
+};
+
+/// The rate control of configs saved before [`CycleParams::rate_cap`] existed.
+fn legacy_rate_cap() -> RateCap {
+    RateCap::Fixed
+}
+
 impl Default for CycleParams {
     fn default() -> Self {
         Self {
@@ -103,7 +130,7 @@ impl Default for CycleParams {
             steps_per_decade: 2,
             max_inertia: LOADING_MAX_INERTIA,
             unloading_max_inertia: UNLOADING_MAX_INERTIA,
-            rate_cap: RateCap::Fixed,
+            rate_cap: DEFAULT_RATE_CAP,
             max_steps: 20_000_000,
             moduli: ModuliWhen::Ascending,
         }
@@ -322,6 +349,8 @@ mod tests {
         assert_eq!(p.unloading_max_inertia, UNLOADING_MAX_INERTIA);
         assert_eq!(p.p_max, 1e7);
         assert_eq!(p.max_steps, 1000);
+        // It ran with a fixed cap, and resumes with one (not with today's default).
+        assert_eq!(p.rate_cap, RateCap::Fixed);
         p.validate().unwrap();
         // And the new field round-trips.
         let q = CycleParams {
@@ -403,7 +432,15 @@ mod tests {
         target: f64,
     }
 
+    /// The short cycle with a fixed cap on each branch (the branch caps at work).
     fn short_cycle(unloading: f64) -> (Vec<Seen>, Vec<CycleRecord>, Simulation) {
+        short_cycle_with(unloading, RateCap::Fixed)
+    }
+
+    fn short_cycle_with(
+        unloading: f64,
+        rate_cap: RateCap,
+    ) -> (Vec<Seen>, Vec<CycleRecord>, Simulation) {
         // Tiny jammed state at 1 MPa; cycle 1 MPa -> 1.26 MPa -> 1 MPa.
         let mut sim = crate::jammed_state(120, 1e6, 5).unwrap().sim;
         let params = CycleParams {
@@ -411,6 +448,7 @@ mod tests {
             p_max: 1e6 * 10f64.powf(0.1),
             steps_per_decade: 10,
             unloading_max_inertia: unloading,
+            rate_cap,
             moduli: ModuliWhen::Never,
             ..CycleParams::default()
         };
@@ -474,6 +512,31 @@ mod tests {
         // The loading branch is the same run either way.
         assert_eq!(recs4[1].record.measurements, recs[1].record.measurements);
         assert_eq!(recs4[1].record.steps, recs[1].record.steps);
+    }
+
+    /// The default rate control raises the unloading cap (at most to the paper's 10⁻⁴) while
+    /// the stress is far from its target and leaves the loading branch, whose cap is already
+    /// 10⁻⁴, exactly as the fixed cap runs it.
+    #[test]
+    fn default_rate_control_changes_only_the_unloading_branch() {
+        assert_eq!(CycleParams::default().rate_cap, DEFAULT_RATE_CAP);
+        let (seen_f, recs_f, _) = short_cycle_with(1e-5, RateCap::Fixed);
+        let (seen_p, recs_p, sim_p) = short_cycle_with(1e-5, DEFAULT_RATE_CAP);
+        for k in 0..2 {
+            assert_eq!(seen_p[k].time.to_bits(), seen_f[k].time.to_bits());
+            assert_eq!(seen_p[k].lengths, seen_f[k].lengths);
+            assert_eq!(recs_p[k].record.measurements, recs_f[k].record.measurements);
+        }
+        // Unloading 1.26 MPa -> 1 MPa starts 26 % from the target, beyond the 10 % band: the
+        // stage moves faster than 10⁻⁵ allows, never faster than 10⁻⁴, in fewer steps.
+        assert!(recs_p.iter().all(|r| r.record.stop_reason == "equilibrium"));
+        let (strain, allowed5) = descending_strain(&seen_p, &sim_p, 1e-5);
+        let (_, allowed4) = descending_strain(&seen_p, &sim_p, 1e-4);
+        assert!(
+            strain > allowed5 && strain <= allowed4 * (1.0 + 1e-6),
+            "strain {strain:e}; 1e-5 allows {allowed5:e}, 1e-4 {allowed4:e}"
+        );
+        assert!(recs_p[2].record.steps < recs_f[2].record.steps);
     }
 
     /// Largest |ln(L_end/L_start)| over the axes in the descending stage (entries 1 → 2 of

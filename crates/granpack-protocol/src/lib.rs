@@ -49,8 +49,8 @@ pub mod jobs;
 mod measure;
 
 pub use cycle::{
-    Branch, CycleParams, CycleRecord, LOADING_MAX_INERTIA, ModuliWhen, UNLOADING_MAX_INERTIA,
-    run_cycle, run_cycle_with,
+    Branch, CycleParams, CycleRecord, DEFAULT_RATE_CAP, LOADING_MAX_INERTIA, ModuliWhen,
+    UNLOADING_MAX_INERTIA, run_cycle, run_cycle_with,
 };
 pub use ensemble::{
     EnsembleDir, EnsembleParams, JobEvent, JobProgress, JobSpec, SampleResult, ensemble_jobs,
