@@ -1,5 +1,6 @@
-//! `granpack export` and `granpack import`: exchange files (LAMMPS data and dump, extended XYZ,
-//! legacy VTK) from and to checkpoints. Contact histories are not in these formats: an imported
+//! `granpack export` and `granpack import`: exchange files (LAMMPS data, dump and dump local,
+//! extended XYZ, legacy VTK, VTK XML) from and to checkpoints; several states (a cycle's
+//! `state-*.ckpt`) go to one multi-frame file or a `.pvd` collection. Contact histories are not in these formats: an imported
 //! state starts with fresh contacts.
 
 use crate::{UsageError, load_state};
@@ -13,9 +14,12 @@ use std::path::PathBuf;
 /// Arguments of `granpack export`.
 #[derive(clap::Args, Debug)]
 pub struct ExportArgs {
-    /// Checkpoint file (state.ckpt).
-    pub state: PathBuf,
-    /// Output format: lammps-data, lammps-dump, xyz or vtk.
+    /// Checkpoint file(s) (state.ckpt); several (e.g. a cycle's DIR/state-*.ckpt, in order)
+    /// make one multi-frame file (xyz, lammps-dump, lammps-local) or a .pvd collection (vtp).
+    #[arg(required = true, num_args = 1..)]
+    pub states: Vec<PathBuf>,
+    /// Output format: lammps-data, lammps-dump, lammps-local (contacts as a dump local, OVITO
+    /// bonds), xyz, vtk (legacy) or vtp (VTK XML; OUT.pvd for a series).
     #[arg(long)]
     pub format: String,
     /// Output file (written atomically).
@@ -47,13 +51,36 @@ fn parse_format(s: &str) -> Result<Format> {
 /// Run `granpack export`.
 pub fn run_export(a: &ExportArgs) -> Result<()> {
     let format = parse_format(&a.format)?;
-    let (sim, _) = load_state(&a.state)?;
-    granpack_io::export(&sim, format, &a.out)?;
+    let series = a.states.len() > 1 || a.out.extension().is_some_and(|e| e == "pvd");
+    if series && !format.has_series() {
+        return Err(UsageError(format!(
+            "--format {format} holds one state; several states go to xyz, lammps-dump, lammps-local or vtp"
+        ))
+        .into());
+    }
+    if series && format == granpack_io::Format::Vtp && a.out.extension().is_none_or(|e| e != "pvd")
+    {
+        return Err(UsageError(format!(
+            "--out {}: a vtp series is a .pvd collection (give OUT.pvd)",
+            a.out.display()
+        ))
+        .into());
+    }
+    let sims = a
+        .states
+        .iter()
+        .map(|p| load_state(p).map(|(sim, _)| sim))
+        .collect::<Result<Vec<_>>>()?;
+    if series {
+        granpack_io::export_series(&sims, format, &a.out)?;
+    } else {
+        granpack_io::export(&sims[0], format, &a.out)?;
+    }
     println!(
-        "exported {} grains and {} contacts of {} as {format} to {}",
-        sim.grains().len(),
-        sim.contact_count(),
-        a.state.display(),
+        "exported {} state(s) ({} grains, {} contacts in the first) as {format} to {}",
+        sims.len(),
+        sims[0].grains().len(),
+        sims[0].contact_count(),
         a.out.display()
     );
     Ok(())

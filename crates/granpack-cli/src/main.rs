@@ -43,7 +43,7 @@ enum Command {
     Cycle(cycle::CycleArgs),
     /// Stiffness-matrix elastic moduli of a checkpointed state, with the affine estimate and bounds.
     Moduli(cycle::ModuliArgs),
-    /// Export a checkpointed state as a LAMMPS data file, LAMMPS dump, extended XYZ or legacy VTK.
+    /// Export checkpointed states as LAMMPS data, dump or dump local, extended XYZ, or VTK (legacy, XML).
     Export(export::ExportArgs),
     /// Build a checkpoint from a LAMMPS data file, LAMMPS dump or extended XYZ (fresh contacts).
     Import(export::ImportArgs),

@@ -1,4 +1,5 @@
-//! Grain data shared by the exchange formats (LAMMPS data and dump, extended XYZ, VTK), and
+//! Grain data shared by the exchange formats (LAMMPS data, dump and dump local, extended XYZ,
+//! legacy VTK, VTK XML), and
 //! the format selector used by `granpack export` / `granpack import`.
 //!
 //! The exchange formats carry grains only — cell, positions, radii, velocities, spins and (LAMMPS
@@ -138,15 +139,25 @@ pub enum Format {
     Xyz,
     /// Legacy VTK polydata (ParaView): grains and the contact network. Export only.
     Vtk,
+    /// LAMMPS `dump local`-style file of the contacts (OVITO reads it as bonds). Export only.
+    LammpsLocal,
+    /// VTK XML polydata `.vtp` (ParaView, the `vtk` package): grains and the contact network;
+    /// a series is a `.pvd` collection of `.vtp` files. Export only.
+    Vtp,
 }
 
 impl Format {
     /// The names accepted on the command line.
-    pub const NAMES: &'static str = "lammps-data, lammps-dump, xyz, vtk";
+    pub const NAMES: &'static str = "lammps-data, lammps-dump, lammps-local, xyz, vtk, vtp";
 
     /// True if the format carries enough to build a state.
     pub fn importable(self) -> bool {
-        !matches!(self, Format::Vtk)
+        matches!(self, Format::LammpsData | Format::LammpsDump | Format::Xyz)
+    }
+
+    /// True if several states can go to one output (a multi-frame file, or a `.pvd` collection).
+    pub fn has_series(self) -> bool {
+        !matches!(self, Format::LammpsData | Format::Vtk)
     }
 }
 
@@ -158,6 +169,8 @@ impl std::str::FromStr for Format {
             "lammps-dump" => Ok(Format::LammpsDump),
             "xyz" | "extxyz" => Ok(Format::Xyz),
             "vtk" => Ok(Format::Vtk),
+            "lammps-local" => Ok(Format::LammpsLocal),
+            "vtp" => Ok(Format::Vtp),
             _ => Err(format!(
                 "unknown format `{s}` (expected one of: {})",
                 Format::NAMES
@@ -173,6 +186,8 @@ impl std::fmt::Display for Format {
             Format::LammpsDump => "lammps-dump",
             Format::Xyz => "xyz",
             Format::Vtk => "vtk",
+            Format::LammpsLocal => "lammps-local",
+            Format::Vtp => "vtp",
         })
     }
 }
@@ -186,7 +201,62 @@ pub fn export_text(sim: &Simulation, format: Format) -> String {
         }
         Format::Xyz => crate::xyz::write_xyz(&Particles::from_simulation(sim)),
         Format::Vtk => crate::vtk::write_vtk(sim),
+        Format::LammpsLocal => crate::lammps::write_dump_local(sim, sim.steps()),
+        Format::Vtp => crate::vtp::write_vtp(sim),
     }
+}
+
+/// Export a series of states (a cycle) to `path`: one multi-frame file for `xyz`,
+/// `lammps-dump` and `lammps-local` (frame k has LAMMPS time step k, the index of the state), or
+/// for `vtp` the `.pvd` collection `path` and beside it one `STEM-NN.vtp` per state (`STEM` the
+/// file stem of `path`). Every file is written atomically; the `.pvd` last, so a collection
+/// never names a missing file. `lammps-data` and `vtk` hold one state and are refused.
+pub fn export_series(sims: &[Simulation], format: Format, path: &Path) -> Result<(), IoError> {
+    if !format.has_series() {
+        return Err(bad(
+            path,
+            format!(
+                "format {format} holds one state; a series goes to xyz, lammps-dump, lammps-local or vtp"
+            ),
+        ));
+    }
+    if sims.is_empty() {
+        return Err(bad(path, "no states to export"));
+    }
+    if format != Format::Vtp {
+        let mut text = String::new();
+        for (k, sim) in sims.iter().enumerate() {
+            text.push_str(&match format {
+                Format::LammpsDump => {
+                    crate::lammps::write_dump(&Particles::from_simulation(sim), k as u64)
+                }
+                Format::LammpsLocal => crate::lammps::write_dump_local(sim, k as u64),
+                _ => export_text(sim, format),
+            });
+        }
+        return crate::write_atomic(path, text.as_bytes());
+    }
+    if path.extension().and_then(|e| e.to_str()) != Some("pvd") {
+        return Err(bad(
+            path,
+            "a vtp series is written as a .pvd collection: give a path ending in .pvd",
+        ));
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let width = (sims.len().saturating_sub(1)).to_string().len().max(2);
+    let mut files = Vec::with_capacity(sims.len());
+    for (k, sim) in sims.iter().enumerate() {
+        let name = format!("{stem}-{k:0width$}.vtp");
+        crate::write_atomic(
+            &path.with_file_name(&name),
+            crate::vtp::write_vtp(sim).as_bytes(),
+        )?;
+        files.push(name);
+    }
+    crate::write_atomic(path, crate::vtp::write_pvd(&files).as_bytes())
 }
 
 /// Export `sim` to `path` in `format`, atomically (no half-written file on failure).
@@ -204,9 +274,11 @@ pub fn import(path: &Path, format: Format) -> Result<Particles, IoError> {
         Format::LammpsData => crate::lammps::parse_data(&text, path),
         Format::LammpsDump => crate::lammps::parse_dump(&text, path),
         Format::Xyz => crate::xyz::parse_xyz(&text, path),
-        Format::Vtk => Err(IoError::Format {
+        Format::Vtk | Format::Vtp | Format::LammpsLocal => Err(IoError::Format {
             path: path.to_path_buf(),
-            what: "VTK files are export-only (no velocities or spins); import a lammps-data, lammps-dump or xyz file".into(),
+            what: format!(
+                "{format} files are export-only; import a lammps-data, lammps-dump or xyz file"
+            ),
         }),
     }
 }

@@ -11,6 +11,9 @@
 //!   name (`radius` and `x y z` required; `xu/xs` variants are not read), and refuses
 //!   non-periodic (`ff`, `ss`, `fs`, `m`) or tilted boxes.
 //!
+//! * **Dump local** ([`write_dump_local`]): the contacts of a state as `dump local` entries
+//!   (atom ids, normal and tangential force, normal, sliding), which OVITO loads as bonds.
+//!
 //! SI units throughout (LAMMPS `units si`).
 
 use crate::IoError;
@@ -104,6 +107,52 @@ pub fn write_dump(p: &Particles, timestep: u64) -> String {
     }
     s
 }
+
+/// Text of one frame of a LAMMPS `dump local`-style file of the contacts of `sim`, at time step
+/// `timestep`: `ITEM: NUMBER OF ENTRIES`, the periodic box, then one entry per contact with the
+/// columns [`DUMP_LOCAL_COLUMNS`] (`patom1 patom2` are the 1-based atom ids of the dump and data
+/// files, as LAMMPS's `compute property/local patom1 patom2`; `fn` the total normal force,
+/// `ftx fty ftz` the tangential force, `nx ny nz` the unit normal from atom 1 to atom 2, SI).
+/// OVITO reads it as bonds through its Load trajectory modifier on top of a `lammps-dump` file of
+/// the same state (docs/interop.md). Export only.
+pub fn write_dump_local(sim: &granpack_md::Simulation, timestep: u64) -> String {
+    let contacts = sim.contacts();
+    let l = sim.cell().lengths;
+    let mut s = String::with_capacity(200 * contacts.len() + 256);
+    let _ = writeln!(
+        s,
+        "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ENTRIES\n{}",
+        contacts.len()
+    );
+    let _ = writeln!(
+        s,
+        "ITEM: BOX BOUNDS pp pp pp\n0e0 {:e}\n0e0 {:e}\n0e0 {:e}",
+        l.x, l.y, l.z
+    );
+    let _ = writeln!(s, "ITEM: ENTRIES {DUMP_LOCAL_COLUMNS}");
+    for (k, c) in contacts.iter().enumerate() {
+        let (f, n) = (c.tangential_force, c.normal);
+        let _ = writeln!(
+            s,
+            "{} {} {} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {}",
+            k + 1,
+            c.i + 1,
+            c.j + 1,
+            c.normal_force,
+            f.x,
+            f.y,
+            f.z,
+            n.x,
+            n.y,
+            n.z,
+            u8::from(c.sliding)
+        );
+    }
+    s
+}
+
+/// The columns of [`write_dump_local`].
+pub const DUMP_LOCAL_COLUMNS: &str = "index patom1 patom2 fn ftx fty ftz nx ny nz sliding";
 
 /// Strip a `#` comment and surrounding blanks.
 fn content(line: &str) -> &str {

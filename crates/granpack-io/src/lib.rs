@@ -23,9 +23,10 @@
 pub mod exchange;
 pub mod lammps;
 pub mod vtk;
+pub mod vtp;
 pub mod xyz;
 
-pub use exchange::{Format, ImportError, Particles, export, export_text, import};
+pub use exchange::{Format, ImportError, Particles, export, export_series, export_text, import};
 
 use granpack_core::Rng;
 use granpack_md::SimulationState;

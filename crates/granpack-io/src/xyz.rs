@@ -1,6 +1,11 @@
 //! Extended XYZ (OVITO, ASE): line 1 the grain count, line 2
 //! `Lattice="L1 0 0 0 L2 0 0 0 L3" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:omega:R:3 pbc="T T T"`,
-//! then one line per grain `G x y z R vx vy vz wx wy wz` (SI units). The reader takes the first
+//! then one line per grain `X x y z R vx vy vz wx wy wz` (SI units). The species is `X`, the
+//! dummy-atom symbol: ASE needs a chemical symbol (`G` raised `KeyError`; `X` is atomic number 0)
+//! and OVITO takes any name as a particle type. ASE keeps `radius`, `velo` and `omega` in
+//! `atoms.arrays` (its `get_velocities()` derives from momenta, not from `velo`); OVITO maps them
+//! to `Radius`, `Velocity` and `Angular Velocity`. Several states concatenate as frames
+//! (`export_series`), read by both as a trajectory. The reader takes the first
 //! frame, finds the properties by name (`pos` and `radius` required, `velo` and `omega`
 //! optional), and refuses a non-diagonal lattice or a `pbc` other than `T T T`.
 
@@ -27,7 +32,7 @@ pub fn write_xyz(p: &Particles) -> String {
         let (r, v, w) = (p.positions[i], p.velocities[i], p.spins[i]);
         let _ = writeln!(
             s,
-            "G {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e}",
+            "X {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e}",
             r.x, r.y, r.z, p.radii[i], v.x, v.y, v.z, w.x, w.y, w.z
         );
     }
