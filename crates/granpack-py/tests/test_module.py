@@ -181,3 +181,17 @@ def test_ctrl_c_leaves_a_valid_checkpoint_and_the_cycle_resumes(assembled, cycle
             if field not in ("wall_seconds", "state"):
                 assert a[field] == b[field], (a["index"], field)
         np.testing.assert_array_equal(a["state"].positions, b["state"].positions)
+
+
+def test_moduli_in_a_pool_of_one_thread_equal_the_default(cycle_states, tmp_path):
+    state = cycle_states[0]["state"]
+    m = granpack.moduli(state)
+    one = granpack.moduli(state, threads=1)
+    assert m["C"].shape == (6, 6) and m["C"].dtype == np.float64
+    np.testing.assert_array_equal(one["C"], m["C"])
+    assert m["B"] == m["bulk_pa"] > 0 and m["G"] == m["shear_pa"] > 0
+    # and they are the command line's moduli of the same checkpoint
+    path = tmp_path / "s.ckpt"
+    state.save(path)
+    cli = json.loads(run_cli("moduli", path))
+    assert cli["bulk_pa"] == m["bulk_pa"] and cli["stiffness_pa"] == m["C"].tolist()
