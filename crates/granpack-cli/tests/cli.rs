@@ -260,6 +260,54 @@ fn small_assembly_end_to_end() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--from"), "{err}");
+    // Several states export as one series; one-state formats refuse a series (status 2).
+    let (s1, s2) = (from.to_str().unwrap(), sorted.to_str().unwrap());
+    let pvd = dir.path().join("series.pvd");
+    let (code, _, err) = run(&[
+        "export",
+        s1,
+        s2,
+        "--format",
+        "vtp",
+        "--out",
+        pvd.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.path().join("series-00.vtp").exists() && dir.path().join("series-01.vtp").exists());
+    let xyz = dir.path().join("series.xyz");
+    let (code, _, err) = run(&[
+        "export",
+        s1,
+        s2,
+        "--format",
+        "xyz",
+        "--out",
+        xyz.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let frames = std::fs::read_to_string(&xyz)
+        .unwrap()
+        .matches("Lattice=")
+        .count();
+    assert_eq!(frames, 2);
+    for (format, out) in [
+        ("lammps-data", "s.data"),
+        ("vtp", "s.vtp"),
+        ("pdb", "s.pdb"),
+    ] {
+        let p = dir.path().join(out);
+        let (code, _, err) = run(&[
+            "export",
+            s1,
+            s2,
+            "--format",
+            format,
+            "--out",
+            p.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{format}: {err}");
+        assert!(!p.exists());
+    }
     // No temporary files are left behind.
     for e in std::fs::read_dir(&out).unwrap() {
         let name = e.unwrap().file_name().into_string().unwrap();

@@ -298,3 +298,91 @@ fn lammps_reads_the_exported_data_file() {
         );
     }
 }
+
+#[test]
+fn dump_local_has_one_entry_per_contact_with_its_forces() {
+    let sim = sample();
+    let text = export_text(&sim, Format::LammpsLocal);
+    let lines: Vec<&str> = text.lines().collect();
+    let contacts = sim.contacts();
+    assert_eq!(lines[3].parse::<usize>().unwrap(), contacts.len());
+    assert_eq!(
+        lines[8],
+        format!("ITEM: ENTRIES {}", lammps::DUMP_LOCAL_COLUMNS)
+    );
+    assert_eq!(lines.len(), 9 + contacts.len());
+    for (c, l) in contacts.iter().zip(&lines[9..]) {
+        let t: Vec<&str> = l.split_whitespace().collect();
+        assert_eq!(t.len(), 11);
+        assert_eq!(
+            (
+                t[1].parse::<usize>().unwrap(),
+                t[2].parse::<usize>().unwrap()
+            ),
+            (c.i + 1, c.j + 1)
+        );
+        assert_eq!(t[3].parse::<f64>().unwrap(), c.normal_force);
+        let ft = DVec3::new(
+            t[4].parse().unwrap(),
+            t[5].parse().unwrap(),
+            t[6].parse().unwrap(),
+        );
+        assert_eq!(ft, c.tangential_force);
+        assert_eq!(t[10] == "1", c.sliding);
+    }
+    assert!(import(Path::new("x.local"), Format::LammpsLocal).is_err());
+}
+
+#[test]
+fn series_are_multi_frame_files_or_a_pvd_collection() {
+    let a = sample();
+    let mut b = a.clone();
+    b.run_steps(5);
+    let dir = tempfile::tempdir().unwrap();
+    let sims = [a.clone(), b.clone()];
+    // xyz: two frames, each the state's own text
+    let xyz = dir.path().join("c.xyz");
+    granpack_io::export_series(&sims, Format::Xyz, &xyz).unwrap();
+    let text = std::fs::read_to_string(&xyz).unwrap();
+    assert_eq!(
+        text,
+        export_text(&a, Format::Xyz) + &export_text(&b, Format::Xyz)
+    );
+    // lammps dump: frame k at time step k
+    let dump = dir.path().join("c.dump");
+    granpack_io::export_series(&sims, Format::LammpsDump, &dump).unwrap();
+    let text = std::fs::read_to_string(&dump).unwrap();
+    let steps: Vec<&str> = text
+        .lines()
+        .zip(text.lines().skip(1))
+        .filter(|(l, _)| *l == "ITEM: TIMESTEP")
+        .map(|(_, s)| s)
+        .collect();
+    assert_eq!(steps, ["0", "1"]);
+    // vtp: the collection names one file per state, each the state's own .vtp
+    let pvd = dir.path().join("c.pvd");
+    granpack_io::export_series(&sims, Format::Vtp, &pvd).unwrap();
+    let collection = std::fs::read_to_string(&pvd).unwrap();
+    for (k, sim) in sims.iter().enumerate() {
+        let name = format!("c-{k:02}.vtp");
+        assert!(collection.contains(&format!(
+            "timestep=\"{k}\" group=\"\" part=\"0\" file=\"{name}\""
+        )));
+        let vtp = std::fs::read_to_string(dir.path().join(&name)).unwrap();
+        assert_eq!(vtp, export_text(sim, Format::Vtp));
+    }
+    // refused: one-state formats, a vtp series not named .pvd, an empty series
+    for (format, path) in [
+        (Format::LammpsData, "d.data"),
+        (Format::Vtk, "d.vtk"),
+        (Format::Vtp, "d.vtp"),
+    ] {
+        let p = dir.path().join(path);
+        assert!(
+            granpack_io::export_series(&sims, format, &p).is_err(),
+            "{format}"
+        );
+        assert!(!p.exists());
+    }
+    assert!(granpack_io::export_series(&[], Format::Xyz, &dir.path().join("e.xyz")).is_err());
+}
