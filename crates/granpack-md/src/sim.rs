@@ -372,8 +372,10 @@ impl Sink for Scatter<'_> {
         self.forces[i] -= c.force;
         self.forces[j] += c.force;
         if self.rot {
-            self.torques[i] += c.torque_i;
-            self.torques[j] += c.torque_j;
+            // Cut to the forces' length: the bounds checks above cover these indices too.
+            let torques = &mut self.torques[..self.forces.len()];
+            torques[i] += c.torque_i;
+            torques[j] += c.torque_j;
         }
     }
     #[inline(always)]
@@ -415,6 +417,14 @@ fn process_block<T: Lanes, S: Sink>(
     sink: &mut S,
 ) -> BlockSum {
     let mut part = StressLanes::<T>::default();
+    // Every per-grain (per-pair) slice cut to one length, so that one bounds check per index
+    // covers them all (the compiler merges the identical comparisons).
+    let n = inputs.positions.len();
+    let (positions, radii) = (inputs.positions, &inputs.radii[..n]);
+    let (velocities, spins) = (&inputs.velocities[..n], &inputs.spins[..n]);
+    let np = pairs.len();
+    let (constants, histories, outputs) =
+        (&constants[..np], &mut histories[..np], &mut outputs[..np]);
     // Lanes are filled with closed candidates as they are found and evaluated T::N at a time;
     // lanes past `count` in the last batch hold stale data that is never read back.
     let mut x = LawInput::<T>::default();
@@ -422,10 +432,8 @@ fn process_block<T: Lanes, S: Sink>(
     let mut count = 0;
     for (k, p) in pairs.iter().enumerate() {
         let (i, j) = (p[0] as usize, p[1] as usize);
-        let b = inputs
-            .cell
-            .branch_wrapped(inputs.positions[j] - inputs.positions[i]);
-        let (ri, rj) = (inputs.radii[i], inputs.radii[j]);
+        let b = inputs.cell.branch_wrapped(positions[j] - positions[i]);
+        let (ri, rj) = (radii[i], radii[j]);
         let reach = ri + rj;
         if b.length_squared() >= reach * reach {
             // An inactive pair's history is already the default (the invariant of this loop).
@@ -437,15 +445,16 @@ fn process_block<T: Lanes, S: Sink>(
             continue;
         }
         let l = count;
-        let rv = inputs.velocities[j] - inputs.velocities[i] - inputs.rate * b;
+        let rv = velocities[j] - velocities[i] - inputs.rate * b;
         put(&mut x.branch, l, b);
         put(&mut x.relative_velocity, l, rv);
         if inputs.rot {
-            put(&mut x.spin_i, l, inputs.spins[i]);
-            put(&mut x.spin_j, l, inputs.spins[j]);
+            put(&mut x.spin_i, l, spins[i]);
+            put(&mut x.spin_j, l, spins[j]);
         }
-        put(&mut x.tangential_force, l, histories[k].tangential_force);
-        x.deflection.set(l, histories[k].deflection);
+        let hist = &histories[k];
+        put(&mut x.tangential_force, l, hist.tangential_force);
+        x.deflection.set(l, hist.deflection);
         x.radius_i.set(l, ri);
         x.radius_j.set(l, rj);
         x.stiffness_coefficient
@@ -1290,18 +1299,27 @@ impl Simulation {
                     translation.with_min_len(1024).for_each(kick_drift);
                 }
             } else {
-                g.positions
+                let translation = g
+                    .positions
                     .iter_mut()
                     .zip(g.velocities.iter_mut())
                     .zip(self.s.forces.iter())
-                    .zip(self.inv_mass.iter())
-                    .for_each(kick_drift);
+                    .zip(self.inv_mass.iter());
                 if rot {
-                    g.spins
-                        .iter_mut()
-                        .zip(self.s.torques.iter())
-                        .zip(self.inv_inertia.iter())
-                        .for_each(spin_kick);
+                    // One pass, as the parallel path (each grain's own updates, same bits).
+                    translation
+                        .zip(
+                            g.spins
+                                .iter_mut()
+                                .zip(self.s.torques.iter())
+                                .zip(self.inv_inertia.iter()),
+                        )
+                        .for_each(|(a, b)| {
+                            kick_drift(a);
+                            spin_kick(b);
+                        });
+                } else {
+                    translation.for_each(kick_drift);
                 }
             }
         }
@@ -1675,17 +1693,29 @@ impl Simulation {
             // Serial with a kick: the kinetic term (velocities before the kick) and the kick
             // share one pass over the grains, in the same grain order as the plain sum.
             Some(h) if !parallel => {
-                for ((v, m), (f, im)) in g
+                let kinetic_kick = |sigma: &mut DMat3, v: &mut DVec3, m: f64, f: DVec3, im: f64| {
+                    *sigma += outer(*v * m, *v);
+                    *v += f * (h * im);
+                };
+                let grains = g
                     .velocities
                     .iter_mut()
                     .zip(&g.masses)
-                    .zip(forces.iter().zip(&self.inv_mass))
-                {
-                    sigma += outer(*v * *m, *v);
-                    *v += *f * (h * *im);
-                }
+                    .zip(forces.iter().zip(&self.inv_mass));
                 if rot {
-                    half_kick(&mut g.spins, torques, &self.inv_inertia, h);
+                    // The spin kick in the same pass (each grain's own update, same bits).
+                    for (((v, m), (f, im)), (w, (t, ii))) in grains.zip(
+                        g.spins
+                            .iter_mut()
+                            .zip(torques.iter().zip(&self.inv_inertia)),
+                    ) {
+                        kinetic_kick(&mut sigma, v, *m, *f, *im);
+                        *w += *t * (h * *ii);
+                    }
+                } else {
+                    for ((v, m), (f, im)) in grains {
+                        kinetic_kick(&mut sigma, v, *m, *f, *im);
+                    }
                 }
             }
             _ => {
@@ -1779,14 +1809,6 @@ impl Gather<'_> {
 #[inline(always)]
 fn keep_if(keep: bool, a: DVec3, b: DVec3) -> DVec3 {
     DVec3::select(glam::BVec3::splat(keep), a, b)
-}
-
-/// `value += rate · (h · inverse)` per grain: a velocity (spin) half kick from the force (torque)
-/// and the inverse mass (moment of inertia).
-fn half_kick(values: &mut [DVec3], rates: &[DVec3], inverse: &[f64], h: f64) {
-    for ((v, f), inv) in values.iter_mut().zip(rates).zip(inverse) {
-        *v += *f * (h * *inv);
-    }
 }
 
 #[inline]
