@@ -1,0 +1,107 @@
+//! The lane kernel against the scalar law, bit for bit.
+
+use super::*;
+use crate::{MdParams, StressTarget};
+use granpack_core::Material;
+
+impl Simulation {
+    /// The force loop with the scalar law, one pair at a time (the reference).
+    fn reference_forces(&mut self, dt: f64) {
+        let g = &self.s.grains;
+        let inputs = ForceInputs::new(g, self.s.cell, self.s.strain_rate, self.contact, dt);
+        let forces = &mut self.s.forces;
+        let torques = &mut self.s.torques;
+        forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
+        torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
+        let mut sink = Scatter {
+            forces,
+            torques,
+            rot: inputs.rot,
+        };
+        let mut total = BlockSum::default();
+        for (b, (((pc, kc), hc), oc)) in self
+            .s
+            .pairs
+            .chunks(STRESS_BLOCK)
+            .zip(self.constants.chunks(STRESS_BLOCK))
+            .zip(self.s.histories.chunks_mut(STRESS_BLOCK))
+            .zip(self.s.outputs.chunks_mut(STRESS_BLOCK))
+            .enumerate()
+        {
+            let _ = b;
+            // Candidate c of the block adds to partial sum c mod 8 (`StressLanes`).
+            let mut sums = [DMat3::ZERO; STRESS_LANES];
+            let mut excess = f64::NEG_INFINITY;
+            let mut candidate = 0;
+            for (k, (((p, kk), hist), out)) in pc
+                .iter()
+                .zip(kc)
+                .zip(hc.iter_mut())
+                .zip(oc.iter_mut())
+                .enumerate()
+            {
+                let Some(closed) = inputs.pair(*p, kk, hist, out) else {
+                    continue;
+                };
+                if let Some((c, branch, h, reach)) = closed {
+                    sink.put(k, *p, &c);
+                    sums[candidate % STRESS_LANES] += outer(c.force, branch);
+                    excess = excess.max(h - MAX_OVERLAP * reach);
+                }
+                candidate += 1;
+            }
+            total.merge(&BlockSum {
+                sigma: sums[1..].iter().fold(sums[0], |a, b| a + *b),
+                overlap_excess: excess,
+            });
+        }
+        let mut sigma = total.sigma;
+        for i in 0..g.len() {
+            sigma += outer(g.velocities[i] * g.masses[i], g.velocities[i]);
+        }
+        self.s.stress = sigma * (1.0 / self.s.cell.volume());
+        self.s.overlap_excess = total.overlap_excess;
+    }
+}
+
+/// The lane kernel (each build this CPU runs: portable, AVX2, AVX-512) gives the
+/// bits of the scalar law applied pair by pair, on a loaded frictional state (sliding and
+/// sticking contacts, opening and closing pairs, damping on), serial and parallel.
+#[test]
+fn lane_kernel_equals_the_scalar_law_bit_for_bit() {
+    let m = Material {
+        friction: 0.02,
+        ..Material::default()
+    };
+    let (cell, g) = granpack_core::scenes::overlapping_lattice(7, 1e-3, 2e-6, &m, 3, 0.2);
+    let params = MdParams {
+        material: m,
+        parallel_threshold: usize::MAX,
+        ..MdParams::default()
+    };
+    let mut sim = Simulation::new(cell, g, params, StressTarget::isotropic(3e4)).unwrap();
+    sim.run_steps(100);
+    let dt = sim.dt();
+    let mut reference = sim.clone();
+    reference.reference_forces(dt);
+    let sliding = reference.s.outputs.iter().filter(|o| o.sliding).count();
+    let active = reference.contact_count();
+    assert!(
+        sliding > 10 && active > 500,
+        "sliding {sliding}, active {active}"
+    );
+    let builds = Isa::available();
+    eprintln!("instruction sets tested: {builds:?}");
+    for (isa, threshold) in builds.into_iter().flat_map(|i| [(i, usize::MAX), (i, 0)]) {
+        let mut other = sim.clone();
+        other.isa = isa;
+        other.s.params.parallel_threshold = threshold;
+        other.compute_forces(dt, None);
+        let tag = format!("{isa:?}, threshold {threshold}");
+        assert_eq!(other.s.forces, reference.s.forces, "{tag}");
+        assert_eq!(other.s.torques, reference.s.torques, "{tag}");
+        assert_eq!(other.s.histories, reference.s.histories, "{tag}");
+        assert_eq!(other.s.outputs, reference.s.outputs, "{tag}");
+        assert_eq!(other.s.stress, reference.s.stress, "{tag}");
+    }
+}
