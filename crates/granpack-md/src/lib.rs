@@ -91,24 +91,26 @@
 //!   of stress-controlled trajectories), not of fixed-cell ones. The serial kick shares the
 //!   pass of the kinetic term (same grain order, same bits).
 //! - **Where the instructions go** (`valgrind --tool=callgrind` on `examples/step_profile`,
-//!   serial AVX2 build, jammed N = 4000 benchmark states, (Ir(40 steps) − Ir(10 steps)) / (30 ·
-//!   4000)): 1142 instructions per grain-step at 10 kPa (1235 before the force loop cut its
+//!   serial AVX2 build, jammed N = 4000 benchmark states, (Ir(40 steps) − Ir(10 steps)) /
+//!   (30 · 4000)): 1154 instructions per grain-step at 10 kPa (1235 before the force loop cut its
 //!   per-grain and per-pair slices to one length, so that one bounds check covers every array
-//!   an index reads, and the serial spin kicks joined the translation passes, December 2026;
-//!   1295 before the lane stress sum above). 48 of them are the `memset` of the force and
-//!   torque arrays, which callgrind counts byte by byte (a few cycles per grain in fact). Of
-//!   the 1142: the force blocks ≈ 920 (≈ 310 per contact, 2.96 contacts per grain), of which
-//!   the lane law's lines ≈ 357 and the glue around it (branch vectors, reach tests, packing
-//!   the lanes, unpacking them into the histories, outputs and both grains' forces and torques)
-//!   ≈ 560; the rest of `compute_forces` (zeroing, kinetic term, closing kick) ≈ 105; kick and
-//!   drift ≈ 80; the neighbour check ≈ 24. Same-run user times (`step_profile`, 3000 steps, 4
-//!   alternations, load average 8–9): 3–4 % faster than before the change. Tried and not kept:
-//!   gathering each round of 16 or 64 candidates into per-field arrays before the law (vector
-//!   loads instead of lanes filled in place) cut the law's lines from 357 to 240 instructions
-//!   per grain-step — filled in place, the lanes are rebuilt by the compiler with shuffles —
-//!   but the gather and its loop took as many more, and the step was 2–6 % slower in same-run
-//!   user time. The goal of issue 13 (LAMMPS/granpack ≥ 3, about 1.6× fewer cycles per step)
-//!   needs a different force-loop layout, not trimming: see `docs/bench-peers.md`.
+//!   an index reads, and the serial spin kicks joined the translation passes, December 2026 —
+//!   1142 before the split of `sim.rs`, which moved the code unchanged and changed the
+//!   compiler's register allocation; 1295 before the lane stress sum above). 48 of them are the
+//!   `memset` of the force and torque arrays, which callgrind counts byte by byte (a few cycles
+//!   per grain in fact). Of the 1154: the force blocks ≈ 935 (≈ 315 per contact, 2.96 contacts
+//!   per grain), of which the lane law's lines ≈ 357 and the glue around it (branch vectors,
+//!   reach tests, packing the lanes, unpacking them into the histories, outputs and both
+//!   grains' forces and torques) ≈ 580; the rest of `compute_forces` (zeroing, kinetic term,
+//!   closing kick) ≈ 105; kick and drift ≈ 80; the neighbour check ≈ 24. Same-run user times
+//!   (`step_profile`, 3000 steps, 4 alternations, load average 8–9): 3–4 % faster than before
+//!   the change. Tried and not kept: gathering each round of 16 or 64 candidates into per-field
+//!   arrays before the law (vector loads instead of lanes filled in place) cut the law's lines
+//!   from 357 to 240 instructions per grain-step — filled in place, the lanes are rebuilt by
+//!   the compiler with shuffles — but the gather and its loop took as many more, and the step
+//!   was 2–6 % slower in same-run user time. The goal of issue 13 (LAMMPS/granpack ≥ 3, about
+//!   1.6× fewer cycles per step) needs a different force-loop layout, not trimming: see
+//!   `docs/bench-peers.md`.
 //! - **Grain order** matters for speed, not for physics: [`Simulation::sort_spatially`]
 //!   renumbers the grains in Morton order (neighbours get nearby indices, as LAMMPS's
 //!   `atom_modify sort` does), which made the step 5 % faster at N = 4000 and 13 % at
