@@ -28,7 +28,7 @@ use std::time::Instant;
 
 /// Stage-by-stage cost of one sample per protocol.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask cost-table")]
+
 pub struct Args {
     /// Grains N per sample.
     #[arg(long, default_value_t = 1000)]
@@ -285,8 +285,7 @@ fn run_chain(
 }
 
 /// Entry point.
-pub fn main(argv: &[String]) -> Result<()> {
-    let args = Args::try_parse_from(argv).unwrap_or_else(|e| e.exit());
+pub fn main(args: Args) -> Result<()> {
     let protocols: Vec<Protocol> = args
         .protocols
         .iter()

@@ -1,88 +1,85 @@
-//! granpack's task runner: `cargo xtask <task>`.
+//! granpack's task runner: `cargo xtask <task>`. A thin layer of commands: the simulations come
+//! from the granpack crates, the analysis and the charts from `granpack-report`.
 
-mod aggregate;
-mod claims;
 mod cost;
 mod paper;
 mod peers;
-mod plots;
 mod progress;
 mod protocol_d;
-mod report;
 mod speed_accuracy;
 mod stability;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
+use clap::{Parser, Subcommand};
 
-const TASKS: &[(&str, &str, bool)] = &[
-    (
-        "paper-figures",
-        "reproduce the paper: protocols A-D, the pressure cycle, Table 1, Figures 1-3, REPORT.md",
-        true,
-    ),
-    (
-        "speed-accuracy",
-        "cost against error for each numerical knob, and what modelling less saves",
-        true,
-    ),
-    (
-        "cost-table",
-        "where the CPU time of one sample goes, stage by stage (steps, CPU s, µs per grain-step)",
-        true,
-    ),
-    (
-        "stability",
-        "where each method breaks, with the guards that refuse it",
-        true,
-    ),
-    (
-        "bench-peers",
-        "granpack against LAMMPS on the same state",
-        true,
-    ),
-    (
-        "protocol-d",
-        "what moves protocol D's density: assembly cap, damping, gas velocities",
-        true,
-    ),
-];
+/// granpack's task runner (`cargo xtask <task> --help` for a task's options).
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
 
-fn list() {
-    println!("cargo xtask <task>; tasks:");
-    for (name, what, built) in TASKS {
-        println!(
-            "  {name:16} {what}{}",
-            if *built { "" } else { "  [not built yet]" }
-        );
-    }
-    println!("`cargo xtask <task> --help` for a task's options.");
+/// The tasks.
+#[derive(Debug, Subcommand)]
+enum Task {
+    /// Reproduce the paper: protocols A-D, the pressure cycle, Table 1, Figures 1-3, REPORT.md.
+    PaperFigures(paper::Args),
+    /// Cost against error for each numerical knob, and what modelling less saves.
+    SpeedAccuracy(speed_accuracy::Args),
+    /// Where the CPU time of one sample goes, stage by stage (steps, CPU s, µs per grain-step).
+    CostTable(cost::Args),
+    /// Where each method breaks, with the guards that refuse it.
+    Stability(stability::Args),
+    /// granpack against LAMMPS on the same state.
+    BenchPeers(peers::Args),
+    /// What moves protocol D's density: assembly cap, damping, gas velocities.
+    ProtocolD(protocol_d::Args),
 }
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let Some(task) = args.first() else {
-        list();
-        return Ok(());
-    };
-    match TASKS.iter().find(|t| t.0 == task.as_str()) {
-        Some(("paper-figures", _, true)) => paper::main(&args),
-        Some(("bench-peers", _, true)) => peers::main(&args),
-        Some(("stability", _, true)) => stability::main(&args),
-        Some(("speed-accuracy", _, true)) => speed_accuracy::main(&args),
-        Some(("protocol-d", _, true)) => protocol_d::main(&args),
-        Some(("cost-table", _, true)) => cost::main(&args),
-        Some((name, _, false)) => {
-            eprintln!(
-                "cargo xtask {name}: not built yet (see `cargo xtask` for the tasks that are)"
-            );
-            std::process::exit(2)
-        }
-        Some((name, _, true)) => {
-            unreachable!("task `{name}` is marked built but has no entry point")
-        }
-        None => {
-            list();
-            bail!("unknown task `{task}`")
-        }
+    match Cli::parse().task {
+        Task::PaperFigures(a) => paper::main(a),
+        Task::SpeedAccuracy(a) => speed_accuracy::main(a),
+        Task::CostTable(a) => cost::main(a),
+        Task::Stability(a) => stability::main(a),
+        Task::BenchPeers(a) => peers::main(a),
+        Task::ProtocolD(a) => protocol_d::main(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn command_line_is_consistent_and_names_every_task() {
+        Cli::command().debug_assert();
+        let names: Vec<String> = Cli::command()
+            .get_subcommands()
+            .map(|c| c.get_name().to_string())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "paper-figures",
+                "speed-accuracy",
+                "cost-table",
+                "stability",
+                "bench-peers",
+                "protocol-d"
+            ]
+        );
+        let e = Cli::try_parse_from(["cargo xtask", "no-such-task"]).unwrap_err();
+        assert_eq!(e.kind(), clap::error::ErrorKind::InvalidSubcommand);
+        let Task::PaperFigures(a) =
+            Cli::try_parse_from(["cargo xtask", "paper-figures", "--samples", "2"])
+                .unwrap()
+                .task
+        else {
+            panic!("paper-figures parses as the paper task")
+        };
+        assert_eq!(a.samples, Some(2));
     }
 }

@@ -8,6 +8,7 @@ use granpack_md::RateCap;
 use granpack_protocol::{
     AssemblyParams, CycleParams, EnsembleDir, EnsembleParams, Protocol, ProtocolError,
 };
+use granpack_report::{RunInfo, RunPiece};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -41,7 +42,7 @@ pub const QUICK_SAMPLES: usize = 3;
 
 /// Reproduce the paper's Table 1 and Figures 1–3.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask paper-figures")]
+
 pub struct Args {
     /// Size preset (overridden field by field by --grains and --samples).
     #[arg(long, value_enum, default_value_t = Preset::Quick)]
@@ -83,61 +84,8 @@ pub struct Args {
     pub from_records: Option<PathBuf>,
 }
 
-/// What the report states about the run (also written as `run.json`).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct RunInfo {
-    /// Preset name.
-    pub preset: String,
-    /// Grains per sample.
-    pub grains: usize,
-    /// Samples per protocol.
-    pub samples: usize,
-    /// Worker threads.
-    pub threads: usize,
-    /// Cores of the machine.
-    pub cores: usize,
-    /// Seed of sample 0.
-    pub seed: u64,
-    /// Wall time of the ensemble (s).
-    pub wall_seconds: f64,
-    /// Command line.
-    pub command: String,
-    /// Commit of the code of the last piece (absent from older runs).
-    #[serde(default)]
-    pub commit: Option<String>,
-    /// Cycle parameters of the run (absent from the `run.json` of older runs).
-    #[serde(default)]
-    pub cycle: Option<CycleParams>,
-    /// The pieces the run was made in (one per invocation; several when it was interrupted
-    /// and resumed); `wall_seconds` is their sum. Empty in the `run.json` of older runs.
-    #[serde(default)]
-    pub pieces: Vec<RunPiece>,
-}
-
-/// One invocation of a (possibly resumed) run.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct RunPiece {
-    /// Wall seconds of the piece.
-    pub wall_seconds: f64,
-    /// `complete`, or the signal that interrupted it (`SIGINT`, `SIGTERM`).
-    pub outcome: String,
-    /// Worker threads of the piece.
-    pub threads: usize,
-    /// Commit of the code that ran the piece (`git describe --always --dirty`; absent from
-    /// older runs, `unknown` outside a git checkout).
-    #[serde(default)]
-    pub commit: Option<String>,
-    /// CPU seconds of the process during the piece (user + system; absent from older runs).
-    #[serde(default)]
-    pub cpu_seconds: Option<f64>,
-    /// Load average (1 min) of the machine at the end of the piece.
-    #[serde(default)]
-    pub load_average: Option<f64>,
-}
-
 /// Entry point; `args[0]` is the task name.
-pub fn main(args: &[String]) -> Result<()> {
-    let args = Args::try_parse_from(args).unwrap_or_else(|e| e.exit());
+pub fn main(args: Args) -> Result<()> {
     let (g0, s0) = args.preset.size();
     let grains = args.grains.unwrap_or(g0);
     let samples = args.samples.unwrap_or(s0);
@@ -294,8 +242,7 @@ pub fn main(args: &[String]) -> Result<()> {
         cycle: params.cycle.clone(),
         pieces,
     };
-    let written =
-        crate::report::write_all(&args.out, &results, &info, &crate::report::reference_dir())?;
+    let written = granpack_report::write_all(&args.out, &results, &info)?;
     for w in written {
         println!("wrote {}", w.display());
     }
@@ -390,7 +337,7 @@ fn replot(records: &std::path::Path, out: &std::path::Path) -> Result<()> {
         }
     };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let written = crate::report::write_all(out, &results, &info, &crate::report::reference_dir())?;
+    let written = granpack_report::write_all(out, &results, &info)?;
     for w in written {
         println!("wrote {}", w.display());
     }

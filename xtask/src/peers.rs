@@ -65,7 +65,7 @@ mod moving;
     name = "bench-peers",
     about = "granpack against LAMMPS on the same jammed state"
 )]
-struct Args {
+pub struct Args {
     /// Grain counts.
     #[arg(long, value_delimiter = ',', default_value = "4000,32000")]
     grains: Vec<usize>,
@@ -718,8 +718,7 @@ fn build_table(md: &mut String, states: &[Source]) {
 }
 
 /// Run the task.
-pub fn main(args: &[String]) -> Result<()> {
-    let args = Args::try_parse_from(args).unwrap_or_else(|e| e.exit());
+pub fn main(args: Args) -> Result<()> {
     let lmp = find_lmp();
     if lmp.is_none() && !args.build_only {
         bail!(

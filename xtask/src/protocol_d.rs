@@ -17,6 +17,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use granpack_protocol::{AssemblyParams, GasVelocities, Protocol, assemble};
+use granpack_report::chart::palette;
 use plotters::prelude::*;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -25,7 +26,7 @@ use std::sync::Mutex;
 
 /// Sweep protocol D's assembly settings.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask protocol-d")]
+
 pub struct Args {
     /// Grains N per run.
     #[arg(long, default_value_t = 1000)]
@@ -358,11 +359,11 @@ fn family(s: &Setting) -> (String, RGBColor) {
         if thermal { "thermal" } else { "at rest" }
     );
     let c = match (s.zeta == ZETA0, s.zeta >= 0.2, thermal) {
-        (true, _, false) => RGBColor(20, 130, 60),
-        (true, _, true) => RGBColor(200, 40, 40),
-        (false, true, false) => RGBColor(31, 90, 180),
-        (false, false, false) => RGBColor(130, 60, 160),
-        (false, _, true) => RGBColor(220, 130, 20),
+        (true, _, false) => palette::GREEN,
+        (true, _, true) => palette::RED,
+        (false, true, false) => palette::BLUE,
+        (false, false, false) => palette::PURPLE,
+        (false, _, true) => palette::ORANGE,
     };
     (name, c)
 }
@@ -410,7 +411,7 @@ fn draw_panel<DB: DrawingBackend>(
         .draw()
         .map_err(e)?;
     for (v, label) in refs {
-        let col = RGBColor(90, 90, 90);
+        let col = palette::REFERENCE;
         chart
             .draw_series(DashedLineSeries::new(
                 vec![(5e-5, *v), (0.2, *v)],
@@ -438,13 +439,15 @@ fn draw_panel<DB: DrawingBackend>(
     for (name, (c, mut p)) in fams {
         p.sort_by(|a, b| a.0.total_cmp(&b.0));
         // Families are drawn slightly apart along x so that the bars at I_max = 10⁻³ show.
-        let shift = match c {
-            RGBColor(20, 130, 60) => 1.0,
-            RGBColor(200, 40, 40) => 1.12,
-            RGBColor(31, 90, 180) => 0.89,
-            RGBColor(130, 60, 160) => 0.8,
-            _ => 1.25,
-        };
+        let shift = [
+            (palette::GREEN, 1.0),
+            (palette::RED, 1.12),
+            (palette::BLUE, 0.89),
+            (palette::PURPLE, 0.8),
+        ]
+        .into_iter()
+        .find(|(k, _)| *k == c)
+        .map_or(1.25, |(_, s)| s);
         let xy: Vec<(f64, f64)> = p.iter().map(|(x, (m, _))| (x * shift, *m)).collect();
         if xy.len() > 1 {
             chart
@@ -529,8 +532,7 @@ fn report(out: &Path, grid: &[Setting], runs: &[Run], grains: usize) -> Result<(
 }
 
 /// Entry point.
-pub fn main(args: &[String]) -> Result<()> {
-    let args = Args::try_parse_from(args).unwrap_or_else(|e| e.exit());
+pub fn main(args: Args) -> Result<()> {
     if args.grains < 2 || args.seeds == 0 || args.slow_seeds == Some(0) {
         eprintln!("error: --grains must be ≥ 2, --seeds and --slow-seeds ≥ 1");
         std::process::exit(2);

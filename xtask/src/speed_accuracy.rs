@@ -30,7 +30,7 @@
 //! redraws the charts and the report from a previous `results.json` without simulating.
 
 mod analysis;
-mod chart;
+
 mod report;
 pub(crate) mod runs;
 
@@ -49,7 +49,7 @@ use std::time::Instant;
 
 /// Cost against error for each numerical knob.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask speed-accuracy")]
+
 pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "speed-accuracy")]
@@ -397,8 +397,7 @@ impl Clock {
 }
 
 /// `cargo xtask speed-accuracy [--out DIR] [--grains N] [--quick] ...`.
-pub fn main(args: &[String]) -> Result<()> {
-    let args = Args::try_parse_from(args).unwrap_or_else(|e| e.exit());
+pub fn main(args: Args) -> Result<()> {
     run(&args).map(|_| ())
 }
 

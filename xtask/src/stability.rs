@@ -27,7 +27,7 @@ use granpack_md::{MdParams, Simulation, StopReason, StressTarget};
 use granpack_moduli::{
     FloppyPolicy, ModuliError, ModuliOptions, Solver, compute, networks::jittered_fcc, statistics,
 };
-use plotters::prelude::*;
+use granpack_report::chart::xy::{Series, chart, color};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -35,7 +35,7 @@ use std::time::Instant;
 
 /// Stability maps: where each method breaks, with the guards that refuse it.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask stability")]
+
 pub struct Args {
     /// Output directory (charts, STABILITY.md, stability.json).
     #[arg(long, default_value = "stability")]
@@ -616,105 +616,6 @@ pub fn moduli_run(cells: usize, keep: f64, seed: u64) -> ModuliPoint {
 // Charts
 // ---------------------------------------------------------------------------------------------
 
-struct Series {
-    label: String,
-    points: Vec<(f64, f64)>,
-    color: RGBColor,
-    line: bool,
-}
-
-const COLORS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-];
-
-/// A chart of several series; log axes are drawn as log10 of the values (labelled so).
-fn chart(
-    path: &Path,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    series: &[Series],
-    hlines: &[(f64, &str)],
-) -> Result<()> {
-    let mut xs = Vec::new();
-    let mut ys = Vec::new();
-    for s in series {
-        for &(x, y) in &s.points {
-            if x.is_finite() && y.is_finite() {
-                xs.push(x);
-                ys.push(y);
-            }
-        }
-    }
-    for &(y, _) in hlines {
-        ys.push(y);
-    }
-    let (x0, x1) = bounds(&xs);
-    let (y0, y1) = bounds(&ys);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (760, 480)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut ch = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        ch.configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(ylabel)
-            .label_style(("sans-serif", 13))
-            .draw()?;
-        for &(y, label) in hlines {
-            ch.draw_series(LineSeries::new(
-                vec![(x0, y), (x1, y)],
-                BLACK.mix(0.4).stroke_width(1),
-            ))?
-            .label(label)
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.4)));
-        }
-        for s in series {
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .collect();
-            let color = s.color;
-            if s.line {
-                ch.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
-            }
-            ch.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?
-                .label(s.label.clone())
-                .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled()));
-        }
-        ch.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()?;
-        root.present()?;
-    }
-    granpack_io::write_atomic(path, svg.as_bytes())?;
-    Ok(())
-}
-
-fn bounds(v: &[f64]) -> (f64, f64) {
-    let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
-    let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    if !lo.is_finite() || !hi.is_finite() {
-        return (0.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.05).max(1e-12 * hi.abs().max(1.0));
-    (lo - pad, hi + pad)
-}
-
 fn lg(x: f64) -> f64 {
     x.max(1e-300).log10()
 }
@@ -740,8 +641,7 @@ struct Results {
 }
 
 /// `cargo xtask stability [--out DIR]`.
-pub fn main(args: &[String]) -> Result<()> {
-    let args = Args::try_parse_from(args).unwrap_or_else(|e| e.exit());
+pub fn main(args: Args) -> Result<()> {
     let started = Instant::now();
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {:?}", args.out))?;
     let mut walls = Vec::new();
@@ -911,7 +811,7 @@ fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
                 }
             ),
             points: stable,
-            color: COLORS[2 * k],
+            color: color(2 * k),
             line: true,
         });
         series.push(Series {
@@ -920,7 +820,7 @@ fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
                 1.0 + k as f64 * 0.3
             ),
             points: unstable,
-            color: COLORS[2 * k + 1],
+            color: color(2 * k + 1),
             line: false,
         });
     }
@@ -1013,7 +913,7 @@ fn section_cell(md: &mut String, cell: &[CellPoint], imax: &[f64], out: &Path) -
                 .filter(|p| p.max_inertia == i && p.stop == "steps_done")
                 .map(|p| (lg(p.mass_factor), lg(p.overshoot.max(1e-6))))
                 .collect(),
-            color: COLORS[k],
+            color: color(k),
             line: true,
         })
         .collect();
@@ -1042,7 +942,7 @@ fn section_cell(md: &mut String, cell: &[CellPoint], imax: &[f64], out: &Path) -
                 .map(|p| Series {
                     label: format!("mass factor {f:e}, I_max {i:e}"),
                     points: p.series.clone(),
-                    color: COLORS[k],
+                    color: color(k),
                     line: true,
                 })
         })
@@ -1124,7 +1024,7 @@ fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -> Result<()
                 .iter()
                 .map(|p| (lg(p.amplitude), lg(p.plain.abs())))
                 .collect(),
-            color: COLORS[1],
+            color: color(1),
             line: true,
         },
         Series {
@@ -1133,7 +1033,7 @@ fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -> Result<()
                 .iter()
                 .map(|p| (lg(p.amplitude), lg(p.consistent.abs())))
                 .collect(),
-            color: COLORS[0],
+            color: color(0),
             line: true,
         },
     ];
@@ -1188,19 +1088,19 @@ fn section_ed(
     let zs = Series {
         label: "log10 reduced pressure Z (per window)".into(),
         points: mon.iter().map(|w| (w.phi, lg(w.z))).collect(),
-        color: COLORS[0],
+        color: color(0),
         line: true,
     };
     let rate = Series {
         label: "log10 collisions per grain per second".into(),
         points: mon.iter().map(|w| (w.phi, lg(w.rate))).collect(),
-        color: COLORS[1],
+        color: color(1),
         line: true,
     };
     let ev = Series {
         label: "log10 events per second".into(),
         points: mon.iter().map(|w| (w.phi, lg(w.event_rate))).collect(),
-        color: COLORS[3],
+        color: color(3),
         line: true,
     };
     chart(
@@ -1218,7 +1118,7 @@ fn section_ed(
             .filter(|w| w.phi > 0.55)
             .map(|w| (w.phi, w.min_gap.signum() * lg(w.min_gap.abs() / 1e-18)))
             .collect(),
-        color: COLORS[2],
+        color: color(2),
         line: true,
     };
     chart(
@@ -1290,7 +1190,7 @@ fn section_moduli(md: &mut String, m: &[ModuliPoint], cells: usize, out: &Path) 
             .iter()
             .filter_map(|p| p.cg_iterations.map(|i| (p.z_star - 4.0, i as f64)))
             .collect(),
-        color: COLORS[0],
+        color: color(0),
         line: true,
     };
     let fl = Series {
@@ -1299,7 +1199,7 @@ fn section_moduli(md: &mut String, m: &[ModuliPoint], cells: usize, out: &Path) 
             .iter()
             .filter_map(|p| p.floppy_modes.map(|i| (p.z_star - 4.0, i as f64)))
             .collect(),
-        color: COLORS[2],
+        color: color(2),
         line: true,
     };
     let refused = Series {
@@ -1309,7 +1209,7 @@ fn section_moduli(md: &mut String, m: &[ModuliPoint], cells: usize, out: &Path) 
             .filter(|p| p.cg_iterations.is_none())
             .map(|p| (p.z_star - 4.0, 0.0))
             .collect(),
-        color: COLORS[1],
+        color: color(1),
         line: false,
     };
     chart(

@@ -628,7 +628,8 @@ mod tests {
 
     #[test]
     fn carnahan_starling_matches_reference_table() {
-        // shared/reference/hard-spheres.csv
+        // Carnahan–Starling: Z = (1 + η + η² − η³)/(1 − η)³, g(σ) = (1 − η/2)/(1 − η)³ at η = Φ,
+        // evaluated independently of this crate (exact rationals rounded to 10 digits).
         let table = [
             (0.05, 1.227438402, 1.137192010),
             (0.1, 1.521262003, 1.303155007),

@@ -602,7 +602,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                 (p.chart_cost(), e)
             })
             .collect();
-        for j in super::chart::pareto(&xy) {
+        for j in granpack_report::chart::cost::pareto(&xy) {
             points[idx[j]].pareto = true;
         }
     }

@@ -2,9 +2,9 @@
 
 use super::Raw;
 use super::analysis::{Analysis, KnobPoint, recommend, select_cost};
-use super::chart::{self, Panel, Pt, Series};
 use super::runs::{self, JUDGED};
 use anyhow::Result;
+use granpack_report::chart::cost::{self as chart, Panel, Pt, Series};
 use std::fmt::Write as _;
 use std::path::Path;
 

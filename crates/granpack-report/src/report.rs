@@ -1,8 +1,10 @@
-//! Output files of `paper-figures`: table1.{md,csv}, records.{csv,json}, figures, REPORT.md.
+//! The output files of a paper reproduction: table1.{md,csv}, records.{csv,json}, run.json,
+//! Figures 1–4 and REPORT.md, written from the records of an ensemble ([`write_all`]).
 
-use crate::aggregate::{self, Row, TableRow, sigmas};
 use crate::claims::{self, Claim, Verdict};
-use crate::paper::RunInfo;
+use crate::rows::{self, Row};
+use crate::run::RunInfo;
+use crate::table::{self, TableRow, table_md};
 use anyhow::{Context, Result};
 use granpack_io::{write_atomic, write_json};
 use granpack_protocol::SampleResult;
@@ -16,129 +18,6 @@ pub const FIG2: &str = "fig2-moduli.svg";
 pub const FIG3: &str = "fig3-force-moments.svg";
 /// Figure 4 (not in the paper: the wave speeds its conclusion compares with experiment).
 pub const FIG4: &str = "fig4-wave-speeds.svg";
-
-/// `shared/reference` next to the workspace.
-pub fn reference_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference")
-}
-
-/// The paper's Table 1, or `None` with a note on standard error when the file is absent/unreadable.
-pub fn paper_table(
-    reference: &Path,
-) -> Option<Vec<(granpack_protocol::Protocol, aggregate::PaperRow)>> {
-    let path = reference.join("paper-table1.csv");
-    match std::fs::read_to_string(&path) {
-        Ok(text) => match aggregate::parse_paper_table(&text) {
-            Ok(t) => Some(t),
-            Err(e) => {
-                eprintln!(
-                    "note: {} unreadable ({e}); Table 1 is written without the paper's columns",
-                    path.display()
-                );
-                None
-            }
-        },
-        Err(e) => {
-            eprintln!(
-                "note: {} not found ({e}); Table 1 is written without the paper's columns",
-                path.display()
-            );
-            None
-        }
-    }
-}
-
-fn pm(v: (f64, f64), digits: usize) -> String {
-    format!("{:.*} ± {:.*}", digits, v.0, digits, v.1)
-}
-
-/// Table 1 as markdown.
-pub fn table_md(t: &[TableRow]) -> String {
-    let with_paper = t.iter().any(|r| r.paper.is_some());
-    let mut s = String::new();
-    if with_paper {
-        s.push_str("| state | n | Φ | Φ (paper) | Δ/σ | z* | z* (paper) | Δ/σ | f0 (%) | f0 (%) (paper) | Δ/σ |\n");
-        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
-    } else {
-        s.push_str("| state | n | Φ | z* | f0 (%) |\n|---|---|---|---|---|\n");
-    }
-    for r in t {
-        if with_paper {
-            let (pp, pz, pf, sp, sz, sf) = match &r.paper {
-                Some(p) => (
-                    pm(p.phi, 4),
-                    pm(p.z_star, 3),
-                    pm(p.f0_percent, 2),
-                    format!("{:.1}", sigmas(r.phi, p.phi)),
-                    format!("{:.1}", sigmas(r.z_star, p.z_star)),
-                    format!("{:.1}", sigmas(r.f0_percent, p.f0_percent)),
-                ),
-                None => Default::default(),
-            };
-            s.push_str(&format!(
-                "| {} | {} | {} | {pp} | {sp} | {} | {pz} | {sz} | {} | {pf} | {sf} |\n",
-                r.protocol,
-                r.n,
-                pm(r.phi, 4),
-                pm(r.z_star, 3),
-                pm(r.f0_percent, 2)
-            ));
-        } else {
-            s.push_str(&format!(
-                "| {} | {} | {} | {} | {} |\n",
-                r.protocol,
-                r.n,
-                pm(r.phi, 4),
-                pm(r.z_star, 3),
-                pm(r.f0_percent, 2)
-            ));
-        }
-    }
-    s
-}
-
-/// Table 1 as CSV.
-pub fn table_csv(t: &[TableRow]) -> String {
-    let with_paper = t.iter().any(|r| r.paper.is_some());
-    let mut s =
-        String::from("state,samples,phi,phi_rms,z_star,z_star_rms,f0_percent,f0_rms_percent");
-    if with_paper {
-        s.push_str(",paper_phi,paper_phi_rms,phi_sigmas,paper_z_star,paper_z_star_rms,z_star_sigmas,paper_f0_percent,paper_f0_rms_percent,f0_sigmas");
-    }
-    s.push('\n');
-    for r in t {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{}",
-            r.protocol,
-            r.n,
-            r.phi.0,
-            r.phi.1,
-            r.z_star.0,
-            r.z_star.1,
-            r.f0_percent.0,
-            r.f0_percent.1
-        ));
-        if with_paper {
-            match &r.paper {
-                Some(p) => s.push_str(&format!(
-                    ",{},{},{},{},{},{},{},{},{}",
-                    p.phi.0,
-                    p.phi.1,
-                    sigmas(r.phi, p.phi),
-                    p.z_star.0,
-                    p.z_star.1,
-                    sigmas(r.z_star, p.z_star),
-                    p.f0_percent.0,
-                    p.f0_percent.1,
-                    sigmas(r.f0_percent, p.f0_percent)
-                )),
-                None => s.push_str(",,,,,,,,,"),
-            }
-        }
-        s.push('\n');
-    }
-    s
-}
 
 /// The claims as a markdown list.
 pub fn claims_md(claims: &[Claim]) -> String {
@@ -167,13 +46,7 @@ pub fn claims_md(claims: &[Claim]) -> String {
 }
 
 /// REPORT.md.
-pub fn report_md(
-    info: &RunInfo,
-    table: &[TableRow],
-    claims: &[Claim],
-    cycle: &[Row],
-    paper_found: bool,
-) -> String {
+pub fn report_md(info: &RunInfo, table: &[TableRow], claims: &[Claim], cycle: &[Row]) -> String {
     let mut s = String::from(
         "# granpack: reproduction of Agnolin & Roux (2005), Table 1 and Figures 1–3\n\n",
     );
@@ -214,9 +87,7 @@ since its contacts were formed with μ = 0; every later state, and every state o
 since the contacts rearranged under μ = 0.3 (`granpack_protocol::run_cycle`). The rule used is in `records.csv` (`rattler_min_contacts`).\n\n",
     );
     s.push_str("## Table 1 (10 kPa, assembled states, mean ± r.m.s. over samples)\n\n");
-    if !paper_found {
-        s.push_str("_The paper's reference table (`shared/reference/paper-table1.csv`) was not found: no comparison columns._\n\n");
-    } else {
+    if table.iter().any(|r| r.paper.is_some()) {
         s.push_str("Δ/σ = |ours − paper| / sqrt(σ_ours² + σ_paper²).\n\n");
     }
     s.push_str(&table_md(table));
@@ -240,16 +111,12 @@ lack a quantity (e.g. `bulk_reuss_exact_pa` in records written before it existed
     s
 }
 
-/// Write every output file into `out`; returns the paths written.
-pub fn write_all(
-    out: &Path,
-    results: &[SampleResult],
-    info: &RunInfo,
-    reference: &Path,
-) -> Result<Vec<PathBuf>> {
-    let (assembly, cycle) = aggregate::rows(results);
-    let paper = paper_table(reference);
-    let table = aggregate::table(&assembly, paper.as_deref());
+/// Write every output file into `out` (which must exist); returns the paths written. Each file
+/// is written atomically.
+pub fn write_all(out: &Path, results: &[SampleResult], info: &RunInfo) -> Result<Vec<PathBuf>> {
+    let (assembly, cycle) = rows::rows(results);
+    let paper = crate::reference::paper_table();
+    let table = table::table(&assembly, Some(&paper));
     let claims = claims::claims(&cycle);
     let mut written = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
@@ -259,13 +126,13 @@ pub fn write_all(
         Ok(())
     };
     put("table1.md", table_md(&table).as_bytes())?;
-    put("table1.csv", table_csv(&table).as_bytes())?;
+    put("table1.csv", table::table_csv(&table)?.as_bytes())?;
     let mut all = assembly.clone();
     all.extend(cycle.iter().cloned());
-    put("records.csv", aggregate::csv(&all).as_bytes())?;
+    put("records.csv", rows::csv(&all)?.as_bytes())?;
     put(
         "REPORT.md",
-        report_md(info, &table, &claims, &cycle, paper.is_some()).as_bytes(),
+        report_md(info, &table, &claims, &cycle).as_bytes(),
     )?;
     let p = out.join("run.json");
     write_json(&p, info).with_context(|| format!("writing {}", p.display()))?;
@@ -274,10 +141,13 @@ pub fn write_all(
     write_json(&p, results).with_context(|| format!("writing {}", p.display()))?;
     written.push(p);
     for (name, f) in [
-        (FIG1, crate::plots::fig1 as fn(&Path, &[Row]) -> Result<()>),
-        (FIG2, crate::plots::fig2),
-        (FIG3, crate::plots::fig3),
-        (FIG4, crate::plots::fig4),
+        (
+            FIG1,
+            crate::figures::fig1 as fn(&Path, &[Row]) -> Result<()>,
+        ),
+        (FIG2, crate::figures::fig2),
+        (FIG3, crate::figures::fig3),
+        (FIG4, crate::figures::fig4),
     ] {
         let p = out.join(name);
         f(&p, &cycle).with_context(|| format!("writing {}", p.display()))?;

@@ -2,7 +2,7 @@
 //! ([`synthetic`]) and fails on rows edited to contradict it.
 
 use super::*;
-use crate::aggregate::tests::{synthetic, synthetic_row};
+use crate::synthetic::{synthetic, synthetic_row};
 
 /// The verdict of `f` on synthetic rows (3 samples) after `edit`.
 fn verdict_after(f: fn(&[Row]) -> Claim, edit: impl FnMut(&mut Row)) -> Verdict {
@@ -284,7 +284,7 @@ fn exact_bulk_bracket_pass_fail_no_data() {
 
 #[test]
 fn exact_reuss_of_old_records_is_missing() {
-    use crate::aggregate::bulk_reuss_exact;
+    use crate::rows::bulk_reuss_exact;
     let json = r#"{"bulk_pa":1.0,"shear_pa":1.0,"stiffness_pa":[[0,0,0,0,0,0],[0,0,0,0,0,0],[0,0,0,0,0,0],[0,0,0,0,0,0],[0,0,0,0,0,0],[0,0,0,0,0,0]],"anisotropy_normal":0,"anisotropy_shear":0,"residual":0,"affine_bulk_pa":1,"affine_shear_pa":1,"bulk_voigt_pa":1,"shear_voigt_pa":1,"bulk_reuss_pa":1,"floppy_modes":0,"rattlers":0,"dof":0,"wall_seconds":0}"#;
     let mut m: granpack_protocol::ModuliRecord = serde_json::from_str(json).unwrap();
     assert_eq!(bulk_reuss_exact(&m), None);

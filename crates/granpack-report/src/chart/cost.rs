@@ -1,5 +1,6 @@
 //! Cost-against-error charts (log–log, SVG) with point labels and the Pareto front marked.
 
+use super::palette::{ORANGE, SERIES as COLORS};
 use anyhow::Result;
 use plotters::prelude::*;
 use std::path::Path;
@@ -57,16 +58,6 @@ pub fn pareto(points: &[(f64, f64)]) -> Vec<usize> {
     idx.sort_by(|&a, &b| points[a].0.total_cmp(&points[b].0));
     idx
 }
-
-const COLORS: [RGBColor; 7] = [
-    RGBColor(0, 0, 0),
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-];
 
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -189,7 +180,7 @@ where
         .map(|i| main_points[i])
         .collect();
     if !front.is_empty() {
-        let orange = RGBColor(255, 127, 14);
+        let orange = ORANGE;
         ch.draw_series(LineSeries::new(front.clone(), orange.stroke_width(2)))?
             .label("Pareto front")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange));

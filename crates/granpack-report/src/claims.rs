@@ -9,7 +9,8 @@
 //! compared with B as information ([`Verdict::Info`], not counted); the exact bounds computed
 //! from the contact list are the test.
 
-use crate::aggregate::{ModuliRow, Point, Row, at, series};
+use crate::rows::{ModuliRow, Row};
+use crate::stats::{Point, at, series};
 use granpack_protocol::{Protocol, mean_rms};
 
 /// Verdict of a claim.

@@ -5,7 +5,8 @@ use super::{
     Claim, Verdict, ascending_exponent, bulk, claim, first_offenders, fmt_mr, index_at_pressure,
     mean_at, no_data, phi, shear, with_moduli,
 };
-use crate::aggregate::{ModuliRow, Row, at, exponent, series};
+use crate::rows::{ModuliRow, Row};
+use crate::stats::{at, exponent, series};
 use granpack_protocol::Protocol::*;
 
 /// 10. B ∝ P^{1/3} for A, a little faster for C, D.
