@@ -54,11 +54,38 @@ fn e3(x: f64) -> String {
 }
 
 /// Write the charts, the CSV and the report into `out`.
+/// The cycle caps of the code now, beside the one cap `run` of the run (the run's `MdParams`
+/// default) when they differ: the report is redrawn by newer code than the run's.
+fn cycle_caps_now(run: f64) -> String {
+    let c = granpack_protocol::CycleParams::default();
+    if c.max_inertia == run && c.unloading_max_inertia == run {
+        fmt_value(run)
+    } else {
+        format!(
+            "loading {}, unloading {} (`CycleParams::max_inertia`, `unloading_max_inertia`; {} on \
+             both branches at the time of the run)",
+            fmt_value(c.max_inertia),
+            fmt_value(c.unloading_max_inertia),
+            fmt_value(run)
+        )
+    }
+}
+
+/// Name of the hand-written analysis beside the report, linked when it exists.
+pub const ANALYSIS: &str = "ANALYSIS.md";
+
 /// `redrawn`: the command line when the report is redrawn from a previous `results.json`.
 pub fn write_all(out: &Path, raw: &Raw, an: &Analysis, redrawn: Option<&str>) -> Result<()> {
     write_charts(out, raw, an)?;
     write_csv(&out.join("points.csv"), &an.points)?;
     let mut md = report(raw, an)?;
+    if out.join(ANALYSIS).exists() {
+        md.push_str(&format!(
+            "---\n\nThis file is written by the xtask alone (regenerate it with `--from-results`). \
+             What was concluded from it by hand, and the separate rate-control sweep, are in \
+             [{ANALYSIS}]({ANALYSIS}).\n\n"
+        ));
+    }
     if let Some(cmd) = redrawn {
         md.push_str(&format!(
             "---\n\nCharts, `points.csv` and this report were redrawn without simulating by \
@@ -387,7 +414,7 @@ fn note(p: &KnobPoint) -> String {
         note.push("reference".to_string());
     }
     if p.default {
-        note.push("**current default**".to_string());
+        note.push("**default of the run**".to_string());
     }
     if let Some(f) = &p.failed {
         note.push(format!(
@@ -672,16 +699,11 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
         (top.as_str(), "at the top of the segment (loading)"),
         ("10 kPa back", "back at 10 kPa (unloading)"),
     ];
-    let v = verdict(
-        &mut md,
-        &pts,
-        &|_| true,
-        &fmt_value(d.max_inertia),
-        &partials,
-    )?;
+    let current = cycle_caps_now(d.max_inertia);
+    let v = verdict(&mut md, &pts, &|_| true, &current, &partials)?;
     summary.push((
-        "cycle cap `MdParams::max_inertia`".into(),
-        fmt_value(d.max_inertia),
+        "cycle cap `MdParams::max_inertia` (the cycle sets it from `CycleParams`)".into(),
+        current,
         v,
     ));
     writeln!(md)?;
