@@ -1,4 +1,4 @@
-//! `cargo xtask speed-accuracy`: cost against error for each numerical knob of SPEC §8, with
+//! `cargo xtask speed-accuracy`: cost against error for each numerical knob (`docs/physics.md` §9), with
 //! the "model no more than a scene needs" savings measured, written to `speed-accuracy/` (or
 //! `--out`): one SVG chart per knob, `points.csv`, `results.json` (the raw measurements) and
 //! `SPEED-ACCURACY.md`.

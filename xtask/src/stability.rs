@@ -1,4 +1,4 @@
-//! `cargo xtask stability`: maps of where each method breaks (SPEC §8), each as an SVG chart
+//! `cargo xtask stability`: maps of where each method breaks (`docs/physics.md` §9), each as an SVG chart
 //! plus a table of the boundary found, written to `stability/` (or `--out`) with `STABILITY.md`.
 //!
 //! Five maps, all on small states so that the whole task runs in a few minutes:
@@ -649,7 +649,7 @@ pub fn main(args: Args) -> Result<()> {
     let cmdline: Vec<String> = std::env::args().skip(1).collect();
     writeln!(
         md,
-        "# Stability maps (SPEC §8)\n\nProduced by `cargo xtask {}` ({} build).\n\n\
+        "# Stability maps (docs/physics.md §9)\n\nProduced by `cargo xtask {}` ({} build).\n\n\
          Every boundary below is computed from the runs of this task; the raw numbers are in \
          `stability.json`. Regression tests that fail when a guard stops refusing: \
          `tests/stability.rs`. The driver's guards (`granpack_md::TIME_STEP_LIMIT`, \

@@ -1,4 +1,4 @@
-//! The paper's qualitative statements (SPEC §7 and the text of Agnolin & Roux 2005) as tests on
+//! The paper's qualitative statements (the text of Agnolin & Roux 2005, summarised in `docs/physics.md` §8) as tests on
 //! the cycle rows: one small function per claim, each returning a [`Claim`] with its verdict and
 //! the numbers, each unit-tested on synthetic rows that make it pass and rows that make it fail.
 //!
@@ -40,7 +40,7 @@ impl std::fmt::Display for Verdict {
 /// One qualitative statement of the paper, tested on the data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Claim {
-    /// What the paper says (SPEC §7 or the paper's text).
+    /// What the paper says (its text, or its Table 1 and figures).
     pub paper: &'static str,
     /// The test applied, with its threshold.
     pub test: &'static str,

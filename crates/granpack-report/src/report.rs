@@ -95,7 +95,7 @@ since the contacts rearranged under μ = 0.3 (`granpack_protocol::run_cycle`). T
     s.push_str(&format!(
         "- [Figure 1: Φ and z* over the cycle]({FIG1})\n- [Figure 2: bulk and shear moduli with Voigt/Reuss bounds]({FIG2})\n- [Figure 3: Z(2) and friction mobilization]({FIG3})\n- [Figure 4: wave speeds V_P, V_S]({FIG4})\n\n![fig1]({FIG1})\n\n![fig2]({FIG2})\n\n![fig3]({FIG3})\n\n![fig4]({FIG4})\n\n"
     ));
-    s.push_str("## Qualitative results of the paper (SPEC §7), tested on the data\n\n");
+    s.push_str("## Qualitative results of the paper (docs/physics.md §8), tested on the data\n\n");
     s.push_str(
         "Means over samples unless stated; thresholds come from the paper's statements, not from these results \
 (each test says where its threshold comes from). No claim holds by construction: the paper's G_Voigt = 1.34 B_Voigt, \
@@ -104,7 +104,7 @@ on slopes, not end points; the paper's bound formulas (eq. 5–6), which take br
 ⟨F_N⟩ and so are off by O(h/a) at high P, are compared with B for information (INFO, not counted), while the exact \
 bounds from the contact list (B_Reuss,exact ≤ B ≤ B_affine, G ≤ G_affine) are the tests. NO DATA means the records \
 lack a quantity (e.g. `bulk_reuss_exact_pa` in records written before it existed). The claims are \
-`xtask/src/claims.rs` and `claims/moduli.rs`, one function each.\n\n",
+`crates/granpack-report/src/claims.rs` and `claims/moduli.rs`, one function each.\n\n",
     );
     s.push_str(&claims_md(claims));
     s.push_str("\n## Data\n\n- [records.csv](records.csv): one line per (protocol, sample, stage, state index); `stage = assembly` lines are the Table 1 states, `stage = cycle` the 17 states of the cycle (index 0 = the assembled state re-checked at the loading cap); moduli columns empty where not computed.\n- [records.json](records.json): every `SampleResult` in full.\n");
@@ -154,4 +154,31 @@ pub fn write_all(out: &Path, results: &[SampleResult], info: &RunInfo) -> Result
         written.push(p);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The committed quick run's records, inside the repository: the report needs nothing
+    /// beside it, and Table 1 carries the paper's columns from the compiled-in reference.
+    #[test]
+    fn report_of_the_committed_records_has_the_papers_columns_and_every_file() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../paper-figures");
+        let results: Vec<SampleResult> = granpack_io::read_json(&dir.join("records.json")).unwrap();
+        let info: RunInfo = granpack_io::read_json(&dir.join("run.json")).unwrap();
+        let out = tempfile::tempdir().unwrap();
+        let written = write_all(out.path(), &results, &info).unwrap();
+        assert_eq!(written.len(), 10);
+        let table = std::fs::read_to_string(out.path().join("table1.md")).unwrap();
+        let header = table.lines().next().unwrap();
+        for col in ["Φ (paper)", "z* (paper)", "f0 (%) (paper)", "Δ/σ"] {
+            assert!(header.contains(col), "{header}");
+        }
+        // The paper's A line (6.074 ± 0.002) beside ours.
+        assert!(table.contains("| 6.074 ± 0.002 |"), "{table}");
+        let report = std::fs::read_to_string(out.path().join("REPORT.md")).unwrap();
+        assert!(report.contains(header), "REPORT.md embeds Table 1");
+        assert!(report.contains(" PASS, "), "REPORT.md counts the claims");
+    }
 }

@@ -569,7 +569,10 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     let d = &m.md_defaults;
     let mut md = String::new();
     let top = pressure_name(m.p_top);
-    writeln!(md, "# Speed against accuracy (SPEC §8, issue 6)\n")?;
+    writeln!(
+        md,
+        "# Speed against accuracy (docs/physics.md §9, issue 6)\n"
+    )?;
     if m.quick {
         writeln!(
             md,
@@ -863,7 +866,7 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     writeln!(
         md,
         "\nNote: `measure` and `options_for` take the force-carrying threshold from \
-         `tolerances.force` (SPEC §6: the force tolerance of the equilibrium criterion), so a \
+         `tolerances.force` (docs/physics.md §7: the force tolerance of the equilibrium criterion), so a \
          looser default tolerance would also change the definition of z*, f0 and the moduli's \
          network unless the two are decoupled; this sweep keeps the threshold at its default."
     )?;
