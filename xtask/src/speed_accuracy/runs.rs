@@ -26,13 +26,7 @@ pub const P_CYCLE_MAX: f64 = 1e8;
 // Cost meter
 // ---------------------------------------------------------------------------------------------
 
-/// CPU time (s) consumed so far by the calling thread, from `/proc/thread-self/schedstat`
-/// (Linux; nanoseconds on the CPU). `None` where that file does not exist.
-pub fn thread_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
-}
+pub use granpack_core::cpu::thread_cpu_seconds;
 
 /// What a run cost.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
@@ -703,14 +697,4 @@ pub fn adaptive_dt_rows(base: &Simulation, max_steps: u64) -> Result<(WithWithou
     ))
 }
 
-/// CPU time (user + system, s) of the whole process so far, from `/proc/self/stat` (Linux,
-/// assuming the usual 100 clock ticks per second). `None` where unavailable.
-pub fn process_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
-    let rest = &s[s.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let utime: f64 = f.get(11)?.parse().ok()?;
-    let stime: f64 = f.get(12)?.parse().ok()?;
-    Some((utime + stime) / 100.0)
-}
+pub use granpack_core::cpu::process_cpu_seconds;

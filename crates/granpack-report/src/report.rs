@@ -1,8 +1,10 @@
-//! Output files of `paper-figures`: table1.{md,csv}, records.{csv,json}, figures, REPORT.md.
+//! The output files of a paper reproduction: table1.{md,csv}, records.{csv,json}, run.json,
+//! Figures 1–4 and REPORT.md, written from the records of an ensemble ([`write_all`]).
 
-use crate::aggregate::{self, Row, TableRow, sigmas};
 use crate::claims::{self, Claim, Verdict};
-use crate::paper::RunInfo;
+use crate::rows::{self, Row};
+use crate::run::RunInfo;
+use crate::table::{self, TableRow, table_md};
 use anyhow::{Context, Result};
 use granpack_io::{write_atomic, write_json};
 use granpack_protocol::SampleResult;
@@ -16,129 +18,6 @@ pub const FIG2: &str = "fig2-moduli.svg";
 pub const FIG3: &str = "fig3-force-moments.svg";
 /// Figure 4 (not in the paper: the wave speeds its conclusion compares with experiment).
 pub const FIG4: &str = "fig4-wave-speeds.svg";
-
-/// `shared/reference` next to the workspace.
-pub fn reference_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference")
-}
-
-/// The paper's Table 1, or `None` with a note on standard error when the file is absent/unreadable.
-pub fn paper_table(
-    reference: &Path,
-) -> Option<Vec<(granpack_protocol::Protocol, aggregate::PaperRow)>> {
-    let path = reference.join("paper-table1.csv");
-    match std::fs::read_to_string(&path) {
-        Ok(text) => match aggregate::parse_paper_table(&text) {
-            Ok(t) => Some(t),
-            Err(e) => {
-                eprintln!(
-                    "note: {} unreadable ({e}); Table 1 is written without the paper's columns",
-                    path.display()
-                );
-                None
-            }
-        },
-        Err(e) => {
-            eprintln!(
-                "note: {} not found ({e}); Table 1 is written without the paper's columns",
-                path.display()
-            );
-            None
-        }
-    }
-}
-
-fn pm(v: (f64, f64), digits: usize) -> String {
-    format!("{:.*} ± {:.*}", digits, v.0, digits, v.1)
-}
-
-/// Table 1 as markdown.
-pub fn table_md(t: &[TableRow]) -> String {
-    let with_paper = t.iter().any(|r| r.paper.is_some());
-    let mut s = String::new();
-    if with_paper {
-        s.push_str("| state | n | Φ | Φ (paper) | Δ/σ | z* | z* (paper) | Δ/σ | f0 (%) | f0 (%) (paper) | Δ/σ |\n");
-        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
-    } else {
-        s.push_str("| state | n | Φ | z* | f0 (%) |\n|---|---|---|---|---|\n");
-    }
-    for r in t {
-        if with_paper {
-            let (pp, pz, pf, sp, sz, sf) = match &r.paper {
-                Some(p) => (
-                    pm(p.phi, 4),
-                    pm(p.z_star, 3),
-                    pm(p.f0_percent, 2),
-                    format!("{:.1}", sigmas(r.phi, p.phi)),
-                    format!("{:.1}", sigmas(r.z_star, p.z_star)),
-                    format!("{:.1}", sigmas(r.f0_percent, p.f0_percent)),
-                ),
-                None => Default::default(),
-            };
-            s.push_str(&format!(
-                "| {} | {} | {} | {pp} | {sp} | {} | {pz} | {sz} | {} | {pf} | {sf} |\n",
-                r.protocol,
-                r.n,
-                pm(r.phi, 4),
-                pm(r.z_star, 3),
-                pm(r.f0_percent, 2)
-            ));
-        } else {
-            s.push_str(&format!(
-                "| {} | {} | {} | {} | {} |\n",
-                r.protocol,
-                r.n,
-                pm(r.phi, 4),
-                pm(r.z_star, 3),
-                pm(r.f0_percent, 2)
-            ));
-        }
-    }
-    s
-}
-
-/// Table 1 as CSV.
-pub fn table_csv(t: &[TableRow]) -> String {
-    let with_paper = t.iter().any(|r| r.paper.is_some());
-    let mut s =
-        String::from("state,samples,phi,phi_rms,z_star,z_star_rms,f0_percent,f0_rms_percent");
-    if with_paper {
-        s.push_str(",paper_phi,paper_phi_rms,phi_sigmas,paper_z_star,paper_z_star_rms,z_star_sigmas,paper_f0_percent,paper_f0_rms_percent,f0_sigmas");
-    }
-    s.push('\n');
-    for r in t {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{}",
-            r.protocol,
-            r.n,
-            r.phi.0,
-            r.phi.1,
-            r.z_star.0,
-            r.z_star.1,
-            r.f0_percent.0,
-            r.f0_percent.1
-        ));
-        if with_paper {
-            match &r.paper {
-                Some(p) => s.push_str(&format!(
-                    ",{},{},{},{},{},{},{},{},{}",
-                    p.phi.0,
-                    p.phi.1,
-                    sigmas(r.phi, p.phi),
-                    p.z_star.0,
-                    p.z_star.1,
-                    sigmas(r.z_star, p.z_star),
-                    p.f0_percent.0,
-                    p.f0_percent.1,
-                    sigmas(r.f0_percent, p.f0_percent)
-                )),
-                None => s.push_str(",,,,,,,,,"),
-            }
-        }
-        s.push('\n');
-    }
-    s
-}
 
 /// The claims as a markdown list.
 pub fn claims_md(claims: &[Claim]) -> String {
@@ -167,13 +46,7 @@ pub fn claims_md(claims: &[Claim]) -> String {
 }
 
 /// REPORT.md.
-pub fn report_md(
-    info: &RunInfo,
-    table: &[TableRow],
-    claims: &[Claim],
-    cycle: &[Row],
-    paper_found: bool,
-) -> String {
+pub fn report_md(info: &RunInfo, table: &[TableRow], claims: &[Claim], cycle: &[Row]) -> String {
     let mut s = String::from(
         "# granpack: reproduction of Agnolin & Roux (2005), Table 1 and Figures 1–3\n\n",
     );
@@ -214,9 +87,7 @@ since its contacts were formed with μ = 0; every later state, and every state o
 since the contacts rearranged under μ = 0.3 (`granpack_protocol::run_cycle`). The rule used is in `records.csv` (`rattler_min_contacts`).\n\n",
     );
     s.push_str("## Table 1 (10 kPa, assembled states, mean ± r.m.s. over samples)\n\n");
-    if !paper_found {
-        s.push_str("_The paper's reference table (`shared/reference/paper-table1.csv`) was not found: no comparison columns._\n\n");
-    } else {
+    if table.iter().any(|r| r.paper.is_some()) {
         s.push_str("Δ/σ = |ours − paper| / sqrt(σ_ours² + σ_paper²).\n\n");
     }
     s.push_str(&table_md(table));
@@ -224,7 +95,7 @@ since the contacts rearranged under μ = 0.3 (`granpack_protocol::run_cycle`). T
     s.push_str(&format!(
         "- [Figure 1: Φ and z* over the cycle]({FIG1})\n- [Figure 2: bulk and shear moduli with Voigt/Reuss bounds]({FIG2})\n- [Figure 3: Z(2) and friction mobilization]({FIG3})\n- [Figure 4: wave speeds V_P, V_S]({FIG4})\n\n![fig1]({FIG1})\n\n![fig2]({FIG2})\n\n![fig3]({FIG3})\n\n![fig4]({FIG4})\n\n"
     ));
-    s.push_str("## Qualitative results of the paper (SPEC §7), tested on the data\n\n");
+    s.push_str("## Qualitative results of the paper (docs/physics.md §8), tested on the data\n\n");
     s.push_str(
         "Means over samples unless stated; thresholds come from the paper's statements, not from these results \
 (each test says where its threshold comes from). No claim holds by construction: the paper's G_Voigt = 1.34 B_Voigt, \
@@ -233,23 +104,19 @@ on slopes, not end points; the paper's bound formulas (eq. 5–6), which take br
 ⟨F_N⟩ and so are off by O(h/a) at high P, are compared with B for information (INFO, not counted), while the exact \
 bounds from the contact list (B_Reuss,exact ≤ B ≤ B_affine, G ≤ G_affine) are the tests. NO DATA means the records \
 lack a quantity (e.g. `bulk_reuss_exact_pa` in records written before it existed). The claims are \
-`xtask/src/claims.rs` and `claims/moduli.rs`, one function each.\n\n",
+`crates/granpack-report/src/claims.rs` and `claims/moduli.rs`, one function each.\n\n",
     );
     s.push_str(&claims_md(claims));
     s.push_str("\n## Data\n\n- [records.csv](records.csv): one line per (protocol, sample, stage, state index); `stage = assembly` lines are the Table 1 states, `stage = cycle` the 17 states of the cycle (index 0 = the assembled state re-checked at the loading cap); moduli columns empty where not computed.\n- [records.json](records.json): every `SampleResult` in full.\n");
     s
 }
 
-/// Write every output file into `out`; returns the paths written.
-pub fn write_all(
-    out: &Path,
-    results: &[SampleResult],
-    info: &RunInfo,
-    reference: &Path,
-) -> Result<Vec<PathBuf>> {
-    let (assembly, cycle) = aggregate::rows(results);
-    let paper = paper_table(reference);
-    let table = aggregate::table(&assembly, paper.as_deref());
+/// Write every output file into `out` (which must exist); returns the paths written. Each file
+/// is written atomically.
+pub fn write_all(out: &Path, results: &[SampleResult], info: &RunInfo) -> Result<Vec<PathBuf>> {
+    let (assembly, cycle) = rows::rows(results);
+    let paper = crate::reference::paper_table();
+    let table = table::table(&assembly, Some(&paper));
     let claims = claims::claims(&cycle);
     let mut written = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
@@ -259,13 +126,13 @@ pub fn write_all(
         Ok(())
     };
     put("table1.md", table_md(&table).as_bytes())?;
-    put("table1.csv", table_csv(&table).as_bytes())?;
+    put("table1.csv", table::table_csv(&table)?.as_bytes())?;
     let mut all = assembly.clone();
     all.extend(cycle.iter().cloned());
-    put("records.csv", aggregate::csv(&all).as_bytes())?;
+    put("records.csv", rows::csv(&all)?.as_bytes())?;
     put(
         "REPORT.md",
-        report_md(info, &table, &claims, &cycle, paper.is_some()).as_bytes(),
+        report_md(info, &table, &claims, &cycle).as_bytes(),
     )?;
     let p = out.join("run.json");
     write_json(&p, info).with_context(|| format!("writing {}", p.display()))?;
@@ -274,14 +141,44 @@ pub fn write_all(
     write_json(&p, results).with_context(|| format!("writing {}", p.display()))?;
     written.push(p);
     for (name, f) in [
-        (FIG1, crate::plots::fig1 as fn(&Path, &[Row]) -> Result<()>),
-        (FIG2, crate::plots::fig2),
-        (FIG3, crate::plots::fig3),
-        (FIG4, crate::plots::fig4),
+        (
+            FIG1,
+            crate::figures::fig1 as fn(&Path, &[Row]) -> Result<()>,
+        ),
+        (FIG2, crate::figures::fig2),
+        (FIG3, crate::figures::fig3),
+        (FIG4, crate::figures::fig4),
     ] {
         let p = out.join(name);
         f(&p, &cycle).with_context(|| format!("writing {}", p.display()))?;
         written.push(p);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The committed quick run's records, inside the repository: the report needs nothing
+    /// beside it, and Table 1 carries the paper's columns from the compiled-in reference.
+    #[test]
+    fn report_of_the_committed_records_has_the_papers_columns_and_every_file() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../paper-figures");
+        let results: Vec<SampleResult> = granpack_io::read_json(&dir.join("records.json")).unwrap();
+        let info: RunInfo = granpack_io::read_json(&dir.join("run.json")).unwrap();
+        let out = tempfile::tempdir().unwrap();
+        let written = write_all(out.path(), &results, &info).unwrap();
+        assert_eq!(written.len(), 10);
+        let table = std::fs::read_to_string(out.path().join("table1.md")).unwrap();
+        let header = table.lines().next().unwrap();
+        for col in ["Φ (paper)", "z* (paper)", "f0 (%) (paper)", "Δ/σ"] {
+            assert!(header.contains(col), "{header}");
+        }
+        // The paper's A line (6.074 ± 0.002) beside ours.
+        assert!(table.contains("| 6.074 ± 0.002 |"), "{table}");
+        let report = std::fs::read_to_string(out.path().join("REPORT.md")).unwrap();
+        assert!(report.contains(header), "REPORT.md embeds Table 1");
+        assert!(report.contains(" PASS, "), "REPORT.md counts the claims");
+    }
 }
