@@ -500,9 +500,11 @@ mod tests {
             assembly_inertia: 3e-3,
             ..AssemblyParams::default()
         };
+        // The direct run below uses `cp` as it is: its rate control is the chain's.
         let cp = CycleParams {
             p_max: 1e5,
             moduli: granpack_protocol::ModuliWhen::Never,
+            rate_cap: RateCap::Fixed,
             ..CycleParams::default()
         };
         let jobs = run_chain(&[Protocol::A], "fixed", RateCap::Fixed, &ap, &cp).unwrap();
