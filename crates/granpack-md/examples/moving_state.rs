@@ -7,7 +7,6 @@
 //!
 //! `cargo run --release -p granpack-md --example moving_state -- IN.ckpt OUT.ckpt STEPS MOVES`
 
-use glam::DVec3;
 use granpack_io::{Checkpoint, read_checkpoint, write_checkpoint};
 use granpack_md::Simulation;
 use std::path::PathBuf;
@@ -33,18 +32,7 @@ fn main() -> ExitCode {
             contacts.iter().map(|c| c.deflection).sum::<f64>() / contacts.len().max(1) as f64;
         let v0 = moves * mean_h / (steps * sim.dt());
         let mut state = ckpt.state;
-        let mut rng = granpack_core::Rng::new(20261217);
-        let mut cube = |s: f64| {
-            DVec3::new(
-                2.0 * rng.uniform() - 1.0,
-                2.0 * rng.uniform() - 1.0,
-                2.0 * rng.uniform() - 1.0,
-            ) * s
-        };
-        for k in 0..state.grains.len() {
-            state.grains.velocities[k] = cube(v0);
-            state.grains.spins[k] = cube(v0 / state.grains.radii[k]);
-        }
+        granpack_md::set_random_motion(&mut state, v0, 20261217);
         // Through the driver, so that the written state is one it accepts.
         let moving = Simulation::from_state(state).map_err(|e| e.to_string())?;
         write_checkpoint(

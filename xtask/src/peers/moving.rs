@@ -56,18 +56,7 @@ pub(super) fn compare_moving(
     let dt = sim0.dt();
     let v0 = 3.0 * mean_h / (steps as f64 * dt);
     let mut state = sim0.state().clone();
-    let mut rng = granpack_core::Rng::new(20261217);
-    let mut cube = |s: f64| {
-        DVec3::new(
-            2.0 * rng.uniform() - 1.0,
-            2.0 * rng.uniform() - 1.0,
-            2.0 * rng.uniform() - 1.0,
-        ) * s
-    };
-    for k in 0..state.grains.len() {
-        state.grains.velocities[k] = cube(v0);
-        state.grains.spins[k] = cube(v0 / state.grains.radii[k]);
-    }
+    granpack_md::set_random_motion(&mut state, v0, 20261217);
     let moving = Simulation::from_state(state)?;
     let data = dir.join("state.data");
     granpack_io::export(&moving, Format::LammpsData, &data)?;
