@@ -8,6 +8,7 @@ mod progress;
 mod protocol_d;
 mod speed_accuracy;
 mod stability;
+mod stage_costs;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -29,6 +30,8 @@ enum Task {
     SpeedAccuracy(speed_accuracy::Args),
     /// Where the CPU time of one sample goes, stage by stage (steps, CPU s, µs per grain-step).
     CostTable(cost::Args),
+    /// Where the time of an ensemble run went, from its jobs' stage logs (finished or not).
+    StageCosts(stage_costs::Args),
     /// Where each method breaks, with the guards that refuse it.
     Stability(stability::Args),
     /// granpack against LAMMPS on the same state.
@@ -42,6 +45,7 @@ fn main() -> Result<()> {
         Task::PaperFigures(a) => paper::main(a),
         Task::SpeedAccuracy(a) => speed_accuracy::main(a),
         Task::CostTable(a) => cost::main(a),
+        Task::StageCosts(a) => stage_costs::main(a),
         Task::Stability(a) => stability::main(a),
         Task::BenchPeers(a) => peers::main(a),
         Task::ProtocolD(a) => protocol_d::main(a),

@@ -108,16 +108,28 @@ impl StageControl for Uninterrupted {
     }
 }
 
-/// One finished MD stage (`stages.json`).
+/// One finished MD stage (an entry of `stages.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct StageEntry {
-    name: String,
-    steps: u64,
-    wall_seconds: f64,
+pub struct StageEntry {
+    /// The stage's name, unique within the job (e.g. `A: state 3 at 3.162e5 Pa`).
+    pub name: String,
+    /// MD steps the stage took.
+    pub steps: u64,
+    /// Wall seconds, summed over the pieces of a resumed run.
+    pub wall_seconds: f64,
     /// CPU seconds of the job's thread in the stage, summed over the pieces of a resumed run
     /// (absent from older logs and where the thread's CPU time cannot be read).
     #[serde(default)]
-    cpu_seconds: Option<f64>,
+    pub cpu_seconds: Option<f64>,
+}
+
+/// The finished MD stages logged in a job directory's `stages.json` (empty if none finished).
+pub fn read_stages(dir: &Path) -> Result<Vec<StageEntry>, ProtocolError> {
+    let path = dir.join(STAGES);
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    read_json(&path).map_err(out_err)
 }
 
 const CURRENT: &str = "current.ckpt";

@@ -12,6 +12,7 @@
 //!   PASS and a FAIL unit test.
 //! - [`chart`]: the one chart module (plotters, SVG) with the one palette of every figure of
 //!   the project; [`figures`]: Figures 1–4 of the paper reproduction.
+//! - [`costs`]: where the time of an ensemble went, from its job directories' stage logs.
 //! - [`report`]: REPORT.md and [`report::write_all`], which writes every output file.
 //!
 //! The model these numbers come from, its conventions and the choices where the paper is
@@ -19,6 +20,7 @@
 
 pub mod chart;
 pub mod claims;
+pub mod costs;
 pub mod figures;
 pub mod reference;
 pub mod report;
