@@ -1,0 +1,198 @@
+//! The parameters of an assembly: the protocol (A–D), the gas method and velocities, and
+//! [`AssemblyParams`] with its validation.
+
+use super::*;
+
+/// The four assembly procedures of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Protocol {
+    /// Perfect lubrication during assembly (μ0 = 0), then μ = 0.3.
+    A,
+    /// Imperfect lubrication (μ0 = 0.02), then μ = 0.3.
+    B,
+    /// "Vibrated": an A state dilated by λ, mixed by event-driven dynamics, recompressed with μ = 0.3.
+    C,
+    /// Direct compression with μ = 0.3.
+    D,
+}
+
+impl std::str::FromStr for Protocol {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, ParamError> {
+        match s.trim() {
+            "A" | "a" => Ok(Protocol::A),
+            "B" | "b" => Ok(Protocol::B),
+            "C" | "c" => Ok(Protocol::C),
+            "D" | "d" => Ok(Protocol::D),
+            other => Err(ParamError::new("protocol", other, "one of A, B, C, D")),
+        }
+    }
+}
+
+impl std::fmt::Display for Protocol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{self:?}")
+    }
+}
+
+/// How the initial gas is made.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GasMethod {
+    /// Lubachevsky–Stillinger growth with the event-driven collider (the paper's 0.45 gas).
+    Growth,
+    /// Random sequential addition (cannot reach beyond ≈ 0.38; kept for tests and comparison).
+    RandomSequentialAddition,
+}
+
+/// What the grains of the gas carry into the soft-sphere compression.
+///
+/// The event-driven gas ([`GasMethod::Growth`]) ends with Maxwellian-like velocities at an
+/// arbitrary scale (thermal speed one diameter per second, [`granpack_ed::reference_kt`]),
+/// which means nothing for the granular material. [`GasVelocities::Thermal`] therefore keeps
+/// their directions and relative sizes but rescales all of them by one common factor, so that
+/// the granular temperature T (k T = (2/3) E_kin / N, translational) gives the gas at Φ0 the
+/// hard-sphere pressure `n k T Z_CS(Φ0) = pressure_ratio · P` (n = N/V, Z_CS the
+/// Carnahan–Starling factor): with `pressure_ratio = 1` the gas starts in mechanical balance
+/// with the confining pressure, k T ≈ 0.124 P a³ at Φ0 = 0.45 (thermal speed √(kT/m) ≈
+/// 0.49 √(P/ρ), about 1 m/s for glass at 10 kPa). Spins start at zero (the hard spheres are
+/// smooth).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GasVelocities {
+    /// Grains at rest: the event-driven velocities are discarded (the default).
+    AtRest,
+    /// The event-driven velocities, rescaled so that the gas's hard-sphere pressure is
+    /// `pressure_ratio` × P (see the type's docs). Needs [`GasMethod::Growth`].
+    Thermal {
+        /// Hard-sphere pressure of the gas over the confining pressure P, in (0, 100]
+        /// (1 = in balance with P).
+        pressure_ratio: f64,
+    },
+}
+
+impl GasVelocities {
+    /// The granular temperature k T (J) that gives a gas of `grains` grains in `volume` (m³)
+    /// at packing fraction `phi` the hard-sphere pressure `pressure_ratio · pressure`
+    /// (Carnahan–Starling); `None` for [`GasVelocities::AtRest`].
+    pub fn temperature(&self, grains: usize, volume: f64, phi: f64, pressure: f64) -> Option<f64> {
+        match *self {
+            GasVelocities::AtRest => None,
+            GasVelocities::Thermal { pressure_ratio } => {
+                let n = grains as f64 / volume;
+                Some(pressure_ratio * pressure / (n * granpack_ed::carnahan_starling(phi)))
+            }
+        }
+    }
+}
+
+/// Parameters of an assembly run; `Default` = the paper (except N, which the caller sets).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AssemblyParams {
+    /// Number of grains N (≥ 2).
+    pub grains: usize,
+    /// Seed of the run's random stream.
+    pub seed: u64,
+    /// Grain diameter a (m); monodisperse as in the paper.
+    pub diameter: f64,
+    /// Confining pressure of the assembled state (Pa).
+    pub pressure: f64,
+    /// Packing fraction of the initial gas.
+    pub gas_packing_fraction: f64,
+    /// How the gas is made.
+    pub gas_method: GasMethod,
+    /// Friction coefficient after assembly (and during assembly for C and D).
+    pub friction: f64,
+    /// Friction during assembly for B.
+    pub lubricated_friction: f64,
+    /// Inertia-number cap while compressing the gas.
+    pub assembly_inertia: f64,
+    /// What the gas's grains carry into the compression (default: at rest).
+    pub gas_velocities: GasVelocities,
+    /// Normal damping ratio ζ of the contacts while the gas is compressed (protocols A, B, D
+    /// and the A state of C; not C's recompression), in [0, 1000]; the state is then
+    /// re-equilibrated with `md.material.damping_ratio`, which every later stage uses
+    /// (default: none, i.e. `md.material.damping_ratio` = 0.98 throughout).
+    pub assembly_damping_ratio: Option<f64>,
+    /// Protocol C: dilation factor λ of the A state (coordinates and cell).
+    pub dilation: f64,
+    /// Protocol C: mean collisions per grain of the event-driven mixing.
+    pub mixing_collisions: f64,
+    /// Step budget of each equilibration stage.
+    pub max_steps: u64,
+    /// MD parameters (material, time step, tolerances, ...); `md.material.friction` is set by
+    /// the protocol stage by stage.
+    pub md: MdParams,
+}
+
+impl Default for AssemblyParams {
+    fn default() -> Self {
+        Self {
+            grains: 4000,
+            seed: 1,
+            diameter: 1e-3,
+            pressure: 1e4,
+            gas_packing_fraction: 0.45,
+            gas_method: GasMethod::Growth,
+            friction: 0.3,
+            lubricated_friction: 0.02,
+            assembly_inertia: 1e-3,
+            gas_velocities: GasVelocities::AtRest,
+            assembly_damping_ratio: None,
+            dilation: 1.005,
+            mixing_collisions: 50.0,
+            max_steps: 20_000_000,
+            md: MdParams::default(),
+        }
+    }
+}
+
+impl AssemblyParams {
+    /// Validate every field; the error names the field and its allowed range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        if self.grains < 2 || self.grains > 50_000_000 {
+            return Err(ParamError::new("grains", self.grains, "[2, 50000000]"));
+        }
+        check_positive("diameter", self.diameter)?;
+        check_positive("pressure", self.pressure)?;
+        let max_gas = match self.gas_method {
+            GasMethod::Growth => 0.70,
+            GasMethod::RandomSequentialAddition => 0.35,
+        };
+        check_range(
+            "gas_packing_fraction",
+            self.gas_packing_fraction,
+            1e-3,
+            max_gas,
+        )?;
+        check_range("friction", self.friction, 0.0, 10.0)?;
+        check_range("lubricated_friction", self.lubricated_friction, 0.0, 10.0)?;
+        check_range("assembly_inertia", self.assembly_inertia, 1e-7, 1.0)?;
+        if let GasVelocities::Thermal { pressure_ratio } = self.gas_velocities {
+            if !(pressure_ratio > 0.0 && pressure_ratio <= 100.0) {
+                return Err(ParamError::new(
+                    "gas_velocities.pressure_ratio",
+                    pressure_ratio,
+                    "(0, 100]",
+                ));
+            }
+            if self.gas_method != GasMethod::Growth {
+                return Err(ParamError::new(
+                    "gas_velocities",
+                    "thermal",
+                    "at_rest unless gas_method = growth (only the event-driven gas has velocities)",
+                ));
+            }
+        }
+        if let Some(zeta) = self.assembly_damping_ratio {
+            check_range("assembly_damping_ratio", zeta, 0.0, 1e3)?;
+        }
+        check_range("dilation", self.dilation, 1.0, 2.0)?;
+        check_range("mixing_collisions", self.mixing_collisions, 0.0, 1e6)?;
+        if self.max_steps == 0 {
+            return Err(ParamError::new("max_steps", 0, ">= 1"));
+        }
+        self.md.validate()
+    }
+}
