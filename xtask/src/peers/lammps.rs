@@ -1,0 +1,129 @@
+//! Driving LAMMPS: finding the binary, its input setup, running it and reading its log and dumped
+//! frames back.
+
+use super::*;
+
+pub(crate) fn find_lmp() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .flat_map(|d| ["lmp", "lmp_serial", "lmp_stable", "lmp_mpi"].map(|n| d.join(n)))
+        .find(|p| p.is_file())
+}
+
+/// `(id-ordered positions, forces)` of each frame of a `dump custom id x y z fx fy fz`.
+pub(crate) fn read_frames(path: &Path) -> Result<Vec<(Vec<DVec3>, Vec<DVec3>)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let lines: Vec<&str> = text.lines().collect();
+    let mut frames = Vec::new();
+    let mut k = 0;
+    while k < lines.len() {
+        if lines[k].starts_with("ITEM: NUMBER OF ATOMS") {
+            let n: usize = lines[k + 1].trim().parse()?;
+            let start = k + 7; // box (4 lines), ITEM: ATOMS
+            let mut rows: Vec<(u64, DVec3, DVec3)> = lines[start..start + n]
+                .iter()
+                .map(|l| {
+                    let v: Vec<f64> = l
+                        .split_whitespace()
+                        .map(|t| t.parse().unwrap_or(f64::NAN))
+                        .collect();
+                    (
+                        v[0] as u64,
+                        DVec3::new(v[1], v[2], v[3]),
+                        DVec3::new(v[4], v[5], v[6]),
+                    )
+                })
+                .collect();
+            rows.sort_by_key(|r| r.0);
+            frames.push((
+                rows.iter().map(|r| r.1).collect(),
+                rows.iter().map(|r| r.2).collect(),
+            ));
+            k = start + n;
+        } else {
+            k += 1;
+        }
+    }
+    Ok(frames)
+}
+
+/// Loop time, the `Pair` and `Neigh` rows of the timing breakdown (avg column) and the number
+/// of neighbour list builds of the last run in a LAMMPS log.
+pub(crate) fn parse_log(log: &str) -> Option<LammpsLog> {
+    let loop_s = log.lines().rev().find_map(|l| {
+        l.strip_prefix("Loop time of ")?
+            .split_whitespace()
+            .next()?
+            .parse()
+            .ok()
+    })?;
+    let section = |name: &str| -> Option<f64> {
+        log.lines().rev().find_map(|l| {
+            let mut cols = l.split('|');
+            (cols.next()?.trim() == name)
+                .then(|| cols.nth(1)?.trim().parse().ok())
+                .flatten()
+        })
+    };
+    let builds = log.lines().rev().find_map(|l| {
+        l.strip_prefix("Neighbor list builds =")?
+            .trim()
+            .parse()
+            .ok()
+    })?;
+    Some(LammpsLog {
+        loop_s,
+        pair_s: section("Pair")?,
+        neigh_s: section("Neigh")?,
+        modify_s: section("Modify")?,
+        builds,
+    })
+}
+
+pub(crate) fn run_lammps(lmp: &Path, dir: &Path, input: &str, name: &str) -> Result<LammpsLog> {
+    let inp = format!("in.{name}");
+    let log = format!("log.{name}");
+    std::fs::write(dir.join(&inp), input)?;
+    let out = Command::new(lmp)
+        .args(["-in", &inp, "-log", &log, "-screen", "none", "-nocite"])
+        .env("OMP_NUM_THREADS", "1")
+        .current_dir(dir)
+        .output()?;
+    if !out.status.success() {
+        bail!(
+            "LAMMPS failed ({}); see {}",
+            out.status,
+            dir.join(&log).display()
+        );
+    }
+    let text = std::fs::read_to_string(dir.join(&log))?;
+    parse_log(&text).with_context(|| format!("no timing in {}", dir.join(&log).display()))
+}
+
+/// The LAMMPS input up to the run: `state.data`, `pair granular` with the material `m`, the
+/// neighbour skin (m) and the time step (s).
+pub(crate) fn lammps_setup(m: &granpack_core::Material, skin: f64, dt: f64) -> String {
+    format!(
+        "units si\natom_style sphere\nboundary p p p\natom_modify map array\ncomm_modify vel yes\n\
+         read_data state.data\npair_style granular\n\
+         pair_coeff * * hertz/material {e:e} 0.0 {nu} tangential mindlin_rescale/force NULL 0.0 {mu} damping viscoelastic\n\
+         neighbor {skin:e} bin\ntimestep {dt:e}\nfix 1 all nve/sphere\n",
+        e = m.young_modulus,
+        nu = m.poisson_ratio,
+        mu = m.friction,
+    )
+}
+
+pub(crate) fn lammps_version(lmp: &Path) -> String {
+    Command::new(lmp)
+        .arg("-h")
+        .output()
+        .ok()
+        .and_then(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .find(|l| l.contains("Large-scale Atomic"))
+                .map(|l| l.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown version".into())
+}
