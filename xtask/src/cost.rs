@@ -387,9 +387,7 @@ fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
 }
 
 fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "unknown".into())
+    granpack_core::cpu::load_average().unwrap_or_else(|| "unknown".into())
 }
 
 fn us_per_grain_step(cpu: f64, steps: u64, n: usize) -> String {

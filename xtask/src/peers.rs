@@ -285,7 +285,7 @@ pub fn main(args: Args) -> Result<()> {
             .skip(2)
             .map(|a| format!(" {a}"))
             .collect::<String>(),
-        machine(),
+        granpack_core::cpu::machine(),
         load_before,
         load_after,
         lmp.display(),

@@ -1,7 +1,9 @@
-//! CPU time of the calling thread and of the process (Linux `/proc`; `None` elsewhere).
+//! CPU time of the calling thread and of the process, the load average and the CPU model
+//! (Linux `/proc`; `None` elsewhere).
 //!
-//! The one home of the CPU meters: the jobs' stage logs, the cost tables and the benchmarks
-//! read them. On a shared machine wall time is inflated by the load; CPU time is not.
+//! The one home of the CPU meters and of the machine description: the jobs' stage logs, the
+//! cost tables, the benchmark fixture and the xtask reports read them. On a shared machine wall
+//! time is inflated by the load; CPU time is not, and every speed measurement states the load.
 
 /// CPU time (s) consumed so far by the calling thread, from `/proc/thread-self/schedstat`
 /// (nanoseconds on the CPU). `None` where that file does not exist.
@@ -21,6 +23,31 @@ pub fn process_cpu_seconds() -> Option<f64> {
     let utime: f64 = f.get(11)?.parse().ok()?;
     let stime: f64 = f.get(12)?.parse().ok()?;
     Some((utime + stime) / 100.0)
+}
+
+/// The 1-, 5- and 15-minute load averages as `/proc/loadavg` writes them (`"2.99 2.62 2.25"`).
+/// `None` where unavailable.
+pub fn load_average() -> Option<String> {
+    let s = std::fs::read_to_string("/proc/loadavg").ok()?;
+    Some(s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+}
+
+/// The CPU model (`model name` of `/proc/cpuinfo`). `None` where unavailable.
+pub fn cpu_model() -> Option<String> {
+    let s = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    s.lines()
+        .find_map(|l| l.strip_prefix("model name")?.split(':').nth(1))
+        .map(|m| m.trim().to_string())
+}
+
+/// One line describing the machine: `"<CPU model>, <cores> cores"` (`"unknown CPU"` where the
+/// model is unavailable; the cores are those available to this process).
+pub fn machine() -> String {
+    let cpu = cpu_model().unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(0);
+    format!("{cpu}, {cores} cores")
 }
 
 #[cfg(test)]
@@ -46,5 +73,17 @@ mod tests {
         assert!(t1 > t0);
         // The process meter counts in 10 ms ticks and includes this thread.
         assert!(p1 - p0 >= (t1 - t0) - 0.02, "{p0} {p1} {t0} {t1}");
+    }
+
+    #[test]
+    fn load_average_has_three_numbers_and_machine_names_the_cores() {
+        if let Some(l) = load_average() {
+            let v: Vec<f64> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            assert_eq!(v.len(), 3, "{l}");
+            assert!(v.iter().all(|x| *x >= 0.0), "{l}");
+        }
+        let m = machine();
+        assert!(m.ends_with(" cores"), "{m}");
+        assert!(!m.starts_with(", "), "{m}");
     }
 }

@@ -289,25 +289,10 @@ pub(crate) fn grow_to_pressure(
     ))
 }
 
-/// CPU time (user + system) of the calling thread in seconds, from `/proc/thread-self/stat`
-/// (Linux, USER_HZ = 100 ticks per second); NaN where that file does not exist.
-pub(crate) fn thread_cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/thread-self/stat") else {
-        return f64::NAN;
-    };
-    // Fields after the command name (which may hold spaces) start with field 3 (state);
-    // utime and stime are fields 14 and 15.
-    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else {
-        return f64::NAN;
-    };
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    match (f.get(11), f.get(12)) {
-        (Some(u), Some(s)) => match (u.parse::<u64>(), s.parse::<u64>()) {
-            (Ok(u), Ok(s)) => (u + s) as f64 / 100.0,
-            _ => f64::NAN,
-        },
-        _ => f64::NAN,
-    }
+/// CPU time (s) of the calling thread ([`granpack_core::cpu::thread_cpu_seconds`]); NaN where
+/// it is unavailable.
+fn thread_cpu_seconds() -> f64 {
+    granpack_core::cpu::thread_cpu_seconds().unwrap_or(f64::NAN)
 }
 
 /// Fraction of rattlers of `sim` by the rule of its current friction (2 contacts with
