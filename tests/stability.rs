@@ -123,7 +123,7 @@ fn pressure_step(mass_factor: f64, max_inertia: f64, t_end: f64) -> (StopReason,
 #[test]
 fn stress_control_overshoot_boundary() {
     // The default (cell mass factor 1, I_max 1e-4): the capped strain rate reaches the target
-    // without overshooting it by more than 1 %.
+    // without overshooting it by more than 2 % (the assert below; 1.06 % measured).
     // Measured by `cargo xtask stability`: overshoot 1.06 % at the default, 2.2 % at mass 0.1
     // with I_max 1e-3, 10.7 % at mass 1 with I_max 1e-3.
     let (stop, over) = pressure_step(1.0, 1e-4, 4e-4);

@@ -7,7 +7,8 @@
 //! It is a set of pure, allocation-free functions of (geometry, relative motion, history):
 //! it knows nothing of cells, neighbour lists or drivers. The law is written once, generic
 //! over the number of contacts evaluated side by side ([`lanes`]): [`evaluate`] runs it on one
-//! contact, the MD driver on four at a time (one AVX2 register), with the same bits.
+//! contact, the MD driver on four (portable and AVX2 builds) or eight (AVX-512) at a time,
+//! with the same bits.
 //!
 //! ## Units and conventions
 //!

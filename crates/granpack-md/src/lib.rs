@@ -154,8 +154,10 @@ pub struct MdParams {
     pub stiff_force_factor: f64,
     /// Cell mass factor: M_cell = factor · (total grain mass) · L_α (dimensionless).
     pub cell_mass_factor: f64,
-    /// Cell viscous damping as a fraction of √(M_cell · A_α · P_target / ε_ref) with ε_ref = 1e-4
-    /// (dimensionless, 0 = none).
+    /// Cell viscous damping (dimensionless, 0 = none; default: 0): the cell acceleration along a
+    /// controlled axis gets the term `−cell_damping · ε̇_α / t_ref`, with
+    /// `t_ref = √(m̄ / (d̄ P))` the inertial time of a mean grain (mass m̄, diameter d̄) under the
+    /// pressure scale P of the target, i.e. the strain rate relaxes at `cell_damping / t_ref`.
     pub cell_damping: f64,
     /// Inertia-number cap I_max on the cell strain rate (dimensionless).
     pub max_inertia: f64,

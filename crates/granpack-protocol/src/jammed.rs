@@ -22,7 +22,8 @@
 //!    packing keeps rearranging, force residual 0.23 after 80 000 steps and 10⁻³ only after
 //!    2.0·10⁵ steps (2.6·10⁵ from a 0.62 gas); with ζ = 0.1 it is 0.015 after 80 000 steps:
 //!    heavy normal damping slows the soft, nearly non-affine modes by which a frictionless
-//!    packing relaxes. Also measured and not kept: zeroing all velocities when
+//!    packing relaxes. Also measured, with no gain (those with a field are kept as options, off
+//!    by default): zeroing all velocities when
 //!    Σ F·v < 0 ([`JammedParams::quench`], no gain), cell damping and cell mass 1 (no gain),
 //!    c_Δt = 0.3 (same steps), assembling at 1 MPa then unloading to 10 kPa
 //!    ([`JammedParams::assembly_pressure`]: 81 600 steps against 74 450 directly), growing the
