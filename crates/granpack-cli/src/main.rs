@@ -6,6 +6,7 @@ mod export;
 mod hard_spheres;
 mod progress;
 mod step;
+mod tasks;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -49,6 +50,17 @@ enum Command {
     Import(export::ImportArgs),
     /// Run K plain MD steps on a state (fixed cell), timed; writes the final state.
     Step(step::StepArgs),
+    /// Plan an ensemble as tasks in a directory (plan.json; --emit slurm: sbatch scripts).
+    Plan(tasks::PlanArgs),
+    /// Run task K of a plan (resumable; K defaults to $SLURM_ARRAY_TASK_ID).
+    Task(tasks::TaskArgs),
+    /// Gather a finished plan's records into Table 1, figures, records and REPORT.md.
+    Gather {
+        /// Plan directory.
+        dir: PathBuf,
+    },
+    /// Run a plan's tasks on this machine, J at a time, respecting their dependencies.
+    RunTasks(tasks::RunTasksArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -119,6 +131,10 @@ fn main() -> ExitCode {
         Command::Export(a) => export::run_export(a),
         Command::Import(a) => export::run_import(a),
         Command::Step(a) => step::run(a),
+        Command::Plan(a) => tasks::plan(a),
+        Command::Task(a) => tasks::task(a),
+        Command::Gather { dir } => tasks::gather(dir),
+        Command::RunTasks(a) => tasks::run_tasks(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
