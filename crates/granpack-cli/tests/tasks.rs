@@ -62,14 +62,15 @@ fn killed_or_terminated_task_reruns_to_the_uninterrupted_record() {
 
 #[test]
 fn run_tasks_then_gather_writes_the_paper_figures_outputs() {
-    let reference = in_process(&[Protocol::A, Protocol::C, Protocol::D], 2);
+    // (A, C, D x 2 samples through the library: crates/granpack-tasks/tests/tasks.rs.)
+    let reference = in_process(&[Protocol::A, Protocol::C], 1);
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("plan");
-    plan(&dir, "A,C,D", 2, &[]);
+    plan(&dir, "A,C", 1, &[]);
     let d = dir.display().to_string();
     let (code, out) = granpack(&["gather", &d]);
     assert_eq!(code, 3, "gather before the tasks: {out}");
-    assert!(out.contains("6 task(s) not finished"), "{out}");
+    assert!(out.contains("2 task(s) not finished"), "{out}");
     let (code, out) = granpack(&["run-tasks", &d, "--jobs", "2"]);
     assert_eq!(code, 0, "{out}");
     let (code, out) = granpack(&["gather", &d]);

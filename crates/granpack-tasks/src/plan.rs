@@ -138,9 +138,9 @@ impl Plan {
         if p.assembly.grains < 60 {
             return Err(ParamError::new("grains", p.assembly.grains, "at least 60").into());
         }
-        p.assembly.validate().map_err(protocol_param)?;
+        p.assembly.validate()?;
         if let Some(c) = &p.cycle {
-            c.validate().map_err(protocol_param)?;
+            c.validate()?;
         }
         let tasks = tasks_of(p);
         Ok(Plan {
@@ -149,14 +149,6 @@ impl Plan {
             meta,
             tasks,
         })
-    }
-}
-
-/// A ProtocolError from validation as a parameter error where it is one.
-fn protocol_param(e: granpack_protocol::ProtocolError) -> TaskError {
-    match e {
-        granpack_protocol::ProtocolError::Param(p) => TaskError::Param(p),
-        error => TaskError::Protocol { index: 0, error },
     }
 }
 
