@@ -94,12 +94,13 @@ fn slurm_job_arrays_gather_the_in_process_records() {
     if !cluster() {
         return;
     }
-    let reference = in_process(&[Protocol::A, Protocol::C, Protocol::D], 2);
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("plan");
+    let t0 = Instant::now();
     let ids = submit(&dir, "A,C,D", 2);
     assert_eq!(ids.len(), 3, "tasks, C tasks, gather: {ids:?}");
-    let t0 = Instant::now();
+    // The reference runs here while the cluster runs the tasks.
+    let reference = in_process(&[Protocol::A, Protocol::C, Protocol::D], 2);
     let code = wait_for(&ids[2], &["COMPLETED", "FAILED", "CANCELLED"], 300, &dir);
     assert_eq!(code, "0:0", "gather: {}", logs(&dir));
     println!("slurm: 6 tasks and the gather job done in {:.0} s", t0.elapsed().as_secs_f64());
@@ -113,10 +114,11 @@ fn slurm_task_stopped_by_sigterm_and_requeued_ends_with_the_same_records() {
     if !cluster() {
         return;
     }
-    let reference = in_process(&[Protocol::A, Protocol::C], 1);
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("plan");
     let ids = submit(&dir, "A,C", 1);
+    // The reference runs on another thread while the cluster runs the tasks.
+    let reference = std::thread::spawn(|| in_process(&[Protocol::A, Protocol::C], 1));
     assert_eq!(ids.len(), 3, "{ids:?}");
     let a_task = format!("{}_0", ids[0]);
     // Wait until A's task is inside its run (its first MD stage finished), then TERM it.
@@ -138,5 +140,5 @@ fn slurm_task_stopped_by_sigterm_and_requeued_ends_with_the_same_records() {
     assert_eq!(pieces.len(), 2, "{pieces:?}");
     assert_eq!(pieces[1]["outcome"], "complete");
     let records: Vec<SampleResult> = read(&dir.join("records.json"));
-    assert_eq!(text(&records), text(&reference));
+    assert_eq!(text(&records), text(&reference.join().unwrap()));
 }

@@ -6,7 +6,11 @@
 //!    j of the first array (A's task of the same sample) has finished successfully, so a C
 //!    task waits only for its own A task; the script runs task `j + OFFSET` (OFFSET: C's
 //!    index minus its A task's, the same for every sample by the plan's order),
-//! 3. a gather job with `--dependency=afterok` on both arrays.
+//! 3. a gather job with `--dependency=afterok` on every element of both arrays. Not on the
+//!    arrays as wholes: Slurm (22.05) remembers that an element of an array failed, so an
+//!    `afterok:ARRAY` never becomes satisfied once a task was stopped by SIGTERM, even after
+//!    the requeued task succeeds; the per-element form is evaluated on each element's latest
+//!    run (found with the requeue test on a real cluster).
 //!
 //! Each array element is one task in a job step (`srun`, so that `scancel --signal` and the
 //! `--signal` warning reach it), with `--requeue`, `--signal=TERM@S` (the task checkpoints
@@ -63,6 +67,11 @@ fn ranges(v: &[usize]) -> String {
         i = j + 1;
     }
     out.join(",")
+}
+
+/// `0 1 4` for the indices.
+fn spaced(v: &[usize]) -> String {
+    v.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(" ")
 }
 
 /// Single-quote for the shell.
@@ -143,10 +152,11 @@ exec {b} gather {d}
                 r#"# Tasks {c}, each after the task {off} places before it (aftercorr: element j after element j).
 after=$(sbatch --parsable --array={ids}{throttle} --dependency=aftercorr:"$first" \
   --output={l}/task-%a+{off}.log "$here/task.sbatch" {off})
-deps="$deps:$after"
+for j in {ids_sp}; do deps="$deps:${{after}}_$j"; done
 "#,
                 c = ranges(&follows.iter().map(|(_, k)| *k).collect::<Vec<_>>()),
                 ids = ranges(&ids),
+                ids_sp = spaced(&ids),
                 l = quote(&logs),
             )
         }
@@ -161,14 +171,17 @@ here={s}
 mkdir -p {l}
 # Tasks {a}: independent of each other.
 first=$(sbatch --parsable --array={a}{throttle} --output={l}/task-%a.log "$here/task.sbatch" 0)
-deps="$first"
-{second}gather=$(sbatch --parsable --dependency=afterok:"$deps" --output={l}/gather.log "$here/gather.sbatch")
-echo "$deps:$gather" | tr ':' ' '
+# The gather job waits for every element (afterok on each: see docs/cluster.md).
+deps=""
+for k in {first_sp}; do deps="$deps:${{first}}_$k"; done
+{second}gather=$(sbatch --parsable --dependency="afterok$deps" --output={l}/gather.log "$here/gather.sbatch")
+echo "$first ${{after:-}} $gather"
 "#,
         dir = dir.display(),
         s = quote(&dir.join("slurm")),
         l = quote(&logs),
         a = ranges(&first),
+        first_sp = spaced(&first),
     );
     let sdir = dir.join("slurm");
     std::fs::create_dir_all(&sdir).map_err(|e| TaskError::Plan {
