@@ -178,7 +178,10 @@ pub fn plan_ensemble(
         for p in granpack_tasks::slurm::write_scripts(&out, &plan, &binary, slurm).map_err(user)? {
             println!("wrote {}", p.display());
         }
-        println!("submit with: bash {}", out.join("slurm/submit.sh").display());
+        println!(
+            "submit with: bash {}",
+            out.join("slurm/submit.sh").display()
+        );
     }
     Ok(())
 }
@@ -201,7 +204,10 @@ fn from_env(var: &str, flag: &str) -> Result<Option<usize>> {
     match std::env::var(var) {
         Err(_) => Ok(None),
         Ok(v) => v.trim().parse().map(Some).map_err(|_| {
-            UsageError(format!("{var}={v}: not a task index or count (set {flag} instead)")).into()
+            UsageError(format!(
+                "{var}={v}: not a task index or count (set {flag} instead)"
+            ))
+            .into()
         }),
     }
 }
@@ -222,7 +228,9 @@ pub fn task(a: &TaskArgs) -> Result<()> {
         return Err(granpack_core::ParamError::new("threads", 0, "at least 1").into());
     }
     let (stop, which) = stop_on_signals()?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     let show = |jp: &JobProgress| event(&format!("task {index} {}", jp.job), jp);
     let r = pool.install(|| granpack_tasks::run_task(&a.dir, index, threads, &stop, &show));
     match r {
@@ -243,12 +251,20 @@ pub fn run_tasks(a: &RunTasksArgs) -> Result<()> {
     let (stop, which) = stop_on_signals()?;
     let plan = granpack_tasks::read_plan(&a.dir).map_err(user)?;
     let show = |jp: &JobProgress| {
-        let k = plan.tasks.iter().position(|t| t.label() == jp.job).unwrap_or(0);
+        let k = plan
+            .tasks
+            .iter()
+            .position(|t| t.label() == jp.job)
+            .unwrap_or(0);
         event(&format!("task {k} {}", jp.job), jp)
     };
     match granpack_tasks::local::run_local(&a.dir, a.jobs, &stop, &show) {
         Ok(()) => {
-            eprintln!("run-tasks: all {} tasks finished; `granpack gather {}` writes the report", plan.tasks.len(), a.dir.display());
+            eprintln!(
+                "run-tasks: all {} tasks finished; `granpack gather {}` writes the report",
+                plan.tasks.len(),
+                a.dir.display()
+            );
             Ok(())
         }
         Err(e) => finish_with(e, &which),
@@ -276,11 +292,20 @@ pub fn gather(dir: &Path) -> Result<()> {
 fn event(label: &str, jp: &JobProgress) {
     match &jp.event {
         JobEvent::Check(_) => {}
-        JobEvent::Assembled { wall_seconds, reused } => eprintln!(
+        JobEvent::Assembled {
+            wall_seconds,
+            reused,
+        } => eprintln!(
             "{label}: assembled ({wall_seconds:.1} s{})",
             if *reused { ", read back" } else { "" }
         ),
-        JobEvent::State { index, states, branch, wall_seconds, reused } => eprintln!(
+        JobEvent::State {
+            index,
+            states,
+            branch,
+            wall_seconds,
+            reused,
+        } => eprintln!(
             "{label}: state {}/{states} ({branch:?}, {wall_seconds:.1} s{})",
             index + 1,
             if *reused { ", read back" } else { "" }
@@ -297,7 +322,9 @@ fn finish_with(e: TaskError, which: &AtomicUsize) -> Result<()> {
             SIGINT => ("SIGINT", EXIT_INTERRUPTED_INT),
             _ => ("SIGTERM", EXIT_INTERRUPTED),
         };
-        eprintln!("granpack: {e}: stopped by {name}; checkpoints written, rerun (or `scontrol requeue`) to continue");
+        eprintln!(
+            "granpack: {e}: stopped by {name}; checkpoints written, rerun (or `scontrol requeue`) to continue"
+        );
         std::process::exit(code.into());
     }
     if matches!(e, TaskError::NotReady { .. }) {
@@ -314,7 +341,10 @@ fn user(e: TaskError) -> anyhow::Error {
         TaskError::Param(p) => p.into(),
         TaskError::Plan { .. } | TaskError::Index { .. } => UsageError(e.to_string()).into(),
         TaskError::Protocol { ref error, .. }
-            if matches!(error.root(), ProtocolError::OtherRun { .. } | ProtocolError::Param(_)) =>
+            if matches!(
+                error.root(),
+                ProtocolError::OtherRun { .. } | ProtocolError::Param(_)
+            ) =>
         {
             UsageError(e.to_string()).into()
         }

@@ -24,7 +24,10 @@ fn cluster() -> bool {
         Ok(o) if String::from_utf8_lossy(&o.stdout).trim().is_empty() => "no node".into(),
         Ok(_) => return true,
     };
-    assert!(!required, "GRANPACK_SLURM=1 but the Slurm cluster does not answer: {why}");
+    assert!(
+        !required,
+        "GRANPACK_SLURM=1 but the Slurm cluster does not answer: {why}"
+    );
     println!("skipped: no Slurm cluster ({why}; .ci/run starts one)");
     false
 }
@@ -42,7 +45,10 @@ fn run(cmd: &str, args: &[&str]) -> String {
 
 /// `scontrol show job ID`'s JobState and ExitCode (`None` once the controller forgot it).
 fn job_state(id: &str) -> Option<(String, String)> {
-    let o = Command::new("scontrol").args(["show", "job", id]).output().unwrap();
+    let o = Command::new("scontrol")
+        .args(["show", "job", id])
+        .output()
+        .unwrap();
     let t = String::from_utf8_lossy(&o.stdout);
     let field = |k: &str| {
         t.split_whitespace()
@@ -62,7 +68,10 @@ fn wait_for(id: &str, states: &[&str], secs: u64, dir: &Path) -> String {
                 return code;
             }
             if t0.elapsed() > Duration::from_secs(secs) {
-                panic!("job {id}: {s} (exit {code}) after {secs} s, wanted {states:?}\n{}", logs(dir));
+                panic!(
+                    "job {id}: {s} (exit {code}) after {secs} s, wanted {states:?}\n{}",
+                    logs(dir)
+                );
             }
         }
         std::thread::sleep(Duration::from_millis(250));
@@ -73,7 +82,11 @@ fn logs(dir: &Path) -> String {
     let mut s = run("squeue", &["-a"]);
     if let Ok(rd) = std::fs::read_dir(dir.join("logs")) {
         for e in rd.flatten() {
-            s += &format!("--- {}\n{}", e.path().display(), std::fs::read_to_string(e.path()).unwrap_or_default());
+            s += &format!(
+                "--- {}\n{}",
+                e.path().display(),
+                std::fs::read_to_string(e.path()).unwrap_or_default()
+            );
         }
     }
     s
@@ -82,8 +95,16 @@ fn logs(dir: &Path) -> String {
 /// Plan `protocols` × `samples` with the Slurm scripts and submit it; returns the plan
 /// directory's job ids (first array, [C array,] gather).
 fn submit(dir: &Path, protocols: &str, samples: usize) -> Vec<String> {
-    plan(dir, protocols, samples, &["--emit", "slurm", "--throttle", "2"]);
-    let out = run("bash", &[&dir.join("slurm/submit.sh").display().to_string()]);
+    plan(
+        dir,
+        protocols,
+        samples,
+        &["--emit", "slurm", "--throttle", "2"],
+    );
+    let out = run(
+        "bash",
+        &[&dir.join("slurm/submit.sh").display().to_string()],
+    );
     let ids: Vec<String> = out.split_whitespace().map(str::to_string).collect();
     println!("submitted {protocols} x {samples}: jobs {ids:?}");
     ids
@@ -103,7 +124,10 @@ fn slurm_job_arrays_gather_the_in_process_records() {
     let reference = in_process(&[Protocol::A, Protocol::C, Protocol::D], 2);
     let code = wait_for(&ids[2], &["COMPLETED", "FAILED", "CANCELLED"], 300, &dir);
     assert_eq!(code, "0:0", "gather: {}", logs(&dir));
-    println!("slurm: 6 tasks and the gather job done in {:.0} s", t0.elapsed().as_secs_f64());
+    println!(
+        "slurm: 6 tasks and the gather job done in {:.0} s",
+        t0.elapsed().as_secs_f64()
+    );
     let records: Vec<SampleResult> = read(&dir.join("records.json"));
     assert_eq!(text(&records), text(&reference));
     assert!(dir.join("REPORT.md").exists());
@@ -124,12 +148,21 @@ fn slurm_task_stopped_by_sigterm_and_requeued_ends_with_the_same_records() {
     // Wait until A's task is inside its run (its first MD stage finished), then TERM it.
     let t0 = Instant::now();
     while !dir.join("tasks/0/stages.json").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(180), "task 0 did not start\n{}", logs(&dir));
+        assert!(
+            t0.elapsed() < Duration::from_secs(180),
+            "task 0 did not start\n{}",
+            logs(&dir)
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     run("scancel", &["--signal=TERM", &a_task]);
     let code = wait_for(&a_task, &["FAILED", "COMPLETED"], 120, &dir);
-    assert_eq!(code, "143:0", "the task's documented status after SIGTERM\n{}", logs(&dir));
+    assert_eq!(
+        code,
+        "143:0",
+        "the task's documented status after SIGTERM\n{}",
+        logs(&dir)
+    );
     let pieces: Vec<serde_json::Value> = read(&dir.join("tasks/0/pieces.json"));
     assert_eq!(pieces[0]["outcome"], "interrupted", "{pieces:?}");
     assert!(!dir.join("tasks/0/result.json").exists());

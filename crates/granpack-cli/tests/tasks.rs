@@ -22,14 +22,20 @@ fn interrupt_task(dir: &Path, signal: &str) -> i32 {
     let log = dir.join("tasks/0/stages.json");
     let t0 = Instant::now();
     while !log.exists() {
-        assert!(t0.elapsed() < Duration::from_secs(120), "no stage finished in 120 s");
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no stage finished in 120 s"
+        );
         if let Some(s) = child.try_wait().unwrap() {
             panic!("the task ended ({s}) before it could be interrupted");
         }
         std::thread::sleep(Duration::from_millis(5));
     }
     let pid = child.id().to_string();
-    let ok = Command::new("kill").args(["-s", signal, &pid]).status().unwrap();
+    let ok = Command::new("kill")
+        .args(["-s", signal, &pid])
+        .status()
+        .unwrap();
     assert!(ok.success());
     let status = child.wait().unwrap();
     use std::os::unix::process::ExitStatusExt;
@@ -43,8 +49,15 @@ fn killed_or_terminated_task_reruns_to_the_uninterrupted_record() {
     for (signal, expected) in [("KILL", 128 + 9), ("TERM", 143)] {
         let dir = tmp.path().join(signal);
         plan(&dir, "A", 1, &[]);
-        assert_eq!(interrupt_task(&dir, signal), expected, "SIGKILL / SIGTERM exit status");
-        assert!(!dir.join("tasks/0/result.json").exists(), "{signal}: the task finished anyway");
+        assert_eq!(
+            interrupt_task(&dir, signal),
+            expected,
+            "SIGKILL / SIGTERM exit status"
+        );
+        assert!(
+            !dir.join("tasks/0/result.json").exists(),
+            "{signal}: the task finished anyway"
+        );
         if signal == "TERM" {
             let pieces: Vec<serde_json::Value> = read(&dir.join("tasks/0/pieces.json"));
             assert_eq!(pieces[0]["outcome"], "interrupted");

@@ -26,7 +26,9 @@ mod plan;
 pub mod run;
 pub mod slurm;
 
-pub use plan::{PRESET_PAPER, PRESET_QUICK, Plan, Preset, RunMeta, Task, TaskKind, read_plan, write_plan};
+pub use plan::{
+    PRESET_PAPER, PRESET_QUICK, Plan, Preset, RunMeta, Task, TaskKind, read_plan, write_plan,
+};
 pub use run::{TaskOutcome, gather, run_info, run_task};
 
 /// Errors of the task path.
@@ -78,7 +80,10 @@ pub enum TaskError {
 }
 
 fn list(v: &[usize]) -> String {
-    v.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|k| k.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 impl TaskError {

@@ -49,8 +49,7 @@ pub fn run_local(
             let (st, _) = &mut *guard;
             // Tasks whose dependency failed cannot run.
             for t in &plan.tasks {
-                if st[t.index] == State::Waiting
-                    && t.after.is_some_and(|d| st[d] == State::Failed)
+                if st[t.index] == State::Waiting && t.after.is_some_and(|d| st[d] == State::Failed)
                 {
                     st[t.index] = State::Failed;
                 }

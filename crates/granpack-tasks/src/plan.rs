@@ -129,7 +129,9 @@ impl Plan {
         }
         for (i, x) in p.protocols.iter().enumerate() {
             if p.protocols[..i].contains(x) {
-                return Err(ParamError::new("protocols", x, "each of A, B, C, D at most once").into());
+                return Err(
+                    ParamError::new("protocols", x, "each of A, B, C, D at most once").into(),
+                );
             }
         }
         if p.samples == 0 {
@@ -273,7 +275,13 @@ mod tests {
     use super::*;
 
     fn params(protocols: &[Protocol]) -> EnsembleParams {
-        Preset::Quick.ensemble(Some(60), Some(2), protocols.to_vec(), 5, CycleParams::default())
+        Preset::Quick.ensemble(
+            Some(60),
+            Some(2),
+            protocols.to_vec(),
+            5,
+            CycleParams::default(),
+        )
     }
 
     fn meta() -> RunMeta {
@@ -304,10 +312,18 @@ mod tests {
                 ("D#1".into(), S, None, 6),
             ]
         );
-        assert!(plan.tasks.iter().all(|t| t.dir == format!("tasks/{}", t.index)));
+        assert!(
+            plan.tasks
+                .iter()
+                .all(|t| t.dir == format!("tasks/{}", t.index))
+        );
         // C without A: A's assembly-only tasks come first.
         let plan = Plan::new(params(&[Protocol::C]), meta()).unwrap();
-        let kinds: Vec<_> = plan.tasks.iter().map(|t| (t.label(), t.kind, t.after)).collect();
+        let kinds: Vec<_> = plan
+            .tasks
+            .iter()
+            .map(|t| (t.label(), t.kind, t.after))
+            .collect();
         assert_eq!(
             kinds,
             vec![
@@ -324,9 +340,21 @@ mod tests {
         let cases: [(EnsembleParams, &str); 4] = [
             (params(&[]), "protocols"),
             (params(&[Protocol::A, Protocol::A]), "protocols"),
-            (EnsembleParams { samples: 0, ..params(&[Protocol::A]) }, "samples"),
             (
-                Preset::Quick.ensemble(Some(59), None, vec![Protocol::A], 1, CycleParams::default()),
+                EnsembleParams {
+                    samples: 0,
+                    ..params(&[Protocol::A])
+                },
+                "samples",
+            ),
+            (
+                Preset::Quick.ensemble(
+                    Some(59),
+                    None,
+                    vec![Protocol::A],
+                    1,
+                    CycleParams::default(),
+                ),
                 "grains",
             ),
         ];

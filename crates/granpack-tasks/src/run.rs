@@ -10,8 +10,8 @@
 //! The MD driver's results do not depend on the thread count (granpack_md), so a task may use
 //! its `--cpus-per-task` threads.
 
-use crate::plan::{Plan, Task, TaskKind, read_plan};
 use crate::TaskError;
+use crate::plan::{Plan, Task, TaskKind, read_plan};
 use granpack_core::Rng;
 use granpack_protocol::{
     Assembled, AssemblyParams, CycleParams, JobDir, JobEvent, JobProgress, Protocol, SampleResult,
@@ -192,9 +192,13 @@ fn run_unfinished(
                     reused = false;
                     let mut rng = Rng::stream(t.seed, Protocol::C as u64);
                     let mut c = job.control(|control| {
-                        granpack_protocol::vibrate_with(&a_state.sim, &ap, &mut rng, control, &mut |p| {
-                            report(JobEvent::Check(p))
-                        })
+                        granpack_protocol::vibrate_with(
+                            &a_state.sim,
+                            &ap,
+                            &mut rng,
+                            control,
+                            &mut |p| report(JobEvent::Check(p)),
+                        )
                     })?;
                     c.record.total_steps += a_state.record.total_steps;
                     Ok(c)

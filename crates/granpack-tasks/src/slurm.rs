@@ -17,8 +17,8 @@
 //! and exits with [`EXIT_INTERRUPTED`] before the time limit kills it), `--cpus-per-task`, and
 //! logs opened in append mode so a requeued task adds to its log.
 
-use crate::plan::Plan;
 use crate::TaskError;
+use crate::plan::Plan;
 use std::path::{Path, PathBuf};
 
 /// Exit status of a task stopped by SIGTERM (128 + 15): its checkpoints are written; requeue
@@ -71,7 +71,10 @@ fn ranges(v: &[usize]) -> String {
 
 /// `0 1 4` for the indices.
 fn spaced(v: &[usize]) -> String {
-    v.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(" ")
+    v.iter()
+        .map(|k| k.to_string())
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Single-quote for the shell.
@@ -91,7 +94,10 @@ pub fn write_scripts(
     if !dir.is_absolute() || !binary.is_absolute() {
         return Err(TaskError::Plan {
             dir: dir.display().to_string(),
-            what: format!("the Slurm scripts need absolute paths (binary {})", binary.display()),
+            what: format!(
+                "the Slurm scripts need absolute paths (binary {})",
+                binary.display()
+            ),
         });
     }
     if opt.cpus_per_task == 0 {
@@ -100,7 +106,12 @@ pub fn write_scripts(
     if opt.throttle == Some(0) {
         return Err(granpack_core::ParamError::new("throttle", 0, "at least 1").into());
     }
-    let first: Vec<usize> = plan.tasks.iter().filter(|t| t.after.is_none()).map(|t| t.index).collect();
+    let first: Vec<usize> = plan
+        .tasks
+        .iter()
+        .filter(|t| t.after.is_none())
+        .map(|t| t.index)
+        .collect();
     let follows: Vec<(usize, usize)> = plan
         .tasks
         .iter()
@@ -189,7 +200,11 @@ echo "$first ${{after:-}} $gather"
         what: format!("cannot create slurm/: {e}"),
     })?;
     let mut written = Vec::new();
-    for (name, text) in [("task.sbatch", task), ("gather.sbatch", gather), ("submit.sh", submit)] {
+    for (name, text) in [
+        ("task.sbatch", task),
+        ("gather.sbatch", gather),
+        ("submit.sh", submit),
+    ] {
         let p = sdir.join(name);
         granpack_io::write_atomic(&p, text.as_bytes())?;
         written.push(p);

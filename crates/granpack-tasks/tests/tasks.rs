@@ -3,7 +3,9 @@
 //! are not rerun, and a C task refuses to start before its A task has finished.
 
 use granpack_protocol::{CycleParams, EnsembleParams, Protocol, SampleResult, run_ensemble_in};
-use granpack_tasks::{Plan, Preset, RunMeta, TaskError, TaskOutcome, gather, local, run_task, write_plan};
+use granpack_tasks::{
+    Plan, Preset, RunMeta, TaskError, TaskOutcome, gather, local, run_task, write_plan,
+};
 use std::sync::atomic::AtomicBool;
 
 /// A, C, D × 2 samples at N = 60, cycle to 1e5 Pa (5 states).
@@ -12,7 +14,13 @@ fn params() -> EnsembleParams {
         p_max: 1e5,
         ..CycleParams::default()
     };
-    Preset::Quick.ensemble(Some(60), Some(2), vec![Protocol::A, Protocol::C, Protocol::D], 11, cycle)
+    Preset::Quick.ensemble(
+        Some(60),
+        Some(2),
+        vec![Protocol::A, Protocol::C, Protocol::D],
+        11,
+        cycle,
+    )
 }
 
 /// The records as JSON without the wall-clock fields (the only thing two runs may differ in).
@@ -44,8 +52,21 @@ fn local_runner_gathers_the_in_process_records_and_finished_tasks_are_not_rerun(
 
     // C#0 (task 2) needs A#0 (task 0).
     let e = run_task(dir, 2, 1, &stop, &|_| {}).unwrap_err();
-    assert!(matches!(e, TaskError::NotReady { index: 2, needs: 0, .. }), "{e}");
-    assert!(!dir.join("tasks/2").exists(), "a task that cannot start writes nothing");
+    assert!(
+        matches!(
+            e,
+            TaskError::NotReady {
+                index: 2,
+                needs: 0,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(
+        !dir.join("tasks/2").exists(),
+        "a task that cannot start writes nothing"
+    );
     assert!(matches!(gather(dir), Err(TaskError::Unfinished(v)) if v.len() == 6));
 
     local::run_local(dir, 2, &stop, &|_| {}).unwrap();
@@ -58,7 +79,10 @@ fn local_runner_gathers_the_in_process_records_and_finished_tasks_are_not_rerun(
             .unwrap()
             .map(|e| {
                 let e = e.unwrap();
-                (e.file_name().to_string_lossy().into_owned(), e.metadata().unwrap().modified().unwrap())
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    e.metadata().unwrap().modified().unwrap(),
+                )
             })
             .collect();
         v.sort();
@@ -69,7 +93,10 @@ fn local_runner_gathers_the_in_process_records_and_finished_tasks_are_not_rerun(
     let count = |_: &granpack_protocol::JobProgress| {
         events.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     };
-    assert_eq!(run_task(dir, 3, 1, &stop, &count).unwrap(), TaskOutcome::AlreadyDone);
+    assert_eq!(
+        run_task(dir, 3, 1, &stop, &count).unwrap(),
+        TaskOutcome::AlreadyDone
+    );
     local::run_local(dir, 2, &stop, &count).unwrap();
     assert_eq!(events.into_inner(), 0);
     assert_eq!(files(3), before);

@@ -12,8 +12,16 @@ pub const SEED: u64 = 21;
 /// The flags of `granpack plan` for the small plan with `protocols` and `samples`.
 pub fn plan_flags(protocols: &str, samples: usize) -> Vec<String> {
     [
-        "--grains", "60", "--p-max", "1e5", "--seed", &SEED.to_string(), "--samples",
-        &samples.to_string(), "--protocols", protocols,
+        "--grains",
+        "60",
+        "--p-max",
+        "1e5",
+        "--seed",
+        &SEED.to_string(),
+        "--samples",
+        &samples.to_string(),
+        "--protocols",
+        protocols,
     ]
     .iter()
     .map(|s| s.to_string())
@@ -72,7 +80,11 @@ pub fn granpack(args: &[&str]) -> (i32, String) {
 
 /// `granpack plan --out DIR` with the small plan's flags and `extra`.
 pub fn plan(dir: &Path, protocols: &str, samples: usize, extra: &[&str]) {
-    let mut args = vec!["plan".to_string(), "--out".into(), dir.display().to_string()];
+    let mut args = vec![
+        "plan".to_string(),
+        "--out".into(),
+        dir.display().to_string(),
+    ];
     args.extend(plan_flags(protocols, samples));
     args.extend(extra.iter().map(|s| s.to_string()));
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
