@@ -93,6 +93,26 @@ fn run_tasks_then_gather_writes_the_paper_figures_outputs() {
     for f in ["REPORT.md", "run.json"] {
         assert!(dir.join(f).exists(), "{f} missing: {out}");
     }
+    // Tables and figures are those of the in-process records (paper-figures' write_all on
+    // them), byte for byte; records.csv, run.json and REPORT.md carry wall-clock times.
+    let direct = tmp.path().join("direct");
+    std::fs::create_dir_all(&direct).unwrap();
+    let info: granpack_report::RunInfo = read(&dir.join("run.json"));
+    let written = granpack_report::write_all(&direct, &reference, &info).unwrap();
+    let mut compared = 0;
+    for p in written {
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if ["records.csv", "records.json", "run.json", "REPORT.md"].contains(&name.as_str()) {
+            continue;
+        }
+        let (a, b) = (
+            std::fs::read(&p).unwrap(),
+            std::fs::read(dir.join(&name)).unwrap(),
+        );
+        assert!(a == b, "{name} differs from the in-process run's");
+        compared += 1;
+    }
+    assert_eq!(compared, 6, "table1.md, table1.csv and four figures");
 }
 
 #[test]
