@@ -266,10 +266,16 @@ pub fn export(sim: &Simulation, format: Format, path: &Path) -> Result<(), IoErr
 
 /// Read grains from a file in an importable `format`.
 pub fn import(path: &Path, format: Format) -> Result<Particles, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Os {
+    let bytes = std::fs::read(path).map_err(|source| IoError::Os {
         path: path.to_path_buf(),
         source,
     })?;
+    parse(&bytes, format, path)
+}
+
+/// Parse the bytes of a file in an importable `format`; `path` labels errors.
+pub fn parse(bytes: &[u8], format: Format, path: &Path) -> Result<Particles, IoError> {
+    let text = text_of(bytes.to_vec(), path)?;
     match format {
         Format::LammpsData => crate::lammps::parse_data(&text, path),
         Format::LammpsDump => crate::lammps::parse_dump(&text, path),
@@ -311,33 +317,51 @@ pub(crate) fn num(tok: &str, field: &str, path: &Path, line: usize) -> Result<f6
     }
 }
 
-/// Check grains read from a file: at least one, positive radii, inside the box once wrapped.
-pub(crate) fn finish(mut p: Particles, path: &Path) -> Result<Particles, IoError> {
+/// Check grains read from a file (at least one; every value physical, [`crate::check`]) and
+/// wrap them into the box. `lines[i]` is the 1-based line of grain `i`'s entry and of its
+/// velocity entry, for the error.
+pub(crate) fn finish(
+    mut p: Particles,
+    lines: &[(usize, usize)],
+    path: &Path,
+) -> Result<Particles, IoError> {
+    use crate::check;
     if p.is_empty() {
         return Err(bad(path, "no grains in the file"));
     }
-    if !(p.cell.lengths.is_finite() && p.cell.lengths.min_element() > 0.0) {
-        return Err(bad(
-            path,
-            format!("box lengths {} must be finite and > 0", p.cell.lengths),
-        ));
-    }
-    if let Some(i) = p.radii.iter().position(|&r| r <= 0.0) {
-        return Err(bad(
-            path,
-            format!("grain {} has radius {:e} (must be > 0)", i + 1, p.radii[i]),
-        ));
-    }
-    if let Some(d) = &p.densities
-        && let Some(i) = d.iter().position(|&x| x <= 0.0)
-    {
-        return Err(bad(
-            path,
-            format!("grain {} has density {:e} (must be > 0)", i + 1, d[i]),
-        ));
+    let l = p.cell.lengths;
+    check::check_cell(l).map_err(|e| bad(path, format!("box: {e}")))?;
+    for i in 0..p.len() {
+        let (line, vline) = lines[i];
+        let r = p.radii[i];
+        check::check_radius(r, l)
+            .and_then(|_| check::check_position(p.positions[i], l))
+            .map_err(|e| at_line(path, line, format!("grain {}: {e}", i + 1)))?;
+        if let Some(d) = &p.densities {
+            let mass = d[i] * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+            check::check_positive(d[i], "density")
+                .and_then(|_| check::check_positive(mass, "mass (density × volume)"))
+                .map_err(|e| at_line(path, line, format!("grain {}: {e}", i + 1)))?;
+        }
+        check::check_motion(p.velocities[i], p.spins[i], r)
+            .map_err(|e| at_line(path, vline, format!("grain {}: {e}", i + 1)))?;
     }
     for r in p.positions.iter_mut() {
         *r = p.cell.wrap(*r);
     }
     Ok(p)
+}
+
+/// The text of a file, or an error naming the line of the first byte that is not UTF-8.
+pub(crate) fn text_of(bytes: Vec<u8>, path: &Path) -> Result<String, IoError> {
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let line = 1 + bytes[..at].iter().filter(|&&b| b == b'\n').count();
+        at_line(
+            path,
+            line,
+            format!("byte {at} is not UTF-8 text (a binary file?)"),
+        )
+    })
 }

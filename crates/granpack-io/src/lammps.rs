@@ -337,6 +337,16 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
                         ));
                     }
                     let id = id()?;
+                    // Image flags are integers; the reader wraps positions and ignores them.
+                    for (tok, name) in t.iter().skip(7).zip(["ix", "iy", "iz"]) {
+                        if tok.parse::<i64>().is_err() {
+                            return Err(at_line(
+                                path,
+                                ln,
+                                format!("image flag {name}: `{tok}` is not an integer"),
+                            ));
+                        }
+                    }
                     let row = AtomRow {
                         diameter: num(t[2], "diameter", path, ln)?,
                         density: num(t[3], "density", path, ln)?,
@@ -426,8 +436,9 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
         spins: Vec::with_capacity(natoms),
         densities: Some(Vec::with_capacity(natoms)),
     };
+    let mut at = Vec::with_capacity(natoms);
     for (id, a) in &atoms {
-        let _ = a.line;
+        at.push((a.line, vels.get(id).map_or(a.line, |v| v.2)));
         p.positions.push(a.position - origin);
         p.radii.push(0.5 * a.diameter);
         p.densities.as_mut().unwrap().push(a.density);
@@ -437,7 +448,7 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
         p.velocities.push(v);
         p.spins.push(w);
     }
-    finish(p, path)
+    finish(p, &at, path)
 }
 
 /// Parse the first frame of a LAMMPS text dump (`dump custom` with `radius x y z`, optional
@@ -469,6 +480,17 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
     let n: usize = get(3)?
         .parse()
         .map_err(|_| at_line(path, 4, "atom count is not an integer"))?;
+    // Check the announced count against the file before allocating or looping for it.
+    if n > lines.len().saturating_sub(9) {
+        return Err(at_line(
+            path,
+            4,
+            format!(
+                "{n} atoms announced, but the file has only {} lines after `ITEM: ATOMS`",
+                lines.len().saturating_sub(9)
+            ),
+        ));
+    }
     expect(4, "ITEM: BOX BOUNDS")?;
     let flags: Vec<&str> = get(4)?["ITEM: BOX BOUNDS".len()..]
         .split_whitespace()
@@ -516,7 +538,7 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
     );
     let cv = [col("vx"), col("vy"), col("vz")];
     let cw = [col("omegax"), col("omegay"), col("omegaz")];
-    let mut rows: BTreeMap<u64, (f64, DVec3, DVec3, DVec3)> = BTreeMap::new();
+    let mut rows: BTreeMap<u64, (f64, DVec3, DVec3, DVec3, usize)> = BTreeMap::new();
     for k in 9..9 + n {
         let ln = k + 1;
         let t: Vec<&str> = get(k)?.split_whitespace().collect();
@@ -547,7 +569,7 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
         let x = vec3([Some(cx), Some(cy), Some(cz)], ["x", "y", "z"])? - origin;
         let v = vec3(cv, ["vx", "vy", "vz"])?;
         let w = vec3(cw, ["omegax", "omegay", "omegaz"])?;
-        if rows.insert(id, (r, x, v, w)).is_some() {
+        if rows.insert(id, (r, x, v, w, ln)).is_some() {
             return Err(at_line(path, ln, format!("atom id {id} appears twice")));
         }
     }
@@ -569,11 +591,13 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
         spins: Vec::with_capacity(n),
         densities: None,
     };
-    for (r, x, v, w) in rows.into_values() {
+    let mut at = Vec::with_capacity(n);
+    for (r, x, v, w, ln) in rows.into_values() {
+        at.push((ln, ln));
         p.radii.push(r);
         p.positions.push(x);
         p.velocities.push(v);
         p.spins.push(w);
     }
-    finish(p, path)
+    finish(p, &at, path)
 }

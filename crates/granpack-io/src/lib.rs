@@ -18,27 +18,40 @@
 //! ## Checkpoint format (version [`CHECKPOINT_VERSION`])
 //! `b"GRANPACK"` · u32 LE format version · u64 LE payload length · u64 LE FNV-1a hash of the
 //! payload · payload = postcard encoding of [`Checkpoint`]. A wrong magic, version, length or
-//! hash is a clear [`IoError`], never a panic.
+//! hash is a clear [`IoError`], never a panic; so is a state that cannot be physical
+//! ([`check::check_state`]: non-finite or absurd values, grains far outside the cell).
+//!
+//! ## Faults
+//! [`write_atomic`] never leaves a torn file: a write error (disk full, read-only directory,
+//! SIGKILL) leaves the previous version in place ([`IoError::Write`] says so); the test hook
+//! [`faults::fail_writes_after`] injects a full disk. [`lock_dir`] holds an output directory
+//! for one run at a time (an OS advisory lock on `DIR/granpack.lock`, released when the
+//! process ends, even by SIGKILL). [`fuzz`] is the harness that throws random and mutated
+//! input at every reader (tests/fuzz.rs, `cargo xtask fuzz`).
 
+pub mod check;
 pub mod exchange;
+pub mod faults;
+pub mod fuzz;
 pub mod lammps;
+mod lock;
 pub mod vtk;
 pub mod vtp;
 pub mod xyz;
 
 pub use exchange::{Format, ImportError, Particles, export, export_series, export_text, import};
+pub use lock::{DirLock, LOCK_FILE, lock_dir, lock_dir_unless_read_only};
 
 use granpack_core::Rng;
 use granpack_md::SimulationState;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Current checkpoint format version.
 pub const CHECKPOINT_VERSION: u32 = 6;
 const MAGIC: &[u8; 8] = b"GRANPACK";
-const HEADER: usize = 8 + 4 + 8 + 8;
+pub(crate) const HEADER: usize = 8 + 4 + 8 + 8;
 
 /// Errors reading or writing granpack files.
 #[derive(Debug, thiserror::Error)]
@@ -75,6 +88,31 @@ pub enum IoError {
         /// What is wrong.
         what: String,
     },
+    /// Writing failed (disk full, read-only directory ...); the file's previous version, if
+    /// any, is unchanged (atomic write).
+    #[error("{path}: could not be written ({source}); the previous version of the file, if any, is unchanged")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A checkpoint decodes but its state cannot be physical (non-finite or absurd values).
+    #[error("{path}: not a physical state ({what})")]
+    Unphysical {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the field and the grain.
+        what: String,
+    },
+    /// Another run holds the output directory's lock.
+    #[error("{dir}: another granpack run is using this directory ({holder}); wait for it to end or use another directory")]
+    Locked {
+        /// The directory.
+        dir: PathBuf,
+        /// Who holds it: pid, host, start time and command, as the holder wrote them.
+        holder: String,
+    },
     /// JSON (de)serialization error.
     #[error("{path}: {what}")]
     Format {
@@ -97,7 +135,7 @@ pub struct Checkpoint {
     pub meta: BTreeMap<String, String>,
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
         h ^= b as u64;
@@ -114,7 +152,8 @@ fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
 }
 
 /// Write `bytes` to `path` atomically: a temporary file in the same directory, flushed,
-/// then renamed over `path`.
+/// then renamed over `path` (and the directory synced). On any error the temporary file is
+/// removed and `path` keeps its previous content ([`IoError::Write`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let name = path
         .file_name()
@@ -123,14 +162,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
+        faults::write_all(&mut f, bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
+    } else if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        // Make the rename durable; a failure here loses nothing already written.
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
     }
-    result.map_err(os(path))
+    result.map_err(|source| IoError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Encode a checkpoint into bytes (header + payload).
@@ -180,10 +227,12 @@ pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoErro
             what: "content hash mismatch".into(),
         });
     }
-    postcard::from_bytes(payload).map_err(|e| IoError::Corrupted {
+    let ckpt: Checkpoint = postcard::from_bytes(payload).map_err(|e| IoError::Corrupted {
         path: p(),
         what: e.to_string(),
-    })
+    })?;
+    check::check_state(&ckpt.state).map_err(|what| IoError::Unphysical { path: p(), what })?;
+    Ok(ckpt)
 }
 
 /// Write a checkpoint atomically.

@@ -162,6 +162,17 @@ pub fn parse_xyz(text: &str, path: &Path) -> Result<Particles, IoError> {
         None => col("velocities", 3)?,
     };
     let comega = col("omega", 3)?;
+    // Check the announced count against the file before allocating for it.
+    if n > lines.len() - 2 {
+        return Err(at_line(
+            path,
+            1,
+            format!(
+                "{n} grains announced, but the file has only {} lines after the comment line",
+                lines.len() - 2
+            ),
+        ));
+    }
     let mut p = Particles {
         cell: Cell::new(DVec3::new(lat[0], lat[4], lat[8])),
         positions: Vec::with_capacity(n),
@@ -170,11 +181,11 @@ pub fn parse_xyz(text: &str, path: &Path) -> Result<Particles, IoError> {
         spins: Vec::with_capacity(n),
         densities: None,
     };
+    let mut at = Vec::with_capacity(n);
     for k in 2..2 + n {
         let ln = k + 1;
-        let line = lines
-            .get(k)
-            .ok_or_else(|| bad(path, format!("file ends at line {k}, {n} grains announced")))?;
+        at.push((ln, ln));
+        let line = lines[k];
         let t: Vec<&str> = line.split_whitespace().collect();
         if t.len() != ncol {
             return Err(at_line(
@@ -198,5 +209,5 @@ pub fn parse_xyz(text: &str, path: &Path) -> Result<Particles, IoError> {
         p.velocities.push(v3(cvel, "velo")?);
         p.spins.push(v3(comega, "omega")?);
     }
-    finish(p, path)
+    finish(p, &at, path)
 }

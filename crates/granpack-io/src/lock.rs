@@ -1,0 +1,190 @@
+//! One run at a time in an output directory: an OS advisory lock (`flock` on Unix,
+//! `LockFileEx` on Windows, through `std::fs::File::try_lock`) on `DIR/granpack.lock`. The
+//! holder writes its pid, host, start time and command into the file, so a second run is
+//! refused with [`IoError::Locked`] naming the first. The operating system drops the lock when
+//! the process ends, however it ends (SIGKILL, a Slurm requeue, a power cut of the node), so a
+//! stale lock file never blocks a later run; the file itself stays (removing it would let a
+//! third run lock a fresh file while a second still waits on the old one).
+//!
+//! Within one process the lock is shared: locking a directory this process already holds
+//! returns the same lock (the command line takes it before opening a job directory, which
+//! takes it again).
+
+use crate::IoError;
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::{Read, Seek, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, Weak};
+
+/// The lock file's name inside a locked directory.
+pub const LOCK_FILE: &str = "granpack.lock";
+
+/// A held directory lock; the lock is released when the last clone is dropped.
+#[derive(Debug, Clone)]
+pub struct DirLock {
+    _held: Arc<Held>,
+}
+
+#[derive(Debug)]
+struct Held {
+    dir: PathBuf,
+    _file: File,
+}
+
+/// The directories this process holds.
+static HELD: Mutex<Vec<Weak<Held>>> = Mutex::new(Vec::new());
+
+fn os(path: &Path, source: std::io::Error) -> IoError {
+    IoError::Os {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Lock the existing directory `dir` for this run. Refused with [`IoError::Locked`] if another
+/// process holds it, and with [`IoError::Os`] naming the lock file if it cannot be created
+/// (a read-only directory).
+pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
+    let key = dir.canonicalize().map_err(|e| os(dir, e))?;
+    let mut held = HELD.lock().unwrap_or_else(|p| p.into_inner());
+    held.retain(|w| w.strong_count() > 0);
+    if let Some(h) = held
+        .iter()
+        .filter_map(Weak::upgrade)
+        .find(|h| h.dir == key)
+    {
+        return Ok(DirLock { _held: h });
+    }
+    let path = key.join(LOCK_FILE);
+    // No truncation before the lock is ours: the file names the holder.
+    let mut file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(|e| os(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(TryLockError::WouldBlock) => {
+            let mut holder = String::new();
+            let _ = file.read_to_string(&mut holder);
+            let holder = holder.trim();
+            return Err(IoError::Locked {
+                dir: dir.to_path_buf(),
+                holder: if holder.is_empty() {
+                    "a run that has not yet written its name".into()
+                } else {
+                    holder.to_string()
+                },
+            });
+        }
+        Err(TryLockError::Error(e)) => return Err(os(&path, e)),
+    }
+    let me = format!(
+        "pid {} on host {}, started {}: {}\n",
+        std::process::id(),
+        host(),
+        utc_now(),
+        std::env::args().collect::<Vec<_>>().join(" ")
+    );
+    (|| {
+        file.set_len(0)?;
+        file.rewind()?;
+        file.write_all(me.as_bytes())?;
+        file.sync_all()
+    })()
+    .map_err(|e| os(&path, e))?;
+    let h = Arc::new(Held {
+        dir: key,
+        _file: file,
+    });
+    held.push(Arc::downgrade(&h));
+    Ok(DirLock { _held: h })
+}
+
+/// [`lock_dir`], except that a directory this process cannot write to (permissions, a
+/// read-only file system) gives `Ok(None)`: such a directory can still be read (the results of
+/// a finished job), and nothing can be written into it that a lock would protect.
+pub fn lock_dir_unless_read_only(dir: &Path) -> Result<Option<DirLock>, IoError> {
+    match lock_dir(dir) {
+        Ok(l) => Ok(Some(l)),
+        Err(IoError::Os { source, .. })
+            if matches!(
+                source.kind(),
+                std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
+            ) =>
+        {
+            Ok(None)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+fn host() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .or_else(|| std::env::var("COMPUTERNAME").ok())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// The current UTC time as `YYYY-MM-DDThh:mm:ssZ`.
+fn utc_now() -> String {
+    utc(std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()))
+}
+
+/// Seconds since 1970-01-01T00:00:00Z as `YYYY-MM-DDThh:mm:ssZ`.
+fn utc(secs: u64) -> String {
+    let (days, rem) = ((secs / 86400) as i64, secs % 86400);
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_lock_in_this_process_is_shared_and_released_with_the_last() {
+        let d = tempfile::tempdir().unwrap();
+        let a = lock_dir(d.path()).unwrap();
+        let b = lock_dir(d.path()).unwrap();
+        let text = std::fs::read_to_string(d.path().join(LOCK_FILE)).unwrap();
+        assert!(text.starts_with(&format!("pid {} on host ", std::process::id())), "{text}");
+        // Another open file description of the same file cannot lock it while we hold it.
+        let other = File::open(d.path().join(LOCK_FILE)).unwrap();
+        assert!(matches!(other.try_lock(), Err(TryLockError::WouldBlock)));
+        drop(a);
+        assert!(matches!(other.try_lock(), Err(TryLockError::WouldBlock)));
+        drop(b);
+        other.try_lock().unwrap();
+    }
+
+    #[test]
+    fn utc_dates_match_python_calendar_timegm() {
+        // Reference values from Python's calendar.timegm.
+        assert_eq!(utc(0), "1970-01-01T00:00:00Z");
+        assert_eq!(utc(951_868_799), "2000-02-29T23:59:59Z");
+        assert_eq!(utc(946_598_400), "1999-12-31T00:00:00Z");
+        assert_eq!(utc(1_797_513_605), "2026-12-17T13:20:05Z");
+    }
+}
