@@ -2,6 +2,7 @@
 //! from the granpack crates, the analysis and the charts from `granpack-report`.
 
 mod cost;
+mod fuzz;
 mod paper;
 mod peers;
 mod progress;
@@ -35,6 +36,8 @@ enum Task {
     BenchPeers(peers::Args),
     /// What moves protocol D's density: assembly cap, damping, gas velocities.
     ProtocolD(protocol_d::Args),
+    /// Throw random and mutated files at every reader: no panic, hang or unbounded allocation.
+    Fuzz(fuzz::Args),
 }
 
 fn main() -> Result<()> {
@@ -45,6 +48,7 @@ fn main() -> Result<()> {
         Task::Stability(a) => stability::main(a),
         Task::BenchPeers(a) => peers::main(a),
         Task::ProtocolD(a) => protocol_d::main(a),
+        Task::Fuzz(a) => fuzz::main(a),
     }
 }
 
@@ -68,7 +72,8 @@ mod tests {
                 "cost-table",
                 "stability",
                 "bench-peers",
-                "protocol-d"
+                "protocol-d",
+                "fuzz"
             ]
         );
         let e = Cli::try_parse_from(["cargo xtask", "no-such-task"]).unwrap_err();

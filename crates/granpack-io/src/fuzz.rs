@@ -432,8 +432,9 @@ fn located(kind: Kind, msg: &str) -> bool {
             msg.contains(INPUT)
                 && (names_line(msg)
                     || msg.contains('`')
-                    || msg.contains("box")
-                    || msg.contains("no grains"))
+                    || ["box", "cell", "grain", "densit"]
+                        .iter()
+                        .any(|w| msg.contains(w)))
         }
         Kind::Json => names_line(msg) || msg.contains("EOF"),
     }
@@ -603,9 +604,13 @@ pub fn io_targets(
         kind: Kind::Text,
         read: Arc::new(move |b: &[u8]| {
             let p = crate::exchange::parse(b, format, path).map_err(|e| e.to_string())?;
+            // As `granpack import` reports a state the MD driver refuses.
             p.to_simulation(granpack_md::MdParams::default(), 1e4, path)
                 .map(drop)
-                .map_err(|e| e.to_string())
+                .map_err(|e| match e {
+                    crate::ImportError::Io(e) => e.to_string(),
+                    crate::ImportError::Md(e) => format!("{INPUT}: not a valid state: {e}"),
+                })
         }),
     };
     vec![
@@ -642,4 +647,66 @@ pub fn json_target<T: serde::de::DeserializeOwned + 'static>(
                 .map_err(|e| format!("{INPUT}: {e}"))
         }),
     }
+}
+
+/// A small valid state for the fuzz targets: a compressed, jittered simple cubic lattice of
+/// `k³` slightly polydisperse grains with random velocities, run 30 steps so that it has
+/// contacts, tangential histories and spins.
+pub fn sample_simulation(k: usize, seed: u64) -> granpack_md::Simulation {
+    use glam::DVec3;
+    use granpack_core::{Cell, Grains, Material};
+    let a = 1e-3;
+    let h = 3e-5;
+    let spacing = a - h;
+    let cell = Cell::cubic(spacing * k as f64);
+    let mut rng = Rng::new(seed);
+    let mut pos = Vec::new();
+    for x in 0..k {
+        for y in 0..k {
+            for z in 0..k {
+                let j = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) - 0.5;
+                pos.push((DVec3::new(x as f64, y as f64, z as f64) + 0.5) * spacing + j * 0.3 * h);
+            }
+        }
+    }
+    let n = pos.len();
+    let radii = (0..n)
+        .map(|_| 0.5 * a * (1.0 + 0.01 * (rng.uniform() - 0.5)))
+        .collect();
+    let mut g = Grains::at_rest(pos, radii, &Material::default());
+    for v in g.velocities.iter_mut() {
+        *v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.01;
+    }
+    let mut sim = granpack_md::Simulation::new(
+        cell,
+        g,
+        granpack_md::MdParams::default(),
+        granpack_md::StressTarget::fixed_cell(5e4),
+    )
+    .expect("the sample is a valid state");
+    sim.run_steps(30);
+    sim
+}
+
+/// [`io_targets`] with valid files made from two [`sample_simulation`]s (4³ grains).
+pub fn default_io_targets() -> Vec<Target> {
+    use crate::{Checkpoint, Particles, encode_checkpoint, lammps, xyz};
+    let sims = [sample_simulation(4, 1), sample_simulation(4, 2)];
+    let mut ck = Vec::new();
+    let (mut data, mut dump, mut xy) = (Vec::new(), Vec::new(), Vec::new());
+    for (k, sim) in sims.iter().enumerate() {
+        let mut meta = std::collections::BTreeMap::new();
+        meta.insert("protocol".to_string(), "A".to_string());
+        meta.insert("seed".to_string(), k.to_string());
+        ck.push(encode_checkpoint(&Checkpoint {
+            state: sim.state().clone(),
+            rng: Rng::new(k as u64),
+            meta,
+        }));
+        let p = Particles::from_simulation(sim);
+        data.push(lammps::write_data(&p).into_bytes());
+        dump.push(lammps::write_dump(&p, 30).into_bytes());
+        xy.push(xyz::write_xyz(&p).into_bytes());
+    }
+    io_targets(ck, data, dump, xy)
 }
