@@ -58,7 +58,10 @@ pub fn main(a: Args) -> Result<()> {
     let mut targets = fuzz::default_io_targets();
     let (record, cycle) = records();
     targets.push(fuzz::json_target::<Record>("record.json", vec![record]));
-    targets.push(fuzz::json_target::<Vec<CycleRecord>>("cycle.json", vec![cycle]));
+    targets.push(fuzz::json_target::<Vec<CycleRecord>>(
+        "cycle.json",
+        vec![cycle],
+    ));
     for t in &targets {
         for v in &t.valid {
             if let Err(e) = (t.read)(v) {
@@ -127,7 +130,10 @@ pub fn main(a: Args) -> Result<()> {
         bail!("the counting allocator is not installed");
     }
     if !r.ok() {
-        bail!("{} case(s) failed", r.targets.iter().map(|(_, s)| s.failed).sum::<u64>());
+        bail!(
+            "{} case(s) failed",
+            r.targets.iter().map(|(_, s)| s.failed).sum::<u64>()
+        );
     }
     Ok(())
 }

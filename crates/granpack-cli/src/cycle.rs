@@ -94,7 +94,11 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
         seed,
         ..AssemblyParams::default()
     };
-    let resumable = a.out.join("job.json").exists() || a.out.join("cycle.json").exists();
+    // A directory holding only a lock file is another run starting (refused below, naming
+    // it) or one that stopped before writing its manifest (taken over).
+    let resumable = ["job.json", "cycle.json", granpack_io::LOCK_FILE]
+        .iter()
+        .any(|f| a.out.join(f).exists());
     if !resumable {
         prepare_out_dir(&a.out, false)?;
     }
@@ -113,13 +117,20 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
         seed,
         cycle: &params,
     };
+    // One run at a time in the directory (a read-only directory is refused here, exit 2).
+    let _lock = granpack_io::lock_dir(&a.out)?;
+    // The job directory's own files (manifest, logs, records) are the user's input here: a
+    // directory of another run or damaged files exit with status 2.
+    let out_dir_error = |e: ProtocolError| match e {
+        e @ (ProtocolError::OtherRun { .. } | ProtocolError::Output(_)) => {
+            anyhow::Error::new(UsageError(e.to_string()))
+        }
+        e => e.into(),
+    };
     let mut job =
-        JobDir::open(&a.out, &manifest, ckpt.meta.clone(), &stop).map_err(|e| match e {
-            e @ ProtocolError::OtherRun { .. } => anyhow::Error::new(UsageError(e.to_string())),
-            e => e.into(),
-        })?;
+        JobDir::open(&a.out, &manifest, ckpt.meta.clone(), &stop).map_err(out_dir_error)?;
     job.set_rng(ckpt.rng.clone());
-    let before = job.cycle_records()?;
+    let before = job.cycle_records().map_err(out_dir_error)?;
     if before.len() == params.schedule().len() {
         eprintln!("granpack: cycle in {} is already complete", a.out.display());
         return Ok(());

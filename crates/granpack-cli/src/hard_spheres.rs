@@ -1,6 +1,7 @@
 //! `granpack hard-spheres`: grow a monodisperse hard-sphere gas to Φ, run it, and compare its
 //! collision-virial pressure with Carnahan–Starling.
 
+use crate::UsageError;
 use anyhow::Context;
 use granpack_core::{Material, ParamError, Rng};
 use granpack_ed::{carnahan_starling, grow_gas, mix};
@@ -25,7 +26,7 @@ pub struct HardSpheresArgs {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Directory for hard-spheres.json (created if missing).
+    /// Directory for hard-spheres.json (created if missing; locked while the run lasts).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -62,6 +63,20 @@ fn validate(args: &HardSpheresArgs) -> Result<usize, ParamError> {
 /// [`granpack_core::ParamError`] (exit status 2).
 pub fn run(args: &HardSpheresArgs) -> anyhow::Result<()> {
     let n = validate(args).map_err(anyhow::Error::from)?;
+    // Create and lock the output directory before the run, so that an unwritable or busy
+    // directory is refused at once (exit status 2) rather than after the collisions.
+    let _lock = match &args.out {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(|e| {
+                UsageError(format!(
+                    "--out {}: cannot create directory: {e}",
+                    dir.display()
+                ))
+            })?;
+            Some(granpack_io::lock_dir(dir)?)
+        }
+        None => None,
+    };
     let wall = Instant::now();
     let radius = 0.5 * DIAMETER;
     let mass = Material::default().density * std::f64::consts::PI / 6.0 * DIAMETER.powi(3);
@@ -110,11 +125,7 @@ pub fn run(args: &HardSpheresArgs) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(&summary)?;
     println!("{text}");
     if let Some(dir) = &args.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let path = dir.join("hard-spheres.json");
-        let tmp = dir.join(".hard-spheres.json.tmp");
-        std::fs::write(&tmp, text + "\n").with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, &path).with_context(|| format!("renaming to {}", path.display()))?;
+        granpack_io::write_atomic(&dir.join("hard-spheres.json"), (text + "\n").as_bytes())?;
     }
     Ok(())
 }

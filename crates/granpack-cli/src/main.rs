@@ -192,17 +192,17 @@ fn assemble(a: &AssembleArgs) -> Result<()> {
     params.friction = a.friction;
     params.assembly_inertia = a.assembly_inertia;
     params.validate()?;
+    if a.from.is_some() && protocol != Protocol::C {
+        return Err(
+            UsageError("--from: only protocol C starts from an existing (A) state".into()).into(),
+        );
+    }
     prepare_out_dir(&a.out, a.force)?;
+    let _lock = granpack_io::lock_dir(&a.out)?; // one run at a time in --out
     let mut bar = progress::Progress::new();
     let out = match &a.from {
         None => granpack_protocol::assemble(protocol, &params, &mut |p| bar.update(p))?,
         Some(from) => {
-            if protocol != Protocol::C {
-                return Err(UsageError(
-                    "--from: only protocol C starts from an existing (A) state".into(),
-                )
-                .into());
-            }
             let (a_state, ckpt) = load_state(from)?;
             let (p0, _, _) = meta_of(from, &ckpt)?;
             if p0 != Protocol::A {

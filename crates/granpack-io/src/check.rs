@@ -18,7 +18,9 @@ pub const MAX_SPEED: f64 = 299_792_458.0;
 
 /// Check the cell edges: finite, positive, with a finite volume.
 pub fn check_cell(lengths: DVec3) -> Result<(), String> {
-    if !(lengths.is_finite() && lengths.min_element() > 0.0 && lengths.element_product().is_finite())
+    if !(lengths.is_finite()
+        && lengths.min_element() > 0.0
+        && lengths.element_product().is_finite())
     {
         return Err(format!(
             "cell lengths {:e} {:e} {:e} m must be finite and > 0, with a finite volume",

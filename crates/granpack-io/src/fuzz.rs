@@ -310,7 +310,10 @@ pub fn mutate(b: &[u8], rng: &mut Rng) -> Vec<u8> {
             if t.len() < 2 {
                 return b.to_vec();
             }
-            let (i, j) = (rng.below(t.len() as u64) as usize, rng.below(t.len() as u64) as usize);
+            let (i, j) = (
+                rng.below(t.len() as u64) as usize,
+                rng.below(t.len() as u64) as usize,
+            );
             let (a, c) = (t[i.min(j)], t[i.max(j)]);
             if a == c {
                 return b.to_vec();
@@ -349,7 +352,9 @@ pub fn mutate(b: &[u8], rng: &mut Rng) -> Vec<u8> {
         // Random bytes inserted.
         8 => {
             let at = rng.below(n + 1) as usize;
-            let junk: Vec<u8> = (0..1 + rng.below(16)).map(|_| rng.next_u64() as u8).collect();
+            let junk: Vec<u8> = (0..1 + rng.below(16))
+                .map(|_| rng.next_u64() as u8)
+                .collect();
             splice(b, (at, at), &junk)
         }
         // A region duplicated or dropped.

@@ -90,12 +90,14 @@ pub enum IoError {
     },
     /// Writing failed (disk full, read-only directory ...); the file's previous version, if
     /// any, is unchanged (atomic write).
-    #[error("{path}: could not be written ({source}); the previous version of the file, if any, is unchanged")]
+    #[error(
+        "{path}: could not be written ({error}); the previous version of the file, if any, is unchanged"
+    )]
     Write {
         /// The file.
         path: PathBuf,
-        /// The error.
-        source: std::io::Error,
+        /// The error (not a `source`: the message holds it once).
+        error: std::io::Error,
     },
     /// A checkpoint decodes but its state cannot be physical (non-finite or absurd values).
     #[error("{path}: not a physical state ({what})")]
@@ -106,7 +108,9 @@ pub enum IoError {
         what: String,
     },
     /// Another run holds the output directory's lock.
-    #[error("{dir}: another granpack run is using this directory ({holder}); wait for it to end or use another directory")]
+    #[error(
+        "{dir}: another granpack run is using this directory ({holder}); wait for it to end or use another directory"
+    )]
     Locked {
         /// The directory.
         dir: PathBuf,
@@ -174,9 +178,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
             let _ = d.sync_all();
         }
     }
-    result.map_err(|source| IoError::Write {
+    result.map_err(|error| IoError::Write {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

@@ -48,11 +48,7 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
     let key = dir.canonicalize().map_err(|e| os(dir, e))?;
     let mut held = HELD.lock().unwrap_or_else(|p| p.into_inner());
     held.retain(|w| w.strong_count() > 0);
-    if let Some(h) = held
-        .iter()
-        .filter_map(Weak::upgrade)
-        .find(|h| h.dir == key)
-    {
+    if let Some(h) = held.iter().filter_map(Weak::upgrade).find(|h| h.dir == key) {
         return Ok(DirLock { _held: h });
     }
     let path = key.join(LOCK_FILE);
@@ -169,7 +165,10 @@ mod tests {
         let a = lock_dir(d.path()).unwrap();
         let b = lock_dir(d.path()).unwrap();
         let text = std::fs::read_to_string(d.path().join(LOCK_FILE)).unwrap();
-        assert!(text.starts_with(&format!("pid {} on host ", std::process::id())), "{text}");
+        assert!(
+            text.starts_with(&format!("pid {} on host ", std::process::id())),
+            "{text}"
+        );
         // Another open file description of the same file cannot lock it while we hold it.
         let other = File::open(d.path().join(LOCK_FILE)).unwrap();
         assert!(matches!(other.try_lock(), Err(TryLockError::WouldBlock)));

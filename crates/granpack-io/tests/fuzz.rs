@@ -21,7 +21,14 @@ fn run_all(targets: &[Target], seed: u64) {
         }
     }
     let cases = CASES_PER_TARGET * targets.len() as u64;
-    let r = fuzz::run(targets, seed, cases, None, Duration::from_secs(20), &mut |_| {});
+    let r = fuzz::run(
+        targets,
+        seed,
+        cases,
+        None,
+        Duration::from_secs(20),
+        &mut |_| {},
+    );
     assert!(r.tracked_allocations, "the counting allocator is installed");
     for f in &r.failures {
         eprintln!(
@@ -32,7 +39,12 @@ fn run_all(targets: &[Target], seed: u64) {
             String::from_utf8_lossy(&f.input[..f.input.len().min(400)])
         );
     }
-    assert!(r.ok(), "{} failures, first: {:?}", r.failures.len(), r.failures.first().map(|f| (&f.target, f.index, &f.failure)));
+    assert!(
+        r.ok(),
+        "{} failures, first: {:?}",
+        r.failures.len(),
+        r.failures.first().map(|f| (&f.target, f.index, &f.failure))
+    );
     for (name, s) in &r.targets {
         assert_eq!(s.cases, CASES_PER_TARGET, "{name}");
         // The mutations must exercise both paths: some inputs refused, some still accepted.
@@ -56,10 +68,9 @@ fn json_records_survive_random_and_mutated_input() {
     .collect();
     let valid = vec![serde_json::to_vec_pretty(&meta).unwrap()];
     run_all(
-        &[fuzz::json_target::<std::collections::BTreeMap<String, Vec<f64>>>(
-            "json",
-            valid,
-        )],
+        &[fuzz::json_target::<
+            std::collections::BTreeMap<String, Vec<f64>>,
+        >("json", valid)],
         18,
     );
 }
@@ -91,33 +102,62 @@ fn unphysical_values_are_refused_naming_the_line() {
         })
     };
     let e = err(lammps::parse_data(&set(atom, 4, "1e308"), path));
-    assert!(e.contains(&format!("line {}: grain 1: position x = 1e308", atom + 1)), "{e}");
+    assert!(
+        e.contains(&format!("line {}: grain 1: position x = 1e308", atom + 1)),
+        "{e}"
+    );
     let e = err(lammps::parse_data(
         &with(atom, &|s: &str| format!("{s} nan 0 0")),
         path,
     ));
-    assert!(e.contains(&format!("line {}: image flag ix: `nan`", atom + 1)), "{e}");
+    assert!(
+        e.contains(&format!("line {}: image flag ix: `nan`", atom + 1)),
+        "{e}"
+    );
     let vel = lines.iter().position(|l| *l == "Velocities").unwrap() + 2;
     let e = err(lammps::parse_data(&set(vel, 1, "1e308"), path));
-    assert!(e.contains(&format!("line {}: grain 1: velocity", vel + 1)), "{e}");
+    assert!(
+        e.contains(&format!("line {}: grain 1: velocity", vel + 1)),
+        "{e}"
+    );
     let e = err(lammps::parse_data(&set(atom, 2, "-1e-3"), path));
     assert!(e.contains(&format!("line {}: diameter", atom + 1)), "{e}");
     let e = err(lammps::parse_data(&set(atom, 2, "1"), path));
-    assert!(e.contains("radius 5e-1 m must be > 0 and below half"), "{e}");
+    assert!(
+        e.contains("radius 5e-1 m must be > 0 and below half"),
+        "{e}"
+    );
     let e = err(lammps::parse_data(&set(atom + 1, 0, "1"), path));
-    assert!(e.contains(&format!("line {}: atom id 1 appears twice", atom + 2)), "{e}");
+    assert!(
+        e.contains(&format!("line {}: atom id 1 appears twice", atom + 2)),
+        "{e}"
+    );
     // Grains outside the cell by more than one cell length.
     let l = p.cell.lengths.x;
-    let e = err(lammps::parse_data(&set(atom, 5, &format!("{:e}", 2.5 * l)), path));
-    assert!(e.contains("position y") && e.contains("outside the cell"), "{e}");
+    let e = err(lammps::parse_data(
+        &set(atom, 5, &format!("{:e}", 2.5 * l)),
+        path,
+    ));
+    assert!(
+        e.contains("position y") && e.contains("outside the cell"),
+        "{e}"
+    );
     // A count beyond the file, in each format: refused before anything is allocated for it.
     let huge = "18446744073709551615";
     let x = xyz::write_xyz(&p);
     let x = x.replacen(&format!("{}\n", p.len()), &format!("{huge}\n"), 1);
-    assert!(err(xyz::parse_xyz(&x, path)).contains("line 1: 18446744073709551615 grains announced"));
+    assert!(
+        err(xyz::parse_xyz(&x, path)).contains("line 1: 18446744073709551615 grains announced")
+    );
     let d = lammps::write_dump(&p, 0);
-    let d = d.replacen(&format!("ATOMS\n{}\n", p.len()), &format!("ATOMS\n{huge}\n"), 1);
-    assert!(err(lammps::parse_dump(&d, path)).contains("line 4: 18446744073709551615 atoms announced"));
+    let d = d.replacen(
+        &format!("ATOMS\n{}\n", p.len()),
+        &format!("ATOMS\n{huge}\n"),
+        1,
+    );
+    assert!(
+        err(lammps::parse_dump(&d, path)).contains("line 4: 18446744073709551615 atoms announced")
+    );
     // Binary junk names the line of the first byte that is not UTF-8.
     let e = err(exchange::parse(b"1\nabc\xff\n", Format::Xyz, path));
     assert!(e.contains("line 2: byte 5 is not UTF-8"), "{e}");

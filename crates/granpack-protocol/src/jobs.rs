@@ -16,7 +16,13 @@
 //!                     of the job's thread, summed over the pieces of a resumed run)
 //! DIR/assembled.ckpt  the assembled state, DIR/assembly.json its record (ensemble jobs)
 //! DIR/state-NN.ckpt   one checkpoint per finished cycle state, DIR/cycle.json the records so far
+//! DIR/granpack.lock   held (OS advisory lock) while a run has the job open; names the run
 //! ```
+//!
+//! A second run into a job directory that another process holds open is refused
+//! ([`granpack_io::IoError::Locked`], naming the first run's pid, host, start time and command).
+//! The lock dies with its process (SIGKILL, a Slurm requeue), and a directory this process
+//! cannot write to is opened without it (its finished results can still be read).
 //!
 //! ## Why a resumed job is bit-identical
 //! - A stage that is continued starts from the state saved at an equilibrium check, with the
@@ -199,6 +205,8 @@ pub struct JobDir<'a> {
     meta: BTreeMap<String, String>,
     rng: Rng,
     stages: Vec<StageEntry>,
+    /// Held while the job is open (`None` in memory or in a read-only directory).
+    _lock: Option<granpack_io::DirLock>,
 }
 
 impl<'a> JobDir<'a> {
@@ -211,6 +219,8 @@ impl<'a> JobDir<'a> {
         meta: BTreeMap<String, String>,
         stop: &'a AtomicBool,
     ) -> Result<Self, ProtocolError> {
+        std::fs::create_dir_all(dir).map_err(|e| out_err(format!("{}: {e}", dir.display())))?;
+        let lock = granpack_io::lock_dir_unless_read_only(dir).map_err(out_err)?;
         check_manifest(dir, manifest)?;
         let stages_path = dir.join(STAGES);
         let stages = if stages_path.exists() {
@@ -224,6 +234,7 @@ impl<'a> JobDir<'a> {
             meta,
             rng: Rng::new(0),
             stages,
+            _lock: lock,
         })
     }
 
@@ -235,6 +246,7 @@ impl<'a> JobDir<'a> {
             meta: BTreeMap::new(),
             rng: Rng::new(0),
             stages: Vec::new(),
+            _lock: None,
         }
     }
 

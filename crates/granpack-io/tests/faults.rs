@@ -1,0 +1,267 @@
+//! Faults of the machine: a full disk during a checkpoint write, SIGKILL during checkpoint
+//! writes, a read-only directory, a second run into a locked directory, a checkpoint of
+//! another format version. Helper processes are this test binary re-run on an ignored test.
+
+use granpack_core::Rng;
+use granpack_io::{
+    CHECKPOINT_VERSION, Checkpoint, IoError, LOCK_FILE, faults, fuzz, lock_dir,
+    lock_dir_unless_read_only, read_checkpoint, write_checkpoint,
+};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn checkpoint(counter: u64, pad: usize) -> Checkpoint {
+    let sim = fuzz::sample_simulation(4, 1);
+    let mut meta = BTreeMap::new();
+    meta.insert("counter".to_string(), counter.to_string());
+    // Padding makes the file large enough that a kill lands inside a write.
+    meta.insert("pad".to_string(), "x".repeat(pad));
+    Checkpoint {
+        state: sim.state().clone(),
+        rng: Rng::new(counter),
+        meta,
+    }
+}
+
+fn leftovers(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect()
+}
+
+#[test]
+fn a_full_disk_during_a_checkpoint_write_keeps_the_previous_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("current.ckpt");
+    let old = checkpoint(1, 0);
+    write_checkpoint(&path, &old).unwrap();
+    let new = checkpoint(2, 100_000);
+    // The disk fills after 50 kB of the ~120 kB new checkpoint.
+    faults::fail_writes_after(Some(50_000));
+    let e = write_checkpoint(&path, &new).unwrap_err();
+    faults::fail_writes_after(None);
+    let msg = e.to_string();
+    assert!(matches!(e, IoError::Write { .. }), "{msg}");
+    assert!(
+        msg.contains("current.ckpt")
+            && msg.contains("no space left on device")
+            && msg.contains("previous version of the file, if any, is unchanged"),
+        "{msg}"
+    );
+    assert_eq!(read_checkpoint(&path).unwrap(), old);
+    assert!(
+        leftovers(dir.path()).is_empty(),
+        "{:?}",
+        leftovers(dir.path())
+    );
+    // Space again: the write goes through.
+    write_checkpoint(&path, &new).unwrap();
+    assert_eq!(read_checkpoint(&path).unwrap(), new);
+}
+
+#[test]
+fn a_checkpoint_of_another_version_names_both_versions() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("old.ckpt");
+    write_checkpoint(&path, &checkpoint(1, 0)).unwrap();
+    let mut bytes = std::fs::read(&path).unwrap();
+    for v in [CHECKPOINT_VERSION - 1, CHECKPOINT_VERSION + 1] {
+        bytes[8..12].copy_from_slice(&v.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let e = read_checkpoint(&path).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!(
+                "checkpoint format version {v}, this granpack reads version {CHECKPOINT_VERSION}"
+            )) && e.contains("old.ckpt"),
+            "{e}"
+        );
+    }
+}
+
+/// A helper process: writes ever newer checkpoints to `$GRANPACK_FAULT_WRITER` until killed.
+#[test]
+#[ignore = "helper process of sigkill_during_checkpoint_writes_never_leaves_a_torn_file"]
+fn helper_checkpoint_writer() {
+    let path = PathBuf::from(std::env::var("GRANPACK_FAULT_WRITER").unwrap());
+    let start: u64 = std::env::var("GRANPACK_FAULT_START")
+        .unwrap()
+        .parse()
+        .unwrap();
+    for counter in start.. {
+        write_checkpoint(&path, &checkpoint(counter, 4_000_000)).unwrap();
+    }
+}
+
+/// A helper process: holds the lock of `$GRANPACK_FAULT_LOCK` until killed.
+#[test]
+#[ignore = "helper process of a_second_run_is_refused_naming_the_first"]
+fn helper_lock_holder() {
+    let dir = PathBuf::from(std::env::var("GRANPACK_FAULT_LOCK").unwrap());
+    let _lock = lock_dir(&dir).unwrap();
+    loop {
+        std::thread::sleep(Duration::from_secs(1));
+    }
+}
+
+fn helper(test: &str, env: &[(&str, String)]) -> Child {
+    let mut c = Command::new(std::env::current_exe().unwrap());
+    c.args([
+        test,
+        "--exact",
+        "--ignored",
+        "--nocapture",
+        "--test-threads=1",
+    ])
+    .stdout(Stdio::null())
+    .stderr(Stdio::null());
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.spawn().unwrap()
+}
+
+#[test]
+fn sigkill_during_checkpoint_writes_never_leaves_a_torn_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("current.ckpt");
+    write_checkpoint(&path, &checkpoint(0, 4_000_000)).unwrap();
+    let mut rng = Rng::new(99);
+    let mut last = 0u64;
+    let mut advanced = 0;
+    for _ in 0..12 {
+        let mut child = helper(
+            "helper_checkpoint_writer",
+            &[
+                ("GRANPACK_FAULT_WRITER", path.display().to_string()),
+                ("GRANPACK_FAULT_START", (last + 1).to_string()),
+            ],
+        );
+        // Kill at a random time: before the first write ends, or after a few.
+        std::thread::sleep(Duration::from_millis(20 + rng.below(400)));
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        // The file is always a whole checkpoint: the old one or a newer one.
+        let back = read_checkpoint(&path).unwrap_or_else(|e| panic!("torn checkpoint: {e}"));
+        let counter: u64 = back.meta["counter"].parse().unwrap();
+        assert!(counter >= last, "{counter} < {last}");
+        assert_eq!(back, checkpoint(counter, 4_000_000));
+        advanced += usize::from(counter > last);
+        last = counter;
+    }
+    // The kills landed both between and during writes: the helper did write new versions.
+    assert!(advanced > 0, "no kill came after a finished write");
+    // A writer killed inside a write leaves its hidden temporary file (one per killed
+    // process), never a torn checkpoint; some kills must have landed inside a write.
+    let torn_temps = leftovers(dir.path());
+    for name in &torn_temps {
+        assert!(
+            name.starts_with(".current.ckpt.") && name.ends_with(".tmp"),
+            "{name}"
+        );
+    }
+    eprintln!(
+        "12 kills: {advanced} after a new version was written, {} inside a write",
+        torn_temps.len()
+    );
+    assert!(!torn_temps.is_empty(), "no kill landed inside a write");
+}
+
+#[test]
+fn a_second_run_is_refused_naming_the_first_and_a_killed_run_frees_the_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = helper(
+        "helper_lock_holder",
+        &[("GRANPACK_FAULT_LOCK", dir.path().display().to_string())],
+    );
+    let lock_file = dir.path().join(LOCK_FILE);
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(&lock_file).is_ok_and(|s| s.ends_with('\n')) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "helper never locked"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let e = lock_dir(dir.path()).unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, IoError::Locked { .. }), "{msg}");
+    assert!(
+        msg.contains(&format!("pid {} on host ", child.id()))
+            && msg.contains(", started 20")
+            && msg.contains("helper_lock_holder")
+            && msg.contains("another granpack run is using this directory"),
+        "{msg}"
+    );
+    child.kill().unwrap(); // SIGKILL: the OS drops the lock with the process
+    child.wait().unwrap();
+    let lock = lock_dir(dir.path()).unwrap();
+    let text = std::fs::read_to_string(&lock_file).unwrap();
+    assert!(
+        text.starts_with(&format!("pid {} ", std::process::id())),
+        "{text}"
+    );
+    drop(lock);
+}
+
+/// Make `dir` read-only for this process, also as root (`chattr +i`); `None` if impossible.
+struct ReadOnly(PathBuf, bool);
+
+impl ReadOnly {
+    fn make(dir: &Path) -> Option<ReadOnly> {
+        use std::os::unix::fs::PermissionsExt;
+        let writable = || {
+            let p = dir.join(".probe");
+            let ok = std::fs::write(&p, b"").is_ok();
+            let _ = std::fs::remove_file(&p);
+            ok
+        };
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o555)).unwrap();
+        if !writable() {
+            return Some(ReadOnly(dir.to_path_buf(), false));
+        }
+        let immutable = Command::new("chattr")
+            .arg("+i")
+            .arg(dir)
+            .status()
+            .is_ok_and(|s| s.success());
+        let guard = ReadOnly(dir.to_path_buf(), immutable);
+        (!writable()).then_some(guard)
+    }
+}
+
+impl Drop for ReadOnly {
+    fn drop(&mut self) {
+        use std::os::unix::fs::PermissionsExt;
+        if self.1 {
+            let _ = Command::new("chattr").arg("-i").arg(&self.0).status();
+        }
+        let _ = std::fs::set_permissions(&self.0, std::fs::Permissions::from_mode(0o755));
+    }
+}
+
+#[test]
+fn a_read_only_directory_is_a_clear_error_and_keeps_the_old_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("state.ckpt");
+    let old = checkpoint(1, 0);
+    write_checkpoint(&path, &old).unwrap();
+    let Some(_ro) = ReadOnly::make(dir.path()) else {
+        eprintln!("skipped: this process cannot make a read-only directory");
+        return;
+    };
+    let e = write_checkpoint(&path, &checkpoint(2, 0)).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        matches!(e, IoError::Write { .. }) && msg.contains(&path.display().to_string()),
+        "{msg}"
+    );
+    assert_eq!(read_checkpoint(&path).unwrap(), old);
+    let e = lock_dir(dir.path()).unwrap_err().to_string();
+    assert!(e.contains(LOCK_FILE), "{e}");
+    // A read-only job directory can still be read: the lenient lock steps aside.
+    assert!(lock_dir_unless_read_only(dir.path()).unwrap().is_none());
+}
