@@ -78,6 +78,9 @@ fn note(size: usize) {
     });
 }
 
+/// A reader: the bytes (labelled [`INPUT`]) accepted (`Ok`) or refused (the error message).
+pub type ReadFn = Arc<dyn Fn(&[u8]) -> Result<(), String> + Send + Sync>;
+
 /// A reader under test: valid example files and the function that reads one.
 #[derive(Clone)]
 pub struct Target {
@@ -88,7 +91,7 @@ pub struct Target {
     /// Binary (checkpoint) or text: chooses the mutations, and text refusals must name a line.
     pub kind: Kind,
     /// Read the bytes (labelled [`INPUT`]): `Ok` if accepted, else the error message.
-    pub read: Arc<dyn Fn(&[u8]) -> Result<(), String> + Send + Sync>,
+    pub read: ReadFn,
 }
 
 /// Binary or text input.
