@@ -177,3 +177,49 @@ fn valid_boundary_values_are_accepted() {
     assert_eq!(back.positions[0], p.cell.wrap(p.positions[0]));
     assert_eq!(back.positions[1], p.cell.wrap(p.positions[1]));
 }
+
+/// The harness itself: a reader that panics, allocates by an unchecked count, gives an error
+/// naming nothing, or hangs, is caught.
+#[test]
+fn the_harness_detects_panics_allocations_unlocated_errors_and_hangs() {
+    use granpack_io::fuzz::{Failure, Kind};
+    use std::sync::Arc;
+    let target = |read: fuzz::ReadFn| Target {
+        name: "synthetic",
+        valid: vec![b"3 atoms\n1 2 3\n".to_vec()],
+        kind: Kind::Text,
+        read,
+    };
+    let first = |read: fuzz::ReadFn, limit_ms: u64| {
+        let r = fuzz::run(
+            &[target(read)],
+            1,
+            20,
+            None,
+            Duration::from_millis(limit_ms),
+            &mut |_| {},
+        );
+        r.failures.first().map(|f| f.failure.clone())
+    };
+    let panics = first(Arc::new(|_: &[u8]| panic!("boom")), 5000);
+    assert!(matches!(panics, Some(Failure::Panic(m)) if m == "boom"));
+    let big = first(
+        Arc::new(|_: &[u8]| {
+            let v: Vec<u8> = Vec::with_capacity(64 << 20);
+            std::hint::black_box(&v);
+            Ok(())
+        }),
+        5000,
+    );
+    assert!(matches!(big, Some(Failure::Allocation { bytes, .. }) if bytes == 64 << 20));
+    let vague = first(Arc::new(|_: &[u8]| Err("something is wrong".into())), 5000);
+    assert!(matches!(vague, Some(Failure::Unlocated(_))));
+    let hangs = first(
+        Arc::new(|_: &[u8]| {
+            std::thread::sleep(Duration::from_millis(500));
+            Ok(())
+        }),
+        50,
+    );
+    assert_eq!(hangs, Some(Failure::Hang));
+}

@@ -617,4 +617,29 @@ mod tests {
         );
         assert!(msg.contains("60 there, 80 now"), "{msg}");
     }
+
+    #[test]
+    fn a_job_directory_held_by_another_run_is_refused_and_an_old_one_opens() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("job");
+        let stop = AtomicBool::new(false);
+        let manifest = serde_json::json!({"grains": 60});
+        // An old job directory (no lock file) opens, and its lock is released with the job.
+        check_manifest(&d, &manifest).unwrap();
+        let job = JobDir::open(&d, &manifest, BTreeMap::new(), &stop).unwrap();
+        drop(job);
+        // Another open file description holding the lock stands for another process.
+        let other = std::fs::File::open(d.join(granpack_io::LOCK_FILE)).unwrap();
+        other.try_lock().unwrap();
+        let e = JobDir::open(&d, &manifest, BTreeMap::new(), &stop)
+            .err()
+            .expect("refused while held")
+            .to_string();
+        assert!(
+            e.contains("another granpack run is using this directory"),
+            "{e}"
+        );
+        drop(other);
+        JobDir::open(&d, &manifest, BTreeMap::new(), &stop).unwrap();
+    }
 }
