@@ -16,7 +16,13 @@
 //!                     of the job's thread, summed over the pieces of a resumed run)
 //! DIR/assembled.ckpt  the assembled state, DIR/assembly.json its record (ensemble jobs)
 //! DIR/state-NN.ckpt   one checkpoint per finished cycle state, DIR/cycle.json the records so far
+//! DIR/granpack.lock   held (OS advisory lock) while a run has the job open; names the run
 //! ```
+//!
+//! A second run into a job directory that another process holds open is refused
+//! ([`granpack_io::IoError::Locked`], naming the first run's pid, host, start time and command).
+//! The lock dies with its process (SIGKILL, a Slurm requeue), and a directory this process
+//! cannot write to is opened without it (its finished results can still be read).
 //!
 //! ## Why a resumed job is bit-identical
 //! - A stage that is continued starts from the state saved at an equilibrium check, with the
@@ -211,6 +217,8 @@ pub struct JobDir<'a> {
     meta: BTreeMap<String, String>,
     rng: Rng,
     stages: Vec<StageEntry>,
+    /// Held while the job is open (`None` in memory or in a read-only directory).
+    _lock: Option<granpack_io::DirLock>,
 }
 
 impl<'a> JobDir<'a> {
@@ -223,6 +231,8 @@ impl<'a> JobDir<'a> {
         meta: BTreeMap<String, String>,
         stop: &'a AtomicBool,
     ) -> Result<Self, ProtocolError> {
+        std::fs::create_dir_all(dir).map_err(|e| out_err(format!("{}: {e}", dir.display())))?;
+        let lock = granpack_io::lock_dir_unless_read_only(dir).map_err(out_err)?;
         check_manifest(dir, manifest)?;
         let stages_path = dir.join(STAGES);
         let stages = if stages_path.exists() {
@@ -236,6 +246,7 @@ impl<'a> JobDir<'a> {
             meta,
             rng: Rng::new(0),
             stages,
+            _lock: lock,
         })
     }
 
@@ -247,6 +258,7 @@ impl<'a> JobDir<'a> {
             meta: BTreeMap::new(),
             rng: Rng::new(0),
             stages: Vec::new(),
+            _lock: None,
         }
     }
 
@@ -616,5 +628,30 @@ mod tests {
             "{msg}"
         );
         assert!(msg.contains("60 there, 80 now"), "{msg}");
+    }
+
+    #[test]
+    fn a_job_directory_held_by_another_run_is_refused_and_an_old_one_opens() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("job");
+        let stop = AtomicBool::new(false);
+        let manifest = serde_json::json!({"grains": 60});
+        // An old job directory (no lock file) opens, and its lock is released with the job.
+        check_manifest(&d, &manifest).unwrap();
+        let job = JobDir::open(&d, &manifest, BTreeMap::new(), &stop).unwrap();
+        drop(job);
+        // Another open file description holding the lock stands for another process.
+        let other = std::fs::File::open(d.join(granpack_io::LOCK_FILE)).unwrap();
+        other.try_lock().unwrap();
+        let e = JobDir::open(&d, &manifest, BTreeMap::new(), &stop)
+            .err()
+            .expect("refused while held")
+            .to_string();
+        assert!(
+            e.contains("another granpack run is using this directory"),
+            "{e}"
+        );
+        drop(other);
+        JobDir::open(&d, &manifest, BTreeMap::new(), &stop).unwrap();
     }
 }
