@@ -4,7 +4,6 @@
 mod cost;
 mod paper;
 mod peers;
-mod progress;
 mod protocol_d;
 mod speed_accuracy;
 mod stability;

@@ -1,10 +1,12 @@
 //! The `granpack` command line: parses arguments, calls the library crates, shows progress.
 //! No physics of its own. Bad input exits with status 2 and a message naming the field.
 
+mod config;
 mod cycle;
 mod export;
 mod hard_spheres;
 mod progress;
+mod run;
 mod step;
 
 use anyhow::{Context, Result};
@@ -49,6 +51,10 @@ enum Command {
     Import(export::ImportArgs),
     /// Run K plain MD steps on a state (fixed cell), timed; writes the final state.
     Step(step::StepArgs),
+    /// Run (or resume) the ensemble of a scene file: assembly, cycle, Table 1, figures, report.
+    Run(run::RunArgs),
+    /// Print the commented scene template of the built-in defaults (the paper).
+    Config(config::ConfigArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -119,6 +125,11 @@ fn main() -> ExitCode {
         Command::Export(a) => export::run_export(a),
         Command::Import(a) => export::run_import(a),
         Command::Step(a) => step::run(a),
+        Command::Run(a) => return run::run(a),
+        Command::Config(a) => {
+            config::run(a);
+            Ok(())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -29,6 +29,6 @@ pub mod synthetic;
 pub mod table;
 
 pub use claims::{Claim, Verdict, claims};
-pub use report::write_all;
+pub use report::{Output, write_all, write_selected};
 pub use rows::{ModuliRow, Row, rows};
 pub use run::{RunInfo, RunPiece};

@@ -111,9 +111,40 @@ lack a quantity (e.g. `bulk_reuss_exact_pa` in records written before it existed
     s
 }
 
+/// A group of output files that a run may write (`run.json` is always written).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Output {
+    /// table1.md and table1.csv.
+    Table,
+    /// Figures 1–4 (SVG).
+    Figures,
+    /// records.csv and records.json.
+    Records,
+    /// REPORT.md.
+    Report,
+}
+
+impl Output {
+    /// Every group, in the order they are written.
+    pub const ALL: [Output; 4] = [Output::Table, Output::Figures, Output::Records, Output::Report];
+}
+
 /// Write every output file into `out` (which must exist); returns the paths written. Each file
 /// is written atomically.
 pub fn write_all(out: &Path, results: &[SampleResult], info: &RunInfo) -> Result<Vec<PathBuf>> {
+    write_selected(out, results, info, &Output::ALL)
+}
+
+/// Write `run.json` and the files of the groups in `which` into `out` (which must exist);
+/// returns the paths written, in the order of [`write_all`]. Each file is written atomically.
+pub fn write_selected(
+    out: &Path,
+    results: &[SampleResult],
+    info: &RunInfo,
+    which: &[Output],
+) -> Result<Vec<PathBuf>> {
+    let want = |o: Output| which.contains(&o);
     let (assembly, cycle) = rows::rows(results);
     let paper = crate::reference::paper_table();
     let table = table::table(&assembly, Some(&paper));
@@ -125,33 +156,43 @@ pub fn write_all(out: &Path, results: &[SampleResult], info: &RunInfo) -> Result
         written.push(p);
         Ok(())
     };
-    put("table1.md", table_md(&table).as_bytes())?;
-    put("table1.csv", table::table_csv(&table)?.as_bytes())?;
-    let mut all = assembly.clone();
-    all.extend(cycle.iter().cloned());
-    put("records.csv", rows::csv(&all)?.as_bytes())?;
-    put(
-        "REPORT.md",
-        report_md(info, &table, &claims, &cycle).as_bytes(),
-    )?;
+    if want(Output::Table) {
+        put("table1.md", table_md(&table).as_bytes())?;
+        put("table1.csv", table::table_csv(&table)?.as_bytes())?;
+    }
+    if want(Output::Records) {
+        let mut all = assembly.clone();
+        all.extend(cycle.iter().cloned());
+        put("records.csv", rows::csv(&all)?.as_bytes())?;
+    }
+    if want(Output::Report) {
+        put(
+            "REPORT.md",
+            report_md(info, &table, &claims, &cycle).as_bytes(),
+        )?;
+    }
     let p = out.join("run.json");
     write_json(&p, info).with_context(|| format!("writing {}", p.display()))?;
     written.push(p);
-    let p = out.join("records.json");
-    write_json(&p, results).with_context(|| format!("writing {}", p.display()))?;
-    written.push(p);
-    for (name, f) in [
-        (
-            FIG1,
-            crate::figures::fig1 as fn(&Path, &[Row]) -> Result<()>,
-        ),
-        (FIG2, crate::figures::fig2),
-        (FIG3, crate::figures::fig3),
-        (FIG4, crate::figures::fig4),
-    ] {
-        let p = out.join(name);
-        f(&p, &cycle).with_context(|| format!("writing {}", p.display()))?;
+    if want(Output::Records) {
+        let p = out.join("records.json");
+        write_json(&p, results).with_context(|| format!("writing {}", p.display()))?;
         written.push(p);
+    }
+    if want(Output::Figures) {
+        for (name, f) in [
+            (
+                FIG1,
+                crate::figures::fig1 as fn(&Path, &[Row]) -> Result<()>,
+            ),
+            (FIG2, crate::figures::fig2),
+            (FIG3, crate::figures::fig3),
+            (FIG4, crate::figures::fig4),
+        ] {
+            let p = out.join(name);
+            f(&p, &cycle).with_context(|| format!("writing {}", p.display()))?;
+            written.push(p);
+        }
     }
     Ok(written)
 }

@@ -48,7 +48,7 @@ struct Tracker {
     last_line: f64,
 }
 
-/// The progress display of `paper-figures`.
+/// The progress display of an ensemble run ([`crate::driver::Progress::Display`]).
 pub struct Display {
     start: Instant,
     threads: usize,
