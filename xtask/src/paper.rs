@@ -116,7 +116,7 @@ pub fn main(args: Args) -> Result<()> {
         progress: Progress::Display,
     };
     match driver::run(&scene, &opts) {
-        Ok(Outcome::Complete { written }) => {
+        Ok(Outcome::Complete { written, .. }) => {
             for w in written {
                 println!("wrote {}", w.display());
             }

@@ -79,7 +79,7 @@ pub fn run(a: &RunArgs) -> ExitCode {
         progress: Progress::Display,
     };
     match driver::run(&scene, &opts) {
-        Ok(Outcome::Complete { written }) => {
+        Ok(Outcome::Complete { written, .. }) => {
             for w in written {
                 println!("wrote {}", w.display());
             }

@@ -7,6 +7,7 @@
 
 mod errors;
 mod run;
+mod scene;
 mod state;
 
 use pyo3::prelude::*;
@@ -19,6 +20,7 @@ fn _granpack(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::cycle, m)?)?;
     m.add_function(wrap_pyfunction!(run::moduli, m)?)?;
     m.add_function(wrap_pyfunction!(run::hard_spheres, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::run_scene, m)?)?;
     m.add_function(wrap_pyfunction!(state::export, m)?)?;
     m.add_function(wrap_pyfunction!(state::export_series, m)?)?;
     m.add_function(wrap_pyfunction!(state::import_file, m)?)?;

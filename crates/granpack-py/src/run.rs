@@ -37,7 +37,7 @@ pub struct Watch {
 const PROGRESS_INTERVAL: f64 = 0.2;
 
 impl Watch {
-    fn new(progress: Option<Py<PyAny>>) -> Self {
+    pub fn new(progress: Option<Py<PyAny>>) -> Self {
         Self {
             stop: AtomicBool::new(false),
             error: Mutex::new(None),
@@ -54,8 +54,22 @@ impl Watch {
         self.stop.store(true, Ordering::SeqCst);
     }
 
+    /// The flag that stops the run (set by Ctrl-C or a failing callback).
+    pub fn stop_flag(&self) -> &AtomicBool {
+        &self.stop
+    }
+
     /// Hand a progress report to the Python callback (at most every 0.2 s).
     fn report(&self, p: &Progress) {
+        self.report_in(None, p)
+    }
+
+    /// [`Watch::report`] of one job of an ensemble, with its label (`A#0`) as `job`.
+    pub fn report_job(&self, job: &str, p: &Progress) {
+        self.report_in(Some(job), p)
+    }
+
+    fn report_in(&self, job: Option<&str>, p: &Progress) {
         let Some(cb) = &self.progress else { return };
         {
             let mut last = self.last.lock().expect("not poisoned");
@@ -67,6 +81,9 @@ impl Watch {
         Python::attach(|py| {
             let d = PyDict::new(py);
             let r = (|| -> PyResult<()> {
+                if let Some(job) = job {
+                    d.set_item("job", job)?;
+                }
                 d.set_item("stage", p.stage)?;
                 d.set_item("steps", p.steps)?;
                 d.set_item("pressure", p.pressure)?;
@@ -84,14 +101,14 @@ impl Watch {
     }
 
     /// The exception to raise, if any.
-    fn take_error(&self) -> Option<PyErr> {
+    pub fn take_error(&self) -> Option<PyErr> {
         self.error.lock().expect("not poisoned").take()
     }
 }
 
 /// Run `f` with the GIL released, on a worker thread (in a pool of `threads` threads when
 /// given), while this thread polls Python's signal handlers. A panic becomes `RuntimeError`.
-fn supervised<T: Send>(
+pub fn supervised<T: Send>(
     py: Python<'_>,
     watch: &Watch,
     threads: Option<i64>,
@@ -155,7 +172,7 @@ impl StageControl for StopControl<'_> {
     }
 }
 
-fn count(field: &str, v: i64, min: i64) -> PyResult<u64> {
+pub fn count(field: &str, v: i64, min: i64) -> PyResult<u64> {
     if v < min {
         return Err(errors::param(&ParamError::new(
             field,

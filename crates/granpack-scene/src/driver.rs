@@ -61,12 +61,14 @@ pub struct RunOptions<'a> {
 }
 
 /// Why the run ended without error.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Outcome {
     /// Every job finished; the files written.
     Complete {
         /// Paths written (report files, `run.json`, `scene.toml`).
         written: Vec<PathBuf>,
+        /// The records, sorted by protocol and sample (what `records.json` holds).
+        results: Vec<SampleResult>,
     },
     /// Stopped; the running jobs are checkpointed, the same scene resumes them.
     Interrupted {
@@ -339,7 +341,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
     let mut written = granpack_report::write_selected(out, &results, &info, &scene.outputs.write)
         .map_err(DriverError::Report)?;
     written.push(write_scene(out, scene)?);
-    Ok(Outcome::Complete { written })
+    Ok(Outcome::Complete { written, results })
 }
 
 /// Write `OUT/scene.toml` (atomically).

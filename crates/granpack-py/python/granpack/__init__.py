@@ -20,6 +20,7 @@ from ._granpack import (
     hard_spheres,
     import_file,
     moduli,
+    run_scene,
 )
 
 __all__ = [
@@ -33,4 +34,5 @@ __all__ = [
     "hard_spheres",
     "import_file",
     "moduli",
+    "run_scene",
 ]
