@@ -209,10 +209,27 @@ mod tests {
             vec!["paper-figures"],
             vec!["paper-figures", "--preset", "paper", "--threads", "2"],
             vec![
-                "paper-figures", "--grains", "60", "--samples", "1", "--protocols", "A,D",
-                "--p-max", "31622.776601683792", "--seed", "5", "--rate-cap", "fixed",
+                "paper-figures",
+                "--grains",
+                "60",
+                "--samples",
+                "1",
+                "--protocols",
+                "A,D",
+                "--p-max",
+                "31622.776601683792",
+                "--seed",
+                "5",
+                "--rate-cap",
+                "fixed",
             ],
-            vec!["paper-figures", "--rate-cap", "proportional:0.2:1e-3", "--protocols", "C"],
+            vec![
+                "paper-figures",
+                "--rate-cap",
+                "proportional:0.2:1e-3",
+                "--protocols",
+                "C",
+            ],
         ] {
             let a = Args::try_parse_from(argv.clone()).unwrap();
             let s = a.scene().unwrap();

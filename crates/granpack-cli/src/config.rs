@@ -15,7 +15,8 @@ pub struct ConfigArgs {
 }
 
 fn parse_preset(s: &str) -> Result<Preset, String> {
-    s.parse().map_err(|e: granpack_core::ParamError| e.to_string())
+    s.parse()
+        .map_err(|e: granpack_core::ParamError| e.to_string())
 }
 
 /// Print the template.

@@ -60,7 +60,10 @@ impl RunArgs {
 pub fn run(a: &RunArgs) -> ExitCode {
     let scene = Scene::from_path(&a.scene)
         .map_err(|e| e.to_string())
-        .and_then(|s| s.with(&a.overrides()).map_err(|e| format!("command line: {e}")));
+        .and_then(|s| {
+            s.with(&a.overrides())
+                .map_err(|e| format!("command line: {e}"))
+        });
     let scene = match scene {
         Ok(s) => s,
         Err(e) => {

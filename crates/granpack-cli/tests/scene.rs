@@ -38,7 +38,11 @@ fn config_defaults_prints_the_default_scene_of_each_preset() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o.stderr).contains("paper or quick"), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("paper or quick"),
+        "{}",
+        text(&o.stderr)
+    );
 }
 
 /// A tiny scene: N = 60, one sample of D, the cycle 1e4 → 3.16e4 → 1e4 (3 states). The file
@@ -122,7 +126,10 @@ fn run_gives_the_library_records_follows_precedence_and_resumes_after_sigterm() 
         .unwrap();
     granpack_io::write_json(&lib.join("records.json"), &results).unwrap();
     assert!(records(&full).contains("\"protocol\": \"D\""));
-    assert!(records(&full) == records(&lib), "granpack run vs the library");
+    assert!(
+        records(&full) == records(&lib),
+        "granpack run vs the library"
+    );
 
     // Precedence in the written scene: the flag's seed, the file's N, the default p_min; only
     // the asked-for files besides run.json and scene.toml.
@@ -133,7 +140,10 @@ fn run_gives_the_library_records_follows_precedence_and_resumes_after_sigterm() 
     assert_eq!(written.outputs.directory, full);
     assert_eq!(written.ensemble_params(), params);
     let toml = std::fs::read_to_string(full.join("scene.toml")).unwrap();
-    assert!(toml.contains("\nseed = 5\n") && toml.contains("\ngrains = 60\n"), "{toml}");
+    assert!(
+        toml.contains("\nseed = 5\n") && toml.contains("\ngrains = 60\n"),
+        "{toml}"
+    );
     assert!(!full.join("REPORT.md").exists() && full.join("run.json").exists());
 
     // SIGTERM half way: the running job checkpoints, exit 143; the same command resumes.
@@ -141,14 +151,26 @@ fn run_gives_the_library_records_follows_precedence_and_resumes_after_sigterm() 
     let child = start(&scene, &termed);
     std::thread::sleep(Duration::from_secs_f64(0.5 * wall));
     let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
     let o = child.wait_with_output().unwrap();
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(143), "{err}");
-    assert!(err.contains("interrupted by SIGTERM") && err.contains("granpack run"), "{err}");
+    assert!(
+        err.contains("interrupted by SIGTERM") && err.contains("granpack run"),
+        "{err}"
+    );
     assert!(termed.join("scene.toml").exists(), "written at the start");
     finish(&scene, &termed);
-    assert!(records(&full) == records(&termed), "records differ after SIGTERM + rerun");
+    assert!(
+        records(&full) == records(&termed),
+        "records differ after SIGTERM + rerun"
+    );
 
     // Another N into the same directory: refused (exit 2), its scene.toml not written.
     let o = granpack()
@@ -173,7 +195,12 @@ fn bad_scenes_exit_2_with_line_field_and_allowed_values_and_create_nothing() {
         (
             "version = 1\n[cycle]\np_max = 1e5\nmax_inertai = 1e-4\n",
             &[],
-            &["bad.toml:4:1", "cycle.max_inertai", "unknown field", "`max_inertia`"],
+            &[
+                "bad.toml:4:1",
+                "cycle.max_inertai",
+                "unknown field",
+                "`max_inertia`",
+            ],
         ),
         (
             "version = 1\nsamples = \"two\"\n",
@@ -188,7 +215,11 @@ fn bad_scenes_exit_2_with_line_field_and_allowed_values_and_create_nothing() {
         (
             "version = 1\n[cycle]\nmoduli = \"sometimes\"\n",
             &[],
-            &["bad.toml:3:", "cycle.moduli", "`never`, `ascending`, `always`"],
+            &[
+                "bad.toml:3:",
+                "cycle.moduli",
+                "`never`, `ascending`, `always`",
+            ],
         ),
         (
             "grains = 100\n",

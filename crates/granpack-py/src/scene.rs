@@ -68,9 +68,7 @@ pub fn run_scene<'py>(
         seed: seed.map(|s| count("seed", s, 0)).transpose()?,
         ..Overrides::default()
     };
-    let scene = scene
-        .with(&overrides)
-        .map_err(|e| errors::param(&e))?;
+    let scene = scene.with(&overrides).map_err(|e| errors::param(&e))?;
     let watch = Watch::new(progress);
     let on_event = |jp: &JobProgress| {
         if let JobEvent::Check(p) = &jp.event {

@@ -127,7 +127,12 @@ pub enum Output {
 
 impl Output {
     /// Every group, in the order they are written.
-    pub const ALL: [Output; 4] = [Output::Table, Output::Figures, Output::Records, Output::Report];
+    pub const ALL: [Output; 4] = [
+        Output::Table,
+        Output::Figures,
+        Output::Records,
+        Output::Report,
+    ];
 }
 
 /// Write every output file into `out` (which must exist); returns the paths written. Each file

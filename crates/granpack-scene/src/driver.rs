@@ -253,7 +253,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
         (None, Stop::Signals) => unreachable!("signals installed above"),
     };
     let commit = git_commit();
-    let display = matches!(opts.progress, Progress::Display).then(|| Display::new(&params, threads));
+    let display =
+        matches!(opts.progress, Progress::Display).then(|| Display::new(&params, threads));
     let start = Instant::now();
     let dir = EnsembleDir { out, stop };
     let results = pool.install(|| {
@@ -270,7 +271,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
     if let Some(d) = &display {
         d.finish();
     }
-    let cause = match signals.as_ref().map(|s| s.which.load(Ordering::Relaxed) as i32) {
+    let cause = match signals
+        .as_ref()
+        .map(|s| s.which.load(Ordering::Relaxed) as i32)
+    {
         Some(SIGINT) => StopCause::Sigint,
         Some(SIGTERM) => StopCause::Sigterm,
         _ => StopCause::Request,

@@ -240,8 +240,13 @@ mod tests {
 
     #[test]
     fn a_minimal_file_is_the_paper_and_keys_override_the_preset() {
-        assert_eq!(Scene::from_toml("version = 1\n", "s").unwrap(), Scene::default());
-        let s: Scene = "version = 1\npreset = \"quick\"\ngrains = 100\n".parse().unwrap();
+        assert_eq!(
+            Scene::from_toml("version = 1\n", "s").unwrap(),
+            Scene::default()
+        );
+        let s: Scene = "version = 1\npreset = \"quick\"\ngrains = 100\n"
+            .parse()
+            .unwrap();
         assert_eq!((s.grains(), s.samples()), (100, 3));
     }
 
@@ -249,7 +254,10 @@ mod tests {
     fn errors_name_the_line_the_field_and_the_allowed_values() {
         let e = err("version = 1\n\n[cycle]\npmax = 1e5\n");
         let s = e.to_string();
-        assert!(s.starts_with("s.toml:4:1: cycle.pmax: unknown field `pmax`"), "{s}");
+        assert!(
+            s.starts_with("s.toml:4:1: cycle.pmax: unknown field `pmax`"),
+            "{s}"
+        );
         assert!(s.contains("`p_max`"), "{s}");
 
         let e = err("version = 1\ngrains = \"many\"\n");
@@ -266,7 +274,9 @@ mod tests {
         assert_eq!(e.location().unwrap().line, 4);
         assert!(e.to_string().contains("allowed range is [10000, "), "{e}");
 
-        let e = err("version = 1\n[cycle]\nrate_cap = { proportional = { band = 0.0, far_inertia = 1e-4 } }\n");
+        let e = err(
+            "version = 1\n[cycle]\nrate_cap = { proportional = { band = 0.0, far_inertia = 1e-4 } }\n",
+        );
         assert_eq!(e.field(), Some("cycle.rate_cap.proportional.band"), "{e}");
         assert_eq!(e.location().unwrap().line, 3);
 

@@ -400,7 +400,11 @@ impl Scene {
     /// (`AssemblyParams::validate`, `CycleParams::validate`, `Material::validate`).
     pub fn validate(&self) -> Result<(), ParamError> {
         if self.version != VERSION {
-            return Err(ParamError::new("version", self.version, VERSION.to_string()));
+            return Err(ParamError::new(
+                "version",
+                self.version,
+                VERSION.to_string(),
+            ));
         }
         let grains = self.grains();
         if !(MIN_GRAINS..=50_000_000).contains(&grains) {

@@ -12,7 +12,14 @@ use serde::Serialize;
 /// at least 3 in size, else plain (`0.45`, `2500.0`).
 pub fn float(x: f64) -> String {
     if !x.is_finite() {
-        return if x.is_nan() { "nan" } else if x > 0.0 { "inf" } else { "-inf" }.to_string();
+        return if x.is_nan() {
+            "nan"
+        } else if x > 0.0 {
+            "inf"
+        } else {
+            "-inf"
+        }
+        .to_string();
     }
     let e = format!("{x:e}");
     if let Some((mantissa, exp)) = e.split_once('e') {
@@ -139,9 +146,22 @@ impl Scene {
             self.threads.is_some(),
         );
         let m = &self.material;
-        w.table("The beads: monodisperse spheres (default: the paper's glass).", "material");
-        w.key("Young modulus E (Pa), > 0. (default: 7e10)", "young_modulus", float(m.young_modulus), true);
-        w.key("Poisson ratio, in (-1, 0.5). (default: 0.3)", "poisson_ratio", float(m.poisson_ratio), true);
+        w.table(
+            "The beads: monodisperse spheres (default: the paper's glass).",
+            "material",
+        );
+        w.key(
+            "Young modulus E (Pa), > 0. (default: 7e10)",
+            "young_modulus",
+            float(m.young_modulus),
+            true,
+        );
+        w.key(
+            "Poisson ratio, in (-1, 0.5). (default: 0.3)",
+            "poisson_ratio",
+            float(m.poisson_ratio),
+            true,
+        );
         w.key(
             "Density (kg/m^3), > 0; only time scales depend on it. (default: 2500.0)",
             "density",
@@ -162,13 +182,23 @@ impl Scene {
             float(m.damping_ratio),
             true,
         );
-        w.key("Grain diameter (m), > 0. (default: 1e-3)", "diameter", float(m.diameter), true);
+        w.key(
+            "Grain diameter (m), > 0. (default: 1e-3)",
+            "diameter",
+            float(m.diameter),
+            true,
+        );
         let a = &self.assembly;
         w.table(
             "The assembly: a gas grown to a packing fraction, compressed to `pressure`.",
             "assembly",
         );
-        w.key("Confining pressure of the assembled state (Pa), > 0. (default: 1e4)", "pressure", float(a.pressure), true);
+        w.key(
+            "Confining pressure of the assembled state (Pa), > 0. (default: 1e4)",
+            "pressure",
+            float(a.pressure),
+            true,
+        );
         w.key(
             "Packing fraction of the initial gas, in [0.001, 0.7]. (default: 0.45)",
             "gas_packing_fraction",
@@ -212,7 +242,12 @@ impl Scene {
              (default: the paper's, 17 states).",
             "cycle",
         );
-        w.key("Lowest pressure (Pa), start and end of the cycle, in [1e-3, 1e12]. (default: 1e4)", "p_min", float(c.p_min), true);
+        w.key(
+            "Lowest pressure (Pa), start and end of the cycle, in [1e-3, 1e12]. (default: 1e4)",
+            "p_min",
+            float(c.p_min),
+            true,
+        );
         w.key(
             "Highest pressure (Pa), in [p_min, 1e12]; 1e5 gives a 5-state cycle for quick looks.\n\
              (default: 1e8)",
@@ -297,8 +332,25 @@ mod tests {
     #[test]
     fn floats_read_back_to_the_same_bits() {
         for x in [
-            70e9, 0.3, 2500.0, 0.98, 1e-3, 1e4, 0.45, 0.02, 1.005, 50.0, 1e8, 1e-4, 1e-5, 0.1,
-            31622.776601683792, 1.0 / 3.0, 5e-324, 1.7976931348623157e308, 123456789.0,
+            70e9,
+            0.3,
+            2500.0,
+            0.98,
+            1e-3,
+            1e4,
+            0.45,
+            0.02,
+            1.005,
+            50.0,
+            1e8,
+            1e-4,
+            1e-5,
+            0.1,
+            31622.776601683792,
+            1.0 / 3.0,
+            5e-324,
+            1.7976931348623157e308,
+            123456789.0,
         ] {
             let s = float(x);
             let back: f64 = toml::from_str::<toml::Table>(&format!("x = {s}")).unwrap()["x"]
@@ -377,7 +429,13 @@ mod tests {
         assert!(keys.len() >= 30, "{keys:?}");
         for (section, key) in keys {
             let body = match &section {
-                Some(sec) => text.split(&format!("[{sec}]\n")).nth(1).unwrap().split("\n[").next().unwrap(),
+                Some(sec) => text
+                    .split(&format!("[{sec}]\n"))
+                    .nth(1)
+                    .unwrap()
+                    .split("\n[")
+                    .next()
+                    .unwrap(),
                 None => text.split("\n[").next().unwrap(),
             };
             let at = body
