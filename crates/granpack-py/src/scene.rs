@@ -40,7 +40,8 @@ fn driver_error(e: &DriverError) -> PyErr {
 
 /// Run (or resume) the scene file `path` as `granpack run` does (same records, same files in
 /// the output directory); keyword arguments override the file as the command line's flags
-/// do. Returns a dict: `out` (the directory), `files` (the paths written) and `records` (one
+/// do. Returns a dict: `out` (the directory) and `files` (the paths written), as
+/// `pathlib.Path`, and `records` (one
 /// dict per protocol and sample, as `records.json`). `progress` is given the dicts of
 /// `assemble` (with `job`, e.g. `"A#0"`) at most every 0.2 s.
 #[pyfunction]

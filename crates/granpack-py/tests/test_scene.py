@@ -51,8 +51,8 @@ def test_run_scene_gives_the_records_of_granpack_run(scene_file, cli_run, tmp_pa
     out = tmp_path / "py"
     r = granpack.run_scene(scene_file, out=out, seed=5)
     assert records(out) == records(cli_run)
-    assert r["out"] == str(out)
-    assert str(out / "scene.toml") in r["files"]
+    assert r["out"] == out
+    assert out / "scene.toml" in r["files"]
     [sample] = r["records"]
     cli = json.loads((cli_run / "records.json").read_text())[0]
     assert sample["protocol"] == "D" and sample["seed"] == 5
