@@ -120,7 +120,7 @@ pub enum DriverError {
     Scene(#[from] crate::SceneError),
     /// The output directory holds a run of other parameters (exit status 2).
     #[error("{0}")]
-    OtherRun(ProtocolError),
+    OtherRun(Box<ProtocolError>),
     /// The ensemble failed (exit status 1); finished jobs and states are kept.
     #[error(
         "failed after {seconds:.0} s: {error} (finished jobs and states are kept in {}; no report written)",
@@ -130,7 +130,7 @@ pub enum DriverError {
         /// Wall seconds of this invocation.
         seconds: f64,
         /// The protocol's error.
-        error: ProtocolError,
+        error: Box<ProtocolError>,
         /// The jobs directory.
         jobs: PathBuf,
     },
@@ -311,12 +311,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
             return Ok(Outcome::Interrupted { by: cause });
         }
         Err(e) if matches!(e.root(), ProtocolError::OtherRun { .. }) => {
-            return Err(DriverError::OtherRun(e));
+            return Err(DriverError::OtherRun(Box::new(e)));
         }
         Err(error) => {
             return Err(DriverError::Run {
                 seconds: piece_seconds,
-                error,
+                error: Box::new(error),
                 jobs,
             });
         }

@@ -80,7 +80,7 @@ pub enum SceneError {
         /// The file.
         file: Option<String>,
         /// The field (its path in the file), the value and the allowed range.
-        error: ParamError,
+        error: Box<ParamError>,
     },
     /// A value out of its allowed range, not from a file (an override).
     #[error(transparent)]
@@ -93,7 +93,8 @@ impl SceneError {
         match self {
             SceneError::Toml { field, .. } => field.as_deref(),
             SceneError::MissingVersion { .. } | SceneError::Version { .. } => Some("version"),
-            SceneError::Invalid { error, .. } | SceneError::Param(error) => Some(&error.field),
+            SceneError::Invalid { error, .. } => Some(&error.field),
+            SceneError::Param(error) => Some(&error.field),
             SceneError::Read { .. } => None,
         }
     }
@@ -158,7 +159,7 @@ impl Scene {
         scene.validate().map_err(|error| SceneError::Invalid {
             at: span_of(doc.get_ref(), &error.field).map(|s| location(text, name, s.start)),
             file: Some(name.to_string()),
-            error,
+            error: Box::new(error),
         })?;
         Ok(scene)
     }

@@ -420,10 +420,8 @@ impl Scene {
         if !(1..=100_000).contains(&samples) {
             return Err(ParamError::new("samples", samples, "[1, 100000]"));
         }
-        if let Some(t) = self.threads {
-            if !(1..=4096).contains(&t) {
-                return Err(ParamError::new("threads", t, "[1, 4096]"));
-            }
+        if let Some(t) = self.threads.filter(|t| !(1..=4096).contains(t)) {
+            return Err(ParamError::new("threads", t, "[1, 4096]"));
         }
         if self.protocols.is_empty() {
             return Err(ParamError::new(
