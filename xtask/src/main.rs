@@ -5,7 +5,6 @@ mod cost;
 mod fuzz;
 mod paper;
 mod peers;
-mod progress;
 mod protocol_d;
 mod speed_accuracy;
 mod stability;

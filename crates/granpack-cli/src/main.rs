@@ -1,10 +1,12 @@
 //! The `granpack` command line: parses arguments, calls the library crates, shows progress.
 //! No physics of its own. Bad input exits with status 2 and a message naming the field.
 
+mod config;
 mod cycle;
 mod export;
 mod hard_spheres;
 mod progress;
+mod run;
 mod step;
 mod tasks;
 
@@ -61,6 +63,10 @@ enum Command {
     },
     /// Run a plan's tasks on this machine, J at a time, respecting their dependencies.
     RunTasks(tasks::RunTasksArgs),
+    /// Run (or resume) the ensemble of a scene file: assembly, cycle, Table 1, figures, report.
+    Run(run::RunArgs),
+    /// Print the commented scene template of the built-in defaults (the paper).
+    Config(config::ConfigArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -135,6 +141,11 @@ fn main() -> ExitCode {
         Command::Task(a) => tasks::task(a),
         Command::Gather { dir } => tasks::gather(dir),
         Command::RunTasks(a) => tasks::run_tasks(a),
+        Command::Run(a) => return run::run(a),
+        Command::Config(a) => {
+            config::run(a);
+            Ok(())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,9 +7,10 @@
 use crate::UsageError;
 use anyhow::Result;
 use granpack_md::RateCap;
-use granpack_protocol::{CycleParams, EnsembleParams, JobEvent, JobProgress, Protocol};
+use granpack_protocol::{EnsembleParams, JobEvent, JobProgress, Protocol};
+use granpack_scene::{Overrides, Preset as ScenePreset, Scene};
 use granpack_tasks::slurm::{EXIT_INTERRUPTED, EXIT_INTERRUPTED_INT, EXIT_NOT_READY, SlurmOptions};
-use granpack_tasks::{Plan, Preset, RunMeta, TaskError};
+use granpack_tasks::{Plan, RunMeta, TaskError};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -46,28 +47,31 @@ pub struct PlanArgs {
     /// Slurm: CPUs per task, used as its threads (default: 1).
     #[arg(long, default_value_t = 1)]
     cpus_per_task: usize,
-    /// Size preset (overridden field by field by --grains and --samples).
+    /// Scene file (TOML, as for `granpack run`); without it, the preset's scene. The flags
+    /// below override its values (built-in defaults < file < flags).
+    scene: Option<PathBuf>,
+    /// Size preset when no scene file is given (overridden by --grains and --samples).
     #[arg(long, value_enum, default_value_t = PresetArg::Quick)]
     preset: PresetArg,
-    /// Number of grains N per sample (default: the preset's).
+    /// Number of grains N per sample (default: the scene's or the preset's).
     #[arg(long)]
     grains: Option<usize>,
-    /// Samples per protocol (default: the preset's).
+    /// Samples per protocol (default: the scene's or the preset's).
     #[arg(long)]
     samples: Option<usize>,
-    /// Protocols, comma-separated (default: A,B,C,D; C needs A's assembly, which it makes
-    /// without recording A when A is not asked for).
-    #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
-    protocols: Vec<Protocol>,
-    /// Highest pressure of the cycle (Pa; default: the paper's 1e8).
-    #[arg(long, default_value_t = 1e8)]
-    p_max: f64,
-    /// Seed of sample 0 (sample k uses seed + k; default: 1).
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Rate control of the cycle: `fixed` or `proportional:BAND:FAR` (default: the code's
-    /// default, `fixed`).
-    #[arg(long, value_parser = parse_rate_cap)]
+    /// Protocols, comma-separated (default: the scene's, A,B,C,D; C needs A's assembly,
+    /// which it makes without recording A when A is not asked for).
+    #[arg(long, value_delimiter = ',')]
+    protocols: Option<Vec<Protocol>>,
+    /// Highest pressure of the cycle (Pa; default: the scene's, the paper's 1e8).
+    #[arg(long)]
+    p_max: Option<f64>,
+    /// Seed of sample 0 (sample k uses seed + k; default: the scene's, 1).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Rate control of the cycle: `fixed` or `proportional:BAND:FAR` (default: the scene's,
+    /// the code's default `proportional:0.1:1e-4`).
+    #[arg(long, value_parser = granpack_scene::parse_rate_cap)]
     rate_cap: Option<RateCap>,
 }
 
@@ -94,51 +98,38 @@ pub struct RunTasksArgs {
     jobs: usize,
 }
 
-/// `fixed` or `proportional:BAND:FAR` (values checked by `CycleParams::validate`; the same
-/// syntax as `cargo xtask paper-figures --rate-cap`).
-fn parse_rate_cap(s: &str) -> Result<RateCap, String> {
-    let bad = || {
-        format!(
-            "`{s}`: allowed values are `fixed` and `proportional:BAND:FAR` (two numbers, e.g. proportional:0.1:1e-3)"
-        )
-    };
-    match s.split(':').collect::<Vec<_>>().as_slice() {
-        ["fixed"] => Ok(RateCap::Fixed),
-        ["proportional", band, far] => Ok(RateCap::Proportional {
-            band: band.parse().map_err(|_| bad())?,
-            far_inertia: far.parse().map_err(|_| bad())?,
-        }),
-        _ => Err(bad()),
-    }
-}
-
-/// `granpack plan` from the paper-figures flags.
+/// `granpack plan`: a scene file (or a preset's scene) with the flags on top.
 pub fn plan(a: &PlanArgs) -> Result<()> {
-    let preset = match a.preset {
-        PresetArg::Quick => Preset::Quick,
-        PresetArg::Paper => Preset::Paper,
+    let base = match &a.scene {
+        Some(path) => Scene::from_path(path).map_err(|e| UsageError(e.to_string()))?,
+        None => Scene::preset(match a.preset {
+            PresetArg::Quick => ScenePreset::Quick,
+            PresetArg::Paper => ScenePreset::Paper,
+        }),
     };
-    let d = CycleParams::default();
-    let cycle = CycleParams {
-        p_max: a.p_max,
-        rate_cap: a.rate_cap.unwrap_or(d.rate_cap),
-        ..d
-    };
-    let params = preset.ensemble(a.grains, a.samples, a.protocols.clone(), a.seed, cycle);
-    let name = format!("{preset:?}").to_lowercase();
-    let preset_name = match (a.grains, a.samples) {
-        (None, None) => name,
-        _ => format!(
-            "{name} (overridden: N = {}, samples = {})",
-            params.assembly.grains, params.samples
-        ),
-    };
+    let scene = base
+        .with(&Overrides {
+            grains: a.grains,
+            samples: a.samples,
+            seed: a.seed,
+            protocols: a.protocols.clone(),
+            p_max: a.p_max,
+            rate_cap: a.rate_cap,
+            ..Overrides::default()
+        })
+        .map_err(|e| UsageError(format!("command line: {e}")))?;
     let slurm = SlurmOptions {
         throttle: a.throttle,
         cpus_per_task: a.cpus_per_task,
         ..SlurmOptions::default()
     };
-    plan_ensemble(params, preset_name, &a.out, a.emit, &slurm)
+    plan_ensemble(
+        scene.ensemble_params(),
+        scene.preset_label(),
+        &a.out,
+        a.emit,
+        &slurm,
+    )
 }
 
 /// Write the plan of an ensemble into `out` (and the scripts of `emit`): the one entry point,
