@@ -73,6 +73,7 @@ mod tests {
                 "paper-figures",
                 "speed-accuracy",
                 "cost-table",
+                "stage-costs",
                 "stability",
                 "bench-peers",
                 "protocol-d",
