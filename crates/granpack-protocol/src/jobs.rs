@@ -234,12 +234,7 @@ impl<'a> JobDir<'a> {
         std::fs::create_dir_all(dir).map_err(|e| out_err(format!("{}: {e}", dir.display())))?;
         let lock = granpack_io::lock_dir_unless_read_only(dir).map_err(out_err)?;
         check_manifest(dir, manifest)?;
-        let stages_path = dir.join(STAGES);
-        let stages = if stages_path.exists() {
-            read_json(&stages_path).map_err(out_err)?
-        } else {
-            Vec::new()
-        };
+        let stages = read_stages(dir)?;
         Ok(Self {
             dir: Some(dir.to_path_buf()),
             stop: Some(stop),

@@ -67,6 +67,16 @@ pub struct JobCost {
 }
 
 impl JobCost {
+    /// Add `o`'s parts, states and moduli solves to this one's.
+    fn merge(&mut self, o: &JobCost) {
+        self.assembly.merge(&o.assembly);
+        self.loading.merge(&o.loading);
+        self.unloading.merge(&o.unloading);
+        self.states += o.states;
+        self.moduli.0 += o.moduli.0;
+        self.moduli.1 += o.moduli.1;
+    }
+
     /// The job's MD stages in all.
     pub fn md(&self) -> Part {
         let mut p = self.assembly;
@@ -184,12 +194,7 @@ pub fn costs_md(costs: &[JobCost], grains: usize, total_states: usize) -> String
         match groups.iter_mut().find(|(k, _, _)| *k == key) {
             Some((_, g, n)) => {
                 *n += 1;
-                g.assembly.merge(&c.assembly);
-                g.loading.merge(&c.loading);
-                g.unloading.merge(&c.unloading);
-                g.states += c.states;
-                g.moduli.0 += c.moduli.0;
-                g.moduli.1 += c.moduli.1;
+                g.merge(c);
             }
             None => groups.push((key, c.clone(), 1)),
         }
@@ -198,14 +203,7 @@ pub fn costs_md(costs: &[JobCost], grains: usize, total_states: usize) -> String
     for (k, g, n) in &groups {
         row(&mut s, &format!("**{k} (all)**"), g, *n);
         match &mut all {
-            Some(a) => {
-                a.assembly.merge(&g.assembly);
-                a.loading.merge(&g.loading);
-                a.unloading.merge(&g.unloading);
-                a.states += g.states;
-                a.moduli.0 += g.moduli.0;
-                a.moduli.1 += g.moduli.1;
-            }
+            Some(a) => a.merge(g),
             None => all = Some(g.clone()),
         }
     }
