@@ -46,3 +46,21 @@ def assembled():
 def cycle_states(assembled):
     """A short cycle 10 kPa -> 100 kPa -> 10 kPa of the assembled state (no moduli)."""
     return granpack.cycle(assembled, p_max=1e5, moduli="never")
+
+
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the duration of a test, which sends itself SIGINT.
+
+    A process started in the background by a non-interactive shell (`cmd &`, as CI runners
+    and `nohup` do) inherits SIGINT ignored, and Python then installs no handler. Importing
+    `ovito` (test_interop) then installs OVITO's C-level SIGINT handler, which crashes the
+    process when the signal arrives while the main thread does not hold the GIL — with no
+    granpack code involved: `import ovito.io` and `os.kill(os.getpid(), SIGINT)` from a thread
+    while the main thread sleeps does it. Ctrl-C means KeyboardInterrupt only under Python's
+    handler, so the tests of granpack's Ctrl-C install it."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

@@ -3,6 +3,7 @@ same seed, checkpoints shared with `granpack inspect`, shapes and dtypes, error 
 released during long calls."""
 
 import json
+import re
 import threading
 import time
 
@@ -157,7 +158,14 @@ def test_hard_spheres_near_carnahan_starling():
     assert abs(r["reduced_pressure"] / r["carnahan_starling"] - 1) < 0.1
 
 
-def test_ctrl_c_leaves_a_valid_checkpoint_and_the_cycle_resumes(assembled, cycle_states, tmp_path):
+def state_number(stage):
+    """K of a cycle stage's name, `A: state K at P Pa`."""
+    return int(re.match(r"\w+: state (\d+) at ", stage).group(1))
+
+
+def test_ctrl_c_leaves_a_valid_checkpoint_and_the_cycle_resumes(
+    assembled, cycle_states, tmp_path, python_sigint
+):
     import os
     import signal
 
@@ -173,7 +181,9 @@ def test_ctrl_c_leaves_a_valid_checkpoint_and_the_cycle_resumes(assembled, cycle
         granpack.cycle(assembled, p_max=1e5, moduli="never", out=out, progress=interrupt)
     assert sent
     current = granpack.State.load(out / "current.ckpt")  # valid: magic, version, hash
-    assert current.meta["stage"] == sent[0]
+    # The stop is polled at the equilibrium checks: a stage that reaches equilibrium before the
+    # next poll is finished and recorded, and the checkpoint is then of a later stage.
+    assert state_number(current.meta["stage"]) >= state_number(sent[0]), (current.meta, sent)
     resumed = granpack.cycle(assembled, p_max=1e5, moduli="never", out=out)
     assert len(resumed) == len(cycle_states)
     for a, b in zip(resumed, cycle_states):

@@ -82,7 +82,7 @@ def test_errors_name_the_field(tmp_path, scene_file):
         granpack.run_scene(tmp_path / "missing.toml")
 
 
-def test_ctrl_c_checkpoints_and_the_same_call_resumes(scene_file, cli_run, tmp_path):
+def test_ctrl_c_checkpoints_and_the_same_call_resumes(scene_file, cli_run, tmp_path, python_sigint):
     out = tmp_path / "stopped"
     sent = []
 
