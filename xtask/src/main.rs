@@ -6,6 +6,7 @@ mod fuzz;
 mod paper;
 mod peers;
 mod protocol_d;
+mod scale;
 mod speed_accuracy;
 mod stability;
 mod stage_costs;
@@ -40,6 +41,8 @@ enum Task {
     ProtocolD(protocol_d::Args),
     /// Throw random and mutated files at every reader: no panic, hang or unbounded allocation.
     Fuzz(fuzz::Args),
+    /// The MD step from 10³ to 10⁶ grains: cost per grain-step, threads, memory, checkpoint.
+    Scale(scale::Args),
 }
 
 fn main() -> Result<()> {
@@ -52,6 +55,7 @@ fn main() -> Result<()> {
         Task::BenchPeers(a) => peers::main(a),
         Task::ProtocolD(a) => protocol_d::main(a),
         Task::Fuzz(a) => fuzz::main(a),
+        Task::Scale(a) => scale::main(a),
     }
 }
 
@@ -77,7 +81,8 @@ mod tests {
                 "stability",
                 "bench-peers",
                 "protocol-d",
-                "fuzz"
+                "fuzz",
+                "scale"
             ]
         );
         let e = Cli::try_parse_from(["cargo xtask", "no-such-task"]).unwrap_err();

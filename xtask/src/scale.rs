@@ -1,0 +1,463 @@
+//! `cargo xtask scale`: the MD step from 10³ to 10⁶ grains on one machine.
+//!
+//! Each size N is a jammed frictional Hertz packing at P (`granpack_protocol::jammed`): N itself
+//! when it is a tile base (`--bases`, built directly from a hard-sphere gas, frictionless
+//! compression, μ = 0.3), else k×k×k periodic copies of a base state of N/k³ grains,
+//! re-equilibrated with friction from fresh contacts (the builder's `tiles`). States are cached
+//! with bench-peers' (`--states`). Every size is stepped from the same start with 1 thread and
+//! with `--threads` threads, interleaved, `--repeats` times (about `--grain-steps` grain-steps
+//! each); the table and the chart give the best and the median µs per grain-step.
+//!
+//! The largest size also gets: peak resident memory (VmHWM) after building and stepping it, and
+//! at the end; a checkpoint written and read back (size, times), the restart stepped beside the
+//! original and compared byte for byte; exports (LAMMPS data, extended XYZ) with size and time.
+
+use anyhow::{Context, Result, bail, ensure};
+use granpack_core::cpu::{load_average, machine};
+use granpack_io::{Checkpoint, Format, encode_checkpoint, read_checkpoint, write_checkpoint};
+use granpack_md::{Simulation, StopReason};
+use granpack_protocol::jammed::{CacheOutcome, JammedParams, jammed_cached};
+use granpack_report::chart::xy::{self, Series};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Sizes N (grains); each is a base or base·k³ for a base of `--bases`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1000,4000,8000,32000,64000,216000,512000,1000000"
+    )]
+    grains: Vec<usize>,
+    /// Sizes built directly; the others are tiled from the first base that divides them as k³.
+    #[arg(long, value_delimiter = ',', default_value = "1000,4000")]
+    bases: Vec<usize>,
+    /// Confining pressure (Pa).
+    #[arg(long, default_value_t = 1e4)]
+    pressure: f64,
+    /// Seed of the base states.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Threads of the parallel runs (and of the state builds).
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Grain-steps per timed run (steps = this / N, at least `--min-steps`).
+    #[arg(long, default_value_t = 4e7)]
+    grain_steps: f64,
+    /// Fewest steps of a timed run.
+    #[arg(long, default_value_t = 20)]
+    min_steps: u64,
+    /// Timed runs per size and thread count (interleaved 1, T, 1, T, ...).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Steps of the restart check on the largest size (original and restart, compared).
+    #[arg(long, default_value_t = 10)]
+    restart_steps: u64,
+    /// Directory of the cached jammed states (shared with bench-peers).
+    #[arg(long, default_value = "target/bench-states")]
+    states: PathBuf,
+    /// Working directory (the largest state's checkpoint and exports).
+    #[arg(long, default_value = "target/scale")]
+    work: PathBuf,
+    /// Markdown report; the chart goes beside it (`scale/cost.svg`).
+    #[arg(long, default_value = "docs/scale.md")]
+    out: PathBuf,
+}
+
+/// One size's timings.
+struct Row {
+    n: usize,
+    how: String,
+    build_s: f64,
+    steps: u64,
+    contacts: usize,
+    one: Vec<f64>,
+    many: Vec<f64>,
+    identical: bool,
+}
+
+/// The resident-memory figures of this process, in kB (`VmRSS`, `VmHWM` of /proc/self/status).
+fn memory_kb() -> (u64, u64) {
+    let text = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |name: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.split_whitespace().next()?.parse().ok())
+            .unwrap_or(0)
+    };
+    (field("VmRSS:"), field("VmHWM:"))
+}
+
+fn params_for(n: usize, args: &Args) -> Result<JammedParams> {
+    let tiles = if args.bases.contains(&n) {
+        1
+    } else {
+        args.bases
+            .iter()
+            .find_map(|&b| (2..=64).find(|k| k * k * k * b == n))
+            .with_context(|| {
+                format!(
+                    "--grains {n}: neither a base ({:?}) nor a base times k³",
+                    args.bases
+                )
+            })?
+    };
+    Ok(JammedParams {
+        tiles,
+        parallel_threshold: if args.threads > 1 { 0 } else { usize::MAX },
+        ..JammedParams::new(n, args.pressure, args.seed)
+    })
+}
+
+fn state(n: usize, args: &Args) -> Result<(Simulation, String, f64)> {
+    let params = params_for(n, args)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()?;
+    let dir = args.states.clone();
+    let mut last = Instant::now();
+    let t0 = Instant::now();
+    let (sim, report, outcome) = pool.install(|| {
+        jammed_cached(
+            &params,
+            &args.states,
+            &|path| read_checkpoint(path).ok().map(|c| (c.state, c.meta)),
+            &|path, j| {
+                std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+                write_checkpoint(
+                    path,
+                    &Checkpoint {
+                        state: j.sim.state().clone(),
+                        rng: j.rng.clone(),
+                        meta: j.report.to_meta(),
+                    },
+                )
+                .map_err(|e| e.to_string())
+            },
+            &mut |g| {
+                if last.elapsed().as_secs_f64() > 10.0 {
+                    last = Instant::now();
+                    eprintln!(
+                        "  {} step {} P/P0={:.4} F={:.1e} ({:.0} s)",
+                        g.stage,
+                        g.steps,
+                        g.pressure / g.target,
+                        g.residuals.force,
+                        t0.elapsed().as_secs_f64()
+                    );
+                }
+            },
+        )
+    })?;
+    let how = match (report.tiles, outcome) {
+        (1, CacheOutcome::Hit) => "built directly (cached)".to_string(),
+        (1, _) => "built directly".to_string(),
+        (k, o) => format!(
+            "{k}³ copies of N = {}, {} re-equilibration steps{}",
+            n / (k * k * k),
+            report.tile_steps,
+            if o == CacheOutcome::Hit {
+                " (cached)"
+            } else {
+                ""
+            }
+        ),
+    };
+    Ok((sim, how, report.total_seconds))
+}
+
+/// Steps `steps` from `start` on a pool of `t` threads: µs per grain-step and the end state.
+fn timed(start: &Simulation, steps: u64, t: usize) -> Result<(f64, Simulation)> {
+    let mut sim = start.clone();
+    let mut p = *sim.params();
+    p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
+    sim.set_params(p)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
+    let t0 = Instant::now();
+    let stop = pool.install(|| sim.run_steps(steps));
+    let wall = t0.elapsed().as_secs_f64();
+    if let StopReason::Instability { detail } = stop {
+        bail!("unstable at N = {}: {detail}", sim.grains().len());
+    }
+    Ok((1e6 * wall / (sim.grains().len() as f64 * steps as f64), sim))
+}
+
+fn best(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match s.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => s[n / 2],
+        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+    }
+}
+
+/// What the largest size costs beyond stepping: memory, checkpoint, restart, export.
+struct Large {
+    n: usize,
+    rss_kb: u64,
+    hwm_kb: u64,
+    ckpt_bytes: u64,
+    write_s: f64,
+    read_s: f64,
+    restart_identical: bool,
+    exports: Vec<(String, u64, f64)>,
+}
+
+fn large(sim: &Simulation, args: &Args) -> Result<Large> {
+    let (rss_kb, hwm_kb) = memory_kb();
+    std::fs::create_dir_all(&args.work)?;
+    let path = args.work.join("largest.ckpt");
+    let ckpt = Checkpoint {
+        state: sim.state().clone(),
+        rng: granpack_core::Rng::new(args.seed),
+        meta: Default::default(),
+    };
+    let t0 = Instant::now();
+    write_checkpoint(&path, &ckpt)?;
+    let write_s = t0.elapsed().as_secs_f64();
+    let ckpt_bytes = std::fs::metadata(&path)?.len();
+    let t0 = Instant::now();
+    let back = read_checkpoint(&path)?;
+    let read_s = t0.elapsed().as_secs_f64();
+    let restarted = Simulation::from_state(back.state)?;
+    let (_, a) = timed(sim, args.restart_steps, args.threads)?;
+    let (_, b) = timed(&restarted, args.restart_steps, args.threads)?;
+    let bytes = |s: &Simulation| {
+        encode_checkpoint(&Checkpoint {
+            state: s.state().clone(),
+            rng: granpack_core::Rng::new(args.seed),
+            meta: Default::default(),
+        })
+    };
+    let restart_identical = bytes(&a) == bytes(&b);
+    let mut exports = Vec::new();
+    for (format, name) in [
+        (Format::LammpsData, "largest.data"),
+        (Format::Xyz, "largest.xyz"),
+    ] {
+        let p = args.work.join(name);
+        let t0 = Instant::now();
+        granpack_io::export(sim, format, &p)?;
+        exports.push((
+            name.to_string(),
+            std::fs::metadata(&p)?.len(),
+            t0.elapsed().as_secs_f64(),
+        ));
+    }
+    Ok(Large {
+        n: sim.grains().len(),
+        rss_kb,
+        hwm_kb,
+        ckpt_bytes,
+        write_s,
+        read_s,
+        restart_identical,
+        exports,
+    })
+}
+
+pub fn main(args: Args) -> Result<()> {
+    ensure!(
+        !args.grains.is_empty() && args.repeats > 0 && args.threads > 0,
+        "--grains, --repeats and --threads must be non-empty / positive"
+    );
+    let load_before = load_average().unwrap_or_default();
+    let started = Instant::now();
+    let largest = *args.grains.iter().max().expect("non-empty");
+    let mut rows = Vec::new();
+    let mut big = None;
+    for &n in &args.grains {
+        eprintln!("scale: N = {n}");
+        let t0 = Instant::now();
+        let (sim, how, built_s) = state(n, &args)?;
+        eprintln!("  {how} in {:.0} s", t0.elapsed().as_secs_f64());
+        let steps = ((args.grain_steps / n as f64).ceil() as u64).max(args.min_steps);
+        let (mut one, mut many) = (Vec::new(), Vec::new());
+        let mut identical = true;
+        for _ in 0..args.repeats {
+            let (u1, e1) = timed(&sim, steps, 1)?;
+            let (ut, et) = timed(&sim, steps, args.threads)?;
+            identical &= e1.grains().positions == et.grains().positions;
+            eprintln!(
+                "  {steps} steps: {u1:.3} µs/grain-step (1 thread), {ut:.3} ({} threads)",
+                args.threads
+            );
+            one.push(u1);
+            many.push(ut);
+        }
+        rows.push(Row {
+            n,
+            how,
+            build_s: built_s,
+            steps,
+            contacts: sim.contact_count(),
+            one,
+            many,
+            identical,
+        });
+        if n == largest {
+            big = Some(large(&sim, &args)?);
+        }
+    }
+    let big = big.expect("the largest size was run");
+    let (_, hwm_end) = memory_kb();
+    let load_after = load_average().unwrap_or_default();
+    write_report(
+        &args,
+        &rows,
+        &big,
+        hwm_end,
+        &load_before,
+        &load_after,
+        started.elapsed().as_secs_f64(),
+    )
+}
+
+fn write_report(
+    args: &Args,
+    rows: &[Row],
+    big: &Large,
+    hwm_end: u64,
+    load_before: &str,
+    load_after: &str,
+    wall: f64,
+) -> Result<()> {
+    let t = args.threads;
+    let mut md = String::new();
+    writeln!(
+        md,
+        "# The MD step from 10³ to 10⁶ grains (`cargo xtask scale`)\n"
+    )?;
+    writeln!(
+        md,
+        "Command: `cargo xtask scale` (release build), {wall:.0} s. Machine: {}; load average \
+         (1, 5, 15 min) {load_before} before, {load_after} after (a shared machine: compare the \
+         same-run ratios more than the absolute times). P = {:e} Pa, seed {}, {} timed runs per \
+         size and thread count, interleaved; µs per grain-step of wall time, best (median).\n",
+        machine(),
+        args.pressure,
+        args.seed,
+        args.repeats
+    )?;
+    writeln!(
+        md,
+        "| N | state | steps per run | z (2 contacts / N) | 1 thread | {t} threads | speed-up | {t}-thread run bit-identical |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|---|---|")?;
+    for r in rows {
+        writeln!(
+            md,
+            "| {} | {} | {} | {:.2} | {:.3} ({:.3}) | {:.3} ({:.3}) | {:.2} | {} |",
+            r.n,
+            r.how,
+            r.steps,
+            2.0 * r.contacts as f64 / r.n as f64,
+            best(&r.one),
+            median(&r.one),
+            best(&r.many),
+            median(&r.many),
+            best(&r.one) / best(&r.many),
+            if r.identical { "yes" } else { "**no**" }
+        )?;
+    }
+    let at = |n: usize| rows.iter().find(|r| r.n == n);
+    if let (Some(small), Some(l)) = (at(4000), at(big.n)) {
+        writeln!(
+            md,
+            "\nCost per grain-step at N = {} against N = 4000 in the same run: {:.2}× on 1 thread, \
+             {:.2}× on {t} threads (goal: within 1.3×).",
+            big.n,
+            best(&l.one) / best(&small.one),
+            best(&l.many) / best(&small.many)
+        )?;
+    }
+    writeln!(md, "\n## N = {}\n", big.n)?;
+    writeln!(
+        md,
+        "- Resident memory after building and stepping it: {:.0} MB ({:.0} bytes per grain); peak \
+         (VmHWM) by then {:.0} MB ({:.0} bytes per grain; goal ≤ 1 KB); peak at the end, after the \
+         checkpoint, restart and exports: {:.0} MB.",
+        big.rss_kb as f64 / 1024.0,
+        big.rss_kb as f64 * 1024.0 / big.n as f64,
+        big.hwm_kb as f64 / 1024.0,
+        big.hwm_kb as f64 * 1024.0 / big.n as f64,
+        hwm_end as f64 / 1024.0
+    )?;
+    writeln!(
+        md,
+        "- Checkpoint: {:.1} MB ({:.0} bytes per grain), written in {:.2} s (atomic: temporary file, \
+         fsync, rename), read and verified in {:.2} s.",
+        big.ckpt_bytes as f64 / 1e6,
+        big.ckpt_bytes as f64 / big.n as f64,
+        big.write_s,
+        big.read_s
+    )?;
+    writeln!(
+        md,
+        "- Restart: the state read back and the original, each stepped {} steps on {t} threads: \
+         checkpoints {}.",
+        args.restart_steps,
+        if big.restart_identical {
+            "byte-identical"
+        } else {
+            "**differ**"
+        }
+    )?;
+    for (name, bytes, s) in &big.exports {
+        writeln!(
+            md,
+            "- Export `{name}`: {:.1} MB in {s:.2} s.",
+            *bytes as f64 / 1e6
+        )?;
+    }
+    writeln!(
+        md,
+        "\nBuild times of the states (wall s, when built; cached states keep theirs): {}.\n",
+        rows.iter()
+            .map(|r| format!("N = {}: {:.0}", r.n, r.build_s))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )?;
+    let chart = args
+        .out
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join("scale")
+        .join("cost.svg");
+    std::fs::create_dir_all(chart.parent().expect("has a parent"))?;
+    let series = |label: String, k: usize, pick: &dyn Fn(&Row) -> f64| Series {
+        label,
+        points: rows
+            .iter()
+            .map(|r| ((r.n as f64).log10(), pick(r)))
+            .collect(),
+        color: xy::color(k),
+        line: true,
+    };
+    xy::chart(
+        &chart,
+        "MD step cost against N (jammed Hertz–Mindlin, μ = 0.3)",
+        "log10 N",
+        "µs per grain-step (best run)",
+        &[
+            series("1 thread".into(), 0, &|r| best(&r.one)),
+            series(format!("{t} threads"), 1, &|r| best(&r.many)),
+        ],
+        &[],
+    )?;
+    writeln!(md, "![cost per grain-step against N](scale/cost.svg)")?;
+    granpack_io::write_atomic(&args.out, md.as_bytes())?;
+    eprintln!(
+        "scale: wrote {} and {}",
+        args.out.display(),
+        chart.display()
+    );
+    Ok(())
+}
