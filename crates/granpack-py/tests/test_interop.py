@@ -173,3 +173,30 @@ def test_pvd_collection_of_a_cycle(cycle_states, tmp_path):
         r.SetFileName(str(path))
         r.UpdateInformation()
         assert r.GetNumberOfTimeSteps() == len(states)
+
+
+def test_the_worked_example_runs_and_its_last_state_opens_in_ovito(tmp_path):
+    """examples/cycle_moduli.py, the README's worked example, at a small size: B and G printed
+    for every loading state, the last state read by OVITO as the cycle's last checkpoint."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    out = tmp_path / "example"
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "cycle_moduli.py"),
+         "--grains", "60", "--p-max", "1e5", "--out", str(out)],
+        check=True, capture_output=True, text=True,
+    )
+    lines = [l for l in run.stdout.splitlines() if l.startswith("P = ")]
+    assert len(lines) == 3, run.stdout  # 10 kPa, 31.6 kPa, 100 kPa: moduli on loading only
+    for line in lines:
+        b = float(line.split("B = ")[1].split()[0])
+        g = float(line.split("G = ")[1].split()[0])
+        assert b > 0 and g > 0
+    last = granpack.State.load(sorted((out / "cycle").glob("state-*.ckpt"))[-1])
+    data = ovito_io.import_file(str(out / "last.xyz")).compute()
+    assert data.particles.count == len(last) == 60
+    close(np.asarray(data.particles.positions), last.positions)
+    assert (out / "cycle.pvd").exists()
