@@ -1,6 +1,6 @@
 //! `cargo xtask fuzz`: the readers' fuzz harness (`granpack_io::fuzz`) at length — checkpoints,
-//! LAMMPS data and dump, extended XYZ and the JSON records of a job directory (`cycle.json`,
-//! `record.json`) — with a report of cases per reader, outcomes, the largest allocation and
+//! LAMMPS data and dump, extended XYZ, the JSON records of a job directory (`cycle.json`,
+//! `record.json`) and scene files (`scene.toml`) — with a report of cases per reader, outcomes, the largest allocation and
 //! the slowest case. Exit status 1 if any case panics, hangs, allocates beyond the bound or
 //! gives an error that names neither a line nor a field; each failure is printed with the
 //! command that reruns it alone (`--seed S --case K`).
@@ -62,6 +62,7 @@ pub fn main(a: Args) -> Result<()> {
         "cycle.json",
         vec![cycle],
     ));
+    targets.push(granpack_scene::fuzz::target());
     for t in &targets {
         for v in &t.valid {
             if let Err(e) = (t.read)(v) {

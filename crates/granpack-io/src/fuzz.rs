@@ -103,6 +103,8 @@ pub enum Kind {
     Text,
     /// JSON read with serde_json (its errors name line and column).
     Json,
+    /// A TOML file (a scene) whose errors name `file:line:column` or the field.
+    Toml,
 }
 
 /// What went wrong in a case.
@@ -422,7 +424,7 @@ pub fn case_input(targets: &[Target], seed: u64, index: u64) -> (usize, Vec<u8>)
     for _ in 0..1 + rng.below(3) {
         b = match target.kind {
             Kind::Checkpoint => mutate_checkpoint(&b, &mut rng),
-            Kind::Text | Kind::Json => mutate(&b, &mut rng),
+            Kind::Text | Kind::Json | Kind::Toml => mutate(&b, &mut rng),
         };
     }
     (t, b)
@@ -445,6 +447,18 @@ fn located(kind: Kind, msg: &str) -> bool {
                         .any(|w| msg.contains(w)))
         }
         Kind::Json => names_line(msg) || msg.contains("EOF"),
+        // `fuzz-input:3:9: ...`, or a whole-file error naming the `field`.
+        Kind::Toml => {
+            let place = msg.strip_prefix(INPUT).and_then(|m| m.strip_prefix(':'));
+            let line_col = place.is_some_and(|m| {
+                let mut it = m.splitn(3, ':');
+                let num = |x: Option<&str>| {
+                    x.is_some_and(|x| !x.is_empty() && x.bytes().all(|c| c.is_ascii_digit()))
+                };
+                num(it.next()) && num(it.next())
+            });
+            msg.starts_with(INPUT) && (line_col || msg.contains('`'))
+        }
     }
 }
 

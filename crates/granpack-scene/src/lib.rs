@@ -30,6 +30,7 @@
 //! The fields, their defaults and an example are in `docs/scene.md`.
 
 pub mod driver;
+pub mod fuzz;
 mod parse;
 pub mod progress;
 mod scene;

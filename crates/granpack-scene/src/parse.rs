@@ -113,11 +113,27 @@ impl Scene {
     /// Read and validate a scene file; see [`Scene::from_toml`].
     pub fn from_path(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        let bytes = std::fs::read(path).map_err(|source| SceneError::Read {
             path: path.to_path_buf(),
             source,
         })?;
-        Scene::from_toml(&text, &path.display().to_string())
+        Scene::from_bytes(&bytes, &path.display().to_string())
+    }
+
+    /// [`Scene::from_toml`] of the bytes of a file: bytes that are not UTF-8 text are refused
+    /// at the place of the first invalid byte.
+    pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Scene, SceneError> {
+        match std::str::from_utf8(bytes) {
+            Ok(text) => Scene::from_toml(text, name),
+            Err(e) => {
+                let good = std::str::from_utf8(&bytes[..e.valid_up_to()]).expect("valid prefix");
+                Err(SceneError::Toml {
+                    at: location(good, name, good.len()),
+                    field: None,
+                    message: "not UTF-8 text (a scene file is TOML)".into(),
+                })
+            }
+        }
     }
 
     /// Parse and validate the TOML text of a scene; `name` is the file named in errors. Keys
