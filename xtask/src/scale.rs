@@ -13,7 +13,7 @@
 //! original and compared byte for byte; exports (LAMMPS data, extended XYZ) with size and time.
 
 use anyhow::{Context, Result, bail, ensure};
-use granpack_core::cpu::{load_average, machine};
+use granpack_core::cpu::{load_average, machine, process_cpu_seconds};
 use granpack_io::{Checkpoint, Format, encode_checkpoint, read_checkpoint, write_checkpoint};
 use granpack_md::{Simulation, StopReason};
 use granpack_protocol::jammed::{CacheOutcome, JammedParams, jammed_cached};
@@ -73,8 +73,8 @@ struct Row {
     build_s: f64,
     steps: u64,
     contacts: usize,
-    one: Vec<f64>,
-    many: Vec<f64>,
+    one: Vec<Cost>,
+    many: Vec<Cost>,
     identical: bool,
 }
 
@@ -168,24 +168,45 @@ fn state(n: usize, args: &Args) -> Result<(Simulation, String, f64)> {
     Ok((sim, how, report.total_seconds))
 }
 
-/// Steps `steps` from `start` on a pool of `t` threads: µs per grain-step and the end state.
-fn timed(start: &Simulation, steps: u64, t: usize) -> Result<(f64, Simulation)> {
+/// Cost of one timed run, µs per grain-step: of wall time, and of CPU time of the process
+/// (all its threads; on a shared machine the CPU time is the robust figure of the work done).
+#[derive(Clone, Copy)]
+struct Cost {
+    wall: f64,
+    cpu: f64,
+}
+
+/// Steps `steps` from `start` on a pool of `t` threads: the cost and the end state.
+fn timed(start: &Simulation, steps: u64, t: usize) -> Result<(Cost, Simulation)> {
     let mut sim = start.clone();
     let mut p = *sim.params();
     p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
     sim.set_params(p)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
+    let cpu0 = process_cpu_seconds().unwrap_or(f64::NAN);
     let t0 = Instant::now();
     let stop = pool.install(|| sim.run_steps(steps));
     let wall = t0.elapsed().as_secs_f64();
+    let cpu = process_cpu_seconds().unwrap_or(f64::NAN) - cpu0;
     if let StopReason::Instability { detail } = stop {
         bail!("unstable at N = {}: {detail}", sim.grains().len());
     }
-    Ok((1e6 * wall / (sim.grains().len() as f64 * steps as f64), sim))
+    let per = 1e6 / (sim.grains().len() as f64 * steps as f64);
+    Ok((
+        Cost {
+            wall: wall * per,
+            cpu: cpu * per,
+        },
+        sim,
+    ))
 }
 
 fn best(v: &[f64]) -> f64 {
     v.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+fn best_of(v: &[Cost], pick: fn(&Cost) -> f64) -> f64 {
+    best(&v.iter().map(pick).collect::<Vec<_>>())
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -286,8 +307,8 @@ pub fn main(args: Args) -> Result<()> {
             let (ut, et) = timed(&sim, steps, args.threads)?;
             identical &= e1.grains().positions == et.grains().positions;
             eprintln!(
-                "  {steps} steps: {u1:.3} µs/grain-step (1 thread), {ut:.3} ({} threads)",
-                args.threads
+                "  {steps} steps: CPU {:.3} wall {:.3} µs/grain-step (1 thread); CPU {:.3} wall {:.3} ({} threads)",
+                u1.cpu, u1.wall, ut.cpu, ut.wall, args.threads
             );
             one.push(u1);
             many.push(ut);
@@ -340,7 +361,9 @@ fn write_report(
         "Command: `cargo xtask scale` (release build), {wall:.0} s. Machine: {}; load average \
          (1, 5, 15 min) {load_before} before, {load_after} after (a shared machine: compare the \
          same-run ratios more than the absolute times). P = {:e} Pa, seed {}, {} timed runs per \
-         size and thread count, interleaved; µs per grain-step of wall time, best (median).\n",
+         size and thread count, interleaved; µs per grain-step of CPU time (all threads of the \
+         process) and of wall time, best (median) of the runs. On a shared machine the CPU \
+         time is the figure of the work done, the wall time of {t} threads that of the speed-up.\n",
         machine(),
         args.pressure,
         args.seed,
@@ -348,22 +371,26 @@ fn write_report(
     )?;
     writeln!(
         md,
-        "| N | state | steps per run | z (2 contacts / N) | 1 thread | {t} threads | speed-up | {t}-thread run bit-identical |"
+        "| N | state | steps per run | z | CPU, 1 thread | CPU, {t} threads | wall, 1 thread | wall, {t} threads | wall speed-up | {t}-thread run bit-identical |"
     )?;
-    writeln!(md, "|---|---|---|---|---|---|---|---|")?;
+    writeln!(md, "|---|---|---|---|---|---|---|---|---|---|")?;
     for r in rows {
+        let f = |v: &[Cost], pick: fn(&Cost) -> f64| {
+            let x: Vec<f64> = v.iter().map(pick).collect();
+            format!("{:.3} ({:.3})", best(&x), median(&x))
+        };
         writeln!(
             md,
-            "| {} | {} | {} | {:.2} | {:.3} ({:.3}) | {:.3} ({:.3}) | {:.2} | {} |",
+            "| {} | {} | {} | {:.2} | {} | {} | {} | {} | {:.2} | {} |",
             r.n,
             r.how,
             r.steps,
             2.0 * r.contacts as f64 / r.n as f64,
-            best(&r.one),
-            median(&r.one),
-            best(&r.many),
-            median(&r.many),
-            best(&r.one) / best(&r.many),
+            f(&r.one, |c| c.cpu),
+            f(&r.many, |c| c.cpu),
+            f(&r.one, |c| c.wall),
+            f(&r.many, |c| c.wall),
+            best_of(&r.one, |c| c.wall) / best_of(&r.many, |c| c.wall),
             if r.identical { "yes" } else { "**no**" }
         )?;
     }
@@ -371,11 +398,11 @@ fn write_report(
     if let (Some(small), Some(l)) = (at(4000), at(big.n)) {
         writeln!(
             md,
-            "\nCost per grain-step at N = {} against N = 4000 in the same run: {:.2}× on 1 thread, \
+            "\nCPU cost per grain-step at N = {} against N = 4000 in the same run: {:.2}× on 1 thread, \
              {:.2}× on {t} threads (goal: within 1.3×).",
             big.n,
-            best(&l.one) / best(&small.one),
-            best(&l.many) / best(&small.many)
+            best_of(&l.one, |c| c.cpu) / best_of(&small.one, |c| c.cpu),
+            best_of(&l.many, |c| c.cpu) / best_of(&small.many, |c| c.cpu)
         )?;
     }
     writeln!(md, "\n## N = {}\n", big.n)?;
@@ -447,8 +474,14 @@ fn write_report(
         "log10 N",
         "µs per grain-step (best run)",
         &[
-            series("1 thread".into(), 0, &|r| best(&r.one)),
-            series(format!("{t} threads"), 1, &|r| best(&r.many)),
+            series("CPU, 1 thread".into(), 0, &|r| best_of(&r.one, |c| c.cpu)),
+            series(format!("CPU, {t} threads"), 1, &|r| {
+                best_of(&r.many, |c| c.cpu)
+            }),
+            series("wall, 1 thread".into(), 2, &|r| best_of(&r.one, |c| c.wall)),
+            series(format!("wall, {t} threads"), 3, &|r| {
+                best_of(&r.many, |c| c.wall)
+            }),
         ],
         &[],
     )?;
