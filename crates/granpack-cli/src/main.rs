@@ -104,6 +104,10 @@ struct AssembleArgs {
     /// Inertia-number cap while compressing the gas.
     #[arg(long, default_value_t = 1e-3)]
     assembly_inertia: f64,
+    /// How the frictionless (μ = 0) compression relaxes: damped (plain damped MD) or fire
+    /// (FIRE on the grains' velocities, docs/relaxation.md).
+    #[arg(long, default_value = "damped")]
+    relaxation: String,
     /// Protocol C only: the A state to dilate and mix (DIR/state.ckpt of an A assembly);
     /// without it, C assembles its own A state first.
     #[arg(long)]
@@ -218,6 +222,7 @@ fn assemble(a: &AssembleArgs) -> Result<()> {
     params.md.material.density = a.density;
     params.friction = a.friction;
     params.assembly_inertia = a.assembly_inertia;
+    params.frictionless_relaxation = a.relaxation.parse()?;
     params.validate()?;
     if a.from.is_some() && protocol != Protocol::C {
         return Err(

@@ -118,10 +118,12 @@
 //!   [`Simulation::renumber`] takes any order and keeps every contact's history.
 
 mod equilibrium;
+pub mod fire;
 mod motion;
 mod sim;
 
 pub use equilibrium::{Criterion, EquilibriumTolerances, Residuals, StopReason};
+pub use fire::{FireCell, FireParams};
 pub use granpack_contact::{ContactHistory, ContactParams, LeverArm, TangentialUpdate};
 pub use motion::set_random_motion;
 pub use sim::{

@@ -21,6 +21,17 @@ use serde::{Deserialize, Serialize};
 
 pub use state::{ContactView, SimulationState, StressTarget};
 
+/// Borrowed parts of a [`Simulation`] for the FIRE minimiser (see
+/// `Simulation::relaxation_parts`).
+pub(crate) struct RelaxationParts<'a> {
+    pub velocities: &'a mut [DVec3],
+    pub forces: &'a [DVec3],
+    pub strain_rate: &'a mut DVec3,
+    pub dt: &'a mut f64,
+    pub time_step_ratio: f64,
+    pub time_step_limit: f64,
+}
+
 /// Steps between two re-evaluations of the time step (fixed cadence, for bit-exact restarts).
 pub const DT_INTERVAL: u64 = 100;
 
@@ -231,6 +242,21 @@ impl Simulation {
         self.compute_forces(0.0, None);
         self.spare_histories = std::mem::replace(&mut self.s.histories, kept);
         self.s.strain_accel = self.cell_acceleration();
+    }
+
+    /// What the FIRE minimiser ([`crate::fire`]) changes between two steps: the velocities,
+    /// the cell strain rate and the time step, with the forces it reads and the stability
+    /// figures that bound its time step (Δt √(K_N,max/m_min) at the rule's Δt, and its limit).
+    pub(crate) fn relaxation_parts(&mut self) -> RelaxationParts<'_> {
+        let limit = self.time_step_limit();
+        RelaxationParts {
+            velocities: &mut self.s.grains.velocities,
+            forces: &self.s.forces,
+            strain_rate: &mut self.s.strain_rate,
+            dt: &mut self.s.dt,
+            time_step_ratio: self.s.time_step_ratio,
+            time_step_limit: limit,
+        }
     }
 
     /// Set all velocities and spins to zero (and the cell strain rate on controlled axes).

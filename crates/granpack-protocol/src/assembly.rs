@@ -31,6 +31,27 @@ pub fn equilibrate_with(
     control: &mut dyn StageControl,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(u64, f64), ProtocolError> {
+    relax_with(
+        sim,
+        stage,
+        max_steps,
+        &Relaxation::Damped,
+        control,
+        progress,
+    )
+}
+
+/// [`equilibrate_with`] with the given [`Relaxation`]; [`Relaxation::Fire`] starts its FIRE
+/// state afresh at every poll, which falls at fixed step counts from the stage's start, so an
+/// interrupted and continued stage still ends bit-identically.
+pub fn relax_with(
+    sim: &mut Simulation,
+    stage: &str,
+    max_steps: u64,
+    relaxation: &Relaxation,
+    control: &mut dyn StageControl,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(u64, f64), ProtocolError> {
     let start = Instant::now();
     let (s0, wall0) = match control.begin(stage, sim)? {
         StageStart::Fresh => (sim.steps(), 0.0),
@@ -47,7 +68,7 @@ pub fn equilibrate_with(
     loop {
         let done = sim.steps() - s0;
         let segment = poll.min(max_steps.saturating_sub(done));
-        let stop = sim.run_to_equilibrium(segment, &mut |s, r| {
+        let mut report = |s: &Simulation, r: &Residuals| {
             progress(&Progress {
                 stage,
                 steps: s.steps() - s0,
@@ -57,7 +78,11 @@ pub fn equilibrate_with(
                 residuals: *r,
                 wall_seconds: wall0 + start.elapsed().as_secs_f64(),
             })
-        });
+        };
+        let stop = match relaxation {
+            Relaxation::Damped => sim.run_to_equilibrium(segment, &mut report),
+            Relaxation::Fire(fire) => sim.run_fire_to_equilibrium(fire, segment, &mut report),
+        };
         let wall = wall0 + start.elapsed().as_secs_f64();
         match stop {
             StopReason::Equilibrium => {
@@ -125,7 +150,21 @@ pub fn assemble_with(
     // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
     sim.sort_spatially();
     let stage = format!("{protocol}: compress gas, mu={mu0}");
-    let (mut steps, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
+    // Only a frictionless stage is conservative (up to the contact damping), where FIRE's
+    // fixed point is the damped run's equilibrium.
+    let relaxation = if mu0 == 0.0 {
+        params.frictionless_relaxation
+    } else {
+        Relaxation::Damped
+    };
+    let (mut steps, _) = relax_with(
+        &mut sim,
+        &stage,
+        params.max_steps,
+        &relaxation,
+        control,
+        progress,
+    )?;
     let mut total = steps;
     if mu0 != params.friction {
         sim.set_friction(params.friction)?;

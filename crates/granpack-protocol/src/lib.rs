@@ -72,10 +72,11 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 pub use assembly::{
-    assemble, assemble_with, equilibrate, equilibrate_with, make_record, vibrate, vibrate_with,
+    assemble, assemble_with, equilibrate, equilibrate_with, make_record, relax_with, vibrate,
+    vibrate_with,
 };
 pub use gas::{gas, granular_temperature, random_sequential_addition};
-pub use params::{AssemblyParams, GasMethod, GasVelocities, Protocol};
+pub use params::{AssemblyParams, GasMethod, GasVelocities, Protocol, Relaxation};
 
 /// Errors of the procedures.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -86,6 +86,43 @@ impl GasVelocities {
     }
 }
 
+/// How the frictionless (μ = 0) compression of the assembly (protocol A, and the A state of
+/// C) relaxes to equilibrium. Both end on the same equilibrium criteria
+/// (`md.tolerances`); see `docs/relaxation.md` for what each costs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Relaxation {
+    /// Plain damped MD: contact damping and the cell's stress controller (default).
+    #[default]
+    Damped,
+    /// The same MD with the FIRE rule on the velocities after every step
+    /// ([`granpack_md::fire`]).
+    Fire(granpack_md::FireParams),
+}
+
+impl Relaxation {
+    /// `true` for the default ([`Relaxation::Damped`]); the field is then left out of the
+    /// serialized parameters, so that manifests written before it existed stay byte-identical.
+    pub fn is_damped(&self) -> bool {
+        *self == Relaxation::Damped
+    }
+}
+
+impl std::str::FromStr for Relaxation {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, ParamError> {
+        match s.trim() {
+            "damped" => Ok(Relaxation::Damped),
+            "fire" => Ok(Relaxation::Fire(granpack_md::FireParams::default())),
+            other => Err(ParamError::new(
+                "frictionless_relaxation",
+                other,
+                "one of damped, fire",
+            )),
+        }
+    }
+}
+
 /// Parameters of an assembly run; `Default` = the paper (except N, which the caller sets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -121,6 +158,10 @@ pub struct AssemblyParams {
     pub mixing_collisions: f64,
     /// Step budget of each equilibration stage.
     pub max_steps: u64,
+    /// How the frictionless (μ = 0) compression relaxes (default: [`Relaxation::Damped`];
+    /// not serialized when default).
+    #[serde(default, skip_serializing_if = "Relaxation::is_damped")]
+    pub frictionless_relaxation: Relaxation,
     /// MD parameters (material, time step, tolerances, ...); `md.material.friction` is set by
     /// the protocol stage by stage.
     pub md: MdParams,
@@ -143,6 +184,7 @@ impl Default for AssemblyParams {
             dilation: 1.005,
             mixing_collisions: 50.0,
             max_steps: 20_000_000,
+            frictionless_relaxation: Relaxation::Damped,
             md: MdParams::default(),
         }
     }
@@ -192,6 +234,9 @@ impl AssemblyParams {
         check_range("mixing_collisions", self.mixing_collisions, 0.0, 1e6)?;
         if self.max_steps == 0 {
             return Err(ParamError::new("max_steps", 0, ">= 1"));
+        }
+        if let Relaxation::Fire(fire) = &self.frictionless_relaxation {
+            fire.validate()?;
         }
         self.md.validate()
     }
