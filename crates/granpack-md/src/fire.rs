@@ -36,16 +36,17 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FireCell {
-    /// The cell stays under the driver's stress controller alone (default).
-    #[default]
+    /// The cell stays under the driver's stress controller alone.
     Controller,
     /// The cell's power joins the grains' in the test, and its strain rate is zeroed with the
-    /// grains' velocities when the power is not positive.
+    /// grains' velocities when the power is not positive (default).
+    #[default]
     Included,
 }
 
 /// Parameters of the FIRE minimiser; `Default` follows Bitzek et al. (2006) with the time step
-/// bounded by the MD driver's stability range.
+/// bounded by the MD driver's stability range, and the cell in the power test (as ASE's cell
+/// filters do).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FireParams {
@@ -63,12 +64,14 @@ pub struct FireParams {
     /// Factor f_dec on the time step at a restart (dimensionless; default: 0.5; allowed range
     /// (0, 1]); the time step never goes below the driver's Δt rule.
     pub time_step_shrink: f64,
-    /// Largest time step as c_Δt in Δt = c_Δt √(m_min/K_N,max) (dimensionless; default: 0.2,
-    /// twice the driver's 0.1 and inside the range where the damped step is stable and
-    /// accurate, `docs/stability/STABILITY.md`; allowed range [10⁻⁶, 0.25]; at or below the run's
+    /// Largest time step as c_Δt in Δt = c_Δt √(m_min/K_N,max) (dimensionless; default: 0.3,
+    /// three times the driver's 0.1 and inside the range where the undamped step is stable
+    /// and conserves energy to 10⁻³, `docs/stability/STABILITY.md`; allowed range [10⁻⁶, 0.4], and the step never goes beyond
+    /// the driver's stability limit; at or below the run's
     /// `time_step_factor`, or with a `fixed_time_step`, the time step does not grow).
     pub max_time_step_factor: f64,
-    /// Whether the cell joins the power test (default: [`FireCell::Controller`], it does not).
+    /// Whether the cell joins the power test (default: [`FireCell::Included`], it does: the
+    /// fastest of the two, `docs/relaxation.md`).
     pub cell: FireCell,
 }
 
@@ -80,8 +83,8 @@ impl Default for FireParams {
             alpha_decay: 0.99,
             time_step_growth: 1.1,
             time_step_shrink: 0.5,
-            max_time_step_factor: 0.2,
-            cell: FireCell::Controller,
+            max_time_step_factor: 0.3,
+            cell: FireCell::Included,
         }
     }
 }
@@ -122,7 +125,7 @@ impl FireParams {
             "fire.max_time_step_factor",
             self.max_time_step_factor,
             1e-6,
-            0.25,
+            0.4,
         )?;
         Ok(())
     }

@@ -13,7 +13,8 @@ use granpack_protocol::{
 };
 
 /// `damped`, or `fire` with optional suffixes `-cell` (the cell in the power test) and
-/// `-dtC` (largest c_Δt C, e.g. `-dt0.1`: no growth).
+/// `-dtC` (largest c_Δt C, e.g. `-dt0.1`: no growth); `-z0` (in [`zero_damping`]) runs the
+/// stage without contact damping.
 fn relaxation(name: &str) -> Relaxation {
     if name == "damped" {
         return Relaxation::Damped;
@@ -22,6 +23,7 @@ fn relaxation(name: &str) -> Relaxation {
     for part in name.split('-').skip(1) {
         if part == "cell" {
             fire.cell = FireCell::Included;
+        } else if part == "z0" {
         } else if let Some(c) = part.strip_prefix("dt") {
             fire.max_time_step_factor = c.parse().unwrap();
         } else {
@@ -30,6 +32,11 @@ fn relaxation(name: &str) -> Relaxation {
     }
     fire.validate().unwrap();
     Relaxation::Fire(fire)
+}
+
+/// Whether the variant runs the frictionless stage without contact damping.
+fn zero_damping(name: &str) -> bool {
+    name.split('-').any(|p| p == "z0")
 }
 
 fn state_json(sim: &Simulation, frictional: bool) -> serde_json::Value {
@@ -68,6 +75,9 @@ fn main() {
             let mut md = params.md;
             md.material.friction = 0.0;
             md.max_inertia = params.assembly_inertia;
+            if zero_damping(name) {
+                md.material.damping_ratio = 0.0;
+            }
             let mut sim =
                 Simulation::new(cell, g, md, StressTarget::isotropic(params.pressure)).unwrap();
             sim.sort_spatially();
@@ -87,6 +97,16 @@ fn main() {
             )
             .unwrap();
             let c1 = thread_cpu_seconds().unwrap_or(0.0);
+            let cz = thread_cpu_seconds().unwrap_or(0.0);
+            let mut zeta_steps = 0;
+            if zero_damping(name) {
+                sim.set_damping_ratio(params.md.material.damping_ratio)
+                    .unwrap();
+                zeta_steps = equilibrate(&mut sim, "A: set damping", params.max_steps, &mut |_| {})
+                    .unwrap()
+                    .0;
+            }
+            let c1 = c1 + thread_cpu_seconds().unwrap_or(0.0) - cz;
             let frictionless = state_json(&sim, false);
             sim.set_friction(params.friction).unwrap();
             let c2 = thread_cpu_seconds().unwrap_or(0.0);
@@ -96,7 +116,7 @@ fn main() {
             let frictional = state_json(&sim, true);
             let line = serde_json::json!({
                 "grains": grains, "seed": seed, "relaxation": name,
-                "mu0_steps": s1, "mu0_cpu_s": c1 - c0, "mu0_first_within_1pc": first_within,
+                "mu0_steps": s1 + zeta_steps, "zeta_steps": zeta_steps, "mu0_cpu_s": c1 - c0, "mu0_first_within_1pc": first_within,
                 "mu03_steps": s2, "mu03_cpu_s": c3 - c2,
                 "mu0_state": frictionless, "mu03_state": frictional,
             });

@@ -144,19 +144,25 @@ pub fn assemble_with(
     md.material.friction = mu0;
     md.max_inertia = params.assembly_inertia;
     let zeta = params.md.material.damping_ratio;
-    let assembly_zeta = params.assembly_damping_ratio.unwrap_or(zeta);
-    md.material.damping_ratio = assembly_zeta;
-    let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
-    // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
-    sim.sort_spatially();
-    let stage = format!("{protocol}: compress gas, mu={mu0}");
-    // Only a frictionless stage is conservative (up to the contact damping), where FIRE's
-    // fixed point is the damped run's equilibrium.
+    // Only a frictionless stage is conservative, where FIRE's fixed point is the damped run's
+    // equilibrium; FIRE runs it without contact damping (unless `assembly_damping_ratio` says
+    // otherwise): its power test then sees the conservative forces, not the viscous ones,
+    // which at ζ = 0.98 dominate F·v near equilibrium and stop FIRE at every step
+    // (docs/relaxation.md).
     let relaxation = if mu0 == 0.0 {
         params.frictionless_relaxation
     } else {
         Relaxation::Damped
     };
+    let fire = matches!(relaxation, Relaxation::Fire(_));
+    let assembly_zeta = params
+        .assembly_damping_ratio
+        .unwrap_or(if fire { 0.0 } else { zeta });
+    md.material.damping_ratio = assembly_zeta;
+    let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
+    // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
+    sim.sort_spatially();
+    let stage = format!("{protocol}: compress gas, mu={mu0}");
     let (mut steps, _) = relax_with(
         &mut sim,
         &stage,
@@ -166,6 +172,16 @@ pub fn assemble_with(
         progress,
     )?;
     let mut total = steps;
+    let mut stage_zeta = assembly_zeta;
+    if fire && stage_zeta != zeta {
+        // After FIRE, the material's damping comes back before anything else moves.
+        sim.set_damping_ratio(zeta)?;
+        let stage = format!("{protocol}: set damping ratio {zeta}");
+        let (s, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
+        steps = s;
+        total += s;
+        stage_zeta = zeta;
+    }
     if mu0 != params.friction {
         sim.set_friction(params.friction)?;
         let stage = format!("{protocol}: set mu={}", params.friction);
@@ -173,7 +189,7 @@ pub fn assemble_with(
         steps = s;
         total += s;
     }
-    if assembly_zeta != zeta {
+    if stage_zeta != zeta {
         // Later stages (and the state's parameters) carry the material's damping.
         sim.set_damping_ratio(zeta)?;
         let stage = format!("{protocol}: set damping ratio {zeta}");
