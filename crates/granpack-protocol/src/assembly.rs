@@ -31,6 +31,27 @@ pub fn equilibrate_with(
     control: &mut dyn StageControl,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(u64, f64), ProtocolError> {
+    relax_with(
+        sim,
+        stage,
+        max_steps,
+        &Relaxation::Damped,
+        control,
+        progress,
+    )
+}
+
+/// [`equilibrate_with`] with the given [`Relaxation`]; [`Relaxation::Fire`] starts its FIRE
+/// state afresh at every poll, which falls at fixed step counts from the stage's start, so an
+/// interrupted and continued stage still ends bit-identically.
+pub fn relax_with(
+    sim: &mut Simulation,
+    stage: &str,
+    max_steps: u64,
+    relaxation: &Relaxation,
+    control: &mut dyn StageControl,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(u64, f64), ProtocolError> {
     let start = Instant::now();
     let (s0, wall0) = match control.begin(stage, sim)? {
         StageStart::Fresh => (sim.steps(), 0.0),
@@ -47,7 +68,7 @@ pub fn equilibrate_with(
     loop {
         let done = sim.steps() - s0;
         let segment = poll.min(max_steps.saturating_sub(done));
-        let stop = sim.run_to_equilibrium(segment, &mut |s, r| {
+        let mut report = |s: &Simulation, r: &Residuals| {
             progress(&Progress {
                 stage,
                 steps: s.steps() - s0,
@@ -57,7 +78,11 @@ pub fn equilibrate_with(
                 residuals: *r,
                 wall_seconds: wall0 + start.elapsed().as_secs_f64(),
             })
-        });
+        };
+        let stop = match relaxation {
+            Relaxation::Damped => sim.run_to_equilibrium(segment, &mut report),
+            Relaxation::Fire(fire) => sim.run_fire_to_equilibrium(fire, segment, &mut report),
+        };
         let wall = wall0 + start.elapsed().as_secs_f64();
         match stop {
             StopReason::Equilibrium => {
@@ -119,14 +144,44 @@ pub fn assemble_with(
     md.material.friction = mu0;
     md.max_inertia = params.assembly_inertia;
     let zeta = params.md.material.damping_ratio;
-    let assembly_zeta = params.assembly_damping_ratio.unwrap_or(zeta);
+    // Only a frictionless stage is conservative, where FIRE's fixed point is the damped run's
+    // equilibrium; FIRE runs it without contact damping (unless `assembly_damping_ratio` says
+    // otherwise): its power test then sees the conservative forces, not the viscous ones,
+    // which at ζ = 0.98 dominate F·v near equilibrium and stop FIRE at every step
+    // (docs/relaxation.md).
+    let relaxation = if mu0 == 0.0 {
+        params.frictionless_relaxation
+    } else {
+        Relaxation::Damped
+    };
+    let fire = matches!(relaxation, Relaxation::Fire(_));
+    let assembly_zeta = params
+        .assembly_damping_ratio
+        .unwrap_or(if fire { 0.0 } else { zeta });
     md.material.damping_ratio = assembly_zeta;
     let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
     // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
     sim.sort_spatially();
     let stage = format!("{protocol}: compress gas, mu={mu0}");
-    let (mut steps, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
+    let (mut steps, _) = relax_with(
+        &mut sim,
+        &stage,
+        params.max_steps,
+        &relaxation,
+        control,
+        progress,
+    )?;
     let mut total = steps;
+    let mut stage_zeta = assembly_zeta;
+    if fire && stage_zeta != zeta {
+        // After FIRE, the material's damping comes back before anything else moves.
+        sim.set_damping_ratio(zeta)?;
+        let stage = format!("{protocol}: set damping ratio {zeta}");
+        let (s, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
+        steps = s;
+        total += s;
+        stage_zeta = zeta;
+    }
     if mu0 != params.friction {
         sim.set_friction(params.friction)?;
         let stage = format!("{protocol}: set mu={}", params.friction);
@@ -134,7 +189,7 @@ pub fn assemble_with(
         steps = s;
         total += s;
     }
-    if assembly_zeta != zeta {
+    if stage_zeta != zeta {
         // Later stages (and the state's parameters) carry the material's damping.
         sim.set_damping_ratio(zeta)?;
         let stage = format!("{protocol}: set damping ratio {zeta}");
