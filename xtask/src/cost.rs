@@ -330,7 +330,7 @@ pub fn main(args: Args) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
         .build()?;
-    let load0 = load_average();
+    let load0 = granpack_core::cpu::load_average_text();
     let t0 = Instant::now();
     let results: Vec<Result<Vec<Job>>> = pool.install(|| {
         tasks
@@ -366,7 +366,7 @@ pub fn main(args: Args) -> Result<()> {
         args.variants.join(","),
         pool.current_num_threads(),
         load0,
-        load_average()
+        granpack_core::cpu::load_average_text()
     );
     let md = report(&header, &jobs);
     std::fs::create_dir_all(&args.out)?;
@@ -384,10 +384,6 @@ fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, path)?;
     Ok(())
-}
-
-fn load_average() -> String {
-    granpack_core::cpu::load_average().unwrap_or_else(|| "unknown".into())
 }
 
 fn us_per_grain_step(cpu: f64, steps: u64, n: usize) -> String {

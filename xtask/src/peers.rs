@@ -200,7 +200,7 @@ pub fn main(args: Args) -> Result<()> {
     if args.repeats == 0 || args.steps == 0 || args.threads == 0 {
         bail!("--repeats, --steps and --threads must be >= 1");
     }
-    let load_before = load_average();
+    let load_before = granpack_core::cpu::load_average_text();
     let states = load_states(&args)?;
     if args.build_only {
         let mut md = String::new();
@@ -272,7 +272,7 @@ pub fn main(args: Args) -> Result<()> {
         );
         rows.push(r);
     }
-    let load_after = load_average();
+    let load_after = granpack_core::cpu::load_average_text();
 
     let t = args.threads;
     let mut md = String::from("# granpack against LAMMPS (`cargo xtask bench-peers`)\n\n");

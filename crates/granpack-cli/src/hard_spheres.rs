@@ -3,13 +3,11 @@
 
 use crate::UsageError;
 use anyhow::Context;
-use granpack_core::{Material, ParamError, Rng};
-use granpack_ed::{carnahan_starling, grow_gas, mix};
+use granpack_core::ParamError;
+use granpack_ed::carnahan_starling;
+use granpack_protocol::{hard_spheres, hard_spheres_min_grains};
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// Diameter of the grains (m): the paper's 1 mm glass beads.
-const DIAMETER: f64 = 1e-3;
 
 /// Arguments of `granpack hard-spheres`.
 #[derive(clap::Args, Debug)]
@@ -46,7 +44,7 @@ fn validate(args: &HardSpheresArgs) -> Result<usize, ParamError> {
         ));
     }
     // The periodic cell must exceed two diameters: N (π/6) / Φ > 8.
-    let n_min = (8.0 * args.phi * 6.0 / std::f64::consts::PI).floor() as i64 + 1;
+    let n_min = hard_spheres_min_grains(args.phi) as i64;
     if args.grains < n_min {
         return Err(ParamError::new(
             "grains",
@@ -78,22 +76,8 @@ pub fn run(args: &HardSpheresArgs) -> anyhow::Result<()> {
         None => None,
     };
     let wall = Instant::now();
-    let radius = 0.5 * DIAMETER;
-    let mass = Material::default().density * std::f64::consts::PI / 6.0 * DIAMETER.powi(3);
-    let radii = vec![radius; n];
-    let masses = vec![mass; n];
-    let mut rng = Rng::new(args.seed);
-    let gas =
-        grow_gas(&radii, &masses, args.phi, &mut rng).context("growing the hard-sphere gas")?;
-    let run = mix(
-        &gas.cell,
-        &gas.positions,
-        &radii,
-        &masses,
-        &gas.velocities,
-        args.collisions_per_grain,
-    )
-    .context("running the hard-sphere gas")?;
+    let (gas, run) = hard_spheres(n, args.phi, args.collisions_per_grain, args.seed)
+        .context("running the hard-sphere gas")?;
     let r = &run.report;
     let z_cs = carnahan_starling(args.phi);
     let finite = |x: f64| {

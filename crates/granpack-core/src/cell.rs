@@ -76,6 +76,45 @@ impl Cell {
         b
     }
 
+    /// Squared minimum-image distance `|branch_wrapped(pj − pi)|²` (m²) between two positions
+    /// wrapped into the primary cell: one conditional shift per axis, written as two selects
+    /// (no branches, no `round`, which is a library call on baseline x86-64). Bit for bit the
+    /// squared length of [`Cell::branch_wrapped`] (after `d > L/2` is shifted, `d − L ≥ −L/2`
+    /// holds in rounded arithmetic, so the second select never undoes the first).
+    #[inline(always)]
+    pub fn distance2_wrapped(&self, pi: DVec3, pj: DVec3) -> f64 {
+        let l = self.lengths;
+        let half = 0.5 * l;
+        let d = pj - pi;
+        let x = fold_axis(d.x, l.x, half.x);
+        let y = fold_axis(d.y, l.y, half.y);
+        let z = fold_axis(d.z, l.z, half.z);
+        x * x + y * y + z * z
+    }
+
+    /// Minimum image of a displacement `x` in reduced coordinates (units of the edge length):
+    /// `x − round(x)`, with a fast path for `|x| ≤ 1.5` (always the case for two positions
+    /// wrapped into the cell).
+    #[inline(always)]
+    pub fn reduced_image(x: f64) -> f64 {
+        let y = if x > 0.5 {
+            x - 1.0
+        } else if x < -0.5 {
+            x + 1.0
+        } else {
+            x
+        };
+        if y.abs() <= 0.5 { y } else { x - x.round() }
+    }
+
+    /// `x` rounded to the nearest integer (ties to even) by the magic number
+    /// [`ROUND_MAGIC`], without a library call; exact for `|x| ≤ 2⁵¹` in round-to-nearest
+    /// arithmetic. Used where a block of reduced displacements is folded branch-free.
+    #[inline(always)]
+    pub fn round_magic(x: f64) -> f64 {
+        (x + ROUND_MAGIC) - ROUND_MAGIC
+    }
+
     /// Wrap a position into the primary cell `[0, L)`; positions at most one period outside
     /// (the case of every MD step) take a compare-and-add path, others the general one.
     #[inline]
@@ -116,6 +155,18 @@ impl Cell {
     }
 }
 
+/// `2⁵² + 2⁵¹`: for `|x| ≤ 2⁵¹`, `(x + C) − C` is `x` rounded to the nearest integer (ties to
+/// even) in round-to-nearest arithmetic (see [`Cell::round_magic`]).
+pub const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// One axis of [`Cell::distance2_wrapped`]: `d` in `(−L, L)` folded into `[−L/2, L/2]`.
+#[inline(always)]
+fn fold_axis(d: f64, l: f64, half: f64) -> f64 {
+    // two selects (no branches); for |d| < L at most one of them shifts
+    let d = if d > half { d - l } else { d };
+    if d < -half { d + l } else { d }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -144,6 +195,39 @@ mod tests {
             let rj = DVec3::new(next(), next() * 2.0, next() * 3.0);
             let d = rj - ri;
             assert!((c.branch_wrapped(d) - c.branch(d)).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn distance2_wrapped_is_the_squared_branch_wrapped() {
+        let c = Cell::new(DVec3::new(1.0, 2.0, 3.5));
+        let pts = [0.0, 1e-12, 0.1, 0.25, 0.49, 0.5, 0.51, 0.75, 0.9, 0.999_999];
+        for &a in &pts {
+            for &b in &pts {
+                let pi = DVec3::new(a, 2.0 * b, 3.5 * a);
+                let pj = DVec3::new(b, 2.0 * a, 3.5 * b);
+                let d2 = c.distance2_wrapped(pi, pj);
+                // bit for bit the squared length of the compare-and-select branch vector
+                assert_eq!(
+                    d2.to_bits(),
+                    c.branch_wrapped(pj - pi).length_squared().to_bits()
+                );
+                // and the division-and-rounding minimum image up to round-off
+                let exact = c.branch(pj - pi).length_squared();
+                assert!((d2 - exact).abs() <= 1e-12, "{a} {b}: {d2} vs {exact}");
+            }
+        }
+    }
+
+    #[test]
+    fn reduced_image_is_the_minimum_image() {
+        for x in [-2.7, -1.2, -0.6, -0.5, -0.2, 0.0, 0.3, 0.5, 0.7, 1.4, 3.6] {
+            let y = Cell::reduced_image(x);
+            assert!(y.abs() <= 0.5 + 1e-15, "{x} -> {y}");
+            assert!(((x - y) - (x - y).round()).abs() < 1e-12, "{x} -> {y}");
+        }
+        for x in [-3.5, -2.5, -1.5, -0.5, 0.5, 1.5, 2.5, 7.25, -1e6 - 0.3] {
+            assert_eq!(Cell::round_magic(x), x.round_ties_even(), "{x}");
         }
     }
 

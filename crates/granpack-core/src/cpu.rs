@@ -32,6 +32,22 @@ pub fn load_average() -> Option<String> {
     Some(s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
 }
 
+/// [`load_average`], or `"unknown"` where unavailable (for reports that always print it).
+pub fn load_average_text() -> String {
+    load_average().unwrap_or_else(|| "unknown".into())
+}
+
+/// The 1-minute load average as a number (the first field of `/proc/loadavg`). `None` where
+/// unavailable.
+pub fn load_average_1min() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
 /// The CPU model (`model name` of `/proc/cpuinfo`). `None` where unavailable.
 pub fn cpu_model() -> Option<String> {
     let s = std::fs::read_to_string("/proc/cpuinfo").ok()?;

@@ -32,7 +32,7 @@ mod rattlers;
 mod rng;
 pub mod scenes;
 
-pub use cell::{Cell, ImageShift};
+pub use cell::{Cell, ImageShift, ROUND_MAGIC};
 pub use grains::{Grains, permute};
 pub use material::Material;
 pub use rattlers::rattlers;

@@ -2,6 +2,7 @@
 
 use crate::{Network, NetworkContact};
 use glam::{DVec3, IVec3};
+use granpack_core::Cell;
 
 /// Positions of an FCC crystal of `cells³` conventional cells of side `a_cell`.
 fn fcc_positions(cells: usize, a_cell: f64) -> Vec<DVec3> {
@@ -30,13 +31,12 @@ fn fcc_positions(cells: usize, a_cell: f64) -> Vec<DVec3> {
 fn fcc_pairs(pos: &[DVec3], l: f64, d0: f64) -> Vec<(usize, usize, IVec3)> {
     let mut out = Vec::new();
     let n = pos.len();
+    let cell = Cell::cubic(l);
     for i in 0..n {
         for j in i + 1..n {
-            let d = pos[j] - pos[i];
-            let shift = (d / l).round();
-            let r = d - shift * l;
+            let (r, shift) = cell.minimum_image(pos[j] - pos[i]);
             if (r.length() - d0).abs() < 1e-6 * d0 {
-                out.push((i, j, shift.as_ivec3()));
+                out.push((i, j, shift));
             }
         }
     }

@@ -87,7 +87,7 @@ impl NeighborList {
             .iter()
             .zip(self.ref_positions.iter_mut().zip(&mut self.ref_reduced))
         {
-            *w = wrap(cell, *r);
+            *w = cell.wrap(*r);
             *s = *w * inv;
         }
     }
@@ -129,7 +129,7 @@ impl NeighborList {
             .zip(grain_bin.iter_mut())
             .zip(self.ref_positions.iter_mut().zip(&mut self.ref_reduced))
         {
-            *w = wrap(cell, *r);
+            *w = cell.wrap(*r);
             *s = *w * inv;
             let b = dims.bin_of(*w, scale);
             *fb = b as u32;
@@ -159,8 +159,7 @@ impl NeighborList {
         }
         let grid = cells::Grid {
             dims,
-            l: cell.lengths,
-            half: 0.5 * cell.lengths,
+            cell: *cell,
             skin: self.skin,
             cutoff,
             bin_start,
@@ -251,7 +250,7 @@ impl NeighborList {
                     o.clear();
                 }
                 for (k, (r, (rp, rr))) in p.iter().zip(rp.iter_mut().zip(rr)).enumerate() {
-                    let w = wrap(cell, *r);
+                    let w = cell.wrap(*r);
                     *rp = w;
                     *rr = w * inv;
                     let fb = dims.bin_of(w, scale);
@@ -311,8 +310,7 @@ impl NeighborList {
         {
             let grid = cells::Grid {
                 dims,
-                l: cell.lengths,
-                half: 0.5 * cell.lengths,
+                cell: *cell,
                 skin: self.skin,
                 cutoff,
                 bin_start,

@@ -2,8 +2,9 @@
 //! half-stencil search, and the sort of the accepted pairs into `(i, j)` order, on the calling
 //! thread or split into rayon tasks (see the crate docs, "Linked cells" and "Parallel build").
 
-use crate::{min_image_d2, within};
+use crate::within;
 use glam::DVec3;
+use granpack_core::Cell;
 
 mod search;
 mod sort;
@@ -199,8 +200,8 @@ pub(crate) fn bin_1d(s: f64, n: usize) -> usize {
 /// The bin grid and the grains sorted into it, as read by the search.
 pub(crate) struct Grid<'a> {
     pub dims: Dims,
-    pub l: DVec3,
-    pub half: DVec3,
+    /// The periodic cell.
+    pub cell: Cell,
     pub skin: f64,
     /// Largest cutoff `2 R_max + skin`.
     pub cutoff: f64,
@@ -292,7 +293,8 @@ fn scan<S: Sink + ?Sized, const MODE: u8, const SHIFT: bool>(
     q
 }
 
-/// One candidate at a time, with the minimum-image fold of [`min_image_d2`] (coarse grids).
+/// One candidate at a time, with the minimum-image fold of [`Cell::distance2_wrapped`] (coarse
+/// grids).
 #[inline(always)]
 fn scan_folded(
     gi: [f64; 4],
@@ -302,10 +304,10 @@ fn scan_folded(
     out: &mut [u64],
     mut q: usize,
 ) -> usize {
-    let (l, half, skin) = (g.l, g.half, g.skin);
+    let (cell, skin) = (g.cell, g.skin);
     let pi = DVec3::new(gi[0], gi[1], gi[2]);
     for c in cand {
-        let d2 = min_image_d2(pi, DVec3::new(c.p[0], c.p[1], c.p[2]), l, half);
+        let d2 = cell.distance2_wrapped(pi, DVec3::new(c.p[0], c.p[1], c.p[2]));
         out[q] = c.key | ik;
         q += within(d2, gi[3] + c.p[3] + skin) as usize;
     }

@@ -263,7 +263,7 @@ pub fn brute_force_pairs(
         radii.len(),
         "positions and radii must have the same length"
     );
-    let wrapped: Vec<DVec3> = positions.iter().map(|r| wrap(cell, *r)).collect();
+    let wrapped: Vec<DVec3> = positions.iter().map(|r| cell.wrap(*r)).collect();
     let mut pairs = Vec::new();
     brute_force_into(cell, &wrapped, radii, skin, &mut pairs);
     pairs
@@ -277,44 +277,14 @@ fn brute_force_into(
     skin: f64,
     pairs: &mut Vec<[u32; 2]>,
 ) {
-    let l = cell.lengths;
-    let half = 0.5 * l;
     for i in 0..wrapped.len() {
         let (pi, ri) = (wrapped[i], radii[i]);
         for j in i + 1..wrapped.len() {
-            if within(min_image_d2(pi, wrapped[j], l, half), ri + radii[j] + skin) {
+            if within(cell.distance2_wrapped(pi, wrapped[j]), ri + radii[j] + skin) {
                 pairs.push([i as u32, j as u32]);
             }
         }
     }
-}
-
-/// [`Cell::wrap`] with a fast path for positions already inside `[0, L)` (returned unchanged).
-/// Shared by every search path so that all see the same coordinates.
-#[inline]
-fn wrap(cell: &Cell, r: DVec3) -> DVec3 {
-    let l = cell.lengths;
-    let inside = r.x >= 0.0 && r.x < l.x && r.y >= 0.0 && r.y < l.y && r.z >= 0.0 && r.z < l.z;
-    if inside { r } else { cell.wrap(r) }
-}
-
-/// Squared minimum-image distance between two positions wrapped into `[0, L)`: their difference
-/// lies in `(−L, L)`, so one conditional shift per axis gives the minimum image (no `round`,
-/// which is a library call on baseline x86-64).
-#[inline(always)]
-fn min_image_d2(pi: DVec3, pj: DVec3, l: DVec3, half: DVec3) -> f64 {
-    let d = pj - pi;
-    let x = fold(d.x, l.x, half.x);
-    let y = fold(d.y, l.y, half.y);
-    let z = fold(d.z, l.z, half.z);
-    x * x + y * y + z * z
-}
-
-#[inline(always)]
-fn fold(d: f64, l: f64, half: f64) -> f64 {
-    // two selects (no branches); for |d| < L at most one of them shifts
-    let d = if d > half { d - l } else { d };
-    if d < -half { d + l } else { d }
 }
 
 /// The acceptance test shared by every search path (bit-identical results): distance² below
@@ -486,31 +456,6 @@ mod tests {
     use super::*;
     use build::grid_dims;
     use cells::{axis_neighbours, x_ranges};
-    use rebuild::reduce;
-
-    #[test]
-    fn fold_matches_core_minimum_image() {
-        let cell = Cell::new(DVec3::new(1.0, 2.0, 3.5));
-        let pts = [0.0, 1e-12, 0.1, 0.49, 0.5, 0.51, 0.9, 0.999_999];
-        for &a in &pts {
-            for &b in &pts {
-                let pi = DVec3::new(a, 2.0 * b, 3.5 * a) * 0.999_999;
-                let pj = DVec3::new(b, 2.0 * a, 3.5 * b) * 0.999_999;
-                let d2 = min_image_d2(pi, pj, cell.lengths, 0.5 * cell.lengths);
-                let core = cell.branch(pj - pi).length_squared();
-                assert!((d2 - core).abs() <= 1e-12, "{a} {b}: {d2} vs {core}");
-            }
-        }
-    }
-
-    #[test]
-    fn reduce_is_minimum_image() {
-        for x in [-2.7, -1.2, -0.6, -0.5, -0.2, 0.0, 0.3, 0.5, 0.7, 1.4, 3.6] {
-            let y = reduce(x);
-            assert!(y.abs() <= 0.5 + 1e-15, "{x} -> {y}");
-            assert!(((x - y) - (x - y).round()).abs() < 1e-12);
-        }
-    }
 
     #[test]
     fn neighbour_bins_are_distinct_and_cover() {

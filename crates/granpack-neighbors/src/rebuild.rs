@@ -73,10 +73,6 @@ pub(crate) const NEEDS_REBUILD_BLOCK: usize = 64;
 /// Above this many grains [`NeighborList::needs_rebuild`] scans its blocks with rayon tasks.
 pub const NEEDS_REBUILD_PARALLEL_ABOVE: usize = 1 << 15;
 
-/// `2⁵² + 2⁵¹`: for `|x| ≤ 2⁵¹`, `(x + C) − C` is `x` rounded to the nearest integer (ties to
-/// even) in round-to-nearest arithmetic, without a library call.
-pub(crate) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
-
 /// The displacement test of [`NeighborList::needs_rebuild`] for one cell.
 #[derive(Clone, Copy)]
 pub(crate) struct Displacement {
@@ -90,7 +86,12 @@ impl Displacement {
     #[inline]
     pub(crate) fn exceeds_exact(&self, r: DVec3, s0: DVec3) -> bool {
         let ds = r * self.inv_l - s0;
-        let u = self.l * DVec3::new(reduce(ds.x), reduce(ds.y), reduce(ds.z));
+        let u = self.l
+            * DVec3::new(
+                Cell::reduced_image(ds.x),
+                Cell::reduced_image(ds.y),
+                Cell::reduced_image(ds.z),
+            );
         let u2 = u.length_squared();
         u2 > self.allowed2 || u2.is_nan()
     }
@@ -107,25 +108,11 @@ impl Displacement {
             let dx = r.x * inv_l.x - s0.x;
             let dy = r.y * inv_l.y - s0.y;
             let dz = r.z * inv_l.z - s0.z;
-            let ux = l.x * (dx - ((dx + ROUND_MAGIC) - ROUND_MAGIC));
-            let uy = l.y * (dy - ((dy + ROUND_MAGIC) - ROUND_MAGIC));
-            let uz = l.z * (dz - ((dz + ROUND_MAGIC) - ROUND_MAGIC));
+            let ux = l.x * (dx - Cell::round_magic(dx));
+            let uy = l.y * (dy - Cell::round_magic(dy));
+            let uz = l.z * (dz - Cell::round_magic(dz));
             ok &= ux * ux + uy * uy + uz * uz <= allowed2;
         }
         ok
     }
-}
-
-/// Minimum image of a reduced displacement: `x − round(x)`, with a fast path for `|x| ≤ 1.5`
-/// (always the case for positions wrapped into the cell).
-#[inline(always)]
-pub(crate) fn reduce(x: f64) -> f64 {
-    let y = if x > 0.5 {
-        x - 1.0
-    } else if x < -0.5 {
-        x + 1.0
-    } else {
-        x
-    };
-    if y.abs() <= 0.5 { y } else { x - x.round() }
 }

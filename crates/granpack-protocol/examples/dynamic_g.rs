@@ -21,12 +21,6 @@ use granpack_protocol::{AssemblyParams, CycleParams, Protocol, assemble, options
 use std::process::ExitCode;
 use std::time::Instant;
 
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".into())
-}
-
 /// The steps of the table: isotropic +10⁻³, deviatoric on axis 0 at ±10⁻³ and ±10⁻².
 fn steps() -> Vec<DynamicParams> {
     let dev = StressDirection::Deviatoric { axis: 0 };
@@ -125,7 +119,7 @@ fn report(label: &str, sim: &Simulation) -> Result<(), Box<dyn std::error::Error
     println!(
         "({label}: {:.0} s, load average {})\n",
         t0.elapsed().as_secs_f64(),
-        load_average()
+        granpack_core::cpu::load_average_text()
     );
     Ok(())
 }
@@ -164,7 +158,7 @@ fn run(args: &[String]) -> Result<(), Box<dyn std::error::Error>> {
     params.validate()?;
     println!(
         "# dynamic_g N={n} seed={seed} pressures={pressures:?}; load average at start {}",
-        load_average()
+        granpack_core::cpu::load_average_text()
     );
     let t0 = Instant::now();
     let mut states: Vec<(Protocol, Simulation)> = Vec::new();
@@ -211,7 +205,7 @@ fn run(args: &[String]) -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "# total {:.0} s, load average at end {}",
         t0.elapsed().as_secs_f64(),
-        load_average()
+        granpack_core::cpu::load_average_text()
     );
     Ok(())
 }

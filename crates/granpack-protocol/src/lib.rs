@@ -46,6 +46,7 @@ pub mod dynamic;
 mod elastic;
 mod ensemble;
 mod gas;
+mod hard_spheres;
 pub mod jammed;
 pub mod jobs;
 mod measure;
@@ -59,6 +60,7 @@ pub use ensemble::{
     EnsembleDir, EnsembleParams, JobEvent, JobProgress, JobSpec, SampleResult, ensemble_jobs,
     mean_rms, run_ensemble, run_ensemble_in,
 };
+pub use hard_spheres::{HARD_SPHERE_DIAMETER, hard_spheres, hard_spheres_min_grains};
 pub use jammed::{JammedParams, JammedReport, jammed_state};
 pub use jobs::{JobDir, StageControl, StageStart, Uninterrupted};
 

@@ -7,7 +7,7 @@
 
 use crate::errors;
 use crate::state::{State, to_py};
-use granpack_core::{Material, ParamError, Rng};
+use granpack_core::{Material, ParamError};
 use granpack_io::Checkpoint;
 use granpack_md::Simulation;
 use granpack_protocol::{
@@ -464,7 +464,7 @@ pub fn hard_spheres<'py>(
         )));
     }
     // The periodic cell must exceed two diameters: N (π/6) / Φ > 8.
-    let n_min = (8.0 * phi * 6.0 / std::f64::consts::PI).floor() as usize + 1;
+    let n_min = granpack_protocol::hard_spheres_min_grains(phi);
     if n < n_min {
         return Err(errors::param(&ParamError::new(
             "grains",
@@ -472,23 +472,9 @@ pub fn hard_spheres<'py>(
             format!(">= {n_min} at phi = {phi}"),
         )));
     }
-    let diameter = 1e-3;
-    let mass =
-        Material::default().density * std::f64::consts::PI / 6.0 * diameter * diameter * diameter;
-    let (radii, masses) = (vec![0.5 * diameter; n], vec![mass; n]);
     let watch = Watch::new(None);
     let r = supervised(py, &watch, None, || {
-        let mut rng = Rng::new(seed);
-        let gas = granpack_ed::grow_gas(&radii, &masses, phi, &mut rng)?;
-        let run = granpack_ed::mix(
-            &gas.cell,
-            &gas.positions,
-            &radii,
-            &masses,
-            &gas.velocities,
-            collisions_per_grain,
-        )?;
-        Ok::<_, granpack_ed::EdError>((gas, run))
+        granpack_protocol::hard_spheres(n, phi, collisions_per_grain, seed)
     })?;
     if let Some(e) = watch.take_error() {
         return Err(e);

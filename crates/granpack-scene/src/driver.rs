@@ -292,7 +292,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
         threads,
         commit: Some(commit.clone()),
         cpu_seconds: granpack_core::cpu::process_cpu_seconds(),
-        load_average: load_average(),
+        load_average: granpack_core::cpu::load_average_1min(),
     };
     let results: Vec<SampleResult> = match results {
         Ok(r) => r,
@@ -366,14 +366,4 @@ fn git_commit() -> String {
         .and_then(|o| String::from_utf8(o.stdout).ok())
         .map(|s| s.trim().to_string())
         .unwrap_or_else(|| "unknown".into())
-}
-
-/// 1-minute load average of the machine.
-fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
 }

@@ -130,7 +130,7 @@ pub fn run_task(
             threads,
             commit: plan.meta.commit.clone(),
             cpu_seconds: granpack_core::cpu::process_cpu_seconds(),
-            load_average: load_average(),
+            load_average: granpack_core::cpu::load_average_1min(),
         });
         if task_dir(plan_dir, t).exists() {
             granpack_io::write_json(&path, &pieces)?;
@@ -311,14 +311,4 @@ pub fn run_info(plan_dir: &Path) -> Result<RunInfo, TaskError> {
         cycle: p.cycle.clone(),
         pieces,
     })
-}
-
-/// 1-minute load average of the machine.
-fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
 }

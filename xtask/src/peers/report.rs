@@ -2,10 +2,6 @@
 
 use super::*;
 
-pub(crate) fn load_average() -> String {
-    granpack_core::cpu::load_average().unwrap_or_else(|| "unknown".into())
-}
-
 pub(crate) fn build_table(md: &mut String, states: &[Source]) {
     md.push_str("| state | source | tiles (re-equilibration steps) | build wall (s) | build CPU (s) | ED gas (s) | gas Φ | frictionless steps (s) | friction steps (s) | Φ | z | z* (μ=0 rule) | f0 | residual F | S | K |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");

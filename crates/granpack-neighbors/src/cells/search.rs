@@ -200,7 +200,7 @@ pub(crate) fn search_rows<const MODE: u8>(
     raw: &mut Vec<u64>,
 ) -> usize {
     let [nx, ny, nz] = g.dims.dims;
-    let l = g.l;
+    let l = g.cell.lengths;
     let bin_start = g.bin_start;
     let (hy, hz) = (l.y / ny as f64, l.z / nz as f64);
     // a neighbour row is skipped, and the x windows are cut, with this radius: the largest
