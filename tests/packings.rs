@@ -6,8 +6,8 @@
 
 use granpack::md::StressTarget;
 use granpack::protocol::{
-    AssemblyParams, CycleParams, ModuliWhen, Protocol, assemble, backbone, equilibrate, measure,
-    moduli, options_for, run_cycle,
+    AssemblyParams, CycleParams, ModuliWhen, Protocol, RattlerRule, assemble, backbone,
+    equilibrate, measure, moduli, options_for, run_cycle,
 };
 
 fn small(protocol: Protocol, seed: u64) -> granpack::protocol::Assembled {
@@ -24,7 +24,7 @@ fn moduli_of_a_and_d_lie_between_the_bounds_and_match_md() {
     for (protocol, seed) in [(Protocol::A, 5), (Protocol::D, 5)] {
         let mut a = small(protocol, seed);
         let m = &a.record.measurements;
-        let opts = options_for(&a.sim, a.frictional_rule);
+        let opts = options_for(&a.sim, a.rattler_rule);
         let r = moduli(&a.sim, m, &opts).unwrap();
         println!(
             "{protocol}: phi={:.4} z*={:.3} B={:.4e} G={:.4e} Breuss={:.4e} Bvoigt={:.4e} Gvoigt={:.4e} affine B={:.4e} G={:.4e} residual={:.1e}",
@@ -91,7 +91,7 @@ fn moduli_of_a_and_d_lie_between_the_bounds_and_match_md() {
             a.sim.set_params(md).unwrap();
             equilibrate(&mut a.sim, "tighten", 5_000_000, &mut |_| {}).unwrap();
             let v0 = a.sim.cell().volume();
-            let rule = a.frictional_rule;
+            let rule = a.rattler_rule;
             let b0 = moduli(&a.sim, &measure(&a.sim, rule), &options_for(&a.sim, rule))
                 .unwrap()
                 .bulk_pa;
@@ -142,13 +142,13 @@ fn exact_bounds_hold_in_every_state_and_moduli_use_the_records_backbone() {
             &mut a.sim,
             protocol,
             &params,
-            a.frictional_rule,
+            a.rattler_rule,
             &cycle,
             0,
             &mut |_| {},
             &mut |sim, rec| {
                 let me = &rec.record.measurements;
-                let rule = me.rattler_min_contacts == 2;
+                let rule = RattlerRule::of_min_contacts(me.rattler_min_contacts);
                 let m = rec.moduli.as_ref().expect("moduli on every state");
                 let bb = backbone(sim, rule);
                 let n = sim.grains().len();
@@ -157,7 +157,7 @@ fn exact_bounds_hold_in_every_state_and_moduli_use_the_records_backbone() {
                 assert_eq!(m.backbone_contacts, bb.contacts.len());
                 assert_eq!(m.backbone_contacts, me.force_contacts);
                 assert!((me.rattler_fraction * n as f64 - m.rattlers as f64).abs() < 1e-9);
-                if backbone(sim, !rule) != bb {
+                if backbone(sim, rule.other()) != bb {
                     sensitive += 1;
                 }
                 let (br, b, ba, bs) = (

@@ -17,7 +17,8 @@ use clap::Parser;
 use granpack_core::Rng;
 use granpack_md::RateCap;
 use granpack_protocol::{
-    AssemblyParams, Branch, CycleParams, Progress, Protocol, assemble, run_cycle, vibrate,
+    AssemblyParams, Branch, CycleParams, Progress, Protocol, RattlerRule, assemble, run_cycle,
+    vibrate,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -227,7 +228,7 @@ fn run_chain(
         ..cp.clone()
     };
     let mut out = Vec::new();
-    let cycle = |mut sim: granpack_md::Simulation, protocol: Protocol, frictional: bool| {
+    let cycle = |mut sim: granpack_md::Simulation, protocol: Protocol, rule: RattlerRule| {
         let kind = RefCell::new(Kind::Loading);
         let mut progress = |p: &Progress| meter.borrow_mut().progress(p, *kind.borrow());
         let schedule = cp.schedule();
@@ -246,7 +247,7 @@ fn run_chain(
             &mut sim,
             protocol,
             ap,
-            frictional,
+            rule,
             &cp,
             0,
             &mut progress,
@@ -261,7 +262,7 @@ fn run_chain(
         wall,
     };
     if chain.contains(&base) {
-        cycle(a.sim.clone(), base, a.frictional_rule)?;
+        cycle(a.sim.clone(), base, a.rattler_rule)?;
         let rows = std::mem::take(&mut meter.borrow_mut().rows);
         out.push(job(base, rows, start.elapsed().as_secs_f64()));
     }
@@ -277,7 +278,7 @@ fn run_chain(
         let mut progress = |p: &Progress| meter.borrow_mut().progress(p, Kind::Assembly);
         let c = vibrate(&a.sim, ap, &mut rng, &mut progress)?;
         meter.borrow_mut().close();
-        cycle(c.sim, Protocol::C, c.frictional_rule)?;
+        cycle(c.sim, Protocol::C, c.rattler_rule)?;
         let rows = std::mem::take(&mut meter.borrow_mut().rows);
         out.push(job(Protocol::C, rows, start_c.elapsed().as_secs_f64()));
     }
@@ -516,7 +517,7 @@ mod tests {
             &mut a.sim,
             Protocol::A,
             &ap,
-            a.frictional_rule,
+            a.rattler_rule,
             &cp,
             0,
             &mut |_| {},

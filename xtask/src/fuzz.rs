@@ -33,8 +33,15 @@ pub struct Args {
 fn records() -> (Vec<u8>, Vec<u8>) {
     let sim = fuzz::sample_simulation(4, 3);
     let params = AssemblyParams::default();
-    let record: Record =
-        granpack_protocol::make_record(Protocol::A, &params, &sim, true, 30, 30, 0.5);
+    let record: Record = granpack_protocol::make_record(
+        Protocol::A,
+        &params,
+        &sim,
+        granpack_protocol::RattlerRule::Frictional,
+        30,
+        30,
+        0.5,
+    );
     let cycle: Vec<CycleRecord> = (0..2)
         .map(|index| CycleRecord {
             index,

@@ -231,7 +231,7 @@ fn run_one(s: &Setting, grains: usize, seed: u64) -> Run {
                 f0: m.rattler_fraction,
                 steps: a.record.total_steps,
                 cpu_s,
-                stop: a.record.stop_reason,
+                stop: a.record.stop_reason.to_string(),
             }
         }
         Err(e) => Run {

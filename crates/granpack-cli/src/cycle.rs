@@ -89,7 +89,7 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
     };
     params.validate()?;
     let (sim, ckpt) = load_state(&a.from)?;
-    let (protocol, seed, frictional) = meta_of(&a.from, &ckpt)?;
+    let (protocol, seed, rule) = meta_of(&a.from, &ckpt)?;
     let assembly = AssemblyParams {
         seed,
         ..AssemblyParams::default()
@@ -143,7 +143,7 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
         &sim,
         protocol,
         &assembly,
-        frictional,
+        rule,
         &params,
         &mut |p| bar.update(p),
         &mut |r: &CycleRecord, reused| {
@@ -180,9 +180,9 @@ pub fn run_cycle_command(a: &CycleArgs) -> Result<()> {
 /// Moduli of one state.
 pub fn run_moduli_command(a: &ModuliArgs) -> Result<()> {
     let (sim, ckpt) = load_state(&a.state)?;
-    let (_, _, frictional) = meta_of(&a.state, &ckpt)?;
-    let m = granpack_protocol::measure(&sim, frictional);
-    let mut opts = granpack_protocol::options_for(&sim, frictional);
+    let (_, _, rule) = meta_of(&a.state, &ckpt)?;
+    let m = granpack_protocol::measure(&sim, rule);
+    let mut opts = granpack_protocol::options_for(&sim, rule);
     opts.geometric_terms = a.geometric;
     let r = granpack_protocol::moduli(&sim, &m, &opts)?;
     println!("{}", serde_json::to_string_pretty(&r)?);

@@ -15,7 +15,7 @@ use clap::{Parser, Subcommand};
 use granpack_core::ParamError;
 use granpack_io::{Checkpoint, IoError, read_checkpoint, write_checkpoint, write_json};
 use granpack_md::Simulation;
-use granpack_protocol::{AssemblyParams, Protocol, Record};
+use granpack_protocol::{AssemblyParams, Protocol, RattlerRule, Record};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -248,8 +248,8 @@ fn assemble(a: &AssembleArgs) -> Result<()> {
     meta.insert("protocol".to_string(), protocol.to_string());
     meta.insert("seed".to_string(), a.seed.to_string());
     meta.insert(
-        "frictional_rule".to_string(),
-        out.frictional_rule.to_string(),
+        RattlerRule::META_KEY.to_string(),
+        out.rattler_rule.meta_value(),
     );
     meta.insert("params".to_string(), serde_json::to_string(&params)?);
     let ckpt = Checkpoint {
@@ -291,12 +291,11 @@ pub(crate) fn load_state(path: &Path) -> Result<(Simulation, Checkpoint)> {
 }
 
 /// Protocol, seed and rattler rule stored in a checkpoint's metadata.
-pub(crate) fn meta_of(path: &Path, ckpt: &Checkpoint) -> Result<(Protocol, u64, bool)> {
-    let frictional = ckpt
-        .meta
-        .get("frictional_rule")
-        .map(|s| s == "true")
-        .unwrap_or(true);
+pub(crate) fn meta_of(path: &Path, ckpt: &Checkpoint) -> Result<(Protocol, u64, RattlerRule)> {
+    // A checkpoint without the key (one not written by an assembly) is taken as frictional.
+    let rule =
+        RattlerRule::from_meta_value(ckpt.meta.get(RattlerRule::META_KEY).map(String::as_str))
+            .unwrap_or(RattlerRule::Frictional);
     let protocol: Protocol = match ckpt.meta.get("protocol") {
         Some(p) => p.parse()?,
         None => {
@@ -312,18 +311,17 @@ pub(crate) fn meta_of(path: &Path, ckpt: &Checkpoint) -> Result<(Protocol, u64, 
         .get("seed")
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
-    Ok((protocol, seed, frictional))
+    Ok((protocol, seed, rule))
 }
 
 fn inspect(path: &Path) -> Result<()> {
     let (sim, ckpt) = load_state(path)?;
-    let (protocol, seed, frictional) = meta_of(path, &ckpt)?;
+    let (protocol, seed, rule) = meta_of(path, &ckpt)?;
     let params = AssemblyParams {
         seed,
         ..AssemblyParams::default()
     };
-    let rec =
-        granpack_protocol::make_record(protocol, &params, &sim, frictional, 0, sim.steps(), 0.0);
+    let rec = granpack_protocol::make_record(protocol, &params, &sim, rule, 0, sim.steps(), 0.0);
     println!("{}", serde_json::to_string_pretty(&rec)?);
     Ok(())
 }

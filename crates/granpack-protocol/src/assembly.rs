@@ -142,12 +142,12 @@ pub fn assemble_with(
         steps = s;
         total += s;
     }
-    let frictional_rule = mu0 > 0.0;
+    let rattler_rule = RattlerRule::of_friction(mu0);
     let record = make_record(
         protocol,
         params,
         &sim,
-        frictional_rule,
+        rattler_rule,
         steps,
         total,
         start.elapsed().as_secs_f64(),
@@ -155,7 +155,7 @@ pub fn assemble_with(
     Ok(Assembled {
         sim,
         record,
-        frictional_rule,
+        rattler_rule,
         rng,
     })
 }
@@ -227,7 +227,7 @@ pub fn vibrate_with(
         Protocol::C,
         params,
         &sim,
-        true,
+        RattlerRule::Frictional,
         steps,
         steps,
         start.elapsed().as_secs_f64(),
@@ -235,7 +235,7 @@ pub fn vibrate_with(
     Ok(Assembled {
         sim,
         record,
-        frictional_rule: true,
+        rattler_rule: RattlerRule::Frictional,
         rng: rng.clone(),
     })
 }
@@ -245,15 +245,15 @@ pub fn make_record(
     protocol: Protocol,
     params: &AssemblyParams,
     sim: &Simulation,
-    frictional_rule: bool,
+    rattler_rule: RattlerRule,
     steps: u64,
     total_steps: u64,
     wall_seconds: f64,
 ) -> Record {
     let residuals = sim.residuals();
     let stop = match residuals.worst(&sim.params().tolerances) {
-        None => "equilibrium".to_string(),
-        Some(_) => "step_budget".to_string(),
+        None => RecordStop::Equilibrium,
+        Some(_) => RecordStop::StepBudget,
     };
     Record {
         protocol,
@@ -261,7 +261,7 @@ pub fn make_record(
         seed: params.seed,
         pressure_pa: sim.target().pressure_scale,
         friction: sim.params().material.friction,
-        measurements: measure(sim, frictional_rule),
+        measurements: measure(sim, rattler_rule),
         steps,
         total_steps,
         wall_seconds,

@@ -45,6 +45,7 @@
 //! cap of 10⁻³ saves a little more (2.2× in CPU) but exceeds the paper's bound and also moves
 //! the loading branch; it stays an option (`paper-figures --rate-cap proportional:0.1:1e-3`).
 
+use crate::RattlerRule;
 use crate::elastic::{ModuliRecord, moduli, options_for};
 use crate::{
     AssemblyParams, Progress, Protocol, ProtocolError, Record, StageControl, Uninterrupted,
@@ -212,7 +213,7 @@ pub struct CycleRecord {
 /// Run (or resume) the cycle on `sim`, which must be in equilibrium at the pressure of schedule
 /// entry `start_index` (0 for a freshly assembled state). Each stage runs with the inertia cap
 /// of its branch ([`CycleParams::max_inertia_for`]); the other MD parameters are `sim`'s.
-/// State 0 is measured with the rattler rule of its assembly (`frictional_rule`); later states
+/// State 0 is measured with the rattler rule of its assembly (`rattler_rule`); later states
 /// with the frictional rule when μ > 0, since their contacts formed or rearranged with friction
 /// (SPEC §6). `on_state` is called after each recorded state (to checkpoint it); an error from
 /// it stops the cycle.
@@ -220,7 +221,7 @@ pub fn run_cycle(
     sim: &mut Simulation,
     protocol: Protocol,
     assembly: &AssemblyParams,
-    frictional_rule: bool,
+    rattler_rule: RattlerRule,
     params: &CycleParams,
     start_index: usize,
     progress: &mut dyn FnMut(&Progress),
@@ -230,7 +231,7 @@ pub fn run_cycle(
         sim,
         protocol,
         assembly,
-        frictional_rule,
+        rattler_rule,
         params,
         start_index,
         &mut Uninterrupted,
@@ -244,7 +245,7 @@ pub fn run_cycle_with(
     sim: &mut Simulation,
     protocol: Protocol,
     assembly: &AssemblyParams,
-    frictional_rule: bool,
+    rattler_rule: RattlerRule,
     params: &CycleParams,
     start_index: usize,
     control: &mut dyn StageControl,
@@ -286,9 +287,9 @@ pub fn run_cycle_with(
         // The assembled state keeps the rattler rule of its assembly (A: contacts formed without
         // friction); every later state has rearranged under μ = 0.3, so the frictional rule holds.
         let rule = if index == 0 {
-            frictional_rule
+            rattler_rule
         } else {
-            sim.params().material.friction > 0.0
+            RattlerRule::of_friction(sim.params().material.friction)
         };
         let record = make_record(protocol, assembly, sim, rule, steps, steps, wall);
         let want = match params.moduli {
@@ -402,7 +403,7 @@ mod tests {
             &mut sim,
             Protocol::A,
             &AssemblyParams::default(),
-            false,
+            RattlerRule::Frictionless,
             &p,
             0,
             &mut |_| {},
@@ -458,7 +459,7 @@ mod tests {
             &mut sim,
             Protocol::A,
             &AssemblyParams::default(),
-            true,
+            RattlerRule::Frictional,
             &params,
             0,
             &mut |_| {},

@@ -1,5 +1,6 @@
 //! Elastic moduli of an equilibrium state: the bridge from the MD state to `granpack-moduli`.
 
+use crate::RattlerRule;
 use crate::measure::Measurements;
 use granpack_md::Simulation;
 use granpack_moduli::{ModuliError, ModuliOptions, Network, NetworkContact};
@@ -122,11 +123,12 @@ pub fn network(sim: &Simulation) -> Network {
     }
 }
 
-/// Options matching a state's measurements: the same force threshold and rattler rule.
-pub fn options_for(sim: &Simulation, frictional_rule: bool) -> ModuliOptions {
+/// Options matching a state's measurements: the same force threshold and rattler rule (a
+/// [`RattlerRule`], or a `bool`: `true` is frictional).
+pub fn options_for(sim: &Simulation, rule: impl Into<RattlerRule>) -> ModuliOptions {
     let a = sim.mean_diameter();
     ModuliOptions {
-        min_contacts: if frictional_rule { 2 } else { 4 },
+        min_contacts: rule.into().min_contacts(),
         force_threshold: sim.params().tolerances.force * a * a * sim.target().pressure_scale,
         ..ModuliOptions::default()
     }

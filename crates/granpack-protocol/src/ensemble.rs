@@ -359,7 +359,7 @@ fn cycle_of(
         &a.sim,
         protocol,
         params,
-        a.frictional_rule,
+        a.rattler_rule,
         c,
         &mut |p| report(JobEvent::Check(p)),
         &mut |r, reused| {

@@ -39,6 +39,7 @@
 //! Files are written atomically (`granpack-io`), so a SIGKILL at any point leaves either the
 //! old or the new version of each file.
 
+use crate::RattlerRule;
 use crate::cycle::{CycleParams, CycleRecord, run_cycle_with};
 use crate::{Assembled, AssemblyParams, Progress, Protocol, ProtocolError, Record};
 use granpack_core::Rng;
@@ -316,7 +317,11 @@ impl<'a> JobDir<'a> {
         let sim = Simulation::from_state(c.state)?;
         Ok(Some(Assembled {
             sim,
-            frictional_rule: c.meta.get("frictional_rule").map(String::as_str) == Some("true"),
+            // A checkpoint without the key was written frictionless (the former `== "true"`).
+            rattler_rule: RattlerRule::from_meta_value(
+                c.meta.get(RattlerRule::META_KEY).map(String::as_str),
+            )
+            .unwrap_or(RattlerRule::Frictionless),
             record,
             rng: c.rng,
         }))
@@ -327,7 +332,7 @@ impl<'a> JobDir<'a> {
         let Some(dir) = &self.dir else { return Ok(()) };
         let mut c = self.checkpoint(
             &a.sim,
-            &[("frictional_rule", a.frictional_rule.to_string())],
+            &[(RattlerRule::META_KEY, a.rattler_rule.meta_value())],
         );
         c.rng = a.rng.clone();
         write_checkpoint(&dir.join(ASSEMBLED), &c).map_err(out_err)?;
@@ -365,7 +370,7 @@ impl<'a> JobDir<'a> {
         start: &Simulation,
         protocol: Protocol,
         assembly: &AssemblyParams,
-        frictional_rule: bool,
+        rattler_rule: RattlerRule,
         params: &CycleParams,
         progress: &mut dyn FnMut(&Progress),
         on_record: &mut dyn FnMut(&CycleRecord, bool),
@@ -398,8 +403,8 @@ impl<'a> JobDir<'a> {
             if let Some(dir) = &this.dir {
                 // The rattler rule this state was measured with (A switches to the frictional
                 // rule after its assembled state), for `granpack inspect` and `moduli`.
-                let rule = (r.record.measurements.rattler_min_contacts == 2).to_string();
-                let c = this.checkpoint(s, &[("frictional_rule", rule)]);
+                let rule = RattlerRule::of_min_contacts(r.record.measurements.rattler_min_contacts);
+                let c = this.checkpoint(s, &[(RattlerRule::META_KEY, rule.meta_value())]);
                 write_checkpoint(&state_path(dir, r.index), &c).map_err(out_err)?;
                 all.push(r.clone());
                 write_json(&dir.join(CYCLE), &all).map_err(out_err)?;
@@ -418,7 +423,7 @@ impl<'a> JobDir<'a> {
             &mut sim,
             protocol,
             assembly,
-            frictional_rule,
+            rattler_rule,
             params,
             start_index,
             &mut control,

@@ -51,6 +51,7 @@ pub mod jammed;
 pub mod jobs;
 mod measure;
 mod params;
+mod rule;
 
 pub use cycle::{
     Branch, CycleParams, CycleRecord, DEFAULT_RATE_CAP, LOADING_MAX_INERTIA, ModuliWhen,
@@ -63,6 +64,7 @@ pub use ensemble::{
 pub use hard_spheres::{HARD_SPHERE_DIAMETER, hard_spheres, hard_spheres_min_grains};
 pub use jammed::{JammedParams, JammedReport, jammed_state};
 pub use jobs::{JobDir, StageControl, StageStart, Uninterrupted};
+pub use rule::{RattlerRule, RecordStop};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, backbone, measure};
@@ -174,7 +176,7 @@ pub struct Record {
     /// Wall time (s) to obtain the state.
     pub wall_seconds: f64,
     /// Stop reason of the last stage (`equilibrium` for a valid state).
-    pub stop_reason: String,
+    pub stop_reason: RecordStop,
     /// Final equilibrium residuals.
     pub residuals: Residuals,
 }
@@ -186,8 +188,8 @@ pub struct Assembled {
     pub sim: Simulation,
     /// Its record.
     pub record: Record,
-    /// Whether its contacts were formed with friction (rattler rule).
-    pub frictional_rule: bool,
+    /// The rattler rule of its contacts (frictional if they were formed with friction).
+    pub rattler_rule: RattlerRule,
     /// The random stream after assembly (saved in the checkpoint).
     pub rng: Rng,
 }

@@ -1,5 +1,6 @@
 //! Measurements on an equilibrium state (SPEC §6).
 
+use crate::RattlerRule;
 use crate::elastic::{network, options_for};
 use granpack_md::Simulation;
 use granpack_moduli::Backbone;
@@ -53,24 +54,26 @@ pub struct Measurements {
     pub stress_diagonal_pa: [f64; 3],
 }
 
-/// The force-carrying structure of a state under a rattler rule (`frictional_rule`: 2 contacts,
-/// else 4): contacts with F_N above the simulation's force tolerance × a² P, then recursive
+/// The force-carrying structure of a state under a rattler rule ([`RattlerRule`], or a `bool`:
+/// `true` is frictional, 2 contacts, else 4): contacts with F_N above the simulation's force tolerance × a² P, then recursive
 /// rattler removal. This is `granpack_moduli::backbone` with [`options_for`]'s threshold and rule,
 /// the very function the moduli solver uses, so a record and its moduli computed with the same
 /// rule share one backbone. Contact indices refer to `sim.contacts()`.
-pub fn backbone(sim: &Simulation, frictional_rule: bool) -> Backbone {
-    granpack_moduli::backbone(&network(sim), &options_for(sim, frictional_rule))
+pub fn backbone(sim: &Simulation, rule: impl Into<RattlerRule>) -> Backbone {
+    granpack_moduli::backbone(&network(sim), &options_for(sim, rule))
 }
 
-/// Measure a state. `frictional_rule` selects the rattler rule (true: 2 contacts, false: 4),
+/// Measure a state. `rule` selects the rattler rule ([`RattlerRule`], or a `bool`: `true` is
+/// frictional, 2 contacts, else 4),
 /// to be set from the friction its contacts were formed with; the force-carrying structure is
 /// [`backbone`].
-pub fn measure(sim: &Simulation, frictional_rule: bool) -> Measurements {
+pub fn measure(sim: &Simulation, rule: impl Into<RattlerRule>) -> Measurements {
+    let rule = rule.into();
     let a = sim.mean_diameter();
-    let min_contacts = options_for(sim, frictional_rule).min_contacts;
+    let min_contacts = options_for(sim, rule).min_contacts;
     let contacts = sim.contacts();
     let n = sim.grains().len();
-    let structure = backbone(sim, frictional_rule);
+    let structure = backbone(sim, rule);
     let backbone: Vec<_> = structure.contacts.iter().map(|&k| &contacts[k]).collect();
     let n_rattlers = structure.rattler.iter().filter(|&&r| r).count();
     let n_star = n - n_rattlers;

@@ -12,7 +12,7 @@ use granpack_io::Checkpoint;
 use granpack_md::Simulation;
 use granpack_protocol::{
     AssemblyParams, CycleParams, CycleRecord, JobDir, ModuliWhen, Progress, Protocol,
-    ProtocolError, StageControl, StageStart,
+    ProtocolError, RattlerRule, StageControl, StageStart,
 };
 use numpy::PyArray2;
 use pyo3::exceptions::PyRuntimeError;
@@ -231,8 +231,8 @@ pub fn assemble(
     meta.insert("protocol".to_string(), protocol.to_string());
     meta.insert("seed".to_string(), params.seed.to_string());
     meta.insert(
-        "frictional_rule".to_string(),
-        out.frictional_rule.to_string(),
+        RattlerRule::META_KEY.to_string(),
+        out.rattler_rule.meta_value(),
     );
     meta.insert(
         "params".to_string(),
@@ -302,7 +302,7 @@ pub fn cycle<'py>(
         params.unloading_max_inertia = x;
     }
     params.validate().map_err(|e| errors::param(&e))?;
-    let (protocol, seed, frictional) = state.protocol_meta().ok_or_else(|| {
+    let (protocol, seed, rule) = state.protocol_meta().ok_or_else(|| {
         errors::value(
             "state",
             "has no protocol metadata (assemble it, or load a checkpoint of granpack assemble)",
@@ -347,7 +347,7 @@ pub fn cycle<'py>(
                     sim,
                     protocol,
                     &assembly,
-                    frictional,
+                    rule,
                     &params,
                     &mut |p| watch.report(p),
                     &mut |_, _| {},
@@ -369,7 +369,7 @@ pub fn cycle<'py>(
                     &mut s,
                     protocol,
                     &assembly,
-                    frictional,
+                    rule,
                     &params,
                     0,
                     &mut StopControl(&watch.stop),
@@ -389,8 +389,8 @@ pub fn cycle<'py>(
         // The rattler rule the state was measured with, as the job directory records it.
         let mut meta = state.meta.clone();
         meta.insert(
-            "frictional_rule".to_string(),
-            (r.record.measurements.rattler_min_contacts == 2).to_string(),
+            RattlerRule::META_KEY.to_string(),
+            RattlerRule::of_min_contacts(r.record.measurements.rattler_min_contacts).meta_value(),
         );
         let st = State::from_checkpoint(
             Checkpoint {
@@ -417,12 +417,14 @@ pub fn moduli<'py>(
     geometric: bool,
     threads: Option<i64>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let frictional = state.protocol_meta().is_none_or(|m| m.2);
+    let rule = state
+        .protocol_meta()
+        .map_or(RattlerRule::Frictional, |m| m.2);
     let sim = &state.sim;
     let watch = Watch::new(None);
     let r = supervised(py, &watch, threads, || {
-        let m = granpack_protocol::measure(sim, frictional);
-        let mut opts = granpack_protocol::options_for(sim, frictional);
+        let m = granpack_protocol::measure(sim, rule);
+        let mut opts = granpack_protocol::options_for(sim, rule);
         opts.geometric_terms = geometric;
         granpack_protocol::moduli(sim, &m, &opts)
     })?;

@@ -125,19 +125,21 @@ impl State {
     }
 
     /// Protocol, seed and rattler rule from the metadata (as `granpack inspect` reads them).
-    pub(crate) fn protocol_meta(&self) -> Option<(Protocol, u64, bool)> {
+    pub(crate) fn protocol_meta(&self) -> Option<(Protocol, u64, granpack_protocol::RattlerRule)> {
         let protocol: Protocol = self.meta.get("protocol")?.parse().ok()?;
         let seed = self
             .meta
             .get("seed")
             .and_then(|s| s.parse().ok())
             .unwrap_or(0);
-        let frictional = self
-            .meta
-            .get("frictional_rule")
-            .map(|s| s == "true")
-            .unwrap_or(true);
-        Some((protocol, seed, frictional))
+        // A checkpoint without the key (one not written by an assembly) is taken as frictional.
+        let rule = granpack_protocol::RattlerRule::from_meta_value(
+            self.meta
+                .get(granpack_protocol::RattlerRule::META_KEY)
+                .map(String::as_str),
+        )
+        .unwrap_or(granpack_protocol::RattlerRule::Frictional);
+        Some((protocol, seed, rule))
     }
 }
 
@@ -211,7 +213,7 @@ impl State {
         if let Some(r) = &self.record {
             return to_py(py, r).map(Some);
         }
-        let Some((protocol, seed, frictional)) = self.protocol_meta() else {
+        let Some((protocol, seed, rule)) = self.protocol_meta() else {
             return Ok(None);
         };
         let params = AssemblyParams {
@@ -219,8 +221,7 @@ impl State {
             ..AssemblyParams::default()
         };
         let sim = &self.sim;
-        let r =
-            granpack_protocol::make_record(protocol, &params, sim, frictional, 0, sim.steps(), 0.0);
+        let r = granpack_protocol::make_record(protocol, &params, sim, rule, 0, sim.steps(), 0.0);
         to_py(py, &r).map(Some)
     }
 

@@ -142,7 +142,7 @@ fn row_of(s: &SampleResult, stage: &'static str, index: usize, ascending: bool, 
         mobilization: m.mean_mobilization,
         steps: r.steps,
         wall_seconds: r.wall_seconds,
-        stop_reason: r.stop_reason.clone(),
+        stop_reason: r.stop_reason.to_string(),
         moduli: None,
         moduli_error: None,
     }

@@ -227,7 +227,7 @@ fn run_unfinished(
                 &a.sim,
                 t.protocol,
                 &ap,
-                a.frictional_rule,
+                a.rattler_rule,
                 c,
                 &mut |p| report(JobEvent::Check(p)),
                 &mut |r, reused| {
