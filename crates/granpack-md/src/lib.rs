@@ -51,17 +51,16 @@
 //!   velocities and contact histories under the new law, without advancing the histories (as
 //!   LAMMPS's set-up force computation at the start of a `run`). The first half kick after a
 //!   change therefore uses forces of the new law, and the run equals, bit for bit, one
-//!   started by [`Simulation::new`] from the same state with the new law (tested). Without
-//!   it the first step carried the old law's forces: on a moving, overlapping fcc state of
-//!   N = 864 (h/a = 2·10⁻³, μ = 0.3, Gaussian velocities 0.05 m/s and spins 100 rad/s per
-//!   component), ζ 0.98 → 0 on a fixed cell moved the positions after 500 steps by up to
-//!   1.6·10⁻⁷ of a diameter (r.m.s. 6·10⁻⁸, 3·10⁻⁴ of the grains' r.m.s. displacement). A change that
-//!   leaves the law alone (caps, tolerances, Δt, threads) keeps the stored forces and the
-//!   run's bits. [`Simulation::freeze`] (a quench inside a run) keeps the forces too.
+//!   started by [`Simulation::new`] from the same state with the new law (tested; the size of
+//!   the error this avoids is in `docs/md-performance.md`). A change that leaves the law
+//!   alone (caps, tolerances, Δt, threads, the cell's mass factor and damping) keeps the
+//!   stored forces, cell acceleration included, and the run's bits; a new cell mass factor or
+//!   damping acts from the next force evaluation. [`Simulation::freeze`] (a quench inside a run) keeps the forces too.
 //!   [`Simulation::from_state`] takes the state's forces as stored: change the parameters of
 //!   a loaded state through the setters, not by editing [`SimulationState::params`].
 //!
 //! ## The force loop (how it is fast, and why it is deterministic)
+//! Measured costs and the history of these choices are in `docs/md-performance.md`.
 //! - Per pair the driver keeps only what cannot be recomputed: the tangential history
 //!   (`F_T`, `h`: 32 bytes), the total normal force and two flags; the law's per-pair
 //!   constants (`2E*√R*`, `√(m* 2E*√R*)`) are computed at each neighbour rebuild.
@@ -70,8 +69,7 @@
 //!   by the lane-generic law of `granpack_contact::lanes`, eight at a time in the AVX-512
 //!   build, four in the AVX2 and portable builds, chosen at run time ([`force_loop_isa`]). The
 //!   lanes do the scalar law's IEEE operations in the same order, so every build gives the
-//!   same bits (tested). The AVX-512 build made the N = 4000 step 6–10 % faster than the AVX2
-//!   one (same-run `granpack step` timings).
+//!   same bits (tested).
 //! - Serial: each block's contacts are added to their two grains as they are produced.
 //!   Parallel (at least `parallel_threshold` pairs): blocks run on rayon into one slot per
 //!   pair (an open pair's slot holds −0, which changes no sum), then every grain gathers its
@@ -86,36 +84,11 @@
 //!   c mod 8 (open lanes add −0); the eight sums are added in order at the end of the block.
 //!   The products and sums then run a lane vector at a time instead of 18 scalar flops per
 //!   contact, and since the numbering depends only on the block's pairs, the 4- and 8-lane
-//!   builds and every thread count give the same bits. This order replaced the plain
-//!   contact-by-contact sum in December 2026: it changed the last bits of the stress (and so
-//!   of stress-controlled trajectories), not of fixed-cell ones. The serial kick shares the
-//!   pass of the kinetic term (same grain order, same bits).
-//! - **Where the instructions go** (`valgrind --tool=callgrind` on `examples/step_profile`,
-//!   serial AVX2 build, jammed N = 4000 benchmark states, (Ir(40 steps) − Ir(10 steps)) /
-//!   (30 · 4000)): 1154 instructions per grain-step at 10 kPa (1235 before the force loop cut its
-//!   per-grain and per-pair slices to one length, so that one bounds check covers every array
-//!   an index reads, and the serial spin kicks joined the translation passes, December 2026 —
-//!   1142 before the split of `sim.rs`, which moved the code unchanged and changed the
-//!   compiler's register allocation; 1295 before the lane stress sum above). 48 of them are the
-//!   `memset` of the force and torque arrays, which callgrind counts byte by byte (a few cycles
-//!   per grain in fact). Of the 1154: the force blocks ≈ 935 (≈ 315 per contact, 2.96 contacts
-//!   per grain), of which the lane law's lines ≈ 357 and the glue around it (branch vectors,
-//!   reach tests, packing the lanes, unpacking them into the histories, outputs and both
-//!   grains' forces and torques) ≈ 580; the rest of `compute_forces` (zeroing, kinetic term,
-//!   closing kick) ≈ 105; kick and drift ≈ 80; the neighbour check ≈ 24. Same-run user times
-//!   (`step_profile`, 3000 steps, 4 alternations, load average 8–9): 3–4 % faster than before
-//!   the change. Tried and not kept: gathering each round of 16 or 64 candidates into per-field
-//!   arrays before the law (vector loads instead of lanes filled in place) cut the law's lines
-//!   from 357 to 240 instructions per grain-step — filled in place, the lanes are rebuilt by
-//!   the compiler with shuffles — but the gather and its loop took as many more, and the step
-//!   was 2–6 % slower in same-run user time. The goal of issue 13 (LAMMPS/granpack ≥ 3, about
-//!   1.6× fewer cycles per step) needs a different force-loop layout, not trimming: see
-//!   `docs/bench-peers.md`.
+//!   builds and every thread count give the same bits. The serial kick shares the pass of the
+//!   kinetic term (same grain order, same bits).
 //! - **Grain order** matters for speed, not for physics: [`Simulation::sort_spatially`]
 //!   renumbers the grains in Morton order (neighbours get nearby indices, as LAMMPS's
-//!   `atom_modify sort` does), which made the step 5 % faster at N = 4000 and 13 % at
-//!   N = 32000 (same-run `granpack step` timings on the jammed benchmark states).
-//!   [`Simulation::renumber`] takes any order and keeps every contact's history.
+//!   `atom_modify sort` does). [`Simulation::renumber`] takes any order and keeps every contact's history.
 
 mod equilibrium;
 mod motion;
@@ -159,7 +132,8 @@ pub struct MdParams {
     /// `t_ref = √(m̄ / (d̄ P))` the inertial time of a mean grain (mass m̄, diameter d̄) under the
     /// pressure scale P of the target, i.e. the strain rate relaxes at `cell_damping / t_ref`.
     pub cell_damping: f64,
-    /// Inertia-number cap I_max on the cell strain rate (dimensionless).
+    /// Inertia-number cap I_max on the cell strain rate (dimensionless; allowed range
+    /// [`MAX_INERTIA_RANGE`] = [10⁻⁹, 1]; default: [`DEFAULT_MAX_INERTIA`] = 10⁻⁴).
     pub max_inertia: f64,
     /// How the strain-rate cap follows the stress error (default: [`RateCap::Fixed`], the cap
     /// I_max at all times).
@@ -186,6 +160,23 @@ pub struct MdParams {
     pub lever_arm: LeverArm,
 }
 
+/// Default inertia-number cap I_max on the cell strain rate (dimensionless): SPEC's
+/// quasi-static condition I ≤ 10⁻⁴, the cap of [`MdParams::default`] and of the cycle's
+/// loading branch. Stages that need another cap (the gas compression: 10⁻³; the cycle's
+/// unloading branch: 10⁻⁵) name their own default beside their field.
+pub const DEFAULT_MAX_INERTIA: f64 = 1e-4;
+
+/// Allowed range `[min, max]` of every inertia-number cap I_max (dimensionless), whatever the
+/// field is called (`MdParams::max_inertia`, the cycle's two branch caps, the assembly's cap,
+/// the benchmark fixture's cap, the scene file's fields): below 10⁻⁹ a stage would never end,
+/// above 1 the cell is no longer quasi-static.
+pub const MAX_INERTIA_RANGE: [f64; 2] = [1e-9, 1.0];
+
+/// Check an inertia-number cap against [`MAX_INERTIA_RANGE`]; the error names `field`.
+pub fn check_max_inertia(field: &str, value: f64) -> Result<(), ParamError> {
+    check_range(field, value, MAX_INERTIA_RANGE[0], MAX_INERTIA_RANGE[1])
+}
+
 impl Default for MdParams {
     fn default() -> Self {
         Self {
@@ -195,7 +186,7 @@ impl Default for MdParams {
             stiff_force_factor: 8.0,
             cell_mass_factor: 1.0,
             cell_damping: 0.0,
-            max_inertia: 1e-4,
+            max_inertia: DEFAULT_MAX_INERTIA,
             rate_cap: RateCap::Fixed,
             skin_fraction: 0.05,
             tolerances: EquilibriumTolerances::default(),
@@ -221,7 +212,7 @@ impl MdParams {
             1e4,
         )?;
         check_range("cell_damping", self.cell_damping, 0.0, 1e6)?;
-        check_range("max_inertia", self.max_inertia, 1e-9, 10.0)?;
+        check_max_inertia("max_inertia", self.max_inertia)?;
         self.rate_cap.validate()?;
         check_range("skin_fraction", self.skin_fraction, 1e-4, 1.0)?;
         self.tolerances.validate()?;

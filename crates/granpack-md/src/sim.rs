@@ -200,8 +200,10 @@ impl Simulation {
     /// advancing the histories (as LAMMPS's set-up force computation does), so that the next
     /// half kick uses forces of the new law: the run then continues exactly as one restarted
     /// from a checkpoint of the same state with the new parameters and freshly evaluated
-    /// forces. A change that leaves the law alone (caps, tolerances, time step, threads) keeps
-    /// the stored forces, which are already the law's, and the run's bits.
+    /// forces. A change that leaves the law alone (caps, tolerances, time step, threads, the
+    /// cell's mass factor and damping) keeps the stored forces, which are already the law's,
+    /// and the stored cell acceleration, and so the run's bits; a new cell mass factor or
+    /// damping acts from the cell acceleration of the next step.
     pub fn set_params(&mut self, params: MdParams) -> Result<(), MdError> {
         params.validate()?;
         self.s.params = params;

@@ -80,10 +80,11 @@ pub struct CycleParams {
     /// Pressure steps per decade (2 gives the paper's ratio √10).
     pub steps_per_decade: u32,
     /// Inertia-number cap I_max (dimensionless) on the loading (ascending) branch, including
-    /// the re-check of the starting state; allowed range [10⁻⁹, 1]. Default 10⁻⁴.
+    /// the re-check of the starting state; allowed range [`granpack_md::MAX_INERTIA_RANGE`]
+    /// = [10⁻⁹, 1] (default: [`LOADING_MAX_INERTIA`] = 10⁻⁴).
     pub max_inertia: f64,
     /// Inertia-number cap I_max (dimensionless) on the unloading (descending) branch; allowed
-    /// range [10⁻⁹, 1]. Default 10⁻⁵: at 10⁻⁴ the shear modulus after unloading misses its
+    /// range [`granpack_md::MAX_INERTIA_RANGE`] (default: [`UNLOADING_MAX_INERTIA`] = 10⁻⁵): at 10⁻⁴ the shear modulus after unloading misses its
     /// N = 4000 accuracy target by 3.3× (see the module docs). Configs saved before this field
     /// existed load with the default.
     #[serde(default = "default_unloading_max_inertia")]
@@ -103,8 +104,9 @@ pub struct CycleParams {
     pub moduli: ModuliWhen,
 }
 
-/// Default cap of the loading branch (dimensionless inertia number).
-pub const LOADING_MAX_INERTIA: f64 = 1e-4;
+/// Default cap of the loading branch (dimensionless inertia number): the MD driver's default,
+/// [`granpack_md::DEFAULT_MAX_INERTIA`] = 10⁻⁴.
+pub const LOADING_MAX_INERTIA: f64 = granpack_md::DEFAULT_MAX_INERTIA;
 /// Default cap of the unloading branch (dimensionless inertia number; see the module docs).
 pub const UNLOADING_MAX_INERTIA: f64 = 1e-5;
 
@@ -150,13 +152,8 @@ impl CycleParams {
                 "[1, 100]",
             ));
         }
-        check_range("max_inertia", self.max_inertia, 1e-9, 1.0)?;
-        check_range(
-            "unloading_max_inertia",
-            self.unloading_max_inertia,
-            1e-9,
-            1.0,
-        )?;
+        granpack_md::check_max_inertia("max_inertia", self.max_inertia)?;
+        granpack_md::check_max_inertia("unloading_max_inertia", self.unloading_max_inertia)?;
         self.rate_cap.validate()?;
         if self.max_steps == 0 {
             return Err(ParamError::new("max_steps", 0, ">= 1"));

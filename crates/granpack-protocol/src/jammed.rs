@@ -125,7 +125,9 @@ pub struct JammedParams {
     pub growth_rate: f64,
     /// Friction coefficient μ switched on after the frictionless compression.
     pub friction: f64,
-    /// Inertia-number cap I_max of the compression (dimensionless).
+    /// Inertia-number cap I_max of the compression (dimensionless; allowed range
+    /// [`granpack_md::MAX_INERTIA_RANGE`] = [10⁻⁹, 1], checked through the compression's
+    /// [`MdParams`]; default: 10⁻³).
     pub max_inertia: f64,
     /// Cell mass factor of the compression (see [`MdParams::cell_mass_factor`]).
     pub cell_mass_factor: f64,

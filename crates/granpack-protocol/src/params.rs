@@ -106,7 +106,8 @@ pub struct AssemblyParams {
     pub friction: f64,
     /// Friction during assembly for B.
     pub lubricated_friction: f64,
-    /// Inertia-number cap while compressing the gas.
+    /// Inertia-number cap I_max while compressing the gas (dimensionless; allowed range
+    /// [`granpack_md::MAX_INERTIA_RANGE`] = [10⁻⁹, 1]; default: 10⁻³).
     pub assembly_inertia: f64,
     /// What the gas's grains carry into the compression (default: at rest).
     pub gas_velocities: GasVelocities,
@@ -168,7 +169,7 @@ impl AssemblyParams {
         )?;
         check_range("friction", self.friction, 0.0, 10.0)?;
         check_range("lubricated_friction", self.lubricated_friction, 0.0, 10.0)?;
-        check_range("assembly_inertia", self.assembly_inertia, 1e-7, 1.0)?;
+        granpack_md::check_max_inertia("assembly_inertia", self.assembly_inertia)?;
         if let GasVelocities::Thermal { pressure_ratio } = self.gas_velocities {
             if !(pressure_ratio > 0.0 && pressure_ratio <= 100.0) {
                 return Err(ParamError::new(

@@ -152,7 +152,7 @@ pub struct AssemblyScene {
     pub gas_packing_fraction: f64,
     /// Friction coefficient during the assembly of protocol B, in [0, 10] (default: 0.02).
     pub lubricated_friction: f64,
-    /// Inertia-number cap while the gas is compressed, in [1e-7, 1] (default: 1e-3).
+    /// Inertia-number cap while the gas is compressed, in [1e-9, 1] (default: 1e-3).
     pub max_inertia: f64,
     /// Protocol C: dilation factor λ of the A state, in [1, 2] (default: 1.005).
     pub dilation: f64,

@@ -212,7 +212,7 @@ impl Scene {
             true,
         );
         w.key(
-            "Inertia-number cap while the gas is compressed, in [1e-7, 1]. (default: 1e-3)",
+            "Inertia-number cap while the gas is compressed, in [1e-9, 1]. (default: 1e-3)",
             "max_inertia",
             float(a.max_inertia),
             true,
