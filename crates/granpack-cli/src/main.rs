@@ -102,7 +102,7 @@ struct AssembleArgs {
     #[arg(long, default_value_t = 0.3)]
     friction: f64,
     /// Inertia-number cap while compressing the gas.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = granpack_protocol::ASSEMBLY_MAX_INERTIA)]
     assembly_inertia: f64,
     /// Protocol C only: the A state to dilate and mix (DIR/state.ckpt of an A assembly);
     /// without it, C assembles its own A state first.

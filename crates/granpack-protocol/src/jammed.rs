@@ -176,7 +176,7 @@ impl JammedParams {
             gas_max_collisions_per_grain: 20_000.0,
             growth_rate: 0.01,
             friction: 0.3,
-            max_inertia: 1e-3,
+            max_inertia: crate::ASSEMBLY_MAX_INERTIA,
             cell_mass_factor: 1e-2,
             cell_damping: 0.0,
             damping_ratio: 0.1,

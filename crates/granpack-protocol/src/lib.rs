@@ -79,7 +79,7 @@ pub use assembly::{
     assemble, assemble_with, equilibrate, equilibrate_with, make_record, vibrate, vibrate_with,
 };
 pub use gas::{gas, granular_temperature, random_sequential_addition};
-pub use params::{AssemblyParams, GasMethod, GasVelocities, Protocol};
+pub use params::{ASSEMBLY_MAX_INERTIA, AssemblyParams, GasMethod, GasVelocities, Protocol};
 
 /// Errors of the procedures.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -107,7 +107,8 @@ pub struct AssemblyParams {
     /// Friction during assembly for B.
     pub lubricated_friction: f64,
     /// Inertia-number cap I_max while compressing the gas (dimensionless; allowed range
-    /// [`granpack_md::MAX_INERTIA_RANGE`] = [10⁻⁹, 1]; default: 10⁻³).
+    /// [`granpack_md::MAX_INERTIA_RANGE`] = [10⁻⁹, 1]; default: [`ASSEMBLY_MAX_INERTIA`] =
+    /// 10⁻³).
     pub assembly_inertia: f64,
     /// What the gas's grains carry into the compression (default: at rest).
     pub gas_velocities: GasVelocities,
@@ -127,6 +128,12 @@ pub struct AssemblyParams {
     pub md: MdParams,
 }
 
+/// Default inertia-number cap I_max while the gas is compressed (dimensionless): 10⁻³ (the
+/// cycle re-checks the assembled state at its own cap, [`crate::CycleParams::max_inertia`]).
+/// Also the compression cap of the benchmark fixture
+/// ([`crate::jammed::JammedParams::max_inertia`]).
+pub const ASSEMBLY_MAX_INERTIA: f64 = 1e-3;
+
 impl Default for AssemblyParams {
     fn default() -> Self {
         Self {
@@ -138,7 +145,7 @@ impl Default for AssemblyParams {
             gas_method: GasMethod::Growth,
             friction: 0.3,
             lubricated_friction: 0.02,
-            assembly_inertia: 1e-3,
+            assembly_inertia: ASSEMBLY_MAX_INERTIA,
             gas_velocities: GasVelocities::AtRest,
             assembly_damping_ratio: None,
             dilation: 1.005,
