@@ -17,7 +17,8 @@ use clap::Parser;
 use granpack_core::Rng;
 use granpack_md::RateCap;
 use granpack_protocol::{
-    AssemblyParams, Branch, CycleParams, Progress, Protocol, assemble, run_cycle, vibrate,
+    AssemblyParams, Branch, CycleParams, Progress, Protocol, RattlerRule, assemble, run_cycle,
+    vibrate,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -227,7 +228,7 @@ fn run_chain(
         ..cp.clone()
     };
     let mut out = Vec::new();
-    let cycle = |mut sim: granpack_md::Simulation, protocol: Protocol, frictional: bool| {
+    let cycle = |mut sim: granpack_md::Simulation, protocol: Protocol, rule: RattlerRule| {
         let kind = RefCell::new(Kind::Loading);
         let mut progress = |p: &Progress| meter.borrow_mut().progress(p, *kind.borrow());
         let schedule = cp.schedule();
@@ -246,7 +247,7 @@ fn run_chain(
             &mut sim,
             protocol,
             ap,
-            frictional,
+            rule,
             &cp,
             0,
             &mut progress,
@@ -261,7 +262,7 @@ fn run_chain(
         wall,
     };
     if chain.contains(&base) {
-        cycle(a.sim.clone(), base, a.frictional_rule)?;
+        cycle(a.sim.clone(), base, a.rattler_rule)?;
         let rows = std::mem::take(&mut meter.borrow_mut().rows);
         out.push(job(base, rows, start.elapsed().as_secs_f64()));
     }
@@ -277,7 +278,7 @@ fn run_chain(
         let mut progress = |p: &Progress| meter.borrow_mut().progress(p, Kind::Assembly);
         let c = vibrate(&a.sim, ap, &mut rng, &mut progress)?;
         meter.borrow_mut().close();
-        cycle(c.sim, Protocol::C, c.frictional_rule)?;
+        cycle(c.sim, Protocol::C, c.rattler_rule)?;
         let rows = std::mem::take(&mut meter.borrow_mut().rows);
         out.push(job(Protocol::C, rows, start_c.elapsed().as_secs_f64()));
     }
@@ -330,7 +331,7 @@ pub fn main(args: Args) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
         .build()?;
-    let load0 = load_average();
+    let load0 = granpack_core::cpu::load_average_text();
     let t0 = Instant::now();
     let results: Vec<Result<Vec<Job>>> = pool.install(|| {
         tasks
@@ -366,7 +367,7 @@ pub fn main(args: Args) -> Result<()> {
         args.variants.join(","),
         pool.current_num_threads(),
         load0,
-        load_average()
+        granpack_core::cpu::load_average_text()
     );
     let md = report(&header, &jobs);
     std::fs::create_dir_all(&args.out)?;
@@ -384,10 +385,6 @@ fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, path)?;
     Ok(())
-}
-
-fn load_average() -> String {
-    granpack_core::cpu::load_average().unwrap_or_else(|| "unknown".into())
 }
 
 fn us_per_grain_step(cpu: f64, steps: u64, n: usize) -> String {
@@ -520,7 +517,7 @@ mod tests {
             &mut a.sim,
             Protocol::A,
             &ap,
-            a.frictional_rule,
+            a.rattler_rule,
             &cp,
             0,
             &mut |_| {},

@@ -45,6 +45,7 @@
 //! cap of 10⁻³ saves a little more (2.2× in CPU) but exceeds the paper's bound and also moves
 //! the loading branch; it stays an option (`paper-figures --rate-cap proportional:0.1:1e-3`).
 
+use crate::RattlerRule;
 use crate::elastic::{ModuliRecord, moduli, options_for};
 use crate::{
     AssemblyParams, Progress, Protocol, ProtocolError, Record, StageControl, Uninterrupted,
@@ -79,10 +80,11 @@ pub struct CycleParams {
     /// Pressure steps per decade (2 gives the paper's ratio √10).
     pub steps_per_decade: u32,
     /// Inertia-number cap I_max (dimensionless) on the loading (ascending) branch, including
-    /// the re-check of the starting state; allowed range [10⁻⁹, 1]. Default 10⁻⁴.
+    /// the re-check of the starting state; allowed range [`granpack_md::MAX_INERTIA_RANGE`]
+    /// = [10⁻⁹, 1] (default: [`LOADING_MAX_INERTIA`] = 10⁻⁴).
     pub max_inertia: f64,
     /// Inertia-number cap I_max (dimensionless) on the unloading (descending) branch; allowed
-    /// range [10⁻⁹, 1]. Default 10⁻⁵: at 10⁻⁴ the shear modulus after unloading misses its
+    /// range [`granpack_md::MAX_INERTIA_RANGE`] (default: [`UNLOADING_MAX_INERTIA`] = 10⁻⁵): at 10⁻⁴ the shear modulus after unloading misses its
     /// N = 4000 accuracy target by 3.3× (see the module docs). Configs saved before this field
     /// existed load with the default.
     #[serde(default = "default_unloading_max_inertia")]
@@ -102,8 +104,9 @@ pub struct CycleParams {
     pub moduli: ModuliWhen,
 }
 
-/// Default cap of the loading branch (dimensionless inertia number).
-pub const LOADING_MAX_INERTIA: f64 = 1e-4;
+/// Default cap of the loading branch (dimensionless inertia number): the MD driver's default,
+/// [`granpack_md::DEFAULT_MAX_INERTIA`] = 10⁻⁴.
+pub const LOADING_MAX_INERTIA: f64 = granpack_md::DEFAULT_MAX_INERTIA;
 /// Default cap of the unloading branch (dimensionless inertia number; see the module docs).
 pub const UNLOADING_MAX_INERTIA: f64 = 1e-5;
 
@@ -149,13 +152,8 @@ impl CycleParams {
                 "[1, 100]",
             ));
         }
-        check_range("max_inertia", self.max_inertia, 1e-9, 1.0)?;
-        check_range(
-            "unloading_max_inertia",
-            self.unloading_max_inertia,
-            1e-9,
-            1.0,
-        )?;
+        granpack_md::check_max_inertia("max_inertia", self.max_inertia)?;
+        granpack_md::check_max_inertia("unloading_max_inertia", self.unloading_max_inertia)?;
         self.rate_cap.validate()?;
         if self.max_steps == 0 {
             return Err(ParamError::new("max_steps", 0, ">= 1"));
@@ -212,7 +210,7 @@ pub struct CycleRecord {
 /// Run (or resume) the cycle on `sim`, which must be in equilibrium at the pressure of schedule
 /// entry `start_index` (0 for a freshly assembled state). Each stage runs with the inertia cap
 /// of its branch ([`CycleParams::max_inertia_for`]); the other MD parameters are `sim`'s.
-/// State 0 is measured with the rattler rule of its assembly (`frictional_rule`); later states
+/// State 0 is measured with the rattler rule of its assembly (`rattler_rule`); later states
 /// with the frictional rule when μ > 0, since their contacts formed or rearranged with friction
 /// (SPEC §6). `on_state` is called after each recorded state (to checkpoint it); an error from
 /// it stops the cycle.
@@ -220,7 +218,7 @@ pub fn run_cycle(
     sim: &mut Simulation,
     protocol: Protocol,
     assembly: &AssemblyParams,
-    frictional_rule: bool,
+    rattler_rule: RattlerRule,
     params: &CycleParams,
     start_index: usize,
     progress: &mut dyn FnMut(&Progress),
@@ -230,7 +228,7 @@ pub fn run_cycle(
         sim,
         protocol,
         assembly,
-        frictional_rule,
+        rattler_rule,
         params,
         start_index,
         &mut Uninterrupted,
@@ -244,7 +242,7 @@ pub fn run_cycle_with(
     sim: &mut Simulation,
     protocol: Protocol,
     assembly: &AssemblyParams,
-    frictional_rule: bool,
+    rattler_rule: RattlerRule,
     params: &CycleParams,
     start_index: usize,
     control: &mut dyn StageControl,
@@ -286,9 +284,9 @@ pub fn run_cycle_with(
         // The assembled state keeps the rattler rule of its assembly (A: contacts formed without
         // friction); every later state has rearranged under μ = 0.3, so the frictional rule holds.
         let rule = if index == 0 {
-            frictional_rule
+            rattler_rule
         } else {
-            sim.params().material.friction > 0.0
+            RattlerRule::of_friction(sim.params().material.friction)
         };
         let record = make_record(protocol, assembly, sim, rule, steps, steps, wall);
         let want = match params.moduli {
@@ -402,7 +400,7 @@ mod tests {
             &mut sim,
             Protocol::A,
             &AssemblyParams::default(),
-            false,
+            RattlerRule::Frictionless,
             &p,
             0,
             &mut |_| {},
@@ -458,7 +456,7 @@ mod tests {
             &mut sim,
             Protocol::A,
             &AssemblyParams::default(),
-            true,
+            RattlerRule::Frictional,
             &params,
             0,
             &mut |_| {},

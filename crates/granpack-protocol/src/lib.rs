@@ -46,10 +46,12 @@ pub mod dynamic;
 mod elastic;
 mod ensemble;
 mod gas;
+mod hard_spheres;
 pub mod jammed;
 pub mod jobs;
 mod measure;
 mod params;
+mod rule;
 
 pub use cycle::{
     Branch, CycleParams, CycleRecord, DEFAULT_RATE_CAP, LOADING_MAX_INERTIA, ModuliWhen,
@@ -59,8 +61,10 @@ pub use ensemble::{
     EnsembleDir, EnsembleParams, JobEvent, JobProgress, JobSpec, SampleResult, ensemble_jobs,
     mean_rms, run_ensemble, run_ensemble_in,
 };
+pub use hard_spheres::{HARD_SPHERE_DIAMETER, hard_spheres, hard_spheres_min_grains};
 pub use jammed::{JammedParams, JammedReport, jammed_state};
 pub use jobs::{JobDir, StageControl, StageStart, Uninterrupted};
+pub use rule::{RattlerRule, RecordStop};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, backbone, measure};
@@ -76,7 +80,9 @@ pub use assembly::{
     vibrate_with,
 };
 pub use gas::{gas, granular_temperature, random_sequential_addition};
-pub use params::{AssemblyParams, GasMethod, GasVelocities, Protocol, Relaxation};
+pub use params::{
+    ASSEMBLY_MAX_INERTIA, AssemblyParams, GasMethod, GasVelocities, Protocol, Relaxation,
+};
 
 /// Errors of the procedures.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -173,7 +179,7 @@ pub struct Record {
     /// Wall time (s) to obtain the state.
     pub wall_seconds: f64,
     /// Stop reason of the last stage (`equilibrium` for a valid state).
-    pub stop_reason: String,
+    pub stop_reason: RecordStop,
     /// Final equilibrium residuals.
     pub residuals: Residuals,
 }
@@ -185,8 +191,8 @@ pub struct Assembled {
     pub sim: Simulation,
     /// Its record.
     pub record: Record,
-    /// Whether its contacts were formed with friction (rattler rule).
-    pub frictional_rule: bool,
+    /// The rattler rule of its contacts (frictional if they were formed with friction).
+    pub rattler_rule: RattlerRule,
     /// The random stream after assembly (saved in the checkpoint).
     pub rng: Rng,
 }

@@ -143,7 +143,9 @@ pub struct AssemblyParams {
     pub friction: f64,
     /// Friction during assembly for B.
     pub lubricated_friction: f64,
-    /// Inertia-number cap while compressing the gas.
+    /// Inertia-number cap I_max while compressing the gas (dimensionless; allowed range
+    /// [`granpack_md::MAX_INERTIA_RANGE`] = [10⁻⁹, 1]; default: [`ASSEMBLY_MAX_INERTIA`] =
+    /// 10⁻³).
     pub assembly_inertia: f64,
     /// What the gas's grains carry into the compression (default: at rest).
     pub gas_velocities: GasVelocities,
@@ -167,6 +169,12 @@ pub struct AssemblyParams {
     pub md: MdParams,
 }
 
+/// Default inertia-number cap I_max while the gas is compressed (dimensionless): 10⁻³ (the
+/// cycle re-checks the assembled state at its own cap, [`crate::CycleParams::max_inertia`]).
+/// Also the compression cap of the benchmark fixture
+/// ([`crate::jammed::JammedParams::max_inertia`]).
+pub const ASSEMBLY_MAX_INERTIA: f64 = 1e-3;
+
 impl Default for AssemblyParams {
     fn default() -> Self {
         Self {
@@ -178,7 +186,7 @@ impl Default for AssemblyParams {
             gas_method: GasMethod::Growth,
             friction: 0.3,
             lubricated_friction: 0.02,
-            assembly_inertia: 1e-3,
+            assembly_inertia: ASSEMBLY_MAX_INERTIA,
             gas_velocities: GasVelocities::AtRest,
             assembly_damping_ratio: None,
             dilation: 1.005,
@@ -210,7 +218,7 @@ impl AssemblyParams {
         )?;
         check_range("friction", self.friction, 0.0, 10.0)?;
         check_range("lubricated_friction", self.lubricated_friction, 0.0, 10.0)?;
-        check_range("assembly_inertia", self.assembly_inertia, 1e-7, 1.0)?;
+        granpack_md::check_max_inertia("assembly_inertia", self.assembly_inertia)?;
         if let GasVelocities::Thermal { pressure_ratio } = self.gas_velocities {
             if !(pressure_ratio > 0.0 && pressure_ratio <= 100.0) {
                 return Err(ParamError::new(
