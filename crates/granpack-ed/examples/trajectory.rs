@@ -145,7 +145,8 @@ fn main() {
             mix_dilated(&cell, &pos, &radii, dil, k, seed);
         }
         Some("lsjam") => {
-            let (n, k, seed): (usize, f64, u64) = (arg(&a, 2, "N"), arg(&a, 3, "K"), arg(&a, 4, "SEED"));
+            let (n, k, seed): (usize, f64, u64) =
+                (arg(&a, 2, "N"), arg(&a, 3, "K"), arg(&a, 4, "SEED"));
             // Full-size radii at Φ = 0.66 (never reached), starting from a gas at 0.45.
             let (phi0, phi1) = (0.45, 0.66);
             let s0 = (phi0 / phi1 as f64).cbrt();
@@ -191,6 +192,8 @@ fn main() {
             let radii = c.radii();
             mix_dilated(c.cell(), &c.positions(), &radii, 1.005, k, seed + 1);
         }
-        _ => eprintln!("usage: trajectory gas N PHI K SEED | xyz FILE DILATION K SEED | lsjam N K SEED"),
+        _ => eprintln!(
+            "usage: trajectory gas N PHI K SEED | xyz FILE DILATION K SEED | lsjam N K SEED"
+        ),
     }
 }

@@ -120,6 +120,8 @@ pub struct Collider {
 }
 
 const NIL: u32 = u32::MAX;
+/// Neighbours whose pair times are computed together in `predict`.
+const LANES: usize = 4;
 /// Marker in the runner-up slot: nothing usable.
 const NONE: u32 = u32::MAX - 1;
 

@@ -2,6 +2,19 @@
 //! collisions and the rebuild of a grain's shell when it leaves it.
 
 use super::*;
+use std::hint::select_unpredictable;
+
+/// Keep the earliest and the runner-up of the pair times seen so far (times as bit patterns,
+/// which order like the non-negative times; a strictly earlier time wins, so ties go to the
+/// first in list order), without data-dependent branches.
+#[inline(always)]
+fn rank(best: &mut u64, who: &mut u32, t2: &mut u64, who2: &mut u32, t: u64, j: u32) {
+    let (lt1, lt2) = (t < *best, t < *t2);
+    *who2 = select_unpredictable(lt1, *who, select_unpredictable(lt2, j, *who2));
+    *who = select_unpredictable(lt1, j, *who);
+    *t2 = (*t2).min(t.max(*best));
+    *best = (*best).min(t);
+}
 
 impl Collider {
     /// Radius scale s at time t.
@@ -58,18 +71,24 @@ impl Collider {
         let rate = self.rate;
         let base = i * self.cap;
         let l = self.nb_len[i] as usize;
-        for &j in &self.nb[base..base + l] {
+        let list = &self.nb[base..base + l];
+        // Pair times in blocks of LANES neighbours, lane by lane with the same operations as
+        // `pair_time_bits` (so that the compiler can use packed SSE2 arithmetic: the packed
+        // square root and division round exactly like the scalar ones), then chosen in list
+        // order exactly as one by one.
+        let mut blocks = list.chunks_exact(LANES);
+        for js in blocks.by_ref() {
+            let ts = self.block_times::<GROW>(js, now, ri, gi.v, gi.rad, s, rate);
+            for (&j, &t) in js.iter().zip(&ts) {
+                rank(&mut best, &mut who, &mut t2, &mut who2, t, j);
+            }
+        }
+        for &j in blocks.remainder() {
             let gj = &self.g[j as usize];
             let d = min_image(gj.r + gj.v * (now - gj.t) - ri, len, inv_len);
             let rs = gi.rad + gj.rad;
             let t = pair_time_bits::<GROW>(d, gj.v - gi.v, rs * s, rs * rate);
-            let (lt1, lt2) = (t < best, t < t2);
-            let m1 = u32::from(lt1).wrapping_neg();
-            let m2 = u32::from(lt2 & !lt1).wrapping_neg();
-            who2 = (who & m1) | (j & m2) | (who2 & !(m1 | m2));
-            who = (j & m1) | (who & !m1);
-            t2 = t2.min(t.max(best));
-            best = best.min(t);
+            rank(&mut best, &mut who, &mut t2, &mut who2, t, j);
         }
         let (best, t2) = (f64::from_bits(best), f64::from_bits(t2));
         self.partner[i] = who;
@@ -83,6 +102,84 @@ impl Collider {
         };
         self.second[i] = (now + t2, who2, c2);
         self.cal.set(i, now + best);
+    }
+
+    /// [`pair_time_bits`] of grain i (position `ri` at `now`, velocity `vi`, full radius
+    /// `radi`) with each grain of `js`, computed lane by lane: every lane performs exactly the
+    /// scalar sequence of IEEE operations (no fused multiply-add: Rust never contracts).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn block_times<const GROW: bool>(
+        &self,
+        js: &[u32],
+        now: f64,
+        ri: DVec3,
+        vi: DVec3,
+        radi: f64,
+        s: f64,
+        rate: f64,
+    ) -> [u64; LANES] {
+        const MAGIC: f64 = 6755399441055744.0; // 1.5 · 2^52, as in `min_image`
+        let (len, inv) = (self.len, self.inv_len);
+        let mut x = [[0.0f64; LANES]; 8];
+        for (k, &j) in js.iter().enumerate() {
+            let gj = &self.g[j as usize];
+            x[0][k] = gj.r.x;
+            x[1][k] = gj.r.y;
+            x[2][k] = gj.r.z;
+            x[3][k] = gj.t;
+            x[4][k] = gj.v.x;
+            x[5][k] = gj.v.y;
+            x[6][k] = gj.v.z;
+            x[7][k] = gj.rad;
+        }
+        let mut out = [0u64; LANES];
+        let mut root = [0.0f64; LANES];
+        let mut f0s = [0.0f64; LANES];
+        let mut bs = [0.0f64; LANES];
+        let mut as_ = [0.0f64; LANES];
+        let mut discs = [0.0f64; LANES];
+        for k in 0..LANES {
+            let dt = now - x[3][k];
+            let (vx, vy, vz) = (x[4][k], x[5][k], x[6][k]);
+            let dx0 = (x[0][k] + vx * dt) - ri.x;
+            let dy0 = (x[1][k] + vy * dt) - ri.y;
+            let dz0 = (x[2][k] + vz * dt) - ri.z;
+            let kx = (dx0 * inv.x + MAGIC) - MAGIC;
+            let ky = (dy0 * inv.y + MAGIC) - MAGIC;
+            let kz = (dz0 * inv.z + MAGIC) - MAGIC;
+            let dx = dx0 - kx * len.x;
+            let dy = dy0 - ky * len.y;
+            let dz = dz0 - kz * len.z;
+            let (ux, uy, uz) = (vx - vi.x, vy - vi.y, vz - vi.z);
+            let rs = radi + x[7][k];
+            let sig = rs * s;
+            let sigp = rs * rate;
+            let dv = dx * ux + dy * uy + dz * uz;
+            let vv = ux * ux + uy * uy + uz * uz;
+            let (b, a) = if GROW {
+                (dv - sig * sigp, vv - sigp * sigp)
+            } else {
+                (dv, vv)
+            };
+            let f0 = (dx * dx + dy * dy + dz * dz) - sig * sig;
+            let disc = b * b - a * f0;
+            root[k] = f0 / (disc.max(0.0).sqrt() - b);
+            f0s[k] = f0;
+            bs[k] = b;
+            as_[k] = a;
+            discs[k] = disc;
+        }
+        for k in 0..LANES {
+            // All-ones if the sign bit is set (x < 0 or −0), by an arithmetic shift: masks
+            // rather than comparisons, which the compiler would turn into branches.
+            let m = |x: f64| ((x.to_bits() as i64) >> 63) as u64;
+            let (mf0, mb, ma, md) = (m(f0s[k]), m(bs[k]), m(as_[k]), m(discs[k]));
+            let m_hit = !mf0 & (mb | ma) & !md;
+            let m_now = mf0 & mb;
+            out[k] = ((root[k].to_bits() & m_hit) | (f64::INFINITY.to_bits() & !m_hit)) & !m_now;
+        }
+        out
     }
 
     /// Grain i's best prediction went stale: fall back on the runner-up of its last full
