@@ -76,6 +76,19 @@ impl Cell {
         b
     }
 
+    /// Minimum-image branch vector of `d` (like [`Cell::branch`]) from the precomputed inverse
+    /// edge lengths `inv` = 1/L: `d − k ⊙ L` with `k = d ⊙ inv` rounded to the nearest integer
+    /// (ties to even) by adding and subtracting 1.5 · 2⁵² — no division, no libm call and no
+    /// branch (SSE2 has no rounding instruction, and branches on the image would mispredict).
+    /// Valid for |d_α| L_α⁻¹ < 2⁵¹; the event-driven collider's minimum image.
+    #[inline(always)]
+    pub fn branch_by_inverse(&self, d: DVec3, inv: DVec3) -> DVec3 {
+        const MAGIC: f64 = 6755399441055744.0; // 1.5 · 2^52
+        let q = d * inv;
+        let k = (q + DVec3::splat(MAGIC)) - DVec3::splat(MAGIC);
+        d - k * self.lengths
+    }
+
     /// Wrap a position into the primary cell `[0, L)`; positions at most one period outside
     /// (the case of every MD step) take a compare-and-add path, others the general one.
     #[inline]
@@ -128,6 +141,18 @@ mod tests {
         assert!((b - DVec3::new(-0.1, 0.5, 1.4)).length() < 1e-12);
         assert_eq!(s, IVec3::new(1, -1, 0));
         assert!((c.branch_with_shift(DVec3::ZERO, d, s) - b).length() < 1e-15);
+    }
+
+    #[test]
+    fn branch_by_inverse_is_the_minimum_image() {
+        let c = Cell::new(DVec3::new(1.0, 2.0, 3.0));
+        let inv = DVec3::ONE / c.lengths;
+        let d = DVec3::new(0.9, -1.5, 4.4);
+        let b = c.branch_by_inverse(d, inv);
+        assert!((b - DVec3::new(-0.1, 0.5, 1.4)).length() < 1e-12);
+        // Exactly half a period: rounds to even (0 and 2 periods), unlike `round`.
+        let h = c.branch_by_inverse(DVec3::new(0.5, 3.0, 0.0), inv);
+        assert_eq!(h, DVec3::new(0.5, -1.0, 0.0));
     }
 
     #[test]
