@@ -3,8 +3,9 @@
 //! collisions per CPU-second.
 //!
 //! ```text
-//! cargo run --release -p granpack-ed --example trajectory -- gas N PHI K SEED
-//!     grow_gas to PHI (default parameters, diameter 1 mm), then mix K collisions per grain
+//! cargo run --release -p granpack-ed --example trajectory -- gas N PHI K SEED [OUT.xyz]
+//!     grow_gas to PHI (default parameters, diameter 1 mm), then mix K collisions per grain;
+//!     the grown gas is written to OUT.xyz if given (for `xyz OUT.xyz 1 K SEED`)
 //! cargo run --release -p granpack-ed --example trajectory -- xyz FILE DILATION K SEED
 //!     mix K collisions per grain from the state of an extended-XYZ file (`granpack export
 //!     --format xyz`; positions and radii) with cell and positions multiplied by DILATION and
@@ -112,6 +113,17 @@ fn main() {
             let c0 = cpu();
             let g = grow_gas(&radii, &masses, phi, &mut Rng::new(seed)).expect("grow");
             print("grow", &g, cpu() - c0);
+            if let Some(out) = a.get(6) {
+                let c = g.cell.lengths;
+                let mut t = format!(
+                    "{n}\nLattice=\"{:e} 0 0 0 {:e} 0 0 0 {:e}\" Properties=species:S:1:pos:R:3:radius:R:1\n",
+                    c.x, c.y, c.z
+                );
+                for (p, r) in g.positions.iter().zip(&radii) {
+                    t += &format!("X {:e} {:e} {:e} {:e}\n", p.x, p.y, p.z, r);
+                }
+                std::fs::write(out, t).expect("write OUT.xyz");
+            }
             let c0 = cpu();
             let m = mix(&g.cell, &g.positions, &radii, &masses, &g.velocities, k).expect("mix");
             print("mix", &m, cpu() - c0);

@@ -1,35 +1,50 @@
-//! The event calendar: a complete binary tournament tree over the grains' next-event times.
+//! The event calendar: a complete 4-ary tournament tree over the grains' next-event times.
 //!
 //! Every grain owns exactly one leaf holding the time of its next scheduled event; each internal
-//! node holds the earlier of its two children. Rescheduling a grain rewrites its leaf and the
-//! `log2 N` nodes above it (no allocation, no stale entries, branch-light); the earliest event is
-//! always at the root. Ties resolve towards the lower grain index, so runs are deterministic.
+//! node holds the earliest of its four children. Rescheduling a grain rewrites its leaf and the
+//! `log4 N` nodes above it (no allocation, no stale entries, branch-light; the four children of
+//! a node are contiguous, one cache line); the earliest event is always at the root. Ties
+//! resolve towards the lower grain index (the leftmost leaf), so runs are deterministic: the
+//! root is the same (time, grain) as the binary tree's of earlier versions.
+
+/// Children per node.
+const ARITY: usize = 4;
 
 /// Tournament tree of `(time, grain)` pairs.
 #[derive(Debug, Clone)]
 pub(crate) struct Calendar {
-    /// Number of leaves (a power of two ≥ number of grains).
-    leaves: usize,
-    /// Node times; node 1 is the root, leaves are `leaves..2*leaves`.
+    /// Index of the first leaf; node p has children `ARITY p + 1 ..= ARITY p + ARITY`, the root
+    /// is node 0, and storage index = node index + `PAD` (so that sibling groups are aligned).
+    first_leaf: usize,
+    /// Node times.
     time: Vec<f64>,
     /// Grain index of the earliest event below each node.
     who: Vec<u32>,
 }
 
+/// Storage offset: sibling groups start at storage indices divisible by `ARITY`.
+const PAD: usize = ARITY - 1;
+
 impl Calendar {
     /// A calendar for `n` grains, every event at `+∞`.
     pub(crate) fn new(n: usize) -> Self {
-        let leaves = n.max(2).next_power_of_two();
-        let mut who = vec![0u32; 2 * leaves];
-        for i in 0..leaves {
-            who[leaves + i] = i as u32;
+        let mut leaves = 1;
+        let mut first_leaf = 0;
+        while leaves < n.max(2) {
+            first_leaf += leaves;
+            leaves *= ARITY;
         }
-        for k in (1..leaves).rev() {
-            who[k] = who[2 * k];
+        let nodes = first_leaf + leaves;
+        let mut who = vec![0u32; nodes + PAD];
+        for i in 0..leaves {
+            who[PAD + first_leaf + i] = i as u32;
+        }
+        for p in (0..first_leaf).rev() {
+            who[PAD + p] = who[PAD + ARITY * p + 1];
         }
         Self {
-            leaves,
-            time: vec![f64::INFINITY; 2 * leaves],
+            first_leaf,
+            time: vec![f64::INFINITY; nodes + PAD],
             who,
         }
     }
@@ -37,26 +52,25 @@ impl Calendar {
     /// Schedule grain `i`'s next event at time `t` (replacing the previous one).
     #[inline]
     pub(crate) fn set(&mut self, i: usize, t: f64) {
-        // Indices are masked with `len − 1` (len a power of two): always in bounds, so the
-        // compiler drops the bounds checks from this hot loop.
-        let mask = self.time.len() - 1;
-        debug_assert!(self.time.len().is_power_of_two() && self.who.len() == self.time.len());
-        let time = &mut self.time[..=mask];
-        let who = &mut self.who[..=mask];
-        let mut k = (self.leaves + i) & mask;
-        time[k] = t;
-        while k > 1 {
-            let left = k & !1;
-            // Branch-free: the comparison outcome is unpredictable.
-            let pick = (left + usize::from(time[(left + 1) & mask] < time[left & mask])) & mask;
-            let parent = (k >> 1) & mask;
+        let mut k = self.first_leaf + i;
+        self.time[PAD + k] = t;
+        while k > 0 {
+            let parent = (k - 1) / ARITY;
+            let g = PAD + ARITY * parent + 1;
+            let (time, who) = (&self.time[g..g + ARITY], &self.who[g..g + ARITY]);
+            // Leftmost minimum of the four, branch-free (the outcomes are unpredictable):
+            // the right one of a pair wins only if strictly earlier.
+            let a = usize::from(time[1] < time[0]);
+            let b = 2 + usize::from(time[3] < time[2]);
+            let pick = if time[b] < time[a] { b } else { a };
             let (tp, wp) = (time[pick], who[pick]);
+            let q = PAD + parent;
             // Unchanged node: nothing above it changes either.
-            if tp.to_bits() == time[parent].to_bits() && wp == who[parent] {
+            if tp.to_bits() == self.time[q].to_bits() && wp == self.who[q] {
                 break;
             }
-            time[parent] = tp;
-            who[parent] = wp;
+            self.time[q] = tp;
+            self.who[q] = wp;
             k = parent;
         }
     }
@@ -64,7 +78,7 @@ impl Calendar {
     /// The earliest event: `(time, grain)`.
     #[inline]
     pub(crate) fn first(&self) -> (f64, usize) {
-        (self.time[1], self.who[1] as usize)
+        (self.time[PAD], self.who[PAD] as usize)
     }
 }
 
@@ -81,13 +95,16 @@ mod tests {
         let mut rng = Rng::new(5);
         for _ in 0..2000 {
             let i = rng.below(n as u64) as usize;
-            let v = rng.uniform();
+            // Coarse times: many exact ties.
+            let v = (rng.uniform() * 8.0).floor();
             t[i] = v;
             c.set(i, v);
             let (tm, im) = c.first();
             let best = t.iter().cloned().fold(f64::INFINITY, f64::min);
             assert_eq!(tm, best);
             assert_eq!(t[im], best);
+            // Ties go to the lowest grain index.
+            assert_eq!(im, t.iter().position(|x| *x == best).unwrap());
         }
     }
 }

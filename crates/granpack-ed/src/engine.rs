@@ -106,6 +106,9 @@ pub struct Collider {
     center: Vec<DVec3>,
     nb: Vec<u32>,
     nb_len: Vec<u32>,
+    /// Back-pointers, laid out like `nb`: entry k of grain i's list is grain j = nb[i·cap + k]
+    /// and i sits at position back[i·cap + k] of j's list (removal in O(1)).
+    back: Vec<u32>,
     cap: usize,
     brute: bool,
     dims: [usize; 3],
@@ -313,6 +316,7 @@ impl Collider {
             delta,
             nb: Vec::new(),
             nb_len: vec![0; n],
+            back: Vec::new(),
             cap: 0,
             brute,
             dims,

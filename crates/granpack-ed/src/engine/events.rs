@@ -234,10 +234,8 @@ impl Collider {
             self.unlink(i);
             self.insert(i, h);
         }
-        let base = i * self.cap;
         for k in 0..self.nb_len[i] as usize {
-            let j = self.nb[base + k] as usize;
-            self.remove_nb(j, i as u32);
+            self.remove_from_partner(i, k);
         }
         self.nb_len[i] = 0;
         // Candidates are gathered first (the cell walk borrows self immutably).
@@ -263,8 +261,7 @@ impl Collider {
             return;
         }
         for &j in &found[..nf] {
-            self.push_nb(i, j);
-            self.push_nb(j as usize, i as u32);
+            self.push_pair(i, j as usize);
         }
     }
 
@@ -277,8 +274,7 @@ impl Collider {
             }
         });
         for j in found {
-            self.push_nb(i, j);
-            self.push_nb(j as usize, i as u32);
+            self.push_pair(i, j as usize);
         }
     }
 }

@@ -116,21 +116,27 @@ impl Collider {
         let maxdeg = deg.iter().cloned().max().unwrap_or(0) as usize;
         self.cap = (maxdeg + maxdeg / 2 + 8).max(16);
         self.nb = vec![0; n * self.cap];
+        self.back = vec![0; n * self.cap];
         for &(i, j) in &pairs {
-            self.push_nb(i as usize, j);
-            self.push_nb(j as usize, i);
+            self.push_pair(i as usize, j as usize);
         }
         Ok(())
     }
 
+    /// Append j to i's list and i to j's (in that order), with their back-pointers.
     #[inline]
-    pub(crate) fn push_nb(&mut self, i: usize, j: u32) {
-        let l = self.nb_len[i] as usize;
-        if l == self.cap {
+    pub(crate) fn push_pair(&mut self, i: usize, j: usize) {
+        let (li, lj) = (self.nb_len[i] as usize, self.nb_len[j] as usize);
+        if li == self.cap || lj == self.cap {
             self.grow_lists();
         }
-        self.nb[i * self.cap + l] = j;
-        self.nb_len[i] = l as u32 + 1;
+        let cap = self.cap;
+        self.nb[i * cap + li] = j as u32;
+        self.back[i * cap + li] = lj as u32;
+        self.nb_len[i] = li as u32 + 1;
+        self.nb[j * cap + lj] = i as u32;
+        self.back[j * cap + lj] = li as u32;
+        self.nb_len[j] = lj as u32 + 1;
     }
 
     #[cold]
@@ -138,27 +144,32 @@ impl Collider {
         let n = self.g.len();
         let cap = 2 * self.cap;
         let mut nb = vec![0u32; n * cap];
+        let mut back = vec![0u32; n * cap];
         for i in 0..n {
             let l = self.nb_len[i] as usize;
-            nb[i * cap..i * cap + l].copy_from_slice(&self.nb[i * self.cap..i * self.cap + l]);
+            let (new, old) = (i * cap..i * cap + l, i * self.cap..i * self.cap + l);
+            nb[new.clone()].copy_from_slice(&self.nb[old.clone()]);
+            back[new].copy_from_slice(&self.back[old]);
         }
         self.nb = nb;
+        self.back = back;
         self.cap = cap;
     }
 
-    pub(crate) fn remove_nb(&mut self, j: usize, i: u32) {
-        let base = j * self.cap;
-        let l = self.nb_len[j] as usize;
-        let list = &mut self.nb[base..base + l];
-        // Branch-free search (the position is unpredictable); lists are short.
-        let mut at = usize::MAX;
-        for (k, &x) in list.iter().enumerate() {
-            at = if x == i { k } else { at };
-        }
-        debug_assert!(at != usize::MAX, "neighbour lists out of symmetry");
-        if at != usize::MAX {
-            list[at] = list[l - 1];
-            self.nb_len[j] = l as u32 - 1;
-        }
+    /// Remove grain i from the list of its k-th neighbour j: the last entry of j's list moves
+    /// into i's place (swap-remove) and the back-pointer of the moved pair is updated.
+    #[inline]
+    pub(crate) fn remove_from_partner(&mut self, i: usize, k: usize) {
+        let cap = self.cap;
+        let j = self.nb[i * cap + k] as usize;
+        let at = self.back[i * cap + k] as usize;
+        debug_assert_eq!(self.nb[j * cap + at] as usize, i, "neighbour lists out of symmetry");
+        let last = self.nb_len[j] as usize - 1;
+        let moved = self.nb[j * cap + last] as usize;
+        let moved_at = self.back[j * cap + last] as usize;
+        self.nb[j * cap + at] = moved as u32;
+        self.back[j * cap + at] = moved_at as u32;
+        self.back[moved * cap + moved_at] = at as u32;
+        self.nb_len[j] = last as u32;
     }
 }
