@@ -344,6 +344,28 @@ impl Collider {
     /// event lies after `t_stop`, or `max_events` events have been processed in this call.
     /// On [`Halt::Time`] the current time becomes `t_stop`.
     pub fn run(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `#[target_feature(enable = "avx2")]` function.
+            #[allow(unsafe_code)]
+            return unsafe { self.run_avx2(max_collisions, t_stop, max_events) };
+        }
+        self.run_impl(max_collisions, t_stop, max_events)
+    }
+
+    /// [`Collider::run`] compiled for AVX2: the same code (inlined into this function) with
+    /// 4-wide packed arithmetic in the pair-time blocks. Every lane performs the same IEEE
+    /// operations as the generic build (no fused multiply-add: Rust never contracts, and FMA
+    /// is not enabled), so trajectories are bit-identical with and without AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
+        self.run_impl(max_collisions, t_stop, max_events)
+    }
+
+    #[inline(always)]
+    fn run_impl(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
         let mut budget = max_events;
         loop {
             if self.collisions >= max_collisions {

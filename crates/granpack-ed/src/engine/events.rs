@@ -204,6 +204,7 @@ impl Collider {
         }
     }
 
+    #[inline]
     pub(crate) fn collide(&mut self, i: usize, j: usize) {
         self.advance(i);
         self.advance(j);
@@ -225,6 +226,7 @@ impl Collider {
         self.virial += sig * imp;
     }
 
+    #[inline]
     pub(crate) fn rebuild(&mut self, i: usize) {
         self.advance(i);
         self.rebuilds += 1;

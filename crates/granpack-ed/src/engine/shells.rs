@@ -163,7 +163,11 @@ impl Collider {
         let cap = self.cap;
         let j = self.nb[i * cap + k] as usize;
         let at = self.back[i * cap + k] as usize;
-        debug_assert_eq!(self.nb[j * cap + at] as usize, i, "neighbour lists out of symmetry");
+        debug_assert_eq!(
+            self.nb[j * cap + at] as usize,
+            i,
+            "neighbour lists out of symmetry"
+        );
         let last = self.nb_len[j] as usize - 1;
         let moved = self.nb[j * cap + last] as usize;
         let moved_at = self.back[j * cap + last] as usize;
