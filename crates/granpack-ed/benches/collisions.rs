@@ -1,41 +1,108 @@
-//! Collisions per second of the elastic collider at N = 4000, single thread, at Φ = 0.45 (the
-//! paper's gas) and Φ = 0.63 (a dense glassy state grown quickly, as after protocol C's
-//! dilation of a jammed state). Each iteration processes 100 000 collisions; criterion
-//! reports the time per iteration (throughput in elements = collisions).
+//! Collisions per CPU-second of the elastic collider at N = 4000, single thread, in the two
+//! scenes of issue 17 item 3:
+//!
+//! - `phi_0.45`: the paper's gas, as `granpack hard-spheres --grains 4000 --phi 0.45` makes it
+//!   (default growth), with fresh Maxwellian velocities;
+//! - `c_mixing`: protocol C's mixing state — a nearly jammed state (Lubachevsky–Stillinger
+//!   growth at rate 0.03 until the reduced pressure exceeds 10³, Φ ≈ 0.634, standing in for
+//!   the jammed A state, which this crate cannot build) with cell and positions dilated by
+//!   1.005, and Maxwellian velocities, mixed with the default collider parameters as
+//!   `granpack_ed::mix` does. (`examples/trajectory.rs xyz` runs the real A state.)
+//!
+//! Each iteration processes 100 000 collisions. The time criterion reports is the CPU time of
+//! this process (`iter_custom` with /proc/self/schedstat on Linux, wall clock elsewhere), so
+//! its throughput is collisions per CPU-second: the machine is shared.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use granpack_core::Rng;
-use granpack_ed::{Collider, ColliderParams, GrowParams, grow_gas_with};
+use glam::DVec3;
+use granpack_core::{Cell, Rng};
+use granpack_ed::{
+    Collider, ColliderParams, Halt, grow_gas, maxwellian, reference_kt,
+};
+use std::time::{Duration, Instant};
+
+/// CPU time of this process from /proc/self/schedstat (Linux); `None` elsewhere.
+fn cpu() -> Option<Duration> {
+    let s = std::fs::read_to_string("/proc/self/schedstat").ok()?;
+    let ns: u64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(Duration::from_nanos(ns))
+}
+
+/// The dilated nearly jammed state: (cell, positions, radii).
+fn c_mixing_state(n: usize, radii: &[f64], masses: &[f64]) -> (Cell, Vec<DVec3>, Vec<f64>) {
+    let (phi0, phi1) = (0.45, 0.66);
+    let s0 = (phi0 / phi1 as f64).cbrt();
+    let full: Vec<f64> = radii.iter().map(|r| r / s0).collect();
+    let g = grow_gas(radii, masses, phi0, &mut Rng::new(2)).expect("gas");
+    let mut c = Collider::with_growth(
+        &g.cell,
+        &g.positions,
+        &full,
+        masses,
+        &g.velocities,
+        &ColliderParams::default(),
+        s0,
+        0.0,
+    )
+    .expect("collider");
+    let kt = reference_kt(radii, masses);
+    let rate = 0.03 * (kt / masses[0]).sqrt() / (2.0 * radii[0]);
+    c.set_growth(s0, rate);
+    let target_ke = 1.5 * n as f64 * kt;
+    loop {
+        let (t0, v0, ke0) = (c.time(), c.virial(), c.kinetic_energy());
+        let t_end = c.time() + (1.0 - c.scale()) / rate;
+        let h = c.run(c.collisions() + n as u64, t_end, u64::MAX);
+        let kt_win = (ke0 + c.kinetic_energy()) / (3.0 * n as f64);
+        let z = 1.0 + (c.virial() - v0) / (3.0 * n as f64 * kt_win * (c.time() - t0));
+        c.synchronize();
+        c.scale_velocities((target_ke / c.kinetic_energy()).sqrt());
+        if z > 1e3 || h == Halt::Time {
+            break;
+        }
+        let s = c.scale();
+        c.set_growth(s, rate);
+    }
+    let cell = Cell::new(c.cell().lengths * 1.005);
+    let pos = c.positions().iter().map(|p| cell.wrap(*p * 1.005)).collect();
+    (cell, pos, c.radii())
+}
 
 fn bench(c: &mut Criterion) {
     let n = 4000;
     let radii = vec![0.5e-3; n];
     let masses = vec![1.3e-6; n];
-    let mut group = c.benchmark_group("ed_collisions_n4000");
+    let mut group = c.benchmark_group("ed_collisions_per_cpu_second_n4000");
     group.sample_size(10);
     let batch = 100_000u64;
     group.throughput(Throughput::Elements(batch));
-    for (phi, rate) in [(0.45, 0.05), (0.63, 0.03)] {
-        let params = GrowParams {
-            growth_rate: rate,
-            ..Default::default()
-        };
-        let gas = grow_gas_with(&radii, &masses, phi, &params, &mut Rng::new(1)).expect("growth");
-        let mut col = Collider::new(
-            &gas.cell,
-            &gas.positions,
-            &radii,
-            &masses,
-            &gas.velocities,
-            &ColliderParams::default(),
-        )
-        .unwrap();
-        // Warm up past any transient of the start.
-        col.run(20 * n as u64, f64::INFINITY, u64::MAX);
-        group.bench_function(format!("phi_{phi}"), |b| {
-            b.iter(|| {
-                let target = col.collisions() + batch;
-                col.run(target, f64::INFINITY, u64::MAX)
+    let gas = grow_gas(&radii, &masses, 0.45, &mut Rng::new(1)).expect("growth");
+    let dense = c_mixing_state(n, &radii, &masses);
+    let scenes = [
+        ("phi_0.45", (gas.cell, gas.positions, radii.clone())),
+        ("c_mixing", dense),
+    ];
+    for (name, (cell, pos, rad)) in scenes {
+        let kt = reference_kt(&rad, &masses);
+        let vel = maxwellian(&masses, kt, &mut Rng::new(3));
+        let mut col =
+            Collider::new(&cell, &pos, &rad, &masses, &vel, &ColliderParams::default()).unwrap();
+        eprintln!(
+            "{name}: Φ = {:.4}, shell δ = {:.3} diameters",
+            col.packing_fraction(),
+            col.shell() / (2.0 * rad[0])
+        );
+        group.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let (c0, w0) = (cpu(), Instant::now());
+                for _ in 0..iters {
+                    let target = col.collisions() + batch;
+                    col.run(target, f64::INFINITY, u64::MAX);
+                }
+                match (c0, cpu()) {
+                    (Some(a), Some(b)) => b - a,
+                    _ => w0.elapsed(),
+                }
             })
         });
     }

@@ -22,6 +22,15 @@ struct Grain {
     rad: f64,
 }
 
+/// A grain's neighbour-list centre `c` (its position at the last rebuild) and its full radius,
+/// in one half cache line.
+#[repr(C, align(32))]
+#[derive(Debug, Clone, Copy)]
+struct Centre {
+    c: DVec3,
+    rad: f64,
+}
+
 /// Tunable numerical parameters of a [`Collider`] (they change speed, never results beyond
 /// round-off).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -103,7 +112,8 @@ pub struct Collider {
     t_ref: f64,
     rate: f64,
     delta: f64,
-    center: Vec<DVec3>,
+    /// List centres with the grains' full radii (what the candidate search reads, together).
+    center: Vec<Centre>,
     nb: Vec<u32>,
     nb_len: Vec<u32>,
     /// Back-pointers, laid out like `nb`: entry k of grain i's list is grain j = nb[i·cap + k]
@@ -127,36 +137,6 @@ const NIL: u32 = u32::MAX;
 const LANES: usize = 4;
 /// Marker in the runner-up slot: nothing usable.
 const NONE: u32 = u32::MAX - 1;
-
-/// Minimum image of a separation `d` with |d_α| < 1.5 L_α, given `inv` = 1/L: subtracts
-/// `round(d/L) L`, rounding by the branch-free magic-number trick (SSE2 has no `round`
-/// instruction, and branches on the image would mispredict).
-#[inline(always)]
-fn min_image(d: DVec3, len: DVec3, inv: DVec3) -> DVec3 {
-    const MAGIC: f64 = 6755399441055744.0; // 1.5 · 2^52
-    let q = d * inv;
-    let k = (q + DVec3::splat(MAGIC)) - DVec3::splat(MAGIC);
-    d - k * len
-}
-
-#[inline(always)]
-fn wrap1(x: f64, l: f64) -> f64 {
-    if x >= l {
-        let y = x - l;
-        if y >= l { x.rem_euclid(l) } else { y }
-    } else if x < 0.0 {
-        let y = x + l;
-        if y >= l {
-            0.0
-        } else if y < 0.0 {
-            x.rem_euclid(l).min(l * (1.0 - f64::EPSILON))
-        } else {
-            y
-        }
-    } else {
-        x
-    }
-}
 
 /// Time until a pair at separation `d` (j relative to i), relative velocity `v`, contact
 /// distance `sig` growing at `sigp`, first touches, from the cancellation-free root
@@ -288,7 +268,7 @@ impl Collider {
         let mut g = Vec::with_capacity(n);
         for i in 0..n {
             let p = positions[i];
-            let r = DVec3::new(wrap1(p.x, len.x), wrap1(p.y, len.y), wrap1(p.z, len.z));
+            let r = cell.wrap(p);
             g.push(Grain {
                 r,
                 t: 0.0,
@@ -300,7 +280,7 @@ impl Collider {
             cell: *cell,
             len,
             inv_len: DVec3::ONE / len,
-            center: g.iter().map(|x| x.r).collect(),
+            center: g.iter().map(|x| Centre { c: x.r, rad: x.rad }).collect(),
             g,
             mass: masses.to_vec(),
             inv_mass: masses.iter().map(|m| 1.0 / m).collect(),
@@ -330,7 +310,7 @@ impl Collider {
             virial: 0.0,
         };
         for i in 0..n {
-            let h = c.cell_of(c.center[i]);
+            let h = c.cell_of(c.center[i].c);
             c.insert(i, h);
         }
         c.build_all_lists(params.overlap_tolerance)?;
@@ -480,14 +460,7 @@ impl Collider {
     pub fn positions(&self) -> Vec<DVec3> {
         self.g
             .iter()
-            .map(|gr| {
-                let r = gr.r + gr.v * (self.now - gr.t);
-                DVec3::new(
-                    wrap1(r.x, self.len.x),
-                    wrap1(r.y, self.len.y),
-                    wrap1(r.z, self.len.z),
-                )
-            })
+            .map(|gr| self.cell.wrap(gr.r + gr.v * (self.now - gr.t)))
             .collect()
     }
     /// Velocities (m/s).
@@ -534,7 +507,10 @@ impl Collider {
             let base = i * self.cap;
             for &j in &self.nb[base..base + self.nb_len[i] as usize] {
                 let j = j as usize;
-                let d = min_image(pos[j] - pos[i], self.len, self.inv_len).length();
+                let d = self
+                    .cell
+                    .branch_by_inverse(pos[j] - pos[i], self.inv_len)
+                    .length();
                 let sig = (self.g[i].rad + self.g[j].rad) * s;
                 worst = worst.max((sig - d) / sig);
             }
@@ -663,12 +639,26 @@ mod tests {
     }
 
     #[test]
-    fn wrap_edge_cases() {
-        assert_eq!(wrap1(1.0, 1.0), 0.0);
-        assert_eq!(wrap1(-1e-18, 1.0), 0.0);
-        assert!(wrap1(-0.25, 1.0) == 0.75);
-        assert!((wrap1(3.25, 1.0) - 0.25).abs() < 1e-15);
-        let w = wrap1(-5.5, 1.0);
-        assert!((0.0..1.0).contains(&w));
+    fn positions_outside_the_cell_are_wrapped_in() {
+        let cell = Cell::cubic(10.0);
+        let pos = [
+            DVec3::new(-0.25, 10.0, 33.25),
+            DVec3::new(5.0, -15.5, -1e-18),
+        ];
+        let c = Collider::new(
+            &cell,
+            &pos,
+            &[0.5, 0.5],
+            &[1.0, 1.0],
+            &[DVec3::ZERO, DVec3::ZERO],
+            &ColliderParams::default(),
+        )
+        .unwrap();
+        let got = c.positions();
+        let want = [DVec3::new(9.75, 0.0, 3.25), DVec3::new(5.0, 4.5, 0.0)];
+        for (g, w) in got.iter().zip(want) {
+            assert!((*g - w).abs().max_element() < 1e-12, "{g} vs {w}");
+            assert!(g.min_element() >= 0.0 && g.max_element() < 10.0);
+        }
     }
 }

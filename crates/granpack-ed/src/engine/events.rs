@@ -26,14 +26,11 @@ impl Collider {
     #[inline(always)]
     pub(crate) fn advance(&mut self, i: usize) {
         let now = self.now;
-        let gi = &mut self.g[i];
-        let r = gi.r + gi.v * (now - gi.t);
-        gi.r = DVec3::new(
-            wrap1(r.x, self.len.x),
-            wrap1(r.y, self.len.y),
-            wrap1(r.z, self.len.z),
-        );
-        gi.t = now;
+        let gi = self.g[i];
+        // Displacements between two events of a grain stay within its shell (< L), where
+        // `Cell::wrap` takes one compare-and-add per axis.
+        self.g[i].r = self.cell.wrap(gi.r + gi.v * (now - gi.t));
+        self.g[i].t = now;
     }
 
     /// Predict grain i's next event from the current time and schedule it.
@@ -51,9 +48,9 @@ impl Collider {
         let now = self.now;
         let gi = self.g[i];
         let ri = gi.r + gi.v * (now - gi.t);
-        let (len, inv_len) = (self.len, self.inv_len);
+        let inv_len = self.inv_len;
         // Shell exit: |p + v τ| = δ with p the offset from the list centre.
-        let p = min_image(ri - self.center[i], len, inv_len);
+        let p = self.cell.branch_by_inverse(ri - self.center[i].c, inv_len);
         let room = self.delta * self.delta - p.length_squared();
         let best = if room <= 0.0 {
             0.0
@@ -85,7 +82,9 @@ impl Collider {
         }
         for &j in blocks.remainder() {
             let gj = &self.g[j as usize];
-            let d = min_image(gj.r + gj.v * (now - gj.t) - ri, len, inv_len);
+            let d = self
+                .cell
+                .branch_by_inverse(gj.r + gj.v * (now - gj.t) - ri, inv_len);
             let rs = gi.rad + gj.rad;
             let t = pair_time_bits::<GROW>(d, gj.v - gi.v, rs * s, rs * rate);
             rank(&mut best, &mut who, &mut t2, &mut who2, t, j);
@@ -119,8 +118,7 @@ impl Collider {
         s: f64,
         rate: f64,
     ) -> [u64; LANES] {
-        const MAGIC: f64 = 6755399441055744.0; // 1.5 · 2^52, as in `min_image`
-        let (len, inv) = (self.len, self.inv_len);
+        let inv = self.inv_len;
         let mut x = [[0.0f64; LANES]; 8];
         for (k, &j) in js.iter().enumerate() {
             let gj = &self.g[j as usize];
@@ -145,12 +143,8 @@ impl Collider {
             let dx0 = (x[0][k] + vx * dt) - ri.x;
             let dy0 = (x[1][k] + vy * dt) - ri.y;
             let dz0 = (x[2][k] + vz * dt) - ri.z;
-            let kx = (dx0 * inv.x + MAGIC) - MAGIC;
-            let ky = (dy0 * inv.y + MAGIC) - MAGIC;
-            let kz = (dz0 * inv.z + MAGIC) - MAGIC;
-            let dx = dx0 - kx * len.x;
-            let dy = dy0 - ky * len.y;
-            let dz = dz0 - kz * len.z;
+            let d = self.cell.branch_by_inverse(DVec3::new(dx0, dy0, dz0), inv);
+            let (dx, dy, dz) = (d.x, d.y, d.z);
             let (ux, uy, uz) = (vx - vi.x, vy - vi.y, vz - vi.z);
             let rs = radi + x[7][k];
             let sig = rs * s;
@@ -185,7 +179,7 @@ impl Collider {
     /// Grain i's best prediction went stale: fall back on the runner-up of its last full
     /// prediction if that is still valid (every other pair owned by i was predicted later, and
     /// pairs whose partner moved since are owned by that partner), else predict afresh.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn repredict_stale(&mut self, i: usize) {
         let (t2, who2, c2) = self.second[i];
         if who2 == EXIT || (who2 < NONE && self.count[who2 as usize] == c2) {
@@ -209,7 +203,7 @@ impl Collider {
         self.advance(i);
         self.advance(j);
         let (gi, gj) = (self.g[i], self.g[j]);
-        let d = min_image(gj.r - gi.r, self.len, self.inv_len);
+        let d = self.cell.branch_by_inverse(gj.r - gi.r, self.inv_len);
         let rs = gi.rad + gj.rad;
         let sig = rs * self.scale_at(self.now);
         let sigp = rs * self.rate;
@@ -230,8 +224,8 @@ impl Collider {
     pub(crate) fn rebuild(&mut self, i: usize) {
         self.advance(i);
         self.rebuilds += 1;
-        self.center[i] = self.g[i].r;
-        let h = self.cell_of(self.center[i]);
+        self.center[i].c = self.g[i].r;
+        let h = self.cell_of(self.center[i].c);
         if h != self.home[i] {
             self.unlink(i);
             self.insert(i, h);
@@ -241,9 +235,9 @@ impl Collider {
         }
         self.nb_len[i] = 0;
         // Candidates are gathered first (the cell walk borrows self immutably).
-        let ci = self.center[i];
+        let ci = self.center[i].c;
         let ri = self.g[i].rad + 2.0 * self.delta;
-        let (len, inv_len) = (self.len, self.inv_len);
+        let inv_len = self.inv_len;
         let mut found = [0u32; 128];
         let mut nf = 0usize;
         let mut overflow = false;
@@ -252,8 +246,9 @@ impl Collider {
                 overflow = true;
                 return;
             }
-            let d = min_image(self.center[j] - ci, len, inv_len);
-            let cut = ri + self.g[j].rad;
+            let cj = self.center[j];
+            let d = self.cell.branch_by_inverse(cj.c - ci, inv_len);
+            let cut = ri + cj.rad;
             // Branch-free append: write always, advance only when inside the cutoff.
             found[nf] = j as u32;
             nf += usize::from(d.length_squared() < cut * cut);

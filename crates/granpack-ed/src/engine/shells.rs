@@ -73,7 +73,9 @@ impl Collider {
     }
 
     pub(crate) fn listed(&self, i: usize, j: usize) -> bool {
-        let d = min_image(self.center[j] - self.center[i], self.len, self.inv_len);
+        let d = self
+            .cell
+            .branch_by_inverse(self.center[j].c - self.center[i].c, self.inv_len);
         let cut = self.g[i].rad + self.g[j].rad + 2.0 * self.delta;
         d.length_squared() < cut * cut
     }
@@ -93,7 +95,10 @@ impl Collider {
         let mut worst: Option<(usize, usize, f64, f64)> = None;
         for &(i, j) in &pairs {
             let (i, j) = (i as usize, j as usize);
-            let d = min_image(self.g[j].r - self.g[i].r, self.len, self.inv_len).length();
+            let d = self
+                .cell
+                .branch_by_inverse(self.g[j].r - self.g[i].r, self.inv_len)
+                .length();
             let sig = (self.g[i].rad + self.g[j].rad) * s;
             if d < sig * (1.0 - tol) && worst.is_none_or(|w| sig - d > w.3 - w.2) {
                 worst = Some((i, j, d, sig));
