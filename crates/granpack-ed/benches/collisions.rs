@@ -16,9 +16,7 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
 use granpack_core::{Cell, Rng};
-use granpack_ed::{
-    Collider, ColliderParams, Halt, grow_gas, maxwellian, reference_kt,
-};
+use granpack_ed::{Collider, ColliderParams, Halt, grow_gas, maxwellian, reference_kt};
 use std::time::{Duration, Instant};
 
 /// CPU time of this process from /proc/self/schedstat (Linux); `None` elsewhere.
@@ -31,7 +29,7 @@ fn cpu() -> Option<Duration> {
 /// The dilated nearly jammed state: (cell, positions, radii).
 fn c_mixing_state(n: usize, radii: &[f64], masses: &[f64]) -> (Cell, Vec<DVec3>, Vec<f64>) {
     let (phi0, phi1) = (0.45, 0.66);
-    let s0 = (phi0 / phi1 as f64).cbrt();
+    let s0 = (phi0 / phi1).cbrt();
     let full: Vec<f64> = radii.iter().map(|r| r / s0).collect();
     let g = grow_gas(radii, masses, phi0, &mut Rng::new(2)).expect("gas");
     let mut c = Collider::with_growth(
@@ -64,7 +62,11 @@ fn c_mixing_state(n: usize, radii: &[f64], masses: &[f64]) -> (Cell, Vec<DVec3>,
         c.set_growth(s, rate);
     }
     let cell = Cell::new(c.cell().lengths * 1.005);
-    let pos = c.positions().iter().map(|p| cell.wrap(*p * 1.005)).collect();
+    let pos = c
+        .positions()
+        .iter()
+        .map(|p| cell.wrap(*p * 1.005))
+        .collect();
     (cell, pos, c.radii())
 }
 

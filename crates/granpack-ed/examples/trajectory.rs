@@ -161,7 +161,7 @@ fn main() {
                 (arg(&a, 2, "N"), arg(&a, 3, "K"), arg(&a, 4, "SEED"));
             // Full-size radii at Φ = 0.66 (never reached), starting from a gas at 0.45.
             let (phi0, phi1) = (0.45, 0.66);
-            let s0 = (phi0 / phi1 as f64).cbrt();
+            let s0 = (phi0 / phi1).cbrt();
             let radii = vec![0.5e-3 / s0; n];
             let small = vec![0.5e-3; n];
             let masses = vec![mass(0.5e-3); n];

@@ -13,8 +13,8 @@
 //! - **Lazy positions**: each grain stores its position at its own time and is advanced only
 //!   when it takes part in an event.
 //! - **One event per grain**: each grain has exactly one scheduled next event — a collision
-//!   with one partner, or the exit from its neighbour shell — kept in a tournament-tree
-//!   calendar (O(log N) per reschedule, earliest event at the root). A prediction records the
+//!   with one partner, or the exit from its neighbour shell — kept in a 4-ary tournament-tree
+//!   calendar (O(log N) per reschedule, earliest event at the root, ties to the lower grain index). A prediction records the
 //!   partner's collision counter; when the event comes up and the counter has moved, the
 //!   prediction is stale and the grain is simply re-predicted (lazy invalidation).
 //! - **Neighbour shells**: each grain has a list centre c_i (its position at the last rebuild)
@@ -38,10 +38,14 @@
 //!
 //! ## Performance
 //!
-//! Single thread, N = 4000, on this project's 2-core Xeon while it was shared with other jobs
-//! (load ≈ 5): criterion wall clock 0.68 M collisions/s at Φ = 0.45 and 1.32 M/s at Φ = 0.63;
-//! per CPU-second (the `explore` example) 0.89 M/s and 1.47 M/s. Run
-//! `cargo bench -p granpack-ed` to measure again.
+//! Single thread, N = 4000: see `docs/collider.md` for the figures (collisions per CPU-second
+//! at Φ = 0.45 and in protocol C's mixing state, base against this version in the same run,
+//! callgrind instruction counts) and what was changed without changing a bit of any
+//! trajectory. The pair times of a grain are computed four neighbours at a time (packed
+//! arithmetic; [`Collider::run`] uses AVX2 when the CPU has it, with the same IEEE operations,
+//! so results do not depend on the CPU). Run `cargo bench -p granpack-ed` (collisions per
+//! CPU-second) and `examples/trajectory.rs` (fingerprints for bit-identity checks) to measure
+//! again.
 //!
 //! ## Units and conventions
 //!
