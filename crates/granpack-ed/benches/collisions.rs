@@ -28,7 +28,7 @@ fn cpu() -> Option<Duration> {
 
 /// The dilated nearly jammed state: (cell, positions, radii).
 fn c_mixing_state(n: usize, radii: &[f64], masses: &[f64]) -> (Cell, Vec<DVec3>, Vec<f64>) {
-    let (phi0, phi1) = (0.45, 0.66);
+    let (phi0, phi1): (f64, f64) = (0.45, 0.66);
     let s0 = (phi0 / phi1).cbrt();
     let full: Vec<f64> = radii.iter().map(|r| r / s0).collect();
     let g = grow_gas(radii, masses, phi0, &mut Rng::new(2)).expect("gas");

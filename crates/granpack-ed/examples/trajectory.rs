@@ -160,7 +160,7 @@ fn main() {
             let (n, k, seed): (usize, f64, u64) =
                 (arg(&a, 2, "N"), arg(&a, 3, "K"), arg(&a, 4, "SEED"));
             // Full-size radii at Φ = 0.66 (never reached), starting from a gas at 0.45.
-            let (phi0, phi1) = (0.45, 0.66);
+            let (phi0, phi1): (f64, f64) = (0.45, 0.66);
             let s0 = (phi0 / phi1).cbrt();
             let radii = vec![0.5e-3 / s0; n];
             let small = vec![0.5e-3; n];

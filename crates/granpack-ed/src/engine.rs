@@ -638,6 +638,48 @@ mod tests {
         assert!((t - 2.0).abs() < 1e-15);
     }
 
+    /// The AVX2 build of the event loop (taken by `run` when the CPU has AVX2) and the generic
+    /// one give bit-identical trajectories, with and without growth (on a CPU without AVX2 both
+    /// are the generic loop).
+    #[test]
+    fn avx2_and_generic_event_loops_agree_bit_for_bit() {
+        let n = 300;
+        let radii: Vec<f64> = (0..n).map(|i| 0.5 + 0.1 * (i % 3) as f64).collect();
+        let masses: Vec<f64> = radii.iter().map(|r| r * r * r).collect();
+        let gas = crate::grow_gas(&radii, &masses, 0.4, &mut granpack_core::Rng::new(4)).unwrap();
+        for (scale, rate) in [(1.0, 0.0), (0.97, 1e-3)] {
+            let make = || {
+                Collider::with_growth(
+                    &gas.cell,
+                    &gas.positions,
+                    &radii,
+                    &masses,
+                    &gas.velocities,
+                    &ColliderParams::default(),
+                    scale,
+                    rate,
+                )
+                .unwrap()
+            };
+            let (mut a, mut b) = (make(), make());
+            let target = 20 * n as u64;
+            a.run(target, 25.0, u64::MAX);
+            b.run_impl(target, 25.0, u64::MAX);
+            assert_eq!(a.collisions(), b.collisions());
+            assert!(a.collisions() > 0);
+            assert_eq!(a.time().to_bits(), b.time().to_bits());
+            assert_eq!(a.virial().to_bits(), b.virial().to_bits());
+            let bits = |c: &Collider| -> Vec<u64> {
+                c.positions()
+                    .iter()
+                    .chain(&c.velocities())
+                    .flat_map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
+                    .collect()
+            };
+            assert_eq!(bits(&a), bits(&b));
+        }
+    }
+
     #[test]
     fn positions_outside_the_cell_are_wrapped_in() {
         let cell = Cell::cubic(10.0);
