@@ -22,6 +22,15 @@ struct Grain {
     rad: f64,
 }
 
+/// A grain's neighbour-list centre `c` (its position at the last rebuild) and its full radius,
+/// in one half cache line.
+#[repr(C, align(32))]
+#[derive(Debug, Clone, Copy)]
+struct Centre {
+    c: DVec3,
+    rad: f64,
+}
+
 /// Tunable numerical parameters of a [`Collider`] (they change speed, never results beyond
 /// round-off).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -103,9 +112,13 @@ pub struct Collider {
     t_ref: f64,
     rate: f64,
     delta: f64,
-    center: Vec<DVec3>,
+    /// List centres with the grains' full radii (what the candidate search reads, together).
+    center: Vec<Centre>,
     nb: Vec<u32>,
     nb_len: Vec<u32>,
+    /// Back-pointers, laid out like `nb`: entry k of grain i's list is grain j = nb[i·cap + k]
+    /// and i sits at position back[i·cap + k] of j's list (removal in O(1)).
+    back: Vec<u32>,
     cap: usize,
     brute: bool,
     dims: [usize; 3],
@@ -120,38 +133,10 @@ pub struct Collider {
 }
 
 const NIL: u32 = u32::MAX;
+/// Neighbours whose pair times are computed together in `predict`.
+const LANES: usize = 4;
 /// Marker in the runner-up slot: nothing usable.
 const NONE: u32 = u32::MAX - 1;
-
-/// Minimum image of a separation `d` with |d_α| < 1.5 L_α, given `inv` = 1/L: subtracts
-/// `round(d/L) L`, rounding by the branch-free magic-number trick (SSE2 has no `round`
-/// instruction, and branches on the image would mispredict).
-#[inline(always)]
-fn min_image(d: DVec3, len: DVec3, inv: DVec3) -> DVec3 {
-    const MAGIC: f64 = 6755399441055744.0; // 1.5 · 2^52
-    let q = d * inv;
-    let k = (q + DVec3::splat(MAGIC)) - DVec3::splat(MAGIC);
-    d - k * len
-}
-
-#[inline(always)]
-fn wrap1(x: f64, l: f64) -> f64 {
-    if x >= l {
-        let y = x - l;
-        if y >= l { x.rem_euclid(l) } else { y }
-    } else if x < 0.0 {
-        let y = x + l;
-        if y >= l {
-            0.0
-        } else if y < 0.0 {
-            x.rem_euclid(l).min(l * (1.0 - f64::EPSILON))
-        } else {
-            y
-        }
-    } else {
-        x
-    }
-}
 
 /// Time until a pair at separation `d` (j relative to i), relative velocity `v`, contact
 /// distance `sig` growing at `sigp`, first touches, from the cancellation-free root
@@ -283,7 +268,7 @@ impl Collider {
         let mut g = Vec::with_capacity(n);
         for i in 0..n {
             let p = positions[i];
-            let r = DVec3::new(wrap1(p.x, len.x), wrap1(p.y, len.y), wrap1(p.z, len.z));
+            let r = cell.wrap(p);
             g.push(Grain {
                 r,
                 t: 0.0,
@@ -295,7 +280,7 @@ impl Collider {
             cell: *cell,
             len,
             inv_len: DVec3::ONE / len,
-            center: g.iter().map(|x| x.r).collect(),
+            center: g.iter().map(|x| Centre { c: x.r, rad: x.rad }).collect(),
             g,
             mass: masses.to_vec(),
             inv_mass: masses.iter().map(|m| 1.0 / m).collect(),
@@ -311,6 +296,7 @@ impl Collider {
             delta,
             nb: Vec::new(),
             nb_len: vec![0; n],
+            back: Vec::new(),
             cap: 0,
             brute,
             dims,
@@ -324,7 +310,7 @@ impl Collider {
             virial: 0.0,
         };
         for i in 0..n {
-            let h = c.cell_of(c.center[i]);
+            let h = c.cell_of(c.center[i].c);
             c.insert(i, h);
         }
         c.build_all_lists(params.overlap_tolerance)?;
@@ -338,6 +324,28 @@ impl Collider {
     /// event lies after `t_stop`, or `max_events` events have been processed in this call.
     /// On [`Halt::Time`] the current time becomes `t_stop`.
     pub fn run(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `#[target_feature(enable = "avx2")]` function.
+            #[allow(unsafe_code)]
+            return unsafe { self.run_avx2(max_collisions, t_stop, max_events) };
+        }
+        self.run_impl(max_collisions, t_stop, max_events)
+    }
+
+    /// [`Collider::run`] compiled for AVX2: the same code (inlined into this function) with
+    /// 4-wide packed arithmetic in the pair-time blocks. Every lane performs the same IEEE
+    /// operations as the generic build (no fused multiply-add: Rust never contracts, and FMA
+    /// is not enabled), so trajectories are bit-identical with and without AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
+        self.run_impl(max_collisions, t_stop, max_events)
+    }
+
+    #[inline(always)]
+    fn run_impl(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
         let mut budget = max_events;
         loop {
             if self.collisions >= max_collisions {
@@ -452,14 +460,7 @@ impl Collider {
     pub fn positions(&self) -> Vec<DVec3> {
         self.g
             .iter()
-            .map(|gr| {
-                let r = gr.r + gr.v * (self.now - gr.t);
-                DVec3::new(
-                    wrap1(r.x, self.len.x),
-                    wrap1(r.y, self.len.y),
-                    wrap1(r.z, self.len.z),
-                )
-            })
+            .map(|gr| self.cell.wrap(gr.r + gr.v * (self.now - gr.t)))
             .collect()
     }
     /// Velocities (m/s).
@@ -506,7 +507,10 @@ impl Collider {
             let base = i * self.cap;
             for &j in &self.nb[base..base + self.nb_len[i] as usize] {
                 let j = j as usize;
-                let d = min_image(pos[j] - pos[i], self.len, self.inv_len).length();
+                let d = self
+                    .cell
+                    .branch_by_inverse(pos[j] - pos[i], self.inv_len)
+                    .length();
                 let sig = (self.g[i].rad + self.g[j].rad) * s;
                 worst = worst.max((sig - d) / sig);
             }
@@ -634,13 +638,69 @@ mod tests {
         assert!((t - 2.0).abs() < 1e-15);
     }
 
+    /// The AVX2 build of the event loop (taken by `run` when the CPU has AVX2) and the generic
+    /// one give bit-identical trajectories, with and without growth (on a CPU without AVX2 both
+    /// are the generic loop).
     #[test]
-    fn wrap_edge_cases() {
-        assert_eq!(wrap1(1.0, 1.0), 0.0);
-        assert_eq!(wrap1(-1e-18, 1.0), 0.0);
-        assert!(wrap1(-0.25, 1.0) == 0.75);
-        assert!((wrap1(3.25, 1.0) - 0.25).abs() < 1e-15);
-        let w = wrap1(-5.5, 1.0);
-        assert!((0.0..1.0).contains(&w));
+    fn avx2_and_generic_event_loops_agree_bit_for_bit() {
+        let n = 300;
+        let radii: Vec<f64> = (0..n).map(|i| 0.5 + 0.1 * (i % 3) as f64).collect();
+        let masses: Vec<f64> = radii.iter().map(|r| r * r * r).collect();
+        let gas = crate::grow_gas(&radii, &masses, 0.4, &mut granpack_core::Rng::new(4)).unwrap();
+        for (scale, rate) in [(1.0, 0.0), (0.97, 1e-3)] {
+            let make = || {
+                Collider::with_growth(
+                    &gas.cell,
+                    &gas.positions,
+                    &radii,
+                    &masses,
+                    &gas.velocities,
+                    &ColliderParams::default(),
+                    scale,
+                    rate,
+                )
+                .unwrap()
+            };
+            let (mut a, mut b) = (make(), make());
+            let target = 20 * n as u64;
+            a.run(target, 25.0, u64::MAX);
+            b.run_impl(target, 25.0, u64::MAX);
+            assert_eq!(a.collisions(), b.collisions());
+            assert!(a.collisions() > 0);
+            assert_eq!(a.time().to_bits(), b.time().to_bits());
+            assert_eq!(a.virial().to_bits(), b.virial().to_bits());
+            let bits = |c: &Collider| -> Vec<u64> {
+                c.positions()
+                    .iter()
+                    .chain(&c.velocities())
+                    .flat_map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
+                    .collect()
+            };
+            assert_eq!(bits(&a), bits(&b));
+        }
+    }
+
+    #[test]
+    fn positions_outside_the_cell_are_wrapped_in() {
+        let cell = Cell::cubic(10.0);
+        let pos = [
+            DVec3::new(-0.25, 10.0, 33.25),
+            DVec3::new(5.0, -15.5, -1e-18),
+        ];
+        let c = Collider::new(
+            &cell,
+            &pos,
+            &[0.5, 0.5],
+            &[1.0, 1.0],
+            &[DVec3::ZERO, DVec3::ZERO],
+            &ColliderParams::default(),
+        )
+        .unwrap();
+        let got = c.positions();
+        let want = [DVec3::new(9.75, 0.0, 3.25), DVec3::new(5.0, 4.5, 0.0)];
+        for (g, w) in got.iter().zip(want) {
+            assert!((*g - w).abs().max_element() < 1e-12, "{g} vs {w}");
+            assert!(g.min_element() >= 0.0 && g.max_element() < 10.0);
+        }
     }
 }
