@@ -2,7 +2,7 @@
 //! on 127.0.0.1 and sets GRANPACK_SLURM=1 and SLURM_CONF): `bash DIR/slurm/submit.sh`
 //! submits the job arrays and the gather job; the gathered records equal the in-process
 //! ensemble's bit for bit, also when a running task is stopped by `scancel --signal=TERM`
-//! and `scontrol requeue`d. Without a cluster the tests say why in one line and pass, unless
+//! (its batch script then requeues it). Without a cluster the tests say why in one line and pass, unless
 //! GRANPACK_SLURM=1 (CI), where a cluster that does not answer fails them.
 
 mod common;
@@ -155,22 +155,19 @@ fn slurm_task_stopped_by_sigterm_and_requeued_ends_with_the_same_records() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+    // Only the job step gets the signal (as with the time-limit warning): the task checkpoints
+    // and exits 143, and the batch script requeues the element itself.
     run("scancel", &["--signal=TERM", &a_task]);
-    let code = wait_for(&a_task, &["FAILED", "COMPLETED"], 120, &dir);
-    assert_eq!(
-        code,
-        "143:0",
-        "the task's documented status after SIGTERM\n{}",
-        logs(&dir)
+    let code = wait_for(&ids[2], &["COMPLETED", "FAILED", "CANCELLED"], 420, &dir);
+    assert_eq!(code, "0:0", "gather: {}", logs(&dir));
+    let shown = run("scontrol", &["show", "job", &a_task]);
+    assert!(
+        shown.split_whitespace().any(|w| w == "Restarts=1"),
+        "the stopped task was requeued once: {shown}"
     );
     let pieces: Vec<serde_json::Value> = read(&dir.join("tasks/0/pieces.json"));
-    assert_eq!(pieces[0]["outcome"], "interrupted", "{pieces:?}");
-    assert!(!dir.join("tasks/0/result.json").exists());
-    run("scontrol", &["requeue", &a_task]);
-    let code = wait_for(&ids[2], &["COMPLETED", "FAILED", "CANCELLED"], 300, &dir);
-    assert_eq!(code, "0:0", "gather: {}", logs(&dir));
-    let pieces: Vec<serde_json::Value> = read(&dir.join("tasks/0/pieces.json"));
     assert_eq!(pieces.len(), 2, "{pieces:?}");
+    assert_eq!(pieces[0]["outcome"], "interrupted", "{pieces:?}");
     assert_eq!(pieces[1]["outcome"], "complete");
     let records: Vec<SampleResult> = read(&dir.join("records.json"));
     assert_eq!(text(&records), text(&reference.join().unwrap()));

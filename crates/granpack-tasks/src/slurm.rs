@@ -21,8 +21,8 @@ use crate::TaskError;
 use crate::plan::Plan;
 use std::path::{Path, PathBuf};
 
-/// Exit status of a task stopped by SIGTERM (128 + 15): its checkpoints are written; requeue
-/// it (`scontrol requeue JOBID_K`) or rerun it to continue.
+/// Exit status of a task stopped by SIGTERM (128 + 15): its checkpoints are written; `task.sbatch`
+/// requeues it, and a rerun continues.
 pub const EXIT_INTERRUPTED: u8 = 143;
 /// Exit status of a task stopped by SIGINT (128 + 2), otherwise as [`EXIT_INTERRUPTED`].
 pub const EXIT_INTERRUPTED_INT: u8 = 130;
@@ -128,8 +128,9 @@ pub fn write_scripts(
         r#"#!/bin/bash
 # One task of the granpack plan in {dir}: task K = SLURM_ARRAY_TASK_ID + $1.
 # Its job directory is tasks/K/; a finished task does nothing, an interrupted one resumes.
-# Exit status 0: finished; {EXIT_INTERRUPTED}: stopped by SIGTERM, checkpointed (requeue it);
-# 2: bad plan or index; {EXIT_NOT_READY}: its dependency has not finished; 1: failed.
+# Exit status 0: finished; {EXIT_INTERRUPTED}: stopped by SIGTERM, checkpointed, and requeued
+# by this script; 2: bad plan or index; {EXIT_NOT_READY}: its dependency has not finished;
+# 1: failed.
 #SBATCH --job-name=granpack-task
 #SBATCH --requeue
 #SBATCH --signal=TERM@{signal}
@@ -137,8 +138,17 @@ pub fn write_scripts(
 #SBATCH --ntasks=1
 #SBATCH --open-mode=append
 set -u
-exec srun --ntasks=1 --cpus-per-task="${{SLURM_CPUS_PER_TASK:-1}}" \
+srun --ntasks=1 --cpus-per-task="${{SLURM_CPUS_PER_TASK:-1}}" \
   {b} task {d} --index "$((SLURM_ARRAY_TASK_ID + ${{1:-0}}))"
+code=$?
+if [ "$code" -eq {EXIT_INTERRUPTED} ]; then
+  # The step was stopped by SIGTERM (the time-limit warning, scancel --signal=TERM) and has
+  # checkpointed: requeue this element while it still runs, so that it never ends FAILED and
+  # the jobs that depend on it (its C task, the gather job) keep waiting for its next run.
+  echo "granpack-task: stopped by SIGTERM and checkpointed; requeued"
+  scontrol requeue "${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
+fi
+exit "$code"
 "#,
         dir = dir.display(),
         signal = opt.signal_seconds,
