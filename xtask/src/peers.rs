@@ -65,6 +65,7 @@ mod runs;
 use lammps::*;
 use report::*;
 use runs::*;
+pub(crate) use runs::{cached_jammed, median, min};
 
 #[derive(Parser, Debug)]
 #[command(

@@ -12,11 +12,12 @@
 //! at the end; a checkpoint written and read back (size, times), the restart stepped beside the
 //! original and compared byte for byte; exports (LAMMPS data, extended XYZ) with size and time.
 
+use crate::peers::{median, min};
 use anyhow::{Context, Result, bail, ensure};
 use granpack_core::cpu::{load_average, machine, process_cpu_seconds};
 use granpack_io::{Checkpoint, Format, encode_checkpoint, read_checkpoint, write_checkpoint};
 use granpack_md::{Simulation, StopReason};
-use granpack_protocol::jammed::{CacheOutcome, JammedParams, jammed_cached};
+use granpack_protocol::jammed::{CacheOutcome, JammedParams};
 use granpack_report::chart::xy::{self, Series};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -116,41 +117,8 @@ fn state(n: usize, args: &Args) -> Result<(Simulation, String, f64)> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
         .build()?;
-    let dir = args.states.clone();
-    let mut last = Instant::now();
-    let t0 = Instant::now();
-    let (sim, report, outcome) = pool.install(|| {
-        jammed_cached(
-            &params,
-            &args.states,
-            &|path| read_checkpoint(path).ok().map(|c| (c.state, c.meta)),
-            &|path, j| {
-                std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
-                write_checkpoint(
-                    path,
-                    &Checkpoint {
-                        state: j.sim.state().clone(),
-                        rng: j.rng.clone(),
-                        meta: j.report.to_meta(),
-                    },
-                )
-                .map_err(|e| e.to_string())
-            },
-            &mut |g| {
-                if last.elapsed().as_secs_f64() > 10.0 {
-                    last = Instant::now();
-                    eprintln!(
-                        "  {} step {} P/P0={:.4} F={:.1e} ({:.0} s)",
-                        g.stage,
-                        g.steps,
-                        g.pressure / g.target,
-                        g.residuals.force,
-                        t0.elapsed().as_secs_f64()
-                    );
-                }
-            },
-        )
-    })?;
+    let (sim, report, outcome) =
+        pool.install(|| crate::peers::cached_jammed(&params, &args.states))?;
     let how = match (report.tiles, outcome) {
         (1, CacheOutcome::Hit) => "built directly (cached)".to_string(),
         (1, _) => "built directly".to_string(),
@@ -201,22 +169,8 @@ fn timed(start: &Simulation, steps: u64, t: usize) -> Result<(Cost, Simulation)>
     ))
 }
 
-fn best(v: &[f64]) -> f64 {
-    v.iter().copied().fold(f64::INFINITY, f64::min)
-}
-
 fn best_of(v: &[Cost], pick: fn(&Cost) -> f64) -> f64 {
-    best(&v.iter().map(pick).collect::<Vec<_>>())
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    match s.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => s[n / 2],
-        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
-    }
+    min(&v.iter().map(pick).collect::<Vec<_>>())
 }
 
 /// What the largest size costs beyond stepping: memory, checkpoint, restart, export.
@@ -377,7 +331,7 @@ fn write_report(
     for r in rows {
         let f = |v: &[Cost], pick: fn(&Cost) -> f64| {
             let x: Vec<f64> = v.iter().map(pick).collect();
-            format!("{:.3} ({:.3})", best(&x), median(&x))
+            format!("{:.3} ({:.3})", min(&x), median(&x))
         };
         writeln!(
             md,

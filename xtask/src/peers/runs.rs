@@ -235,6 +235,49 @@ pub(crate) fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -
     })
 }
 
+/// The jammed state of `params` from the cache directory `dir`, built (and stored there) when
+/// missing, with a progress line every 10 s; shared by bench-peers and scale.
+pub(crate) fn cached_jammed(
+    params: &JammedParams,
+    dir: &Path,
+) -> Result<(Simulation, JammedReport, CacheOutcome)> {
+    let t0 = Instant::now();
+    let mut last = Instant::now();
+    Ok(jammed_cached(
+        params,
+        dir,
+        &|path| read_checkpoint(path).ok().map(|c| (c.state, c.meta)),
+        &|path, j| {
+            std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+            write_checkpoint(
+                path,
+                &Checkpoint {
+                    state: j.sim.state().clone(),
+                    rng: j.rng.clone(),
+                    meta: j.report.to_meta(),
+                },
+            )
+            .map_err(|e| e.to_string())
+        },
+        &mut |g| {
+            if last.elapsed().as_secs_f64() > 10.0 {
+                last = Instant::now();
+                eprintln!(
+                    "  {} step {} P/P0={:.4} Φ={:.4} F={:.1e} S={:.1e} K={:.1e} ({:.0} s)",
+                    g.stage,
+                    g.steps,
+                    g.pressure / g.target,
+                    g.packing_fraction,
+                    g.residuals.force,
+                    g.residuals.stress,
+                    g.residuals.kinetic,
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+        },
+    )?)
+}
+
 pub(crate) fn load_states(args: &Args) -> Result<Vec<Source>> {
     let mut states = Vec::new();
     if !args.from.is_empty() {
@@ -268,42 +311,7 @@ pub(crate) fn load_states(args: &Args) -> Result<Vec<Source>> {
                 "bench-peers: jammed state N={n} P={p:e} Pa ({})",
                 params.cache_key()
             );
-            let t0 = Instant::now();
-            let mut last = Instant::now();
-            let dir = args.states.clone();
-            let (sim, report, outcome) = jammed_cached(
-                &params,
-                &args.states,
-                &|path| read_checkpoint(path).ok().map(|c| (c.state, c.meta)),
-                &|path, j| {
-                    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
-                    write_checkpoint(
-                        path,
-                        &Checkpoint {
-                            state: j.sim.state().clone(),
-                            rng: j.rng.clone(),
-                            meta: j.report.to_meta(),
-                        },
-                    )
-                    .map_err(|e| e.to_string())
-                },
-                &mut |g| {
-                    if last.elapsed().as_secs_f64() > 10.0 {
-                        last = Instant::now();
-                        eprintln!(
-                            "  {} step {} P/P0={:.4} Φ={:.4} F={:.1e} S={:.1e} K={:.1e} ({:.0} s)",
-                            g.stage,
-                            g.steps,
-                            g.pressure / g.target,
-                            g.packing_fraction,
-                            g.residuals.force,
-                            g.residuals.stress,
-                            g.residuals.kinetic,
-                            t0.elapsed().as_secs_f64()
-                        );
-                    }
-                },
-            )?;
+            let (sim, report, outcome) = cached_jammed(&params, &args.states)?;
             let outcome = match outcome {
                 CacheOutcome::Hit => "cached".to_string(),
                 CacheOutcome::Built => "built now".to_string(),
