@@ -1,6 +1,6 @@
 //! The table of refused inputs (docs/refused-inputs.md) is generated from this test's cases:
-//! every case runs the real `granpack` binary on a bad command-line value, imported file,
-//! checkpoint or job-directory record, and must exit with status 2, print one clear error (no
+//! every case runs the real `granpack` binary on a bad command-line value, scene file, imported
+//! file, checkpoint or job-directory record, and must exit with status 2, print one clear error (no
 //! panic) and leave its directory as it was. The test then regenerates the table and compares
 //! it with the committed file, so the table cannot go stale:
 //! `GRANPACK_BLESS=1 cargo test -p granpack-cli --test robust_refused` rewrites it.
@@ -10,6 +10,9 @@ use granpack_io::{Checkpoint, Particles, encode_checkpoint, fuzz, lammps, xyz};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+#[path = "robust_refused/scene_cases.rs"]
+mod scene_cases;
 
 /// One refused input.
 struct Case {
@@ -712,7 +715,8 @@ fn md_escape(s: &str) -> String {
 #[test]
 fn every_refused_input_exits_2_leaves_nothing_and_matches_the_table() {
     let f = fixtures();
-    let cases = cases(&f);
+    let mut cases = cases(&f);
+    cases.extend(scene_cases::scene_cases());
     assert!(cases.len() >= 40, "{} cases", cases.len());
     let root = tempfile::tempdir().unwrap();
     let mut rows: Vec<(String, String, String, String)> = Vec::new();
