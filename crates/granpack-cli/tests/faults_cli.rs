@@ -131,6 +131,13 @@ fn a_read_only_output_directory_is_refused_naming_the_path() {
             "{args:?}: `{wanted}` not in {err}"
         );
         assert!(!err.contains("panicked"), "{err}");
+        // The operating system's message appears once, not again as the error's cause.
+        for os in ["No such file", "Permission denied", "Read-only file system"] {
+            assert!(
+                err.matches(os).count() <= 1,
+                "{args:?}: `{os}` repeated in {err}"
+            );
+        }
         assert_eq!(
             std::fs::read_dir(&ro).unwrap().count(),
             0,

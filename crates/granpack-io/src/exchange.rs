@@ -266,9 +266,9 @@ pub fn export(sim: &Simulation, format: Format, path: &Path) -> Result<(), IoErr
 
 /// Read grains from a file in an importable `format`.
 pub fn import(path: &Path, format: Format) -> Result<Particles, IoError> {
-    let bytes = std::fs::read(path).map_err(|source| IoError::Os {
+    let bytes = std::fs::read(path).map_err(|error| IoError::Os {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     parse(&bytes, format, path)
 }

@@ -57,12 +57,13 @@ pub(crate) const HEADER: usize = 8 + 4 + 8 + 8;
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     /// Operating-system error on a path.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Os {
         /// The file.
         path: PathBuf,
-        /// The error.
-        source: std::io::Error,
+        /// The operating system's error. It is part of the message and deliberately not the
+        /// error's `source()`, so that a printer of the cause chain (`{:#}`) shows it once.
+        error: std::io::Error,
     },
     /// The file is not a granpack checkpoint.
     #[error("{path}: not a granpack checkpoint (bad magic bytes)")]
@@ -148,10 +149,10 @@ pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     h
 }
 
-fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
-    move |source| IoError::Os {
+pub(crate) fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
+    move |error| IoError::Os {
         path: path.to_path_buf(),
-        source,
+        error,
     }
 }
 

@@ -34,18 +34,11 @@ struct Held {
 /// The directories this process holds.
 static HELD: Mutex<Vec<Weak<Held>>> = Mutex::new(Vec::new());
 
-fn os(path: &Path, source: std::io::Error) -> IoError {
-    IoError::Os {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
 /// Lock the existing directory `dir` for this run. Refused with [`IoError::Locked`] if another
 /// process holds it, and with [`IoError::Os`] naming the lock file if it cannot be created
 /// (a read-only directory).
 pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
-    let key = dir.canonicalize().map_err(|e| os(dir, e))?;
+    let key = dir.canonicalize().map_err(crate::os(dir))?;
     let mut held = HELD.lock().unwrap_or_else(|p| p.into_inner());
     held.retain(|w| w.strong_count() > 0);
     if let Some(h) = held.iter().filter_map(Weak::upgrade).find(|h| h.dir == key) {
@@ -59,7 +52,7 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
         .create(true)
         .truncate(false)
         .open(&path)
-        .map_err(|e| os(&path, e))?;
+        .map_err(crate::os(&path))?;
     match file.try_lock() {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
@@ -75,7 +68,7 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
                 },
             });
         }
-        Err(TryLockError::Error(e)) => return Err(os(&path, e)),
+        Err(TryLockError::Error(e)) => return Err(crate::os(&path)(e)),
     }
     let me = format!(
         "pid {} on host {}, started {}: {}\n",
@@ -90,7 +83,7 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
         file.write_all(me.as_bytes())?;
         file.sync_all()
     })()
-    .map_err(|e| os(&path, e))?;
+    .map_err(crate::os(&path))?;
     let h = Arc::new(Held {
         dir: key,
         _file: file,
@@ -105,9 +98,9 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
 pub fn lock_dir_unless_read_only(dir: &Path) -> Result<Option<DirLock>, IoError> {
     match lock_dir(dir) {
         Ok(l) => Ok(Some(l)),
-        Err(IoError::Os { source, .. })
+        Err(IoError::Os { error, .. })
             if matches!(
-                source.kind(),
+                error.kind(),
                 std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
             ) =>
         {

@@ -132,7 +132,12 @@ fn sigkill_during_checkpoint_writes_never_leaves_a_torn_file() {
     let mut rng = Rng::new(99);
     let mut last = 0u64;
     let mut advanced = 0;
-    for _ in 0..12 {
+    let mut kills = 0;
+    // Even kills fall at a random time (before the first write ends, or after a few); odd
+    // kills follow the writer's temporary file, so that they land inside a write however the
+    // machine's load stretches the process start and the writes. At least 12 kills, and more
+    // (at most 48) until some came after a finished write and some landed inside one.
+    while kills < 12 || (kills < 48 && (advanced == 0 || leftovers(dir.path()).is_empty())) {
         let mut child = helper(
             "helper_checkpoint_writer",
             &[
@@ -140,10 +145,18 @@ fn sigkill_during_checkpoint_writes_never_leaves_a_torn_file() {
                 ("GRANPACK_FAULT_START", (last + 1).to_string()),
             ],
         );
-        // Kill at a random time: before the first write ends, or after a few.
-        std::thread::sleep(Duration::from_millis(20 + rng.below(400)));
+        if kills % 2 == 0 {
+            std::thread::sleep(Duration::from_millis(20 + rng.below(400)));
+        } else {
+            let tmp = dir.path().join(format!(".current.ckpt.{}.tmp", child.id()));
+            let t0 = Instant::now();
+            while !tmp.exists() && t0.elapsed() < Duration::from_secs(10) {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+        }
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
+        kills += 1;
         // The file is always a whole checkpoint: the old one or a newer one.
         let back = read_checkpoint(&path).unwrap_or_else(|e| panic!("torn checkpoint: {e}"));
         let counter: u64 = back.meta["counter"].parse().unwrap();
@@ -164,7 +177,7 @@ fn sigkill_during_checkpoint_writes_never_leaves_a_torn_file() {
         );
     }
     eprintln!(
-        "12 kills: {advanced} after a new version was written, {} inside a write",
+        "{kills} kills: {advanced} after a new version was written, {} inside a write",
         torn_temps.len()
     );
     assert!(!torn_temps.is_empty(), "no kill landed inside a write");

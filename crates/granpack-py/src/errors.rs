@@ -23,9 +23,9 @@ pub fn value(field: &str, what: impl std::fmt::Display) -> PyErr {
 /// `OSError` for a file error.
 pub fn io(e: &IoError) -> PyErr {
     match e {
-        IoError::Os { path, source } => match source.raw_os_error() {
+        IoError::Os { path, error } => match error.raw_os_error() {
             Some(errno) => {
-                PyOSError::new_err((errno, source.to_string(), path.display().to_string()))
+                PyOSError::new_err((errno, error.to_string(), path.display().to_string()))
             }
             None => PyOSError::new_err(e.to_string()),
         },

@@ -322,7 +322,7 @@ pub fn cycle<'py>(
                 std::fs::create_dir_all(dir).map_err(|e| {
                     errors::io(&granpack_io::IoError::Os {
                         path: dir.clone(),
-                        source: e,
+                        error: e,
                     })
                 })?;
                 if std::fs::read_dir(dir)?.next().is_some() {

@@ -221,9 +221,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
         .map(|n| n.get())
         .unwrap_or(1);
     let threads = scene.threads.unwrap_or(cores);
-    std::fs::create_dir_all(out).map_err(|source| IoError::Os {
+    std::fs::create_dir_all(out).map_err(|error| IoError::Os {
         path: out.to_path_buf(),
-        source,
+        error,
     })?;
     let jobs = out.join("jobs");
     if !jobs.exists() {
