@@ -1,6 +1,8 @@
-//! Test hook for machine faults: make the atomic writer ([`crate::write_atomic`]) of the
+//! Test hooks for machine faults: make the atomic writer ([`crate::write_atomic`]) of the
 //! calling thread run out of disk space after a number of bytes, as a full file system does
-//! (a size-limited file system cannot be mounted without root privileges in CI).
+//! (a size-limited file system cannot be mounted without root privileges in CI); make the
+//! directory lock of the calling thread meet a file system without `flock` (Lustre without
+//! `-o flock`), which cannot be mounted in CI either.
 //!
 //! ```
 //! let dir = std::env::temp_dir().join(format!("granpack-faults-doc-{}", std::process::id()));
@@ -22,6 +24,18 @@ use std::io::Write;
 thread_local! {
     /// Bytes the calling thread may still write through the atomic writer (`None`: no limit).
     static BUDGET: Cell<Option<u64>> = const { Cell::new(None) };
+    /// The calling thread's directory locks find `flock` unsupported.
+    static NO_FLOCK: Cell<bool> = const { Cell::new(false) };
+}
+
+/// From now on, on the calling thread, [`crate::lock_dir`] finds `flock` unsupported, as on a
+/// file system without it, and takes its exclusive-file fallback (`false` undoes it).
+pub fn pretend_flock_unsupported(yes: bool) {
+    NO_FLOCK.with(|b| b.set(yes));
+}
+
+pub(crate) fn flock_is_unsupported() -> bool {
+    NO_FLOCK.with(Cell::get)
 }
 
 /// From now on, on the calling thread, the atomic writer stores at most `bytes` more bytes and

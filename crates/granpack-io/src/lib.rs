@@ -40,7 +40,7 @@ pub mod vtp;
 pub mod xyz;
 
 pub use exchange::{Format, ImportError, Particles, export, export_series, export_text, import};
-pub use lock::{DirLock, LOCK_FILE, lock_dir, lock_dir_unless_read_only};
+pub use lock::{DirLock, EXCLUSIVE_LOCK_FILE, LOCK_FILE, lock_dir, lock_dir_unless_read_only};
 
 use granpack_core::Rng;
 use granpack_md::SimulationState;

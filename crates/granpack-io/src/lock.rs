@@ -9,6 +9,15 @@
 //! Within one process the lock is shared: locking a directory this process already holds
 //! returns the same lock (the command line takes it before opening a job directory, which
 //! takes it again).
+//!
+//! Some cluster file systems do not implement `flock` (Lustre mounted without `-o flock`,
+//! some NFS set-ups): the call fails with "not supported" or "no locks available". There the
+//! lock falls back to a file created exclusively (`O_EXCL`, which these file systems do
+//! honour), `DIR/granpack.lock.excl`, naming the holder the same way and removed when the lock
+//! is dropped. A process that dies without dropping it (SIGKILL, a crashed node) leaves the
+//! file behind: a later run on the same host sees that the recorded pid is gone and takes the
+//! lock over; a run on another host cannot check, and is refused with a message that names
+//! the holder and the file to remove once that run is known to have ended.
 
 use crate::IoError;
 use std::fs::{File, OpenOptions, TryLockError};
@@ -18,6 +27,9 @@ use std::sync::{Arc, Mutex, Weak};
 
 /// The lock file's name inside a locked directory.
 pub const LOCK_FILE: &str = "granpack.lock";
+
+/// The lock file of the fallback where the file system has no `flock` (see the module docs).
+pub const EXCLUSIVE_LOCK_FILE: &str = "granpack.lock.excl";
 
 /// A held directory lock; the lock is released when the last clone is dropped.
 #[derive(Debug, Clone)]
@@ -29,6 +41,16 @@ pub struct DirLock {
 struct Held {
     dir: PathBuf,
     _file: File,
+    /// The fallback's exclusive file, removed on drop (`None` under `flock`).
+    exclusive: Option<PathBuf>,
+}
+
+impl Drop for Held {
+    fn drop(&mut self) {
+        if let Some(p) = &self.exclusive {
+            let _ = std::fs::remove_file(p);
+        }
+    }
 }
 
 /// The directories this process holds.
@@ -53,8 +75,24 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
         .truncate(false)
         .open(&path)
         .map_err(crate::os(&path))?;
-    match file.try_lock() {
+    let tried = if crate::faults::flock_is_unsupported() {
+        Err(TryLockError::Error(std::io::ErrorKind::Unsupported.into()))
+    } else {
+        file.try_lock()
+    };
+    let me = format!(
+        "pid {} on host {}, started {}: {}\n",
+        std::process::id(),
+        host(),
+        utc_now(),
+        std::env::args().collect::<Vec<_>>().join(" ")
+    );
+    let mut exclusive = None;
+    match tried {
         Ok(()) => {}
+        Err(TryLockError::Error(e)) if no_flock(&e) => {
+            exclusive = Some(lock_exclusively(dir, &key, &me)?);
+        }
         Err(TryLockError::WouldBlock) => {
             let mut holder = String::new();
             let _ = file.read_to_string(&mut holder);
@@ -70,13 +108,6 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
         }
         Err(TryLockError::Error(e)) => return Err(crate::os(&path)(e)),
     }
-    let me = format!(
-        "pid {} on host {}, started {}: {}\n",
-        std::process::id(),
-        host(),
-        utc_now(),
-        std::env::args().collect::<Vec<_>>().join(" ")
-    );
     (|| {
         file.set_len(0)?;
         file.rewind()?;
@@ -87,6 +118,7 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
     let h = Arc::new(Held {
         dir: key,
         _file: file,
+        exclusive,
     });
     held.push(Arc::downgrade(&h));
     Ok(DirLock { _held: h })
@@ -108,6 +140,74 @@ pub fn lock_dir_unless_read_only(dir: &Path) -> Result<Option<DirLock>, IoError>
         }
         Err(e) => Err(e),
     }
+}
+
+/// `flock` is not implemented by the file system: "not supported", or on Linux ENOLCK
+/// ("no locks available", NFS without a lock manager).
+fn no_flock(e: &std::io::Error) -> bool {
+    const ENOLCK: i32 = 37;
+    e.kind() == std::io::ErrorKind::Unsupported
+        || (cfg!(target_os = "linux") && e.raw_os_error() == Some(ENOLCK))
+}
+
+/// The fallback lock: create `DIR/granpack.lock.excl` exclusively and write `me` into it.
+/// A file left by a dead process of this host is taken over; one of another host refuses.
+fn lock_exclusively(dir: &Path, key: &Path, me: &str) -> Result<PathBuf, IoError> {
+    let path = key.join(EXCLUSIVE_LOCK_FILE);
+    for _ in 0..2 {
+        match OpenOptions::new().write(true).create_new(true).open(&path) {
+            Ok(mut f) => {
+                f.write_all(me.as_bytes())
+                    .and_then(|()| f.sync_all())
+                    .map_err(crate::os(&path))?;
+                return Ok(path);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                let holder = holder.trim();
+                if holder_is_dead_here(holder) {
+                    // Left by a killed run of this host: take it over (once).
+                    let _ = std::fs::remove_file(&path);
+                    continue;
+                }
+                return Err(IoError::Locked {
+                    dir: dir.to_path_buf(),
+                    holder: format!(
+                        "{} (this file system has no flock: if that run has ended, remove {})",
+                        if holder.is_empty() {
+                            "a run that has not yet written its name"
+                        } else {
+                            holder
+                        },
+                        path.display()
+                    ),
+                });
+            }
+            Err(e) => return Err(crate::os(&path)(e)),
+        }
+    }
+    Err(IoError::Locked {
+        dir: dir.to_path_buf(),
+        holder: format!("another run took {} over at the same time", path.display()),
+    })
+}
+
+/// The holder line names a process of this host that no longer exists (Linux: no `/proc/PID`).
+fn holder_is_dead_here(holder: &str) -> bool {
+    let mut words = holder.split_whitespace();
+    let (Some("pid"), Some(pid), Some("on"), Some("host"), Some(h)) = (
+        words.next(),
+        words.next().and_then(|p| p.parse::<u32>().ok()),
+        words.next(),
+        words.next(),
+        words.next(),
+    ) else {
+        return false;
+    };
+    cfg!(target_os = "linux")
+        && h.trim_end_matches(',') == host()
+        && pid != std::process::id()
+        && !Path::new(&format!("/proc/{pid}")).exists()
 }
 
 fn host() -> String {

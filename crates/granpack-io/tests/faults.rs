@@ -4,8 +4,8 @@
 
 use granpack_core::Rng;
 use granpack_io::{
-    CHECKPOINT_VERSION, Checkpoint, IoError, LOCK_FILE, faults, fuzz, lock_dir,
-    lock_dir_unless_read_only, read_checkpoint, write_checkpoint,
+    CHECKPOINT_VERSION, Checkpoint, EXCLUSIVE_LOCK_FILE, IoError, LOCK_FILE, faults, fuzz,
+    lock_dir, lock_dir_unless_read_only, read_checkpoint, write_checkpoint,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -101,6 +101,7 @@ fn helper_checkpoint_writer() {
 #[ignore = "helper process of a_second_run_is_refused_naming_the_first"]
 fn helper_lock_holder() {
     let dir = PathBuf::from(std::env::var("GRANPACK_FAULT_LOCK").unwrap());
+    faults::pretend_flock_unsupported(std::env::var_os("GRANPACK_FAULT_NO_FLOCK").is_some());
     let _lock = lock_dir(&dir).unwrap();
     loop {
         std::thread::sleep(Duration::from_secs(1));
@@ -277,4 +278,72 @@ fn a_read_only_directory_is_a_clear_error_and_keeps_the_old_file() {
     assert!(e.contains(LOCK_FILE), "{e}");
     // A read-only job directory can still be read: the lenient lock steps aside.
     assert!(lock_dir_unless_read_only(dir.path()).unwrap().is_none());
+}
+
+/// Waits until `file` holds a whole holder line.
+fn wait_for_holder(file: &Path) {
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(file).is_ok_and(|s| s.ends_with('\n')) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "helper never locked"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn without_flock_the_exclusive_file_refuses_a_second_run_and_a_killed_holder_is_taken_over() {
+    faults::pretend_flock_unsupported(true);
+    let dir = tempfile::tempdir().unwrap();
+    let excl = dir.path().join(EXCLUSIVE_LOCK_FILE);
+    let mut child = helper(
+        "helper_lock_holder",
+        &[
+            ("GRANPACK_FAULT_LOCK", dir.path().display().to_string()),
+            ("GRANPACK_FAULT_NO_FLOCK", "1".to_string()),
+        ],
+    );
+    wait_for_holder(&excl);
+    let e = lock_dir(dir.path()).unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, IoError::Locked { .. }), "{msg}");
+    assert!(
+        msg.contains(&format!("pid {} on host ", child.id())) && msg.contains("helper_lock_holder"),
+        "{msg}"
+    );
+    // SIGKILL: nothing removes the file, but its pid is gone on this host.
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(excl.exists());
+    let lock = lock_dir(dir.path()).unwrap();
+    let text = std::fs::read_to_string(&excl).unwrap();
+    assert!(
+        text.starts_with(&format!("pid {} on host ", std::process::id())),
+        "{text}"
+    );
+    drop(lock);
+    assert!(!excl.exists(), "the exclusive file outlived its lock");
+    faults::pretend_flock_unsupported(false);
+}
+
+#[test]
+fn without_flock_a_holder_on_another_host_is_refused_naming_the_file_to_remove() {
+    faults::pretend_flock_unsupported(true);
+    let dir = tempfile::tempdir().unwrap();
+    let excl = dir.path().join(EXCLUSIVE_LOCK_FILE);
+    let line =
+        "pid 1 on host node-that-is-not-this-one, started 2026-12-17T00:00:00Z: granpack run\n";
+    std::fs::write(&excl, line).unwrap();
+    let e = lock_dir(dir.path()).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("node-that-is-not-this-one")
+            && msg.contains("has no flock")
+            && msg.contains(&format!("remove {}", excl.display())),
+        "{msg}"
+    );
+    // The other host's file is left alone.
+    assert_eq!(std::fs::read_to_string(&excl).unwrap(), line);
+    faults::pretend_flock_unsupported(false);
 }
