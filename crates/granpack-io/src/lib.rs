@@ -185,6 +185,35 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     })
 }
 
+/// Remove the temporary files that [`write_atomic`] left in `dir` when its process was killed
+/// inside a write (`.NAME.PID.tmp` of a process that no longer exists; Linux only, where
+/// `/proc/PID` tells). Called by [`lock_dir`] once the directory is ours, so that checkpoints
+/// interrupted again and again (Slurm requeues) do not pile up. Errors are ignored: a file
+/// that cannot be removed costs only its space.
+pub(crate) fn remove_stale_temporaries(dir: &Path) {
+    if !cfg!(target_os = "linux") {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Some(pid) = name
+            .strip_prefix('.')
+            .and_then(|n| n.strip_suffix(".tmp"))
+            .and_then(|n| n.rsplit_once('.'))
+            .and_then(|(_, pid)| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 /// Encode a checkpoint into bytes (header + payload).
 pub fn encode_checkpoint(ckpt: &Checkpoint) -> Vec<u8> {
     let payload = postcard::to_allocvec(ckpt).expect("postcard encoding of plain data cannot fail");

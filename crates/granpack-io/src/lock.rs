@@ -6,6 +6,9 @@
 //! stale lock file never blocks a later run; the file itself stays (removing it would let a
 //! third run lock a fresh file while a second still waits on the old one).
 //!
+//! Taking the lock also removes the temporary files of atomic writes that a killed process
+//! left in the directory (`crate::remove_stale_temporaries`).
+//!
 //! Within one process the lock is shared: locking a directory this process already holds
 //! returns the same lock (the command line takes it before opening a job directory, which
 //! takes it again).
@@ -121,6 +124,7 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, IoError> {
         exclusive,
     });
     held.push(Arc::downgrade(&h));
+    crate::remove_stale_temporaries(&h.dir);
     Ok(DirLock { _held: h })
 }
 

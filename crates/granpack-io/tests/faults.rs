@@ -347,3 +347,30 @@ fn without_flock_a_holder_on_another_host_is_refused_naming_the_file_to_remove()
     assert_eq!(std::fs::read_to_string(&excl).unwrap(), line);
     faults::pretend_flock_unsupported(false);
 }
+
+#[test]
+fn taking_the_lock_removes_the_temporary_files_of_killed_writers_only() {
+    let dir = tempfile::tempdir().unwrap();
+    // A process that has ended: its pid names no process any more.
+    let mut gone = Command::new("true").spawn().unwrap();
+    let dead = gone.id();
+    gone.wait().unwrap();
+    let stale = dir.path().join(format!(".current.ckpt.{dead}.tmp"));
+    let mine = dir
+        .path()
+        .join(format!(".state-03.ckpt.{}.tmp", std::process::id()));
+    let other = dir.path().join("notes.tmp");
+    for p in [&stale, &mine, &other] {
+        std::fs::write(p, b"partial").unwrap();
+    }
+    let _lock = lock_dir(dir.path()).unwrap();
+    assert!(!stale.exists(), "a dead writer's temporary file stayed");
+    assert!(
+        mine.exists(),
+        "this process's own temporary file was removed"
+    );
+    assert!(
+        other.exists(),
+        "a file not of the atomic writer's pattern was removed"
+    );
+}
