@@ -8,7 +8,7 @@
 //! below one reached before). The event-driven gas set-up is not an MD stage and is not
 //! logged (seconds at N = 4000); the moduli solves are logged in wall seconds only.
 
-use anyhow::{Context, Result};
+use crate::{ReportError, Result};
 use granpack_protocol::CycleRecord;
 use granpack_protocol::jobs::{StageEntry, read_stages};
 use std::fmt::Write as _;
@@ -127,18 +127,20 @@ pub fn job_cost(job: &str, stages: &[StageEntry], records: &[CycleRecord]) -> Jo
 /// `stages.json` are skipped).
 pub fn ensemble_costs(jobs: &Path) -> Result<Vec<JobCost>> {
     let mut out = Vec::new();
-    let entries = std::fs::read_dir(jobs).with_context(|| format!("reading {}", jobs.display()))?;
+    let entries = std::fs::read_dir(jobs).map_err(|source| ReportError::Io {
+        path: jobs.to_path_buf(),
+        source,
+    })?;
     let mut dirs: Vec<_> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.is_dir() && p.join("stages.json").exists())
         .collect();
     dirs.sort();
     for d in dirs {
-        let stages = read_stages(&d).with_context(|| format!("reading {}", d.display()))?;
+        let stages = read_stages(&d)?;
         let cycle = d.join("cycle.json");
         let records: Vec<CycleRecord> = if cycle.exists() {
-            granpack_io::read_json(&cycle)
-                .with_context(|| format!("reading {}", cycle.display()))?
+            granpack_io::read_json(&cycle)?
         } else {
             Vec::new()
         };

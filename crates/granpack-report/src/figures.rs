@@ -4,10 +4,10 @@
 //! figures 1–2, triangles). Colour by protocol. Solid lines: increasing P; dashed lines:
 //! decreasing P. Error bars: one r.m.s. deviation over samples.
 
+use crate::Result;
 use crate::chart::pressure::{Curve, Line, Panel, render};
 use crate::rows::Row;
 use crate::stats::{Point, series};
-use anyhow::{Result, anyhow};
 use granpack_protocol::Protocol;
 use std::path::Path;
 
@@ -56,7 +56,7 @@ fn curves(
 }
 
 fn write_svg(path: &Path, svg: &str) -> Result<()> {
-    granpack_io::write_atomic(path, svg.as_bytes()).map_err(|e| anyhow!("{e}"))
+    Ok(granpack_io::write_atomic(path, svg.as_bytes())?)
 }
 
 const NOTE: &str = "mean ± r.m.s. over samples; solid: P increasing, dashed: P decreasing";

@@ -21,6 +21,7 @@
 pub mod chart;
 pub mod claims;
 pub mod costs;
+pub mod error;
 pub mod figures;
 pub mod reference;
 pub mod report;
@@ -30,6 +31,7 @@ pub mod stats;
 pub mod synthetic;
 pub mod table;
 
+pub use error::{ReportError, Result};
 pub use claims::{Claim, Verdict, claims};
 pub use report::{Output, write_all, write_selected};
 pub use rows::{ModuliRow, Row, rows};

@@ -5,7 +5,7 @@ use crate::claims::{self, Claim, Verdict};
 use crate::rows::{self, Row};
 use crate::run::RunInfo;
 use crate::table::{self, TableRow, table_md};
-use anyhow::{Context, Result};
+use crate::Result;
 use granpack_io::{write_atomic, write_json};
 use granpack_protocol::SampleResult;
 use std::path::{Path, PathBuf};
@@ -157,7 +157,7 @@ pub fn write_selected(
     let mut written = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
         let p = out.join(name);
-        write_atomic(&p, bytes).with_context(|| format!("writing {}", p.display()))?;
+        write_atomic(&p, bytes)?;
         written.push(p);
         Ok(())
     };
@@ -177,11 +177,11 @@ pub fn write_selected(
         )?;
     }
     let p = out.join("run.json");
-    write_json(&p, info).with_context(|| format!("writing {}", p.display()))?;
+    write_json(&p, info)?;
     written.push(p);
     if want(Output::Records) {
         let p = out.join("records.json");
-        write_json(&p, results).with_context(|| format!("writing {}", p.display()))?;
+        write_json(&p, results)?;
         written.push(p);
     }
     if want(Output::Figures) {
@@ -195,7 +195,7 @@ pub fn write_selected(
             (FIG4, crate::figures::fig4),
         ] {
             let p = out.join(name);
-            f(&p, &cycle).with_context(|| format!("writing {}", p.display()))?;
+            f(&p, &cycle)?;
             written.push(p);
         }
     }

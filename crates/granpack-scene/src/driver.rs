@@ -141,8 +141,8 @@ pub enum DriverError {
     #[error("{0}")]
     Setup(String),
     /// The report could not be written (exit status 1).
-    #[error("writing the report: {0:#}")]
-    Report(anyhow::Error),
+    #[error("writing the report: {0}")]
+    Report(#[from] granpack_report::ReportError),
 }
 
 impl DriverError {

@@ -1,7 +1,7 @@
 //! Cost-against-error charts (log–log, SVG) with point labels and the Pareto front marked.
 
 use super::palette::{ORANGE, SERIES as COLORS};
-use anyhow::Result;
+use crate::Result;
 use plotters::prelude::*;
 use std::path::Path;
 

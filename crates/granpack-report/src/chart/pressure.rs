@@ -5,7 +5,7 @@
 
 use super::palette;
 use crate::stats::Point;
-use anyhow::{Result, anyhow};
+use crate::Result;
 use granpack_protocol::Protocol;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -63,8 +63,7 @@ macro_rules! draw_markers {
                 $chart
                     .draw_series($pts.iter().map(|&xy| {
                         EmptyElement::at(xy) + Rectangle::new([(-s, -s), (s, s)], col.filled())
-                    }))
-                    .map_err(|e| anyhow!("{e:?}"))?
+                    }))?
                     .label($label)
                     .legend(move |(x, y)| {
                         seg(x, y)
@@ -78,8 +77,7 @@ macro_rules! draw_markers {
                 $chart
                     .draw_series($pts.iter().map(|&xy| {
                         EmptyElement::at(xy) + TriangleMarker::new((0, 0), s + 1, col.filled())
-                    }))
-                    .map_err(|e| anyhow!("{e:?}"))?
+                    }))?
                     .label($label)
                     .legend(move |(x, y)| {
                         seg(x, y) + TriangleMarker::new((x + 10, y), l + 1, col.filled())
@@ -89,8 +87,7 @@ macro_rules! draw_markers {
                 $chart
                     .draw_series($pts.iter().map(|&xy| {
                         EmptyElement::at(xy) + Circle::new((0, 0), s, col.stroke_width(2))
-                    }))
-                    .map_err(|e| anyhow!("{e:?}"))?
+                    }))?
                     .label($label)
                     .legend(move |(x, y)| {
                         seg(x, y) + Circle::new((x + 10, y), l, col.stroke_width(2))
@@ -102,8 +99,7 @@ macro_rules! draw_markers {
                         EmptyElement::at(xy)
                             + PathElement::new(vec![(-s, -s), (s, s)], col.stroke_width(2))
                             + PathElement::new(vec![(-s, s), (s, -s)], col.stroke_width(2))
-                    }))
-                    .map_err(|e| anyhow!("{e:?}"))?
+                    }))?
                     .label($label)
                     .legend(move |(x, y)| {
                         seg(x, y)
@@ -199,8 +195,7 @@ macro_rules! draw_panel {
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 18))
             .light_line_style(palette::GRID)
-            .draw()
-            .map_err(|e| anyhow!("{e:?}"))?;
+            .draw()?;
         for (gi, (n, label)) in panel.guides.iter().enumerate() {
             let grey = if gi == 0 {
                 palette::GUIDE_LIGHT
@@ -222,8 +217,7 @@ macro_rules! draw_panel {
                     4,
                     4,
                     grey.stroke_width(1),
-                ))
-                .map_err(|e| anyhow!("{e:?}"))?
+                ))?
                 .label(label.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
         }
@@ -252,14 +246,12 @@ macro_rules! draw_panel {
                         p.mean + p.rms,
                         col.stroke_width(1),
                         6,
-                    )))
-                    .map_err(|e| anyhow!("{e:?}"))?;
+                    )))?;
             }
             match c.line {
                 Line::Solid => {
                     chart
-                        .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
-                        .map_err(|e| anyhow!("{e:?}"))?;
+                        .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?;
                 }
                 Line::Dashed => {
                     chart
@@ -268,8 +260,7 @@ macro_rules! draw_panel {
                             8,
                             5,
                             col.stroke_width(2),
-                        ))
-                        .map_err(|e| anyhow!("{e:?}"))?;
+                        ))?;
                 }
                 Line::None => {}
             }
@@ -289,8 +280,7 @@ macro_rules! draw_panel {
             .border_style(BLACK)
             .background_style(WHITE.mix(0.85))
             .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(|e| anyhow!("{e:?}"))?;
+            .draw()?;
     }};
 }
 
@@ -304,13 +294,11 @@ fn draw<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Res
         .y_label_area_size(80);
     if panel.log_y {
         let mut chart = builder
-            .build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), (lo..hi).log_scale())
-            .map_err(|e| anyhow!("{e:?}"))?;
+            .build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), (lo..hi).log_scale())?;
         draw_panel!(chart, panel, lo, hi);
     } else {
         let mut chart = builder
-            .build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), lo..hi)
-            .map_err(|e| anyhow!("{e:?}"))?;
+            .build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), lo..hi)?;
         draw_panel!(chart, panel, lo, hi);
     }
     Ok(())
@@ -322,15 +310,14 @@ pub fn render(title: &str, rows: usize, cols: usize, panels: &[Panel]) -> Result
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+        root.fill(&WHITE)?;
         let root = root
-            .titled(title, ("sans-serif", 22))
-            .map_err(|e| anyhow!("{e:?}"))?;
+            .titled(title, ("sans-serif", 22))?;
         let areas = root.split_evenly((rows, cols));
         for (area, panel) in areas.iter().zip(panels) {
             draw(area, panel)?;
         }
-        root.present().map_err(|e| anyhow!("{e:?}"))?;
+        root.present()?;
     }
     Ok(svg)
 }

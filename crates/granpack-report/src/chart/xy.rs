@@ -1,7 +1,7 @@
 //! Plain charts of series against a linear x (the stability maps).
 
 use super::palette;
-use anyhow::Result;
+use crate::Result;
 use plotters::prelude::*;
 use std::path::Path;
 
