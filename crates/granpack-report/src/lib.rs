@@ -31,8 +31,8 @@ pub mod stats;
 pub mod synthetic;
 pub mod table;
 
-pub use error::{ReportError, Result};
 pub use claims::{Claim, Verdict, claims};
+pub use error::{ReportError, Result};
 pub use report::{Output, write_all, write_selected};
 pub use rows::{ModuliRow, Row, rows};
 pub use run::{RunInfo, RunPiece};

@@ -1,11 +1,11 @@
 //! The output files of a paper reproduction: table1.{md,csv}, records.{csv,json}, run.json,
 //! Figures 1–4 and REPORT.md, written from the records of an ensemble ([`write_all`]).
 
+use crate::Result;
 use crate::claims::{self, Claim, Verdict};
 use crate::rows::{self, Row};
 use crate::run::RunInfo;
 use crate::table::{self, TableRow, table_md};
-use crate::Result;
 use granpack_io::{write_atomic, write_json};
 use granpack_protocol::SampleResult;
 use std::path::{Path, PathBuf};

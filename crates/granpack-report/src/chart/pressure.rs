@@ -4,8 +4,8 @@
 //! decreasing P.
 
 use super::palette;
-use crate::stats::Point;
 use crate::Result;
+use crate::stats::Point;
 use granpack_protocol::Protocol;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -238,29 +238,26 @@ macro_rules! draw_panel {
                 } else {
                     p.mean - p.rms
                 };
-                chart
-                    .draw_series(std::iter::once(ErrorBar::new_vertical(
-                        p.pressure,
-                        lo,
-                        p.mean,
-                        p.mean + p.rms,
-                        col.stroke_width(1),
-                        6,
-                    )))?;
+                chart.draw_series(std::iter::once(ErrorBar::new_vertical(
+                    p.pressure,
+                    lo,
+                    p.mean,
+                    p.mean + p.rms,
+                    col.stroke_width(1),
+                    6,
+                )))?;
             }
             match c.line {
                 Line::Solid => {
-                    chart
-                        .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?;
+                    chart.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?;
                 }
                 Line::Dashed => {
-                    chart
-                        .draw_series(DashedLineSeries::new(
-                            pts.clone(),
-                            8,
-                            5,
-                            col.stroke_width(2),
-                        ))?;
+                    chart.draw_series(DashedLineSeries::new(
+                        pts.clone(),
+                        8,
+                        5,
+                        col.stroke_width(2),
+                    ))?;
                 }
                 Line::None => {}
             }
@@ -293,12 +290,11 @@ fn draw<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Res
         .x_label_area_size(50)
         .y_label_area_size(80);
     if panel.log_y {
-        let mut chart = builder
-            .build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), (lo..hi).log_scale())?;
+        let mut chart =
+            builder.build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), (lo..hi).log_scale())?;
         draw_panel!(chart, panel, lo, hi);
     } else {
-        let mut chart = builder
-            .build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), lo..hi)?;
+        let mut chart = builder.build_cartesian_2d((X_RANGE.0..X_RANGE.1).log_scale(), lo..hi)?;
         draw_panel!(chart, panel, lo, hi);
     }
     Ok(())
@@ -311,8 +307,7 @@ pub fn render(title: &str, rows: usize, cols: usize, panels: &[Panel]) -> Result
     {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
-        let root = root
-            .titled(title, ("sans-serif", 22))?;
+        let root = root.titled(title, ("sans-serif", 22))?;
         let areas = root.split_evenly((rows, cols));
         for (area, panel) in areas.iter().zip(panels) {
             draw(area, panel)?;
