@@ -319,29 +319,42 @@ impl Collider {
     }
 }
 
+/// [`Collider::run`]'s event loop as a `pulp` operation: `pulp::Arch::dispatch` runs it in
+/// the build for the widest instruction set this CPU has (x86-64-v3, i.e. AVX2 with its
+/// companions, or v4 where available; the generic build elsewhere), chosen at run time without
+/// any `unsafe` here. The loop is inlined into each build, whose pair-time blocks then use
+/// 4-wide packed arithmetic. Every lane performs the same IEEE operations as the generic build:
+/// Rust never contracts `a * b + c` into a fused multiply-add, even where the target enables
+/// FMA, so trajectories are bit-identical on every CPU
+/// (`tests::avx2_and_generic_event_loops_agree_bit_for_bit`).
+struct EventLoop<'a> {
+    collider: &'a mut Collider,
+    max_collisions: u64,
+    t_stop: f64,
+    max_events: u64,
+}
+
+impl pulp::WithSimd for EventLoop<'_> {
+    type Output = Halt;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> Halt {
+        self.collider
+            .run_impl(self.max_collisions, self.t_stop, self.max_events)
+    }
+}
+
 impl Collider {
     /// Process events until the total number of collisions reaches `max_collisions`, the next
     /// event lies after `t_stop`, or `max_events` events have been processed in this call.
     /// On [`Halt::Time`] the current time becomes `t_stop`.
     pub fn run(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
-            // `#[target_feature(enable = "avx2")]` function.
-            #[allow(unsafe_code)]
-            return unsafe { self.run_avx2(max_collisions, t_stop, max_events) };
-        }
-        self.run_impl(max_collisions, t_stop, max_events)
-    }
-
-    /// [`Collider::run`] compiled for AVX2: the same code (inlined into this function) with
-    /// 4-wide packed arithmetic in the pair-time blocks. Every lane performs the same IEEE
-    /// operations as the generic build (no fused multiply-add: Rust never contracts, and FMA
-    /// is not enabled), so trajectories are bit-identical with and without AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn run_avx2(&mut self, max_collisions: u64, t_stop: f64, max_events: u64) -> Halt {
-        self.run_impl(max_collisions, t_stop, max_events)
+        pulp::Arch::new().dispatch(EventLoop {
+            collider: self,
+            max_collisions,
+            t_stop,
+            max_events,
+        })
     }
 
     #[inline(always)]
@@ -638,9 +651,9 @@ mod tests {
         assert!((t - 2.0).abs() < 1e-15);
     }
 
-    /// The AVX2 build of the event loop (taken by `run` when the CPU has AVX2) and the generic
-    /// one give bit-identical trajectories, with and without growth (on a CPU without AVX2 both
-    /// are the generic loop).
+    /// The build of the event loop that `run` dispatches to (`pulp`: x86-64-v3 with AVX2 on
+    /// this project's CPUs) and the generic one give bit-identical trajectories, with and
+    /// without growth (on a CPU without AVX2 both are the generic loop).
     #[test]
     fn avx2_and_generic_event_loops_agree_bit_for_bit() {
         let n = 300;

@@ -42,8 +42,8 @@
 //! at Φ = 0.45 and in protocol C's mixing state, base against this version in the same run,
 //! callgrind instruction counts) and what was changed without changing a bit of any
 //! trajectory. The pair times of a grain are computed four neighbours at a time (packed
-//! arithmetic; [`Collider::run`] uses AVX2 when the CPU has it, with the same IEEE operations,
-//! so results do not depend on the CPU). Run `cargo bench -p granpack-ed` (collisions per
+//! arithmetic; [`Collider::run`] dispatches at run time, through `pulp`, to a build for AVX2
+//! when the CPU has it, with the same IEEE operations, so results do not depend on the CPU). Run `cargo bench -p granpack-ed` (collisions per
 //! CPU-second) and `examples/trajectory.rs` (fingerprints for bit-identity checks) to measure
 //! again.
 //!
