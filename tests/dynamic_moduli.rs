@@ -126,8 +126,8 @@ fn shear_and_bulk_moduli_of_a_c_d_match_md_stress_steps() {
             // so the elastic matrix is the linear response. At δ = SMALL, B and G agree with
             // the MD to its resolution for both signs; the MD is linear: the response to 10δ
             // gives the same G within the resolution (the deviation of the larger step from
-            // the matrix is therefore at most twice that; measured −0.7 % at N = 150 with a
-            // 10× finer resolution, −3 % here).
+            // the matrix is therefore at most twice that; measured deviations:
+            // docs/dynamic-moduli.md).
             for r in rows.iter().filter(|r| r.magnitude.abs() == SMALL) {
                 assert!(
                     r.elastic.relative_difference.abs() < 3.0 * RES,
@@ -139,8 +139,7 @@ fn shear_and_bulk_moduli_of_a_c_d_match_md_stress_steps() {
                 );
             }
             // Both moduli of this ratio are MD measurements, each known to 3·RES, so their
-            // ratio is known to 6·RES (a sample re-drawn by a change of summation order gave
-            // −2.7e-2 at −δ and +1.2e-2 at −10δ against the matrix: 3.9e-2 apart).
+            // ratio is known to 6·RES (not 3·RES: the two errors can have opposite signs).
             for sign in [1.0, -1.0] {
                 let (s, l) = (dev(&rows, sign * SMALL), dev(&rows, sign * LARGE));
                 let lin = l.elastic.dynamic_pa / s.elastic.dynamic_pa - 1.0;

@@ -123,9 +123,8 @@ fn pressure_step(mass_factor: f64, max_inertia: f64, t_end: f64) -> (StopReason,
 #[test]
 fn stress_control_overshoot_boundary() {
     // The default (cell mass factor 1, I_max 1e-4): the capped strain rate reaches the target
-    // without overshooting it by more than 2 % (the assert below; 1.06 % measured).
-    // Measured by `cargo xtask stability`: overshoot 1.06 % at the default, 2.2 % at mass 0.1
-    // with I_max 1e-3, 10.7 % at mass 1 with I_max 1e-3.
+    // without overshooting it by more than 2 %. The whole map of overshoots against mass factor
+    // and I_max: `cargo xtask stability`, docs/stability/STABILITY.md.
     let (stop, over) = pressure_step(1.0, 1e-4, 4e-4);
     assert_eq!(stop, StopReason::StepsDone);
     assert!(over > -0.01, "target not reached: {over}");
@@ -137,8 +136,8 @@ fn stress_control_overshoot_boundary() {
 
 #[test]
 fn a_cell_too_light_to_follow_the_grains_is_refused() {
-    // The map found the stress control ringing (8–100 % error that never decays) at cell mass
-    // factors ≤ 1e-3 with I_max ≥ 1e-3: such masses are refused at the boundary, by name.
+    // Cell mass factors ≤ 1e-3 let the stress control ring (an error that never decays; see
+    // docs/stability/STABILITY.md): such masses are refused at the boundary, by name.
     let material = Material::default();
     let (cell, g) = overlapping_lattice(4, 1e-6, &material, 1, 0.0);
     for f in [1e-3, 1e-7] {
@@ -151,7 +150,7 @@ fn a_cell_too_light_to_follow_the_grains_is_refused() {
             .expect_err("a tiny cell mass must be refused");
         assert!(err.to_string().contains("cell_mass_factor"), "{err}");
     }
-    // The smallest accepted mass converges cleanly (the map: overshoot 2 %, final error 3e-9).
+    // The smallest accepted mass converges without ringing.
     let (stop, over) = pressure_step(granpack::md::MIN_CELL_MASS_FACTOR, 1e-2, 4e-4);
     assert_eq!(stop, StopReason::StepsDone);
     assert!(over.abs() < 0.05, "overshoot {over}");

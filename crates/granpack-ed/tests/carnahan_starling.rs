@@ -3,11 +3,9 @@
 //!
 //! N = 2000 grains, 20 collisions per grain discarded after growth and thermalization, then
 //! 10 blocks of 100 collisions per grain (10⁶ collisions per density). The standard error of
-//! the mean from the block spread is printed; measured 0.08–0.12 %, well inside the 1 %
-//! tolerance. CS itself lies slightly below the exact virial series (B2…B10) at these
-//! densities: by ≈ 0.25 % at Φ = 0.30 (series 3.984 vs CS 3.974) and ≈ 0.2–0.3 % at 0.45, so
-//! the measured deviations (+0.06, +0.35, +0.33, +0.46 % at 0.20, 0.30, 0.40, 0.45) are the
-//! physics, not a bias of the collider.
+//! the mean from the block spread is printed beside the deviation; CS itself lies a few tenths
+//! of a per cent below the exact virial series at these densities, so a deviation of that size
+//! is the physics, not a bias of the collider (measured values: docs/collider.md).
 
 use granpack_core::Rng;
 use granpack_ed::*;

@@ -145,9 +145,10 @@ fn fire_ends_on_the_equilibrium_of_an_fcc_crystal_under_pressure() {
             worst < md.tolerances.force * a * a * P,
             "{fire:?}: net force {worst:e} N"
         );
-        // The overlap is Hertz's under P (stress within 1e-4 of P: δ within ≈ 1e-4 · 2/3).
+        // The overlap is Hertz's under P (stress within 1e-4 of P: δ within ≈ 1e-4 · 2/3; the
+        // bound leaves a factor 3 for the spread of the overlaps around their mean).
         assert!(
-            (mean_overlap / delta - 1.0).abs() < 1e-3,
+            (mean_overlap / delta - 1.0).abs() < 2e-4,
             "{fire:?}: overlap {mean_overlap:e} m, Hertz {delta:e} m"
         );
         // The state's parameters are the run's: the time step is the Δt rule's again.
@@ -163,7 +164,8 @@ fn fire_and_damped_runs_reach_the_same_crystal() {
     assert_eq!(s0, StopReason::Equilibrium);
     assert_eq!(s1, StopReason::Equilibrium);
     let (phi0, phi1) = (damped.packing_fraction(), fire.packing_fraction());
-    // Φ ∝ 1/d³: a stress within 1e-4 of P fixes d to ≈ 1e-5 · δ/d, far below 1e-7.
+    // Φ ∝ 1/d³ with d = 2R − δ: a stress within 1e-4 of P fixes δ to ≈ 7·10⁻⁵ of itself, so
+    // Φ to ≈ 3 · 7·10⁻⁵ · δ/d ≈ 3·10⁻⁹ in each run (δ/d ≈ 1.3·10⁻⁵ at 10 kPa), far below 1e-7.
     assert!((phi1 / phi0 - 1.0).abs() < 1e-7, "{phi0} vs {phi1}");
     // Different paths (else the test would show nothing).
     assert_ne!(damped.steps(), fire.steps());

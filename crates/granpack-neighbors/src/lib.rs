@@ -485,7 +485,8 @@ mod tests {
     fn grid_respects_cutoff_and_cap() {
         let d = grid_dims(DVec3::new(10.0, 3.0, 2.9999), 1.0, 10_000);
         assert_eq!(d, [9, 2, 2]);
-        // a bin edge is never below the cutoff
+        // a bin edge is at least cutoff · (1 + BIN_MARGIN): three bins of exactly the cutoff
+        // are one too many
         let d = grid_dims(DVec3::splat(3.0), 1.0, 10_000);
         assert_eq!(d, [2, 2, 2]);
         let d = grid_dims(DVec3::splat(1.0), 1e-9, 10);
