@@ -1,5 +1,6 @@
-//! The assembly stages: equilibration to a stress target, the protocols' assembly and
-//! vibration, and the record of an equilibrated state.
+//! Equilibration to a stress target, the protocols' assembly and vibration (their stage lists,
+//! [`crate::assembly_stages`], run by [`crate::run_stage`]), and the record of an equilibrated
+//! state.
 
 use super::*;
 
@@ -135,68 +136,17 @@ pub fn assemble_with(
         return Ok(c);
     }
     let (cell, grains) = gas(params, &mut rng)?;
-    let mu0 = match protocol {
-        Protocol::A => 0.0,
-        Protocol::B => params.lubricated_friction,
-        Protocol::C | Protocol::D => params.friction,
-    };
-    let mut md = params.md;
-    md.material.friction = mu0;
-    md.max_inertia = params.assembly_inertia;
-    let zeta = params.md.material.damping_ratio;
-    // Only a frictionless stage is conservative, where FIRE's fixed point is the damped run's
-    // equilibrium; FIRE runs it without contact damping (unless `assembly_damping_ratio` says
-    // otherwise): its power test then sees the conservative forces, not the viscous ones,
-    // which at ζ = 0.98 dominate F·v near equilibrium and stop FIRE at every step
-    // (docs/relaxation.md).
-    let relaxation = if mu0 == 0.0 {
-        params.frictionless_relaxation
-    } else {
-        Relaxation::Damped
-    };
-    let fire = matches!(relaxation, Relaxation::Fire(_));
-    let assembly_zeta = params
-        .assembly_damping_ratio
-        .unwrap_or(if fire { 0.0 } else { zeta });
-    md.material.damping_ratio = assembly_zeta;
-    let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
+    let stages = assembly_stages(protocol, params);
+    let first = &stages[0];
+    let mut sim = Simulation::new(cell, grains, first.md(&params.md), first.target())?;
     // Grain labels carry no meaning: renumber once in Morton order (see the crate docs).
     sim.sort_spatially();
-    let stage = format!("{protocol}: compress gas, mu={mu0}");
-    let (mut steps, _) = relax_with(
-        &mut sim,
-        &stage,
-        params.max_steps,
-        &relaxation,
-        control,
-        progress,
-    )?;
-    let mut total = steps;
-    let mut stage_zeta = assembly_zeta;
-    if fire && stage_zeta != zeta {
-        // After FIRE, the material's damping comes back before anything else moves.
-        sim.set_damping_ratio(zeta)?;
-        let stage = format!("{protocol}: set damping ratio {zeta}");
-        let (s, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
-        steps = s;
-        total += s;
-        stage_zeta = zeta;
+    let (mut steps, mut total) = (0, 0);
+    for stage in &stages {
+        steps = run_stage(&mut sim, stage, control, progress)?.0;
+        total += steps;
     }
-    if mu0 != params.friction {
-        sim.set_friction(params.friction)?;
-        let stage = format!("{protocol}: set mu={}", params.friction);
-        let (s, _) = equilibrate_with(&mut sim, &stage, params.max_steps, control, progress)?;
-        steps = s;
-        total += s;
-    }
-    if stage_zeta != zeta {
-        // Later stages (and the state's parameters) carry the material's damping.
-        sim.set_damping_ratio(zeta)?;
-        let stage = format!("{protocol}: set damping ratio {zeta}");
-        let (s, _) = equilibrate(&mut sim, &stage, params.max_steps, progress)?;
-        steps = s;
-        total += s;
-    }
+    let mu0 = first.friction;
     let rattler_rule = RattlerRule::of_friction(mu0);
     let record = make_record(
         protocol,
@@ -258,26 +208,13 @@ pub fn vibrate_with(
         &velocities,
         params.mixing_collisions,
     )
-    .map_err(|e| ProtocolError::Gas(format!("event-driven mixing: {e}")))?;
+    .map_err(GasError::Mixing)?;
     let grains = Grains::at_rest(mixed.positions, g.radii.clone(), &params.md.material);
-    let mut md = params.md;
-    md.material.friction = params.friction;
-    md.max_inertia = params.assembly_inertia;
-    let mut sim = Simulation::new(
-        mixed.cell,
-        grains,
-        md,
-        StressTarget::isotropic(params.pressure),
-    )?;
+    let stage = vibration_stage(params);
+    let mut sim = Simulation::new(mixed.cell, grains, stage.md(&params.md), stage.target())?;
     // The mixing moved the grains away from the A state's order: renumber again.
     sim.sort_spatially();
-    let (steps, _) = equilibrate_with(
-        &mut sim,
-        "C: dissipative compression, mu=0.3",
-        params.max_steps,
-        control,
-        progress,
-    )?;
+    let (steps, _) = run_stage(&mut sim, &stage, control, progress)?;
     let record = make_record(
         Protocol::C,
         params,

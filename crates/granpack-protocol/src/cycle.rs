@@ -48,11 +48,11 @@
 use crate::RattlerRule;
 use crate::elastic::{ModuliRecord, moduli, options_for};
 use crate::{
-    AssemblyParams, Progress, Protocol, ProtocolError, Record, StageControl, Uninterrupted,
-    equilibrate_with, make_record,
+    AssemblyParams, Progress, Protocol, ProtocolError, Record, Stage, StageControl, Uninterrupted,
+    make_record, run_stage,
 };
 use granpack_core::{ParamError, check_range};
-use granpack_md::{RateCap, Simulation, StressTarget};
+use granpack_md::{MdParams, RateCap, Simulation};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -169,6 +169,28 @@ impl CycleParams {
         }
     }
 
+    /// The cycle's stages, one per entry of [`CycleParams::schedule`] (stage k is entry k), for
+    /// a state of `protocol` that runs with `md`: `"{protocol}: state {k} at {P:.3e} Pa"`
+    /// (the resume key of the stage) at the entry's pressure P, with the cap of its branch
+    /// ([`CycleParams::max_inertia_for`]), [`CycleParams::rate_cap`] and
+    /// [`CycleParams::max_steps`], damped; μ, ζ and the tolerances are `md`'s.
+    pub fn stages(&self, protocol: Protocol, md: &MdParams) -> Vec<Stage> {
+        self.schedule()
+            .into_iter()
+            .enumerate()
+            .map(|(index, (pressure, branch))| Stage {
+                max_inertia: self.max_inertia_for(branch),
+                rate_cap: self.rate_cap,
+                ..Stage::from_md(
+                    format!("{protocol}: state {index} at {pressure:.3e} Pa"),
+                    pressure,
+                    md,
+                    self.max_steps,
+                )
+            })
+            .collect()
+    }
+
     /// The pressures of the cycle with their branch: the start, the ascending states up to
     /// `p_max`, then the descending ones back to `p_min` (17 states for the paper's values).
     pub fn schedule(&self) -> Vec<(f64, Branch)> {
@@ -259,27 +281,15 @@ pub fn run_cycle_with(
         )
         .into());
     }
+    // One stage per state; the driver replaces the parameters only where the cap changes (at
+    // the start and at the turn of the cycle), before it sets the new target, and only
+    // re-checks the starting state when it already is at its entry's pressure.
+    let stages = params.stages(protocol, sim.params());
     let mut out = Vec::new();
-    for (index, &(pressure, branch)) in schedule.iter().enumerate().skip(start_index) {
+    for (index, (&(_, branch), stage)) in schedule.iter().zip(&stages).enumerate().skip(start_index)
+    {
         let start = Instant::now();
-        // The cap of this stage's branch; the parameters are replaced only when it changes
-        // (at the start and at the turn of the cycle), before the new target is set.
-        let cap = params.max_inertia_for(branch);
-        if sim.params().max_inertia != cap || sim.params().rate_cap != params.rate_cap {
-            let mut md = *sim.params();
-            md.max_inertia = cap;
-            md.rate_cap = params.rate_cap;
-            sim.set_params(md)?;
-        }
-        // The starting state is only re-checked (it may already be in equilibrium at this
-        // pressure under the cycle's settings); every other state gets its new target first.
-        let at_start = index == start_index
-            && (sim.target().pressure_scale - pressure).abs() <= 1e-9 * pressure;
-        if !at_start {
-            sim.set_target(StressTarget::isotropic(pressure))?;
-        }
-        let stage = format!("{protocol}: state {index} at {pressure:.3e} Pa");
-        let steps = equilibrate_with(sim, &stage, params.max_steps, control, progress)?.0;
+        let steps = run_stage(sim, stage, control, progress)?.0;
         let wall = start.elapsed().as_secs_f64();
         // The assembled state keeps the rattler rule of its assembly (A: contacts formed without
         // friction); every later state has rearranged under μ = 0.3, so the frictional rule holds.
@@ -319,6 +329,7 @@ pub fn run_cycle_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use granpack_md::StressTarget;
 
     #[test]
     fn paper_schedule_has_17_states_at_ratio_sqrt10() {

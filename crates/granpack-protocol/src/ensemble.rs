@@ -3,7 +3,7 @@
 
 use crate::cycle::{Branch, CycleParams, CycleRecord};
 use crate::jobs::JobDir;
-use crate::{Assembled, AssemblyParams, Progress, Protocol, ProtocolError, Record};
+use crate::{Assembled, AssemblyParams, OutputError, Progress, Protocol, ProtocolError, Record};
 use granpack_core::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -157,7 +157,7 @@ fn open_job<'a>(
     meta.insert("seed".to_string(), ap.seed.to_string());
     meta.insert(
         "params".to_string(),
-        serde_json::to_string(ap).map_err(|e| ProtocolError::Output(e.to_string()))?,
+        serde_json::to_string(ap).map_err(|e| ProtocolError::from(OutputError::from(e)))?,
     );
     JobDir::open(&path, &manifest, meta, d.stop)
 }

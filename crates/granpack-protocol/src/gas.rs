@@ -15,7 +15,7 @@ pub fn gas(params: &AssemblyParams, rng: &mut Rng) -> Result<(Cell, Grains), Pro
         GasMethod::Growth => {
             let g = grains_at(vec![DVec3::ZERO; n]);
             let gas = granpack_ed::grow_gas(&g.radii, &g.masses, params.gas_packing_fraction, rng)
-                .map_err(|e| ProtocolError::Gas(e.to_string()))?;
+                .map_err(GasError::Growth)?;
             let mut grains = grains_at(gas.positions);
             let phi = params.gas_packing_fraction;
             let volume = gas.cell.volume();
@@ -25,9 +25,7 @@ pub fn gas(params: &AssemblyParams, rng: &mut Rng) -> Result<(Cell, Grains), Pro
             {
                 let kt_ed = granular_temperature(&grains.masses, &gas.velocities);
                 if !(kt_ed.is_finite() && kt_ed > 0.0) {
-                    return Err(ProtocolError::Gas(format!(
-                        "the event-driven gas has no kinetic energy to rescale (k T = {kt_ed:e} J)"
-                    )));
+                    return Err(GasError::NoKineticEnergy { kt: kt_ed }.into());
                 }
                 let scale = (kt / kt_ed).sqrt();
                 grains.velocities = gas.velocities.iter().map(|v| *v * scale).collect();
@@ -74,10 +72,12 @@ pub fn random_sequential_addition(
     while pos.len() < n {
         tries += 1;
         if tries > budget {
-            return Err(ProtocolError::Gas(format!(
-                "random sequential addition placed only {} of {n} grains at packing fraction {phi}",
-                pos.len()
-            )));
+            return Err(GasError::SequentialAddition {
+                placed: pos.len(),
+                grains: n,
+                packing_fraction: phi,
+            }
+            .into());
         }
         let p = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * edge;
         let (bx, by, bz) = bin_of(p);

@@ -70,7 +70,7 @@
 //!
 //! Units: SI throughout (m, Pa, s, kg).
 
-use crate::{Progress, ProtocolError, measure};
+use crate::{GasError, Progress, ProtocolError, measure};
 use granpack_core::{Cell, Grains, Rng, check_positive, check_range};
 use granpack_md::{
     EquilibriumTolerances, MdParams, Residuals, Simulation, SimulationState, StopReason,

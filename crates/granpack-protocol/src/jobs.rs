@@ -41,7 +41,7 @@
 
 use crate::RattlerRule;
 use crate::cycle::{CycleParams, CycleRecord, run_cycle_with};
-use crate::{Assembled, AssemblyParams, Progress, Protocol, ProtocolError, Record};
+use crate::{Assembled, AssemblyParams, OutputError, Progress, Protocol, ProtocolError, Record};
 use granpack_core::Rng;
 use granpack_io::{Checkpoint, read_checkpoint, read_json, write_checkpoint, write_json};
 use granpack_md::Simulation;
@@ -146,8 +146,8 @@ const ASSEMBLED: &str = "assembled.ckpt";
 const ASSEMBLY: &str = "assembly.json";
 const CYCLE: &str = "cycle.json";
 
-fn out_err(e: impl std::fmt::Display) -> ProtocolError {
-    ProtocolError::Output(e.to_string())
+fn out_err(e: impl Into<OutputError>) -> ProtocolError {
+    ProtocolError::Output(e.into())
 }
 
 /// The path of cycle state `index`'s checkpoint in a job directory.
@@ -204,7 +204,7 @@ pub fn check_manifest(dir: &Path, manifest: &impl Serialize) -> Result<(), Proto
         }
         Ok(())
     } else {
-        std::fs::create_dir_all(dir).map_err(|e| out_err(format!("{}: {e}", dir.display())))?;
+        std::fs::create_dir_all(dir).map_err(|e| out_err(OutputError::create_dir(dir, e)))?;
         write_json(&path, &wanted).map_err(out_err)
     }
 }
@@ -232,7 +232,7 @@ impl<'a> JobDir<'a> {
         meta: BTreeMap<String, String>,
         stop: &'a AtomicBool,
     ) -> Result<Self, ProtocolError> {
-        std::fs::create_dir_all(dir).map_err(|e| out_err(format!("{}: {e}", dir.display())))?;
+        std::fs::create_dir_all(dir).map_err(|e| out_err(OutputError::create_dir(dir, e)))?;
         let lock = granpack_io::lock_dir_unless_read_only(dir).map_err(out_err)?;
         check_manifest(dir, manifest)?;
         let stages = read_stages(dir)?;
@@ -378,10 +378,10 @@ impl<'a> JobDir<'a> {
         let records = self.cycle_records()?;
         let total = params.schedule().len();
         if records.len() > total || records.iter().enumerate().any(|(k, r)| r.index != k) {
-            return Err(ProtocolError::Output(format!(
-                "{}: cycle.json does not match the cycle's {total} states",
-                self.dir.as_deref().unwrap_or(Path::new("")).display()
-            )));
+            return Err(out_err(OutputError::CycleMismatch {
+                dir: self.dir.clone().unwrap_or_default(),
+                states: total,
+            }));
         }
         for r in &records {
             on_record(r, true);
@@ -494,7 +494,10 @@ impl StageControl for JobControl<'_, '_> {
                         .get(k)
                         .and_then(|v| v.parse::<f64>().ok())
                         .ok_or_else(|| {
-                            out_err(format!("{}: no `{k}` in metadata", current.display()))
+                            out_err(OutputError::MissingMeta {
+                                path: current.clone(),
+                                key: k.to_string(),
+                            })
                         })
                 };
                 let (start, steps, wall) = (

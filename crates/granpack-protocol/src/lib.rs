@@ -14,6 +14,22 @@
 //!          out.record.measurements.backbone_coordination);
 //! ```
 //!
+//! ## Stages as data
+//!
+//! Every MD stage of a protocol or of the cycle is a [`Stage`] value — label, isotropic
+//! pressure, μ, ζ, inertia cap, rate control, tolerances, step budget, [`Relaxation`] — and
+//! the protocols are lists of them: [`assembly_stages`] for A, B, C, D (C: A's stages, then
+//! [`vibration_stage`] on the dilated and mixed state), [`CycleParams::stages`] for the cycle.
+//! [`run_stage`] is the one driver: it sets on the simulation only what differs from the stage
+//! and relaxes it under a [`StageControl`] (see [`stage`] for the order of the calls, which
+//! keeps the trajectories of the code the lists replaced bit for bit). [`assemble_with`],
+//! [`vibrate_with`] and [`run_cycle_with`] run these lists; a caller that needs the state or
+//! the cost between stages (the speed-accuracy xtask) runs the same list one stage at a time.
+//! A stage's label is its resume key in a job directory (`stages.json`, `current.ckpt`).
+//!
+//! Errors are typed ([`ProtocolError`]): a bad parameter names its field and range
+//! ([`ParamError`]); [`GasError`] and [`OutputError`] carry the error they come from.
+//!
 //! ## Choices where SPEC is silent
 //! - The gas is grown to Φ0 = 0.45 by Lubachevsky–Stillinger event-driven dynamics
 //!   (`granpack-ed`); random sequential addition remains available for low Φ0.
@@ -44,6 +60,7 @@ mod assembly;
 mod cycle;
 pub mod dynamic;
 mod elastic;
+mod error;
 mod ensemble;
 mod gas;
 mod hard_spheres;
@@ -52,6 +69,7 @@ pub mod jobs;
 mod measure;
 mod params;
 mod rule;
+pub mod stage;
 
 pub use cycle::{
     Branch, CycleParams, CycleRecord, DEFAULT_RATE_CAP, LOADING_MAX_INERTIA, ModuliWhen,
@@ -64,14 +82,18 @@ pub use ensemble::{
 pub use hard_spheres::{HARD_SPHERE_DIAMETER, hard_spheres, hard_spheres_min_grains};
 pub use jammed::{JammedParams, JammedReport, jammed_state};
 pub use jobs::{JobDir, StageControl, StageStart, Uninterrupted};
+pub use error::{GasError, OutputError};
 pub use rule::{RattlerRule, RecordStop};
+pub use stage::{
+    Stage, assembly_stages, initial_friction, run_stage, vibration_stage,
+};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, backbone, measure};
 
 use glam::DVec3;
 use granpack_core::{Cell, Grains, ParamError, Rng, check_positive, check_range};
-use granpack_md::{MdError, MdParams, Residuals, Simulation, StopReason, StressTarget};
+use granpack_md::{MdError, MdParams, Residuals, Simulation, StopReason};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -101,12 +123,12 @@ pub enum ProtocolError {
         /// Why it stopped.
         reason: StopReason,
     },
-    /// The gas could not be made.
+    /// The gas (or the event-driven mixing of C) could not be made.
     #[error("gas: {0}")]
-    Gas(String),
-    /// Writing a result (checkpoint, record) failed.
+    Gas(#[from] GasError),
+    /// Writing or reading back a result (checkpoint, record, log) failed.
     #[error("output: {0}")]
-    Output(String),
+    Output(#[from] OutputError),
     /// A stop was requested (SIGINT, SIGTERM): the stage was checkpointed and can be resumed.
     #[error("interrupted in stage `{stage}` (checkpointed)")]
     Interrupted {

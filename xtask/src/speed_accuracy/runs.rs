@@ -12,7 +12,8 @@ use granpack_md::{EquilibriumTolerances, MdParams, Simulation, StressTarget};
 use granpack_moduli::{ModuliOptions, Solver};
 pub use granpack_protocol::AssemblyParams;
 use granpack_protocol::{
-    GasMethod, Protocol, equilibrate, gas, measure, moduli, options_for, random_sequential_addition,
+    CycleParams, GasMethod, ModuliWhen, Protocol, RattlerRule, Stage, Uninterrupted,
+    assembly_stages, gas, measure, moduli, options_for, random_sequential_addition, run_stage,
 };
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -128,13 +129,13 @@ impl Quantities {
 /// Measure Φ, z*, f0, B, G of an equilibrium state, always with the *default* force threshold
 /// (10⁻⁴ a² P) for force-carrying contacts, whatever tolerances the run used, so that a
 /// tolerance sweep changes the state and not the definition of z*.
-pub fn quantities(sim: &Simulation, frictional_rule: bool) -> Result<Quantities> {
+pub fn quantities(sim: &Simulation, rule: RattlerRule) -> Result<Quantities> {
     let mut s = sim.clone();
     let mut p = *s.params();
     p.tolerances = EquilibriumTolerances::default();
     s.set_params(p)?;
-    let m = measure(&s, frictional_rule);
-    let r = moduli(&s, &m, &options_for(&s, frictional_rule))
+    let m = measure(&s, rule);
+    let r = moduli(&s, &m, &options_for(&s, rule))
         .map_err(|e| anyhow!("moduli of the state: {e}"))?;
     Ok(Quantities {
         phi: m.packing_fraction,
@@ -203,33 +204,32 @@ pub fn a_gas(params: &AssemblyParams) -> Result<((Cell, Grains), Cost)> {
     Ok((g, m.stop(0)))
 }
 
-/// Protocol A's MD stages from a gas, as [`granpack_protocol::assemble`] runs them: compress
-/// with μ = 0 at the assembly cap to equilibrium at `params.pressure`, then set μ and
-/// re-equilibrate. Returns the state after each stage and their costs.
+/// Protocol A's MD stages from a gas: the library's stage list
+/// ([`granpack_protocol::assembly_stages`]) on the simulation [`granpack_protocol::assemble`]
+/// starts from the gas, run one stage at a time by the library's driver
+/// ([`granpack_protocol::run_stage`]): the compression with μ = 0 at the assembly cap to
+/// equilibrium at `params.pressure`, then the stages that set μ (and ζ) to the state's.
+/// Returns the state after the compression and its cost, and the final state and the cost of
+/// the later stages.
 pub fn compress_a(
     cell: Cell,
     grains: Grains,
     params: &AssemblyParams,
 ) -> Result<(Simulation, Cost, Simulation, Cost)> {
-    let mut md = params.md;
-    md.material.friction = 0.0;
-    md.max_inertia = params.assembly_inertia;
+    let stages = assembly_stages(Protocol::A, params);
+    let (first, rest) = stages.split_first().context("protocol A has no stages")?;
     let m = Meter::start();
-    let mut sim = Simulation::new(cell, grains, md, StressTarget::isotropic(params.pressure))?;
+    let mut sim = Simulation::new(cell, grains, first.md(&params.md), first.target())?;
     // As `granpack_protocol::assemble` does: grains renumbered in Morton order before the MD.
     sim.sort_spatially();
-    equilibrate(
-        &mut sim,
-        "A: compress gas, mu=0",
-        params.max_steps,
-        &mut |_| {},
-    )?;
+    run_stage(&mut sim, first, &mut Uninterrupted, &mut |_| {})?;
     let c1 = m.stop(sim.steps());
     let frictionless = sim.clone();
     let m = Meter::start();
     let s0 = sim.steps();
-    sim.set_friction(params.friction)?;
-    equilibrate(&mut sim, "A: set mu", params.max_steps, &mut |_| {})?;
+    for stage in rest {
+        run_stage(&mut sim, stage, &mut Uninterrupted, &mut |_| {})?;
+    }
     let c2 = m.stop(sim.steps() - s0);
     Ok((frictionless, c1, sim, c2))
 }
@@ -246,7 +246,7 @@ pub fn assemble_a_with_cap(params: &AssemblyParams, cap: f64) -> Result<Assemble
 pub fn assemble_a(params: &AssemblyParams) -> Result<Assembled> {
     let ((cell, grains), gas_cost) = a_gas(params)?;
     let (_, c1, sim, c2) = compress_a(cell, grains, params)?;
-    let q = quantities(&sim, false)?;
+    let q = quantities(&sim, RattlerRule::Frictionless)?;
     Ok(Assembled {
         grains: params.grains,
         seed: params.seed,
@@ -286,8 +286,10 @@ pub struct Segment {
 }
 
 /// Run a cycle segment from `base` (in equilibrium at 10 kPa) with MD parameters `md` (the
-/// material of `base` is kept): one equilibrium stage per pressure of [`segment_schedule`].
-/// With `unloading` the stages after the top run with that I_max (the cycle's split caps).
+/// material of `base` is kept): the stages of the cycle ([`CycleParams::stages`]) from
+/// [`P_LOW`] to `p_top` and back, at `md`'s cap on both branches or, with `unloading`, at that
+/// I_max after the top (the cycle's split caps), one equilibrium stage per pressure of
+/// [`segment_schedule`].
 pub fn segment(
     base: &Simulation,
     md: MdParams,
@@ -301,32 +303,44 @@ pub fn segment(
         ..serial(md)
     };
     sim.set_params(md)?;
-    let schedule = segment_schedule(p_top);
+    let cycle = CycleParams {
+        p_min: P_LOW,
+        p_max: p_top,
+        steps_per_decade: 2,
+        max_inertia: md.max_inertia,
+        unloading_max_inertia: unloading.unwrap_or(md.max_inertia),
+        rate_cap: md.rate_cap,
+        max_steps,
+        moduli: ModuliWhen::Never,
+    };
+    // The cycle's entry 0 re-checks the base at 10 kPa; the segment starts at the next target.
+    let stages = &cycle.stages(Protocol::A, &md)[1..];
+    debug_assert!(
+        stages
+            .iter()
+            .map(|s| s.pressure)
+            .eq(segment_schedule(p_top))
+    );
     let mut top = None;
     let mut cost = Cost::zero();
-    for (k, &p) in schedule.iter().enumerate() {
+    for (k, stage) in stages.iter().enumerate() {
+        let p = stage.pressure;
+        let stage = Stage {
+            label: format!("segment stage {k} at {p:.3e} Pa"),
+            ..stage.clone()
+        };
         // The cost counts the MD only, not the measurements in between.
         let m = Meter::start();
         let s0 = sim.steps();
-        if let (Some(cap), true) = (unloading, top.is_some())
-            && sim.params().max_inertia != cap
-        {
-            sim.set_params(MdParams {
-                max_inertia: cap,
-                ..*sim.params()
-            })?;
-        }
-        sim.set_target(StressTarget::isotropic(p))?;
-        let stage = format!("segment stage {k} at {p:.3e} Pa");
-        equilibrate(&mut sim, &stage, max_steps, &mut |_| {})
+        run_stage(&mut sim, &stage, &mut Uninterrupted, &mut |_| {})
             .map_err(|e| anyhow!("{e}"))
             .with_context(|| format!("stage {k} ({p:.3e} Pa)"))?;
         cost = cost.plus(m.stop(sim.steps() - s0));
         if (p - p_top).abs() <= 1e-9 * p_top && top.is_none() {
-            top = Some((quantities(&sim, true)?, sim.clone()));
+            top = Some((quantities(&sim, RattlerRule::Frictional)?, sim.clone()));
         }
     }
-    let back = quantities(&sim, true)?;
+    let back = quantities(&sim, RattlerRule::Frictional)?;
     let (top, top_state) = top.context("p_top not in the schedule")?;
     Ok(Segment {
         top,
@@ -441,14 +455,14 @@ pub struct ModuliRun {
 /// wall time is kept (the solve is deterministic).
 pub fn moduli_run(
     sim: &Simulation,
-    frictional_rule: bool,
+    rule: RattlerRule,
     label: &str,
     solver: Solver,
     geometric: bool,
     repeats: usize,
 ) -> ModuliRun {
     let net = granpack_protocol::network(sim);
-    let base = options_for(sim, frictional_rule);
+    let base = options_for(sim, rule);
     let opts = ModuliOptions {
         solver,
         geometric_terms: geometric,
@@ -513,26 +527,20 @@ pub struct WithWithout {
 /// off, back to back on the same thread. Same Φ, z within round-off is expected.
 pub fn reduced_model_rows(params: &AssemblyParams) -> Result<WithWithout> {
     let ((cell, grains), _) = a_gas(params)?;
+    // The library's compression stage of A, on the gas as it comes (no renumbering: both runs
+    // see the same grain order).
+    let stage = assembly_stages(Protocol::A, params)
+        .into_iter()
+        .next()
+        .context("protocol A has no stages")?;
     let run = |reduced: bool| -> Result<(Cost, f64, f64, f64)> {
-        let mut md = params.md;
+        let mut md = stage.md(&params.md);
         md.reduced_model = reduced;
-        md.material.friction = 0.0;
-        md.max_inertia = params.assembly_inertia;
         let m = Meter::start();
-        let mut sim = Simulation::new(
-            cell,
-            grains.clone(),
-            md,
-            StressTarget::isotropic(params.pressure),
-        )?;
-        equilibrate(
-            &mut sim,
-            "A: compress gas, mu=0",
-            params.max_steps,
-            &mut |_| {},
-        )?;
+        let mut sim = Simulation::new(cell, grains.clone(), md, stage.target())?;
+        run_stage(&mut sim, &stage, &mut Uninterrupted, &mut |_| {})?;
         let c = m.stop(sim.steps());
-        let ms = measure(&sim, false);
+        let ms = measure(&sim, RattlerRule::Frictionless);
         Ok((
             c,
             ms.packing_fraction,
@@ -631,7 +639,10 @@ pub fn gas_rows(params: &AssemblyParams) -> Result<WithWithout> {
     let (p1, p2) = (phi(&c1, &g1), phi(&c2, &g2));
     let (_, _, s1, _) = compress_a(c1, g1, params)?;
     let (_, _, s2, _) = compress_a(c2, g2, params)?;
-    let (m1, m2) = (measure(&s1, false), measure(&s2, false));
+    let (m1, m2) = (
+        measure(&s1, RattlerRule::Frictionless),
+        measure(&s2, RattlerRule::Frictionless),
+    );
     Ok(WithWithout {
         what: "event-driven gas: no contact model before contacts matter".into(),
         scene: format!(
@@ -668,11 +679,12 @@ pub fn adaptive_dt_rows(base: &Simulation, max_steps: u64) -> Result<(WithWithou
         let m = Meter::start();
         let s0 = sim.steps();
         for p in [P_LOW * 10f64.sqrt(), P_LOW] {
-            sim.set_target(StressTarget::isotropic(p))?;
-            equilibrate(&mut sim, "low-pressure stage", max_steps, &mut |_| {})?;
+            // A cycle stage: a new target, everything else as the state runs.
+            let stage = Stage::from_md("low-pressure stage", p, sim.params(), max_steps);
+            run_stage(&mut sim, &stage, &mut Uninterrupted, &mut |_| {})?;
         }
         let c = m.stop(sim.steps() - s0);
-        Ok((c, quantities(&sim, true)?))
+        Ok((c, quantities(&sim, RattlerRule::Frictional)?))
     };
     let (cw, qw) = run(None)?;
     let (co, qo) = run(Some(dt_max_p))?;

@@ -2,6 +2,7 @@
 //! [`Raw`](super::Raw).
 
 use super::*;
+use granpack_protocol::RattlerRule;
 
 pub(crate) fn cg(tolerance: f64) -> Solver {
     Solver::ConjugateGradient {
@@ -325,7 +326,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
         .iter()
         .find(|a| a.grains == largest && a.seed == args.seed)
         .context("largest state missing")?;
-    let scenes: Vec<(String, usize, bool, &Simulation, bool, f64)> = vec![
+    let scenes: Vec<(String, usize, bool, &Simulation, RattlerRule, f64)> = vec![
         (
             format!(
                 "N = {grains}, {} (default segment)",
@@ -334,7 +335,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
             grains,
             true,
             &top_state,
-            true,
+            RattlerRule::Frictional,
             top_cost,
         ),
         (
@@ -342,7 +343,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
             largest,
             false,
             &big.sim,
-            false,
+            RattlerRule::Frictionless,
             big.total().seconds(),
         ),
     ];

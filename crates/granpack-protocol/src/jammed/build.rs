@@ -29,7 +29,7 @@ pub(crate) fn build_untiled(
             {
                 target -= 0.01;
             }
-            Err(e) => return Err(ProtocolError::Gas(e.to_string())),
+            Err(e) => return Err(GasError::Growth(e).into()),
         }
     };
     let (cell, positions, gas_phi, gas_z, extra) = if params.gas_pressure > 0.0 {
@@ -231,7 +231,7 @@ pub(crate) fn grow_to_pressure(
     masses: &[f64],
     params: &JammedParams,
 ) -> Result<(Cell, Vec<glam::DVec3>, f64, f64, f64), ProtocolError> {
-    let ed = |e: granpack_ed::EdError| ProtocolError::Gas(format!("growth to pressure: {e}"));
+    let ed = |e: granpack_ed::EdError| ProtocolError::from(GasError::GrowthToPressure(e));
     let n = radii.len();
     let over = 1.02;
     let big: Vec<f64> = radii.iter().map(|r| r * over).collect();
