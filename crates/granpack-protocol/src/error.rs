@@ -104,3 +104,52 @@ impl PartialEq for OutputError {
             && self.to_string() == other.to_string()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::{GasError, OutputError, ProtocolError, random_sequential_addition};
+    use granpack_core::Rng;
+    use std::error::Error;
+
+    /// A failed gas says what failed, as the former string variant did, and is matchable.
+    #[test]
+    fn gas_errors_are_typed_with_the_former_messages() {
+        let e = random_sequential_addition(60, 1e-3, 0.6, &mut Rng::new(1)).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ProtocolError::Gas(GasError::SequentialAddition { grains: 60, .. })
+            ),
+            "{e:?}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("gas: random sequential addition placed only ")
+                && msg.ends_with(" of 60 grains at packing fraction 0.6"),
+            "{msg}"
+        );
+        assert!(e.source().is_some());
+    }
+
+    /// A damaged log is an output error that carries the reader's error as its source.
+    #[test]
+    fn output_errors_carry_their_source() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("stages.json"), "[{\"name\": 3}]").unwrap();
+        let e = crate::jobs::read_stages(dir.path()).unwrap_err();
+        let ProtocolError::Output(OutputError::Io(io)) = &e else {
+            panic!("{e:?}");
+        };
+        assert!(e.to_string().starts_with("output: "), "{e}");
+        assert!(e.to_string().contains("stages.json"), "{e}");
+        assert_eq!(e.to_string(), format!("output: {io}"));
+        assert!(e.source().is_some());
+        // Equal errors compare equal, different ones do not.
+        assert_eq!(e.clone(), e);
+        let other = OutputError::MissingMeta {
+            path: "x".into(),
+            key: "k".into(),
+        };
+        assert_ne!(ProtocolError::from(other), e);
+    }
+}

@@ -60,8 +60,8 @@ mod assembly;
 mod cycle;
 pub mod dynamic;
 mod elastic;
-mod error;
 mod ensemble;
+mod error;
 mod gas;
 mod hard_spheres;
 pub mod jammed;
@@ -79,14 +79,12 @@ pub use ensemble::{
     EnsembleDir, EnsembleParams, JobEvent, JobProgress, JobSpec, SampleResult, ensemble_jobs,
     mean_rms, run_ensemble, run_ensemble_in,
 };
+pub use error::{GasError, OutputError};
 pub use hard_spheres::{HARD_SPHERE_DIAMETER, hard_spheres, hard_spheres_min_grains};
 pub use jammed::{JammedParams, JammedReport, jammed_state};
 pub use jobs::{JobDir, StageControl, StageStart, Uninterrupted};
-pub use error::{GasError, OutputError};
 pub use rule::{RattlerRule, RecordStop};
-pub use stage::{
-    Stage, assembly_stages, initial_friction, run_stage, vibration_stage,
-};
+pub use stage::{Stage, assembly_stages, initial_friction, run_stage, vibration_stage};
 
 pub use elastic::{ModuliRecord, moduli, network, options_for};
 pub use measure::{MOBILIZATION_BINS, Measurements, backbone, measure};

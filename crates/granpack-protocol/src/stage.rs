@@ -357,8 +357,8 @@ mod tests {
         let cycle = CycleParams::default().stages(Protocol::C, &p.md);
         let want: Vec<String> = [
             "1.000e4", "3.162e4", "1.000e5", "3.162e5", "1.000e6", "3.162e6", "1.000e7", "3.162e7",
-            "1.000e8", "3.162e7", "1.000e7", "3.162e6", "1.000e6", "3.162e5", "1.000e5",
-            "3.162e4", "1.000e4",
+            "1.000e8", "3.162e7", "1.000e7", "3.162e6", "1.000e6", "3.162e5", "1.000e5", "3.162e4",
+            "1.000e4",
         ]
         .iter()
         .enumerate()
@@ -381,7 +381,10 @@ mod tests {
         assert_eq!((a[0].friction, a[0].damping_ratio), (0.0, 0.98));
         assert_eq!(a[0].max_inertia, crate::ASSEMBLY_MAX_INERTIA);
         assert_eq!(a[1].friction, 0.3);
-        assert!(a.iter().all(|s| s.max_steps == 1234 && s.validate().is_ok()));
+        assert!(
+            a.iter()
+                .all(|s| s.max_steps == 1234 && s.validate().is_ok())
+        );
         let md = a[0].md(&p.md);
         assert_eq!(md.material.friction, 0.0);
         assert_eq!(md.max_inertia, 1e-3);
@@ -395,7 +398,10 @@ mod tests {
             assert_eq!(stage.max_steps, cp.max_steps);
         }
         assert_eq!(cycle[16].max_inertia, 1e-5);
-        assert_eq!(Stage::default().max_inertia, granpack_md::DEFAULT_MAX_INERTIA);
+        assert_eq!(
+            Stage::default().max_inertia,
+            granpack_md::DEFAULT_MAX_INERTIA
+        );
         Stage::default().validate().unwrap();
     }
 
@@ -490,7 +496,8 @@ mod tests {
             })
             .unwrap();
         by_hand.set_target(StressTarget::isotropic(1.5e6)).unwrap();
-        let (hand_steps, _) = crate::equilibrate(&mut by_hand, "up", 1_000_000, &mut |_| {}).unwrap();
+        let (hand_steps, _) =
+            crate::equilibrate(&mut by_hand, "up", 1_000_000, &mut |_| {}).unwrap();
         assert!(steps > 0);
         assert_eq!(steps, hand_steps);
         assert_eq!(by_stage.state(), by_hand.state());

@@ -135,8 +135,8 @@ pub fn quantities(sim: &Simulation, rule: RattlerRule) -> Result<Quantities> {
     p.tolerances = EquilibriumTolerances::default();
     s.set_params(p)?;
     let m = measure(&s, rule);
-    let r = moduli(&s, &m, &options_for(&s, rule))
-        .map_err(|e| anyhow!("moduli of the state: {e}"))?;
+    let r =
+        moduli(&s, &m, &options_for(&s, rule)).map_err(|e| anyhow!("moduli of the state: {e}"))?;
     Ok(Quantities {
         phi: m.packing_fraction,
         z_star: m.backbone_coordination,
