@@ -125,13 +125,8 @@ pub fn main(a: Args) -> Result<()> {
     }
     for f in &r.failures {
         println!(
-            "\nFAILED {} case {}: {:?}\n  rerun: cargo xtask fuzz --seed {} --case {}\n  input (first 300 bytes): {:?}",
-            f.target,
-            f.index,
-            f.failure,
-            a.seed,
-            f.index,
-            String::from_utf8_lossy(&f.input[..f.input.len().min(300)])
+            "\nFAILED {f}\n  rerun: cargo xtask fuzz --seed {} --case {}",
+            a.seed, f.index
         );
     }
     if !r.tracked_allocations {

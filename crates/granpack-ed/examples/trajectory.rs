@@ -23,16 +23,9 @@ use glam::DVec3;
 use granpack_core::{Cell, Rng};
 use granpack_ed::*;
 
-/// CPU time of this process (s) from /proc/self/schedstat (Linux); NaN elsewhere.
+/// CPU time (s) of this single-threaded example; NaN where it cannot be read.
 fn cpu() -> f64 {
-    std::fs::read_to_string("/proc/self/schedstat")
-        .ok()
-        .and_then(|s| {
-            s.split_whitespace()
-                .next()
-                .and_then(|x| x.parse::<f64>().ok())
-        })
-        .map_or(f64::NAN, |ns| ns * 1e-9)
+    granpack_core::cpu::thread_cpu_seconds().unwrap_or(f64::NAN)
 }
 
 struct Fnv(u64);

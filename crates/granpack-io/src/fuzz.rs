@@ -138,6 +138,20 @@ pub struct CaseFailure {
     pub input: Vec<u8>,
 }
 
+impl std::fmt::Display for CaseFailure {
+    /// `TARGET case K: FAILURE`, then the first 300 bytes of the input (lossy UTF-8).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} case {}: {:?}\n  input (first 300 bytes): {:?}",
+            self.target,
+            self.index,
+            self.failure,
+            String::from_utf8_lossy(&self.input[..self.input.len().min(300)])
+        )
+    }
+}
+
 /// Counts per target.
 #[derive(Debug, Clone, Default)]
 pub struct TargetStats {

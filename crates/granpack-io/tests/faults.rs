@@ -192,14 +192,7 @@ fn a_second_run_is_refused_naming_the_first_and_a_killed_run_frees_the_directory
         &[("GRANPACK_FAULT_LOCK", dir.path().display().to_string())],
     );
     let lock_file = dir.path().join(LOCK_FILE);
-    let t0 = Instant::now();
-    while !std::fs::read_to_string(&lock_file).is_ok_and(|s| s.ends_with('\n')) {
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "helper never locked"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_holder(&lock_file);
     let e = lock_dir(dir.path()).unwrap_err();
     let msg = e.to_string();
     assert!(matches!(e, IoError::Locked { .. }), "{msg}");

@@ -31,13 +31,7 @@ fn run_all(targets: &[Target], seed: u64) {
     );
     assert!(r.tracked_allocations, "the counting allocator is installed");
     for f in &r.failures {
-        eprintln!(
-            "FAILED {} case {} (seed {seed}): {:?}\ninput: {:?}",
-            f.target,
-            f.index,
-            f.failure,
-            String::from_utf8_lossy(&f.input[..f.input.len().min(400)])
-        );
+        eprintln!("FAILED (seed {seed}) {f}");
     }
     assert!(
         r.ok(),

@@ -26,12 +26,7 @@ fn mutated_scene_files_are_read_or_refused_with_a_place() {
     );
     assert!(r.tracked_allocations, "the counting allocator is installed");
     for f in &r.failures {
-        eprintln!(
-            "FAILED case {}: {:?}\ninput: {:?}",
-            f.index,
-            f.failure,
-            String::from_utf8_lossy(&f.input[..f.input.len().min(400)])
-        );
+        eprintln!("FAILED {f}");
     }
     assert!(r.ok(), "{} of 3000 cases failed", r.failures.len());
     let s = &r.targets[0].1;
