@@ -67,7 +67,8 @@
 //!   Branch vectors, stiffnesses and elastic forces are recomputed on demand (bit for bit).
 //! - Pairs are processed in blocks of 512: closed pairs are packed into lanes and evaluated
 //!   by the lane-generic law of `granpack_contact::lanes`, eight at a time in the AVX-512
-//!   build, four in the AVX2 and portable builds, chosen at run time ([`force_loop_isa`]). The
+//!   build, four in the AVX2 and portable builds, chosen at run time through `pulp`'s x86-64-v4
+//!   and -v3 tokens, with no `unsafe` of ours ([`force_loop_isa`]). The
 //!   lanes do the scalar law's IEEE operations in the same order, so every build gives the
 //!   same bits (tested).
 //! - Serial: each block's contacts are added to their two grains as they are produced.

@@ -449,16 +449,17 @@ fn get<T: Lanes>(v: &V3<T>, lane: usize) -> DVec3 {
     DVec3::new(v.x.get(lane), v.y.get(lane), v.z.get(lane))
 }
 
-/// The instruction set the force loop is built for (chosen at run time; every choice gives the
-/// same bits, because the lanes do the scalar law's IEEE operations). Ordered by width: a CPU
-/// that runs one runs those before it.
+/// The instruction set the force loop is built for (chosen at run time through `pulp`; every
+/// choice gives the same bits, because the lanes do the scalar law's IEEE operations and Rust
+/// never contracts a multiply and an add into an FMA). Ordered by width: a CPU that runs one
+/// runs those before it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub(super) enum Isa {
     /// Four lanes, for whatever the target compiles to.
     Portable,
-    /// Four lanes in one AVX2 register.
+    /// Four lanes in one AVX2 register (`pulp::x86::V3`, x86-64-v3).
     Avx2,
-    /// Eight lanes in one AVX-512 register.
+    /// Eight lanes in one AVX-512 register (`pulp::x86::V4`, x86-64-v4).
     Avx512,
 }
 
@@ -467,13 +468,10 @@ impl Isa {
     pub(super) fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512dq")
-                && std::arch::is_x86_feature_detected!("avx2")
-            {
+            if pulp::x86::V4::is_available() {
                 return Isa::Avx512;
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if pulp::x86::V3::is_available() {
                 return Isa::Avx2;
             }
         }
@@ -502,36 +500,36 @@ pub fn force_loop_isa() -> &'static str {
     }
 }
 
-/// [`process_block`] compiled for AVX2, where four lanes fill one register.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn process_block_avx2<S: Sink>(
-    inputs: &ForceInputs,
-    pairs: &[[u32; 2]],
-    constants: &[PairConstants],
-    histories: &mut [ContactHistory],
-    outputs: &mut [PairOut],
-    sink: &mut S,
-) -> BlockSum {
-    process_block::<F64x4, S>(inputs, pairs, constants, histories, outputs, sink)
+/// One call of [`process_block`] with lanes `T`, as a `pulp` operation: `vectorize` compiles
+/// it (inlined) with the instruction set of the token it is given.
+struct Block<'a, 'b, T, S> {
+    inputs: &'a ForceInputs<'b>,
+    pairs: &'a [[u32; 2]],
+    constants: &'a [PairConstants],
+    histories: &'a mut [ContactHistory],
+    outputs: &'a mut [PairOut],
+    sink: &'a mut S,
+    lanes: std::marker::PhantomData<T>,
 }
 
-/// [`process_block`] compiled for AVX-512, where eight lanes fill one register.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx2")]
-fn process_block_avx512<S: Sink>(
-    inputs: &ForceInputs,
-    pairs: &[[u32; 2]],
-    constants: &[PairConstants],
-    histories: &mut [ContactHistory],
-    outputs: &mut [PairOut],
-    sink: &mut S,
-) -> BlockSum {
-    process_block::<F64x8, S>(inputs, pairs, constants, histories, outputs, sink)
+impl<T: Lanes, S: Sink> pulp::WithSimd for Block<'_, '_, T, S> {
+    type Output = BlockSum;
+
+    #[inline(always)]
+    fn with_simd<Simd: pulp::Simd>(self, _: Simd) -> BlockSum {
+        process_block::<T, S>(
+            self.inputs,
+            self.pairs,
+            self.constants,
+            self.histories,
+            self.outputs,
+            self.sink,
+        )
+    }
 }
 
-/// [`process_block`] in the build for `isa` (which [`Isa::detect`] found on this CPU).
-#[allow(unsafe_code)]
+/// [`process_block`] in the build for `isa` (which [`Isa::detect`] found on this CPU; a build
+/// the CPU lacks falls back to the portable one).
 #[inline(always)]
 fn run_block<S: Sink>(
     isa: Isa,
@@ -542,20 +540,41 @@ fn run_block<S: Sink>(
     outputs: &mut [PairOut],
     sink: &mut S,
 ) -> BlockSum {
+    fn block<'a, 'b, T, S>(
+        inputs: &'a ForceInputs<'b>,
+        pairs: &'a [[u32; 2]],
+        constants: &'a [PairConstants],
+        histories: &'a mut [ContactHistory],
+        outputs: &'a mut [PairOut],
+        sink: &'a mut S,
+    ) -> Block<'a, 'b, T, S> {
+        Block {
+            inputs,
+            pairs,
+            constants,
+            histories,
+            outputs,
+            sink,
+            lanes: std::marker::PhantomData,
+        }
+    }
     #[cfg(target_arch = "x86_64")]
     match isa {
-        // SAFETY: `isa` is `Avx512` only when `Isa::detect` found AVX-512F, AVX-512DQ and AVX2
-        // on this CPU, and `Avx2` only when it found AVX2: the one requirement of these
-        // `#[target_feature]` functions.
         Isa::Avx512 => {
-            return unsafe {
-                process_block_avx512(inputs, pairs, constants, histories, outputs, sink)
-            };
+            if let Some(simd) = pulp::x86::V4::try_new() {
+                return pulp::Simd::vectorize(
+                    simd,
+                    block::<F64x8, S>(inputs, pairs, constants, histories, outputs, sink),
+                );
+            }
         }
         Isa::Avx2 => {
-            return unsafe {
-                process_block_avx2(inputs, pairs, constants, histories, outputs, sink)
-            };
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                return pulp::Simd::vectorize(
+                    simd,
+                    block::<F64x4, S>(inputs, pairs, constants, histories, outputs, sink),
+                );
+            }
         }
         Isa::Portable => {}
     }
