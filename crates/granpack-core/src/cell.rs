@@ -58,29 +58,22 @@ impl Cell {
     }
 
     /// Minimum-image branch vector of `d = r_j − r_i` for two positions that are both wrapped
-    /// into the primary cell (so each component of `d` lies in `(−L, L)`): one compare and
-    /// select per axis instead of a division and a rounding. Equal to [`Cell::branch`] under
-    /// that precondition (up to the choice at exactly ±L/2).
-    #[inline]
+    /// into the primary cell (so each component of `d` lies in `(−L, L)`): one conditional
+    /// shift per axis, written as two selects (no branches, no division or rounding). Equal to
+    /// [`Cell::branch`] under that precondition (up to the choice at exactly ±L/2).
+    #[inline(always)]
     pub fn branch_wrapped(&self, d: DVec3) -> DVec3 {
         let l = self.lengths;
         let half = 0.5 * l;
-        let mut b = d;
-        for a in 0..3 {
-            if b[a] > half[a] {
-                b[a] -= l[a];
-            } else if b[a] < -half[a] {
-                b[a] += l[a];
-            }
-        }
-        b
+        DVec3::new(
+            fold_axis(d.x, l.x, half.x),
+            fold_axis(d.y, l.y, half.y),
+            fold_axis(d.z, l.z, half.z),
+        )
     }
 
     /// Squared minimum-image distance `|branch_wrapped(pj − pi)|²` (m²) between two positions
-    /// wrapped into the primary cell: one conditional shift per axis, written as two selects
-    /// (no branches, no `round`, which is a library call on baseline x86-64). Bit for bit the
-    /// squared length of [`Cell::branch_wrapped`] (after `d > L/2` is shifted, `d − L ≥ −L/2`
-    /// holds in rounded arithmetic, so the second select never undoes the first).
+    /// wrapped into the primary cell: the squared length of [`Cell::branch_wrapped`], bit for bit.
     #[inline(always)]
     pub fn distance2_wrapped(&self, pi: DVec3, pj: DVec3) -> f64 {
         let l = self.lengths;
@@ -172,9 +165,11 @@ impl Cell {
 pub const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
 /// One axis of [`Cell::distance2_wrapped`]: `d` in `(−L, L)` folded into `[−L/2, L/2]`.
+/// One axis of the minimum image of `d ∈ (−L, L)`: two selects (no branches). After `d > L/2`
+/// is shifted, `d − L` is exact (Sterbenz) and ≥ −L/2, so the second select never undoes the
+/// first: the same result as `if d > L/2 { d − L } else if d < −L/2 { d + L } else { d }`.
 #[inline(always)]
 fn fold_axis(d: f64, l: f64, half: f64) -> f64 {
-    // two selects (no branches); for |d| < L at most one of them shifts
     let d = if d > half { d - l } else { d };
     if d < -half { d + l } else { d }
 }
