@@ -2,7 +2,7 @@
 //! calling thread run out of disk space after a number of bytes, as a full file system does
 //! (a size-limited file system cannot be mounted without root privileges in CI); make the
 //! directory lock of the calling thread meet a file system without `flock` (Lustre without
-//! `-o flock`), which cannot be mounted in CI either.
+//! `-o flock`), which cannot be mounted in CI either, and widen its takeover window.
 //!
 //! ```
 //! let dir = std::env::temp_dir().join(format!("granpack-faults-doc-{}", std::process::id()));
@@ -26,6 +26,8 @@ thread_local! {
     static BUDGET: Cell<Option<u64>> = const { Cell::new(None) };
     /// The calling thread's directory locks find `flock` unsupported.
     static NO_FLOCK: Cell<bool> = const { Cell::new(false) };
+    /// Pause of the calling thread's lock fallback before it takes over a dead holder's file.
+    static TAKEOVER_DELAY: Cell<Option<std::time::Duration>> = const { Cell::new(None) };
 }
 
 /// From now on, on the calling thread, [`crate::lock_dir`] finds `flock` unsupported, as on a
@@ -36,6 +38,19 @@ pub fn pretend_flock_unsupported(yes: bool) {
 
 pub(crate) fn flock_is_unsupported() -> bool {
     NO_FLOCK.with(Cell::get)
+}
+
+/// From now on, on the calling thread, the lock fallback waits `delay` between finding that
+/// the exclusive file's holder is dead and taking the file over, so that several runs doing it
+/// at once meet in the window a real race has (`None` undoes it).
+pub fn delay_takeover(delay: Option<std::time::Duration>) {
+    TAKEOVER_DELAY.with(|d| d.set(delay));
+}
+
+pub(crate) fn takeover_pause() {
+    if let Some(d) = TAKEOVER_DELAY.with(Cell::get) {
+        std::thread::sleep(d);
+    }
 }
 
 /// From now on, on the calling thread, the atomic writer stores at most `bytes` more bytes and

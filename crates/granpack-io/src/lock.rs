@@ -19,8 +19,10 @@
 //! honour), `DIR/granpack.lock.excl`, naming the holder the same way and removed when the lock
 //! is dropped. A process that dies without dropping it (SIGKILL, a crashed node) leaves the
 //! file behind: a later run on the same host sees that the recorded pid is gone and takes the
-//! lock over; a run on another host cannot check, and is refused with a message that names
-//! the holder and the file to remove once that run is known to have ended.
+//! lock over (of several runs doing so at once, the one that creates `granpack.lock.excl.takeover`
+//! exclusively removes the dead holder's file; the others are refused); a run on another host
+//! cannot check, and is refused with a message that names the holder and the file to remove
+//! once that run is known to have ended.
 
 use crate::IoError;
 use std::fs::{File, OpenOptions, TryLockError};
@@ -170,9 +172,13 @@ fn lock_exclusively(dir: &Path, key: &Path, me: &str) -> Result<PathBuf, IoError
                 let holder = std::fs::read_to_string(&path).unwrap_or_default();
                 let holder = holder.trim();
                 if holder_is_dead_here(holder) {
-                    // Left by a killed run of this host: take it over (once).
-                    let _ = std::fs::remove_file(&path);
-                    continue;
+                    // Left by a killed run of this host: take it over (once), unless another
+                    // run is doing so.
+                    crate::faults::takeover_pause();
+                    if take_over(&path, holder) {
+                        continue;
+                    }
+                    break;
                 }
                 return Err(IoError::Locked {
                     dir: dir.to_path_buf(),
@@ -192,8 +198,34 @@ fn lock_exclusively(dir: &Path, key: &Path, me: &str) -> Result<PathBuf, IoError
     }
     Err(IoError::Locked {
         dir: dir.to_path_buf(),
-        holder: format!("another run took {} over at the same time", path.display()),
+        holder: format!(
+            "another run is taking {p} over at the same time (if none is, remove {p}.takeover)",
+            p = path.display()
+        ),
     })
+}
+
+/// Remove the exclusive file at `path` if it still is the dead holder's `stale` line. Only the
+/// run that creates `PATH.takeover` exclusively may do so, and it reads the file again first:
+/// of several runs taking a dead holder's file over at once, one removes it, and none removes
+/// the file of a run that took it over before it. `false`: another run is taking it over.
+fn take_over(path: &Path, stale: &str) -> bool {
+    let mut right = path.as_os_str().to_owned();
+    right.push(".takeover");
+    let right = PathBuf::from(right);
+    if OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&right)
+        .is_err()
+    {
+        return false;
+    }
+    if std::fs::read_to_string(path).is_ok_and(|now| now.trim() == stale) {
+        let _ = std::fs::remove_file(path);
+    }
+    let _ = std::fs::remove_file(&right);
+    true
 }
 
 /// The holder line names a process of this host that no longer exists (Linux: no `/proc/PID`).

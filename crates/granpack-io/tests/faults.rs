@@ -320,6 +320,100 @@ fn without_flock_the_exclusive_file_refuses_a_second_run_and_a_killed_holder_is_
     faults::pretend_flock_unsupported(false);
 }
 
+/// A helper process: at `$GRANPACK_FAULT_START` (ms since the epoch) try the lock of
+/// `$GRANPACK_FAULT_LOCK` once without flock, pausing 0.3 s before a takeover; on success write `won.PID` there, hold the lock
+/// for 2 s and exit 0; exit 3 when refused.
+#[test]
+#[ignore = "helper process of without_flock_runs_taking_over_a_dead_holder_together_get_one_lock"]
+fn helper_lock_once() {
+    let dir = PathBuf::from(std::env::var("GRANPACK_FAULT_LOCK").unwrap());
+    let start: u128 = std::env::var("GRANPACK_FAULT_START")
+        .unwrap()
+        .parse()
+        .unwrap();
+    faults::pretend_flock_unsupported(true);
+    // Every run pauses between judging the holder dead and taking its file over.
+    faults::delay_takeover(Some(Duration::from_millis(300)));
+    let now = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_millis()
+    };
+    while now() < start {
+        std::hint::spin_loop();
+    }
+    match lock_dir(&dir) {
+        Ok(lock) => {
+            std::fs::write(dir.join(format!("won.{}", std::process::id())), "").unwrap();
+            std::thread::sleep(Duration::from_secs(2));
+            drop(lock);
+            std::process::exit(0);
+        }
+        Err(IoError::Locked { .. }) => std::process::exit(3),
+        Err(e) => panic!("{e}"),
+    }
+}
+
+#[test]
+fn without_flock_runs_taking_over_a_dead_holder_together_get_one_lock() {
+    // The file of a run of this host that is gone: the pid of a finished child.
+    let mut dead = Command::new("true").spawn().unwrap();
+    let pid = dead.id();
+    dead.wait().unwrap();
+    for round in 0..3 {
+        let dir = tempfile::tempdir().unwrap();
+        let excl = dir.path().join(EXCLUSIVE_LOCK_FILE);
+        let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap();
+        std::fs::write(
+            &excl,
+            format!(
+                "pid {pid} on host {}, started 2026-12-17T00:00:00Z: granpack run\n",
+                host.trim()
+            ),
+        )
+        .unwrap();
+        // Six runs released at the same instant, 0.5 s after they were started.
+        let start = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_millis()
+            + 500;
+        let children: Vec<Child> = (0..6)
+            .map(|_| {
+                helper(
+                    "helper_lock_once",
+                    &[
+                        ("GRANPACK_FAULT_LOCK", dir.path().display().to_string()),
+                        ("GRANPACK_FAULT_START", start.to_string()),
+                    ],
+                )
+            })
+            .collect();
+        let codes: Vec<i32> = children
+            .into_iter()
+            .map(|mut c| c.wait().unwrap().code().unwrap_or(-1))
+            .collect();
+        let winners = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with("won.")
+            })
+            .count();
+        assert_eq!(
+            (winners, codes.iter().filter(|&&c| c == 0).count()),
+            (1, 1),
+            "round {round}: exit codes {codes:?}"
+        );
+        assert!(codes.iter().all(|&c| c == 0 || c == 3), "{codes:?}");
+        assert!(!excl.exists(), "the winner's file outlived its lock");
+    }
+}
+
 #[test]
 fn without_flock_a_holder_on_another_host_is_refused_naming_the_file_to_remove() {
     faults::pretend_flock_unsupported(true);
