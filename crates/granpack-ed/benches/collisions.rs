@@ -16,51 +16,17 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
 use granpack_core::{Cell, Rng};
-use granpack_ed::{Collider, ColliderParams, Halt, grow_gas, maxwellian, reference_kt};
+use granpack_ed::{Collider, ColliderParams, JamParams, grow_gas, jam, maxwellian, reference_kt};
 use std::time::{Duration, Instant};
 
-/// CPU time of this process from /proc/self/schedstat (Linux); `None` elsewhere.
+/// CPU time of this process (`granpack_core::cpu`); `None` where it cannot be read.
 fn cpu() -> Option<Duration> {
-    let s = std::fs::read_to_string("/proc/self/schedstat").ok()?;
-    let ns: u64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(Duration::from_nanos(ns))
+    granpack_core::cpu::process_cpu_seconds().map(Duration::from_secs_f64)
 }
 
 /// The dilated nearly jammed state: (cell, positions, radii).
-fn c_mixing_state(n: usize, radii: &[f64], masses: &[f64]) -> (Cell, Vec<DVec3>, Vec<f64>) {
-    let (phi0, phi1): (f64, f64) = (0.45, 0.66);
-    let s0 = (phi0 / phi1).cbrt();
-    let full: Vec<f64> = radii.iter().map(|r| r / s0).collect();
-    let g = grow_gas(radii, masses, phi0, &mut Rng::new(2)).expect("gas");
-    let mut c = Collider::with_growth(
-        &g.cell,
-        &g.positions,
-        &full,
-        masses,
-        &g.velocities,
-        &ColliderParams::default(),
-        s0,
-        0.0,
-    )
-    .expect("collider");
-    let kt = reference_kt(radii, masses);
-    let rate = 0.03 * (kt / masses[0]).sqrt() / (2.0 * radii[0]);
-    c.set_growth(s0, rate);
-    let target_ke = 1.5 * n as f64 * kt;
-    loop {
-        let (t0, v0, ke0) = (c.time(), c.virial(), c.kinetic_energy());
-        let t_end = c.time() + (1.0 - c.scale()) / rate;
-        let h = c.run(c.collisions() + n as u64, t_end, u64::MAX);
-        let kt_win = (ke0 + c.kinetic_energy()) / (3.0 * n as f64);
-        let z = 1.0 + (c.virial() - v0) / (3.0 * n as f64 * kt_win * (c.time() - t0));
-        c.synchronize();
-        c.scale_velocities((target_ke / c.kinetic_energy()).sqrt());
-        if z > 1e3 || h == Halt::Time {
-            break;
-        }
-        let s = c.scale();
-        c.set_growth(s, rate);
-    }
+fn c_mixing_state(radii: &[f64], masses: &[f64]) -> (Cell, Vec<DVec3>, Vec<f64>) {
+    let c = jam(radii, masses, &JamParams::default(), &mut Rng::new(2)).expect("jam");
     let cell = Cell::new(c.cell().lengths * 1.005);
     let pos = c
         .positions()
@@ -79,7 +45,7 @@ fn bench(c: &mut Criterion) {
     let batch = 100_000u64;
     group.throughput(Throughput::Elements(batch));
     let gas = grow_gas(&radii, &masses, 0.45, &mut Rng::new(1)).expect("growth");
-    let dense = c_mixing_state(n, &radii, &masses);
+    let dense = c_mixing_state(&radii, &masses);
     let scenes = [
         ("phi_0.45", (gas.cell, gas.positions, radii.clone())),
         ("c_mixing", dense),

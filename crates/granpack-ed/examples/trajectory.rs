@@ -11,7 +11,7 @@
 //!     --format xyz`; positions and radii) with cell and positions multiplied by DILATION and
 //!     Maxwellian velocities drawn with SEED: protocol C's mixing (DILATION = 1.005)
 //! cargo run --release -p granpack-ed --example trajectory -- lsjam N K SEED
-//!     a nearly jammed state made here (Lubachevsky–Stillinger growth until Z > 1e3), dilated
+//!     a nearly jammed state (`granpack_ed::jam`: Lubachevsky–Stillinger growth until Z > 1e3), dilated
 //!     by 1.005 and mixed K collisions per grain like protocol C's A state
 //! ```
 //!
@@ -152,48 +152,14 @@ fn main() {
         Some("lsjam") => {
             let (n, k, seed): (usize, f64, u64) =
                 (arg(&a, 2, "N"), arg(&a, 3, "K"), arg(&a, 4, "SEED"));
-            // Full-size radii at Φ = 0.66 (never reached), starting from a gas at 0.45.
-            let (phi0, phi1): (f64, f64) = (0.45, 0.66);
-            let s0 = (phi0 / phi1).cbrt();
-            let radii = vec![0.5e-3 / s0; n];
             let small = vec![0.5e-3; n];
             let masses = vec![mass(0.5e-3); n];
-            let g = grow_gas(&small, &masses, phi0, &mut Rng::new(seed)).expect("grow");
-            let mut c = Collider::with_growth(
-                &g.cell,
-                &g.positions,
-                &radii,
-                &masses,
-                &g.velocities,
-                &ColliderParams::default(),
-                s0,
-                0.0,
-            )
-            .expect("collider");
-            let kt = reference_kt(&small, &masses);
-            let rate = 0.03 * (kt / masses[0]).sqrt() / 1e-3;
-            c.set_growth(s0, rate);
-            let target_ke = 1.5 * n as f64 * kt;
-            loop {
-                let (t0, v0, ke0) = (c.time(), c.virial(), c.kinetic_energy());
-                let t_end = c.time() + (1.0 - c.scale()) / rate;
-                let h = c.run(c.collisions() + n as u64, t_end, u64::MAX);
-                let kt_win = (ke0 + c.kinetic_energy()) / (3.0 * n as f64);
-                let z = 1.0 + (c.virial() - v0) / (3.0 * n as f64 * kt_win * (c.time() - t0));
-                c.synchronize();
-                let f = (target_ke / c.kinetic_energy()).sqrt();
-                c.scale_velocities(f);
-                if z > 1e3 || h == Halt::Time {
-                    println!(
-                        "lsjam: Φ = {:.5}, Z = {z:.3e}, {} collisions",
-                        c.packing_fraction(),
-                        c.collisions()
-                    );
-                    break;
-                }
-                let s = c.scale();
-                c.set_growth(s, rate);
-            }
+            let c = jam(&small, &masses, &JamParams::default(), &mut Rng::new(seed)).expect("jam");
+            println!(
+                "lsjam: Φ = {:.5}, {} collisions",
+                c.packing_fraction(),
+                c.collisions()
+            );
             let radii = c.radii();
             mix_dilated(c.cell(), &c.positions(), &radii, 1.005, k, seed + 1);
         }

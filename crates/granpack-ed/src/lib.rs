@@ -77,8 +77,10 @@
 
 mod calendar;
 mod engine;
+mod jam;
 
 pub use engine::{Collider, ColliderParams, Halt, auto_shell};
+pub use jam::{JamParams, jam};
 
 use glam::DVec3;
 use granpack_core::{Cell, Rng};
