@@ -72,11 +72,14 @@
 //!   lanes do the scalar law's IEEE operations in the same order, so every build gives the
 //!   same bits (tested).
 //! - Serial: each block's contacts are added to their two grains as they are produced.
-//!   Parallel (at least `parallel_threshold` pairs): blocks run on rayon into one slot per
-//!   pair (an open pair's slot holds −0, which changes no sum), then every grain gathers its
-//!   pairs in ascending order — the pairs (m, k) from the neighbour list's incidence, then its own
-//!   contiguous range (k, j) — and takes its closing half kick in the same pass. A parallel
-//!   step is three passes (kick, drift and spin kick; force blocks; gather and kick) plus the
+//!   Parallel (at least `parallel_threshold` pairs): each thread of the pool takes a
+//!   contiguous range of whole blocks and the grains those pairs start from, and adds its
+//!   pairs' forces to its own grains at once, as the serial loop does; the few cross pairs
+//!   with a side on another thread's grains are evaluated first, on copies of their
+//!   histories, into one slot each (an open pair's slot holds −0, which changes no sum), and a
+//!   grain adds the slots before its thread's range, then its own pairs, then the slots after
+//!   it: ascending pair order, the serial loop's. A parallel step is four passes (kick, drift
+//!   and spin kick; cross pairs; the threads' ranges; closing kick) plus the
 //!   neighbour check. Both paths add the same terms in the same order, and the stress is
 //!   summed per block and then over blocks in order, so results are bit-identical for any
 //!   thread count (tested on 1-, 2- and 3-thread pools, on bit patterns).

@@ -11,7 +11,7 @@ pub use forces::force_loop_isa;
 
 use crate::equilibrium::{Residuals, StopReason};
 use crate::{MdError, MdParams};
-use forces::{BlockSum, Isa, PairForce, PairOut};
+use forces::{BlockSum, Isa, PairOut};
 use glam::{DMat3, DVec3, IVec3};
 use granpack_contact::{ContactHistory, ContactParams, PairConstants};
 use granpack_core::{Cell, Grains, ParamError};
@@ -59,11 +59,9 @@ pub struct Simulation {
     nlist: NeighborList,
     /// Per-pair constants of the law (from radii, masses, E*), one per pair.
     constants: Vec<PairConstants>,
-    /// Scratch of the parallel force path: one slot per pair, [`PairForce::OPEN`] for every
-    /// pair open at the last evaluation when `slots_hold_open` (a serial evaluation does not
-    /// keep the slots, and clears the flag).
-    pair_forces: Vec<PairForce>,
-    slots_hold_open: bool,
+    /// The parallel force path's split of the pairs over the threads (made when the path first
+    /// runs after a neighbour rebuild or a change of the thread count).
+    partition: Option<Box<forces::Partition>>,
     block_sums: Vec<BlockSum>,
     /// The instruction set of the force loop's build (same bits for each).
     isa: Isa,

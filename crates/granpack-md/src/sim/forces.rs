@@ -10,6 +10,7 @@ use granpack_contact::{
 #[cfg(test)]
 use granpack_contact::{PairState, evaluate_with};
 use granpack_core::{Cell, Grains};
+pub(super) use partition::Partition;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -588,9 +589,10 @@ impl Simulation {
     /// (s) from the new forces and torques.
     ///
     /// Serial path: one fused loop evaluates each pair and adds its force to both grains.
-    /// Parallel path: the pairs are evaluated in parallel into one slot each, then every grain
-    /// gathers its pairs in ascending order (and takes its kick in the same pass). Both add the
-    /// same terms in the same order, so the forces are bit-identical for any thread count; the
+    /// Parallel path: each thread evaluates a range of pairs and adds their forces to its own
+    /// grains, the cross pairs between ranges coming through slots ([`partition`]), then the
+    /// kick runs in parallel. Both add the same terms in the same order, so the forces are
+    /// bit-identical for any thread count; the
     /// stress is summed per block of [`STRESS_BLOCK`] pairs, then over blocks in order, in both
     /// paths, with the kinetic term from the velocities before the kick.
     pub(super) fn compute_forces(&mut self, dt: f64, kick: Option<f64>) {
@@ -605,29 +607,33 @@ impl Simulation {
             let outputs = &mut self.s.outputs;
             let isa = self.isa;
             if parallel {
-                if !self.slots_hold_open {
-                    for (slot, out) in self.pair_forces.iter_mut().zip(outputs.iter()) {
-                        if !out.active {
-                            *slot = PairForce::OPEN;
-                        }
-                    }
-                    self.slots_hold_open = true;
+                let threads = rayon::current_num_threads();
+                if !self.partition.as_ref().is_some_and(|p| p.is_for(threads)) {
+                    self.partition = Some(Box::new(Partition::new(
+                        threads,
+                        g.positions.len(),
+                        pairs,
+                        constants,
+                    )));
                 }
-                pairs
-                    .par_chunks(STRESS_BLOCK)
-                    .zip(constants.par_chunks(STRESS_BLOCK))
-                    .zip(histories.par_chunks_mut(STRESS_BLOCK))
-                    .zip(outputs.par_chunks_mut(STRESS_BLOCK))
-                    .zip(self.pair_forces.par_chunks_mut(STRESS_BLOCK))
-                    .zip(self.block_sums.par_iter_mut())
-                    .for_each(|(((((pc, kc), hc), oc), fc), sum)| {
-                        *sum = run_block(isa, &inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
-                    });
+                if let Some(part) = self.partition.as_deref_mut() {
+                    part.evaluate(
+                        isa,
+                        &inputs,
+                        pairs,
+                        constants,
+                        histories,
+                        outputs,
+                        &mut self.block_sums,
+                        self.nlist.incidence(),
+                        &mut self.s.forces,
+                        &mut self.s.torques,
+                    );
+                }
                 for b in &self.block_sums {
                     total.merge(b);
                 }
             } else {
-                self.slots_hold_open = false;
                 let forces = &mut self.s.forces;
                 let torques = &mut self.s.torques;
                 forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
@@ -689,95 +695,30 @@ impl Simulation {
         }
         self.s.stress = sigma * (1.0 / self.s.cell.volume());
         self.s.overlap_excess = total.overlap_excess;
-        if parallel {
-            let gather = Gather {
-                incidence: self.nlist.incidence(),
-                pair_offsets: self.nlist.pair_offsets(),
-                outputs: &self.s.outputs,
-                slots: &self.pair_forces,
-                rot,
-            };
+        if parallel && let Some(h) = kick {
             let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
-            match kick {
-                Some(h) => forces
-                    .par_iter_mut()
-                    .zip(torques.par_iter_mut())
-                    .zip(g.velocities.par_iter_mut())
-                    .zip(g.spins.par_iter_mut())
-                    .enumerate()
-                    .with_min_len(256)
-                    .for_each(|(k, (((f, t), v), w))| {
-                        (*f, *t) = gather.grain(k);
-                        *v += *f * (h * inv_mass[k]);
-                        if rot {
-                            *w += *t * (h * inv_inertia[k]);
-                        }
-                    }),
-                None => forces
-                    .par_iter_mut()
-                    .zip(torques.par_iter_mut())
-                    .enumerate()
-                    .with_min_len(256)
-                    .for_each(|(k, (f, t))| (*f, *t) = gather.grain(k)),
-            }
+            g.velocities
+                .par_iter_mut()
+                .zip(g.spins.par_iter_mut())
+                .zip(forces.par_iter().zip(torques.par_iter()))
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(k, ((v, w), (f, t)))| {
+                    *v += *f * (h * inv_mass[k]);
+                    if rot {
+                        *w += *t * (h * inv_inertia[k]);
+                    }
+                });
         }
     }
-}
-
-/// The parallel path's per-grain sum of its pairs' slots, in the serial loop's order.
-struct Gather<'a> {
-    /// The neighbour list's incidence CSR `(offsets, pair indices)`: for grain k, its pairs
-    /// (m, k) in ascending order, then its own range (k, j).
-    incidence: (&'a [u32], &'a [u32]),
-    /// The neighbour list's offsets of the pairs (k, j) by first grain.
-    pair_offsets: &'a [u32],
-    outputs: &'a [PairOut],
-    slots: &'a [PairForce],
-    rot: bool,
-}
-
-impl Gather<'_> {
-    /// Force and torque on grain `k`: its pairs (m, k) in ascending order, then (k, j). The slot
-    /// of an open pair holds −0 ([`PairForce::OPEN`]), which changes no sum, so only the
-    /// subtraction of the force on the first grain (where −(−0) would turn a −0 sum into +0)
-    /// looks at whether the pair is closed.
-    #[inline(always)]
-    fn grain(&self, k: usize) -> (DVec3, DVec3) {
-        let mut f = DVec3::ZERO;
-        let mut t = DVec3::ZERO;
-        let (start, pairs) = self.incidence;
-        let outgoing = self.pair_offsets[k] as usize..self.pair_offsets[k + 1] as usize;
-        let all = &pairs[start[k] as usize..start[k + 1] as usize];
-        for &p in &all[..all.len() - outgoing.len()] {
-            let slot = &self.slots[p as usize];
-            f += slot.force;
-            if self.rot {
-                t += slot.torque_j;
-            }
-        }
-        for (slot, out) in self.slots[outgoing.clone()]
-            .iter()
-            .zip(&self.outputs[outgoing])
-        {
-            f = keep_if(out.active, f - slot.force, f);
-            if self.rot {
-                t += slot.torque_i;
-            }
-        }
-        (f, t)
-    }
-}
-
-/// `if keep { a } else { b }`, per component (selects, not a branch on the data).
-#[inline(always)]
-fn keep_if(keep: bool, a: DVec3, b: DVec3) -> DVec3 {
-    DVec3::select(glam::BVec3::splat(keep), a, b)
 }
 
 #[inline]
 fn outer(a: DVec3, b: DVec3) -> DMat3 {
     DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
+
+mod partition;
 
 #[cfg(test)]
 mod tests;

@@ -78,8 +78,7 @@ impl Simulation {
                 list
             },
             constants: Vec::new(),
-            pair_forces: Vec::new(),
-            slots_hold_open: false,
+            partition: None,
             block_sums: Vec::new(),
             spare_histories: Vec::new(),
             spare_outputs: Vec::new(),

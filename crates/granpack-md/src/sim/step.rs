@@ -250,9 +250,7 @@ impl Simulation {
             let (i, j) = (p[0] as usize, p[1] as usize);
             PairConstants::new(&params, g.radii[i], g.radii[j], g.masses[i], g.masses[j])
         }));
-        self.pair_forces.clear();
-        self.pair_forces.resize(self.s.pairs.len(), PairForce::OPEN);
-        self.slots_hold_open = true;
+        self.partition = None;
         self.block_sums.resize(
             self.s.pairs.len().div_ceil(STRESS_BLOCK),
             BlockSum::default(),

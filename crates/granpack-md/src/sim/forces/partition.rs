@@ -1,0 +1,282 @@
+//! The parallel force path. Each thread takes a contiguous range of pairs (whole blocks of
+//! [`STRESS_BLOCK`]) and the grains those pairs start from, and adds its pairs' forces to its
+//! own grains directly, as the serial loop does. The few pairs with a side on another thread's
+//! grains (cross pairs: across the boundary of two ranges) are evaluated first, on copies of
+//! their histories, into one slot each; a grain adds the slots of the cross pairs that come
+//! before its thread's range, then its own pairs, then the cross pairs after the range.
+//!
+//! Bit-identical to the serial path for any thread count: every grain receives the same terms
+//! in ascending pair order (the serial loop's order), every block's stress is summed by the
+//! same kernel over the same pairs, and the kernel's result for a pair is a function of the
+//! pair's inputs only, so the early evaluation of a cross pair gives what its block's kernel
+//! gives it again (the one that writes its history). In Morton order on two threads the cross
+//! pairs are 9 % of the pairs of the jammed N = 4000 state and 4 % at N = 32 000, against the
+//! one slot per pair that a gather of all pairs writes and reads back
+//! (`docs/md-performance.md`).
+
+use super::{
+    BlockSum, ContactHistory, DVec3, ForceInputs, Isa, PairConstants, PairForce, PairOut,
+    STRESS_BLOCK, Sink, Slots, run_block,
+};
+use rayon::prelude::*;
+
+/// The split of the pairs and grains over the threads, made at each neighbour rebuild (and on
+/// a change of the thread count), with the cross pairs' scratch.
+#[derive(Debug, Clone)]
+pub(in crate::sim) struct Partition {
+    /// The thread count it was made for (the pool's, before clamping to the blocks).
+    requested: usize,
+    /// Pair range of thread t: `pair_bounds[t]..pair_bounds[t + 1]`, whole blocks.
+    pair_bounds: Vec<usize>,
+    /// Grain range of thread t: `grain_bounds[t]..grain_bounds[t + 1]`.
+    grain_bounds: Vec<usize>,
+    /// Index into the cross lists of each pair (`u32::MAX`: not a cross pair).
+    cross_index: Vec<u32>,
+    /// The cross pairs (indices, ascending), their grains and constants.
+    cross: Vec<u32>,
+    cross_pairs: Vec<[u32; 2]>,
+    cross_constants: Vec<PairConstants>,
+    /// Scratch of the early evaluation: copies of the histories and outputs, and the slots.
+    cross_histories: Vec<ContactHistory>,
+    cross_outputs: Vec<PairOut>,
+    cross_slots: Vec<PairForce>,
+}
+
+impl Partition {
+    /// The split of `pairs` (sorted by first grain, with `constants`) of `n` grains over
+    /// `threads` threads.
+    pub(super) fn new(
+        threads: usize,
+        n: usize,
+        pairs: &[[u32; 2]],
+        constants: &[PairConstants],
+    ) -> Self {
+        let np = pairs.len();
+        let blocks = np.div_ceil(STRESS_BLOCK);
+        let t_count = threads.clamp(1, blocks.max(1));
+        let mut pair_bounds = vec![0];
+        let mut grain_bounds = vec![0];
+        for t in 1..t_count {
+            // 1 ≤ blocks · t / t_count < blocks, so 0 < p < np.
+            let p = blocks * t / t_count * STRESS_BLOCK;
+            let i = pairs[p][0] as usize;
+            // A grain whose pairs straddle the boundary stays with the earlier thread.
+            let g = if pairs[p - 1][0] as usize == i {
+                i + 1
+            } else {
+                i
+            };
+            grain_bounds.push(g.max(grain_bounds[t - 1]));
+            pair_bounds.push(p);
+        }
+        pair_bounds.push(np);
+        grain_bounds.push(n.max(grain_bounds[t_count - 1]));
+        let owner = |g: usize| grain_bounds.partition_point(|&b| b <= g) - 1;
+        let mut cross_index = vec![u32::MAX; np];
+        let mut cross = Vec::new();
+        for t in 0..t_count {
+            for p in pair_bounds[t]..pair_bounds[t + 1] {
+                let [i, j] = pairs[p];
+                if owner(i as usize) != t || owner(j as usize) != t {
+                    cross_index[p] = cross.len() as u32;
+                    cross.push(p as u32);
+                }
+            }
+        }
+        let m = cross.len();
+        Self {
+            requested: threads,
+            pair_bounds,
+            grain_bounds,
+            cross_index,
+            cross_pairs: cross.iter().map(|&p| pairs[p as usize]).collect(),
+            cross_constants: cross.iter().map(|&p| constants[p as usize]).collect(),
+            cross,
+            cross_histories: vec![ContactHistory::default(); m],
+            cross_outputs: vec![PairOut::default(); m],
+            cross_slots: vec![PairForce::OPEN; m],
+        }
+    }
+
+    /// Whether this split was made for `threads` threads.
+    pub(super) fn is_for(&self, threads: usize) -> bool {
+        self.requested == threads
+    }
+
+    /// Evaluate every pair: histories and outputs updated, `forces` and `torques` (per grain)
+    /// set, `block_sums` (per block) filled; the same bits as the serial path.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn evaluate(
+        &mut self,
+        isa: Isa,
+        inputs: &ForceInputs,
+        pairs: &[[u32; 2]],
+        constants: &[PairConstants],
+        histories: &mut [ContactHistory],
+        outputs: &mut [PairOut],
+        block_sums: &mut [BlockSum],
+        incidence: (&[u32], &[u32]),
+        forces: &mut [DVec3],
+        torques: &mut [DVec3],
+    ) {
+        // 1. The cross pairs, on copies of their histories.
+        for (x, &p) in self.cross.iter().enumerate() {
+            self.cross_histories[x] = histories[p as usize];
+            self.cross_outputs[x] = outputs[p as usize];
+        }
+        self.cross_slots.fill(PairForce::OPEN);
+        self.cross_pairs
+            .par_chunks(STRESS_BLOCK)
+            .zip(self.cross_constants.par_chunks(STRESS_BLOCK))
+            .zip(self.cross_histories.par_chunks_mut(STRESS_BLOCK))
+            .zip(self.cross_outputs.par_chunks_mut(STRESS_BLOCK))
+            .zip(self.cross_slots.par_chunks_mut(STRESS_BLOCK))
+            .for_each(|((((pc, kc), hc), oc), fc)| {
+                run_block(isa, inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
+            });
+        // 2. Each thread its range: its pieces of every per-pair and per-grain array.
+        let t_count = self.pair_bounds.len() - 1;
+        let mut pieces = Vec::with_capacity(t_count);
+        let (mut h_rest, mut o_rest, mut b_rest) = (histories, outputs, block_sums);
+        let (mut f_rest, mut t_rest) = (forces, torques);
+        for t in 0..t_count {
+            let (p0, p1) = (self.pair_bounds[t], self.pair_bounds[t + 1]);
+            let (g0, g1) = (self.grain_bounds[t], self.grain_bounds[t + 1]);
+            let (h, hr) = h_rest.split_at_mut(p1 - p0);
+            let (o, or) = o_rest.split_at_mut(p1 - p0);
+            let (b, br) = b_rest.split_at_mut((p1 - p0).div_ceil(STRESS_BLOCK));
+            let (f, fr) = f_rest.split_at_mut(g1 - g0);
+            let (tq, tr) = t_rest.split_at_mut(g1 - g0);
+            (h_rest, o_rest, b_rest, f_rest, t_rest) = (hr, or, br, fr, tr);
+            pieces.push((t, h, o, b, f, tq));
+        }
+        let this = &*self;
+        pieces.into_par_iter().for_each(|(t, h, o, b, f, tq)| {
+            this.thread(t, isa, inputs, pairs, constants, h, o, b, incidence, f, tq);
+        });
+    }
+
+    /// Thread `t`'s part: its grains' forces from the cross pairs before its range, its blocks,
+    /// then the cross pairs after its range.
+    #[allow(clippy::too_many_arguments)]
+    fn thread(
+        &self,
+        t: usize,
+        isa: Isa,
+        inputs: &ForceInputs,
+        pairs: &[[u32; 2]],
+        constants: &[PairConstants],
+        histories: &mut [ContactHistory],
+        outputs: &mut [PairOut],
+        block_sums: &mut [BlockSum],
+        incidence: (&[u32], &[u32]),
+        forces: &mut [DVec3],
+        torques: &mut [DVec3],
+    ) {
+        let (p0, p1) = (self.pair_bounds[t], self.pair_bounds[t + 1]);
+        let g0 = self.grain_bounds[t];
+        let rot = inputs.rot;
+        let (start, list) = incidence;
+        let pairs_of = |g: usize| &list[start[g] as usize..start[g + 1] as usize];
+        for (k, (f, tq)) in forces.iter_mut().zip(torques.iter_mut()).enumerate() {
+            (*f, *tq) = (DVec3::ZERO, DVec3::ZERO);
+            let g = g0 + k;
+            for &p in pairs_of(g).iter().take_while(|&&p| (p as usize) < p0) {
+                self.add_cross(p as usize, g, pairs, rot, f, tq);
+            }
+        }
+        let mut sink = Owned {
+            forces: &mut *forces,
+            torques: &mut *torques,
+            first: g0,
+            rot,
+        };
+        for (((pc, kc), (hc, oc)), sum) in pairs[p0..p1]
+            .chunks(STRESS_BLOCK)
+            .zip(constants[p0..p1].chunks(STRESS_BLOCK))
+            .zip(
+                histories
+                    .chunks_mut(STRESS_BLOCK)
+                    .zip(outputs.chunks_mut(STRESS_BLOCK)),
+            )
+            .zip(block_sums.iter_mut())
+        {
+            *sum = run_block(isa, inputs, pc, kc, hc, oc, &mut sink);
+        }
+        for (k, (f, tq)) in forces.iter_mut().zip(torques.iter_mut()).enumerate() {
+            let g = g0 + k;
+            let all = pairs_of(g);
+            if all.last().is_some_and(|&p| p as usize >= p1) {
+                for &p in all.iter().filter(|&&p| p as usize >= p1) {
+                    self.add_cross(p as usize, g, pairs, rot, f, tq);
+                }
+            }
+        }
+    }
+
+    /// Add cross pair `p`'s slot to grain `g` (one of its two grains), as the serial loop adds
+    /// the pair's force and torque to that grain. An open pair's slot holds −0, which changes
+    /// no sum, except in the subtraction on the first grain (−(−0) would turn a −0 sum into
+    /// +0), which therefore looks at whether the pair is closed.
+    #[inline(always)]
+    fn add_cross(
+        &self,
+        p: usize,
+        g: usize,
+        pairs: &[[u32; 2]],
+        rot: bool,
+        f: &mut DVec3,
+        tq: &mut DVec3,
+    ) {
+        let x = self.cross_index[p] as usize;
+        let slot = &self.cross_slots[x];
+        if pairs[p][1] as usize == g {
+            *f += slot.force;
+            if rot {
+                *tq += slot.torque_j;
+            }
+        } else {
+            if self.cross_outputs[x].active {
+                *f -= slot.force;
+            }
+            if rot {
+                *tq += slot.torque_i;
+            }
+        }
+    }
+}
+
+/// A thread's sink: the contributions to its own grains (from `first` on), added at once as
+/// the serial loop adds them; the sides on other threads' grains come through the cross slots.
+struct Owned<'a> {
+    forces: &'a mut [DVec3],
+    torques: &'a mut [DVec3],
+    first: usize,
+    rot: bool,
+}
+
+impl Sink for Owned<'_> {
+    #[inline(always)]
+    fn put(&mut self, _local: usize, p: [u32; 2], c: &super::Contribution) {
+        let (i, j) = (
+            (p[0] as usize).wrapping_sub(self.first),
+            (p[1] as usize).wrapping_sub(self.first),
+        );
+        let n = self.forces.len();
+        let torques = &mut self.torques[..n];
+        if i < n {
+            self.forces[i] -= c.force;
+            if self.rot {
+                torques[i] += c.torque_i;
+            }
+        }
+        if j < n {
+            self.forces[j] += c.force;
+            if self.rot {
+                torques[j] += c.torque_j;
+            }
+        }
+    }
+    #[inline(always)]
+    fn opened(&mut self, _local: usize) {}
+}
