@@ -7,6 +7,11 @@
 //! (cycle states up to the highest pressure) and the *unloading* branch (states at a pressure
 //! below one reached before). The event-driven gas set-up is not an MD stage and is not
 //! logged (seconds at N = 4000); the moduli solves are logged in wall seconds only.
+//!
+//! [`ensemble_md`] is `cargo xtask stage-costs`; [`sample`] holds the records and the report of
+//! `cargo xtask cost-table` (one sample per protocol, metered stage by stage as it runs).
+
+pub mod sample;
 
 use crate::{ReportError, Result};
 use granpack_protocol::CycleRecord;
@@ -44,9 +49,14 @@ impl Part {
 
     /// Microseconds of CPU per grain-step (`None` without steps).
     pub fn us_per_grain_step(&self, grains: usize) -> Option<f64> {
-        (self.steps > 0 && grains > 0)
-            .then(|| self.cpu_seconds * 1e6 / (self.steps as f64 * grains as f64))
+        us_per_grain_step(self.cpu_seconds, self.steps, grains)
     }
+}
+
+/// Microseconds of CPU per grain-step of `steps` MD steps of `grains` grains that took
+/// `cpu_seconds` (`None` without steps or grains).
+pub fn us_per_grain_step(cpu_seconds: f64, steps: u64, grains: usize) -> Option<f64> {
+    (steps > 0 && grains > 0).then(|| cpu_seconds * 1e6 / (steps as f64 * grains as f64))
 }
 
 /// The cost of one job.
@@ -148,6 +158,32 @@ pub fn ensemble_costs(jobs: &Path) -> Result<Vec<JobCost>> {
         out.push(job_cost(&name.unwrap_or_default(), &stages, &records));
     }
     Ok(out)
+}
+
+/// The stage costs of the ensemble run whose jobs are under `jobs` (finished or not), as
+/// `cargo xtask stage-costs` prints them: a title naming the directory, N (from the first job's
+/// `job.json`) and the jobs logged, then [`costs_md`]. Reads only; `None` when no job
+/// directory has a `stages.json`.
+pub fn ensemble_md(jobs: &Path) -> Result<Option<String>> {
+    let costs = ensemble_costs(jobs)?;
+    let Some(first) = costs.first() else {
+        return Ok(None);
+    };
+    // N and the number of cycle states come from a job's manifest.
+    #[derive(serde::Deserialize)]
+    struct Manifest {
+        assembly: granpack_protocol::AssemblyParams,
+        cycle: Option<granpack_protocol::CycleParams>,
+    }
+    let manifest: Manifest = granpack_io::read_json(&jobs.join(&first.job).join("job.json"))?;
+    let grains = manifest.assembly.grains;
+    let states = manifest.cycle.map_or(1, |c| c.schedule().len());
+    Ok(Some(format!(
+        "Stage costs of {} (N = {grains}; {} jobs logged)\n\n{}",
+        jobs.display(),
+        costs.len(),
+        costs_md(&costs, grains, states)
+    )))
 }
 
 /// A markdown table of the costs: one row per job, a row per protocol (the sum of its jobs)
@@ -270,5 +306,39 @@ mod tests {
         assert!(line("| **B (all)**").contains("| 60 | 60.0 % |"), "{md}");
         assert!(line("| **all**").contains("| 100 | 100.0 % |"), "{md}");
         assert!(line("| A-0").contains("| 30 | 30.0 % |"), "{md}");
+    }
+
+    /// `stage-costs` on a synthetic jobs directory: N and the states come from the job's
+    /// manifest, the table from its stage log; a directory without logs gives `None`.
+    #[test]
+    fn the_ensemble_report_reads_n_and_the_states_from_the_manifest() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(ensemble_md(dir.path()).unwrap(), None);
+        let job = dir.path().join("A-0");
+        std::fs::create_dir(&job).unwrap();
+        let stages = [stage("A: compress gas, mu=0", 2000, 50.0)];
+        granpack_io::write_json(&job.join("stages.json"), &stages[..]).unwrap();
+        let assembly = granpack_protocol::AssemblyParams {
+            grains: 250,
+            ..Default::default()
+        };
+        let cycle = granpack_protocol::CycleParams::default();
+        let manifest = serde_json::json!({ "assembly": assembly, "cycle": cycle });
+        granpack_io::write_json(&job.join("job.json"), &manifest).unwrap();
+        let md = ensemble_md(dir.path()).unwrap().unwrap();
+        let states = cycle.schedule().len();
+        assert!(
+            md.starts_with(&format!(
+                "Stage costs of {} (N = 250; 1 jobs logged)\n\n",
+                dir.path().display()
+            )),
+            "{md}"
+        );
+        // 50 CPU-s over 2000 steps of 250 grains: 100 µs per grain-step.
+        let line = md.lines().find(|l| l.starts_with("| A-0 |")).unwrap();
+        assert!(
+            line.contains(&format!("| 0/{states} | 2 k / 50 / 100.000 |")),
+            "{line}"
+        );
     }
 }

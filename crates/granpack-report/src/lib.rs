@@ -13,6 +13,8 @@
 //! - [`chart`]: the one chart module (plotters, SVG) with the one palette of every figure of
 //!   the project; [`figures`]: Figures 1–4 of the paper reproduction.
 //! - [`costs`]: where the time of an ensemble went, from its job directories' stage logs.
+//! - [`speed_accuracy`]: the speed-accuracy study's records, analysis, charts and
+//!   SPEED-ACCURACY.md.
 //! - [`report`]: REPORT.md and [`report::write_all`], which writes every output file.
 //!
 //! The model these numbers come from, its conventions and the choices where the paper is
@@ -27,6 +29,7 @@ pub mod reference;
 pub mod report;
 pub mod rows;
 pub mod run;
+pub mod speed_accuracy;
 pub mod stats;
 pub mod synthetic;
 pub mod table;

@@ -119,7 +119,7 @@ pub(crate) fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
     let mut panels = error_panels(&by(an, "c_dt"), &wheres, &seg_x);
     panels.push(Panel {
         title: "energy drift, ζ = 0, μ = 0, fixed cell".into(),
-        x_label: format!("cost: MD steps for {} √(m/K_N,max)", runs::DRIFT_DURATION),
+        x_label: format!("cost: MD steps for {} √(m/K_N,max)", DRIFT_DURATION),
         y_label: "max |E − E0| / E0".into(),
         series: vec![Series {
             name: "energy drift".into(),
@@ -192,14 +192,14 @@ pub(crate) fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
     let big = an.sizes.last().map(|s| s.grains).unwrap_or(0);
     let mk = |bias: bool| -> Vec<Series> {
         let b = an.sizes.last().expect("sizes");
-        let value = |s: &crate::speed_accuracy::analysis::SizeStats, k: usize| {
+        let value = |s: &super::super::analysis::SizeStats, k: usize| {
             if bias {
                 (s.q[k].mean / b.q[k].mean - 1.0).abs()
             } else {
                 s.q[k].rms / s.q[k].mean
             }
         };
-        let shown: Vec<&crate::speed_accuracy::analysis::SizeStats> = an
+        let shown: Vec<&super::super::analysis::SizeStats> = an
             .sizes
             .iter()
             .filter(|s| !bias || s.grains != big)

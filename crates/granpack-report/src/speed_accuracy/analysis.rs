@@ -1,9 +1,9 @@
 //! From the raw measurements to points: errors against each sweep's reference, accuracy
 //! targets from the seed-to-seed spread, Pareto fronts and the recommendation rule.
 
-use super::runs::{Cost, JUDGED};
-use super::{Raw, SegKey, SegRaw};
-use anyhow::{Context, Result, bail};
+use super::error::{Result, SpeedAccuracyError};
+use super::records::{Cost, JUDGED, ModuliRun, Raw, SegKey, SegRaw};
+use super::report::{fmt_value, pressure_name};
 use granpack_md::RateCap;
 use serde::{Deserialize, Serialize};
 
@@ -264,7 +264,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
         .filter_map(|s| s.result.as_ref().ok())
         .collect();
     if seed_runs.len() < 2 {
-        bail!("the default segment ran on fewer than 2 seeds: no accuracy target");
+        return Err(SpeedAccuracyError::TooFewSeeds);
     }
     let both = |s: &SegRaw| -> [f64; 8] {
         let (a, b) = (s.top.judged(), s.back.judged());
@@ -273,7 +273,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
     let segment_spread: Vec<Spread> = (0..8)
         .map(|i| Spread::of(&seed_runs.iter().map(|s| both(s)[i]).collect::<Vec<_>>()))
         .collect();
-    let top = super::report::pressure_name(m.p_top);
+    let top = pressure_name(m.p_top);
     let seg_names: Vec<String> = (0..8)
         .map(|i| {
             format!(
@@ -307,7 +307,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
         }),
     ];
     let judge = |pt: &mut KnobPoint, key: SegKey, reference: &SegRaw| -> Result<()> {
-        match base_seg(key).context("segment missing")? {
+        match base_seg(key).ok_or(SpeedAccuracyError::SegmentMissing)? {
             Ok(s) => {
                 pt.cost = s.cost;
                 let (q, r) = (both(s), both(reference));
@@ -341,7 +341,12 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
         };
         let reference = match base_seg(ref_key) {
             Some(Ok(r)) => r,
-            _ => bail!("the reference run of I_max ({ref_value}) failed or is missing"),
+            _ => {
+                return Err(SpeedAccuracyError::NoReference {
+                    knob: "I_max".into(),
+                    value: ref_value,
+                });
+            }
         };
         let mut keys = vec![(f64::INFINITY, "fixed".to_string(), RateCap::Fixed)];
         for &band in &raw.plan.rate_band {
@@ -349,7 +354,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                 band,
                 far_inertia: raw.plan.rate_far,
             };
-            keys.push((band, format!("band {}", super::report::fmt_value(band)), rc));
+            keys.push((band, format!("band {}", fmt_value(band)), rc));
         }
         let cycle_default = granpack_protocol::CycleParams::default().rate_cap;
         let mut pts = Vec::new();
@@ -370,14 +375,19 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
         let ref_value = min_of(values);
         let reference = match base_seg(set(defaults, ref_value)) {
             Some(Ok(r)) => r,
-            _ => bail!("the reference run of {knob} ({ref_value}) failed or is missing"),
+            _ => {
+                return Err(SpeedAccuracyError::NoReference {
+                    knob: knob.into(),
+                    value: ref_value,
+                });
+            }
         };
         for &v in values {
             let key = set(defaults, v);
-            let mut pt = KnobPoint::new(knob, v, super::report::fmt_value(v), m.grains);
+            let mut pt = KnobPoint::new(knob, v, fmt_value(v), m.grains);
             pt.reference = close(v, ref_value);
             pt.default = key == defaults;
-            match base_seg(key).context("segment missing")? {
+            match base_seg(key).ok_or(SpeedAccuracyError::SegmentMissing)? {
                 Ok(s) => {
                     pt.cost = s.cost;
                     let (q, r) = (both(s), both(reference));
@@ -413,12 +423,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
             .find(|c| close(c.0, ref_cap))
             .and_then(|c| c.1.as_ref().ok());
         for (cap, r) in &raw.caps {
-            let mut pt = KnobPoint::new(
-                "assembly_cap",
-                *cap,
-                super::report::fmt_value(*cap),
-                m.cap_grains,
-            );
+            let mut pt = KnobPoint::new("assembly_cap", *cap, fmt_value(*cap), m.cap_grains);
             pt.reference = close(*cap, ref_cap);
             pt.default = close(*cap, m.assembly_inertia_default);
             match (r, reference) {
@@ -449,7 +454,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
 
     // Drift: the error is the drift itself (no target: judged by DRIFT_LIMIT).
     for d in &raw.drift {
-        let mut pt = KnobPoint::new("c_dt_drift", d.c, super::report::fmt_value(d.c), m.grains);
+        let mut pt = KnobPoint::new("c_dt_drift", d.c, fmt_value(d.c), m.grains);
         pt.default = close(d.c, m.md_defaults.time_step_factor);
         pt.cost = d.cost;
         pt.errors.push(ErrorEntry::plain(
@@ -487,7 +492,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                 None => ([f64::NAN; 2], 0),
             }
         };
-        let here: Vec<&super::runs::ModuliRun> = raw
+        let here: Vec<&ModuliRun> = raw
             .moduli
             .iter()
             .filter(|(s, _)| s == scene)
@@ -602,7 +607,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
                 (p.chart_cost(), e)
             })
             .collect();
-        for j in granpack_report::chart::cost::pareto(&xy) {
+        for j in crate::chart::cost::pareto(&xy) {
             points[idx[j]].pareto = true;
         }
     }
@@ -636,3 +641,6 @@ pub fn select_cost(p: &KnobPoint) -> f64 {
         p.cost.wall
     }
 }
+
+#[cfg(test)]
+mod tests;

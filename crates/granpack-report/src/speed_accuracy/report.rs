@@ -1,10 +1,9 @@
 //! Outputs: the charts, `points.csv` and `SPEED-ACCURACY.md`.
 
-use super::Raw;
 use super::analysis::{Analysis, KnobPoint, recommend, select_cost};
-use super::runs::{self, JUDGED};
-use anyhow::Result;
-use granpack_report::chart::cost::{self as chart, Panel, Pt, Series};
+use super::error::Result;
+use super::records::{DRIFT_DURATION, JUDGED, QUICK_CAP, Raw, SegKey};
+use crate::chart::cost::{self as chart, Panel, Pt, Series};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -58,7 +57,6 @@ fn e3(x: f64) -> String {
     }
 }
 
-/// Write the charts, the CSV and the report into `out`.
 /// The cycle caps of the code now, beside the one cap `run` of the run (the run's `MdParams`
 /// default) when they differ: the report is redrawn by newer code than the run's.
 fn cycle_caps_now(run: f64) -> String {
@@ -79,6 +77,7 @@ fn cycle_caps_now(run: f64) -> String {
 /// Name of the hand-written analysis beside the report, linked when it exists.
 pub const ANALYSIS: &str = "ANALYSIS.md";
 
+/// Write the charts, `points.csv` and `SPEED-ACCURACY.md` into `out` (which must exist).
 /// `redrawn`: the command line when the report is redrawn from a previous `results.json`.
 pub fn write_all(out: &Path, raw: &Raw, an: &Analysis, redrawn: Option<&str>) -> Result<()> {
     write_charts(out, raw, an)?;
@@ -115,7 +114,7 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
             md,
             "> **Quick mode** (`--quick`): tiny N, two values per knob, assembly cap {:.0e}, to \
              exercise the code. The numbers below are no basis for any default.\n",
-            super::QUICK_CAP
+            QUICK_CAP
         )?;
     }
     writeln!(
@@ -149,7 +148,7 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     let dseg = raw
         .segments
         .iter()
-        .find(|s| s.key == super::SegKey::defaults_of(d) && s.seed == m.seed)
+        .find(|s| s.key == SegKey::defaults_of(d) && s.seed == m.seed)
         .and_then(|s| s.result.as_ref().ok());
     if let (Some(b), Some(s)) = (base, dseg) {
         writeln!(
@@ -325,7 +324,7 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
         "\nEnergy drift without damping: the base configuration in a fixed cell, ζ = 0, μ = 0 \
          (nothing but the integrator changes the energy), random velocities with a kinetic \
          energy equal to the elastic energy (contacts open and close), for {} √(m_min/K_N,max):\n",
-        runs::DRIFT_DURATION
+        DRIFT_DURATION
     )?;
     writeln!(
         md,

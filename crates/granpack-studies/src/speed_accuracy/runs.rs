@@ -1,11 +1,13 @@
-//! The measured runs of `cargo xtask speed-accuracy`: the scenes, one function per kind of run,
-//! and the cost meter (wall time, CPU time of the running thread, MD steps).
+//! The measured runs of the speed-accuracy study: the scenes, one function per kind of run,
+//! and the cost meter (wall time, CPU time of the running thread, MD steps). The records they
+//! return ([`Cost`], [`Quantities`], [`Drift`], [`ModuliRun`], [`WithWithout`]) are
+//! `granpack_report::speed_accuracy`'s.
 //!
 //! Every run is single-threaded inside (`MdParams::parallel_threshold = usize::MAX`; results
 //! are bit-identical for any thread count, see ARCHITECTURE.md) so that independent runs can go
 //! on a rayon pool side by side and the CPU time of the thread is the run's whole cost.
 
-use anyhow::{Context, Result, anyhow, bail};
+use super::error::{Context, Result, RunError};
 use glam::DVec3;
 use granpack_core::{Cell, Grains, Rng};
 use granpack_md::{EquilibriumTolerances, MdParams, Simulation, StressTarget};
@@ -15,7 +17,9 @@ use granpack_protocol::{
     CycleParams, GasMethod, ModuliWhen, Protocol, RattlerRule, Stage, Uninterrupted,
     assembly_stages, gas, measure, moduli, options_for, random_sequential_addition, run_stage,
 };
-use serde::{Deserialize, Serialize};
+use granpack_report::speed_accuracy::{
+    Cost, DRIFT_DURATION, Drift, ModuliRun, Quantities, SampleRow, WithWithout,
+};
 use std::time::Instant;
 
 /// Pressure of the assembled states (Pa): the paper's 10 kPa.
@@ -29,42 +33,12 @@ pub const P_CYCLE_MAX: f64 = 1e8;
 
 pub use granpack_core::cpu::thread_cpu_seconds;
 
-/// What a run cost.
-#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
-pub struct Cost {
-    /// Wall time (s); inflated by the load of the machine.
-    pub wall: f64,
-    /// CPU time of the thread that ran it (s); `None` when not measurable.
-    pub cpu: Option<f64>,
-    /// MD steps (0 for runs without MD).
-    pub steps: u64,
-}
-
-impl Cost {
-    /// CPU seconds when measured, otherwise wall seconds.
-    pub fn seconds(&self) -> f64 {
-        self.cpu.unwrap_or(self.wall)
-    }
-
-    /// Nothing spent yet (CPU time measurable when the platform allows).
-    pub fn zero() -> Cost {
-        Cost {
-            wall: 0.0,
-            cpu: thread_cpu_seconds().map(|_| 0.0),
-            steps: 0,
-        }
-    }
-
-    /// Sum of two costs.
-    pub fn plus(self, o: Cost) -> Cost {
-        Cost {
-            wall: self.wall + o.wall,
-            cpu: match (self.cpu, o.cpu) {
-                (Some(a), Some(b)) => Some(a + b),
-                _ => None,
-            },
-            steps: self.steps + o.steps,
-        }
+/// Nothing spent yet (CPU time measurable when the platform allows).
+pub fn zero_cost() -> Cost {
+    Cost {
+        wall: 0.0,
+        cpu: thread_cpu_seconds().map(|_| 0.0),
+        steps: 0,
     }
 }
 
@@ -101,31 +75,6 @@ impl Meter {
 // Measurements of a state
 // ---------------------------------------------------------------------------------------------
 
-/// The four quantities every knob is judged on.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub struct Quantities {
-    /// Packing fraction Φ.
-    pub phi: f64,
-    /// Backbone coordination z*.
-    pub z_star: f64,
-    /// Rattler fraction f0 (reported, not judged).
-    pub f0: f64,
-    /// Bulk modulus B (Pa), stiffness matrix, direct solve, no geometric terms.
-    pub bulk: f64,
-    /// Shear modulus G (Pa).
-    pub shear: f64,
-}
-
-/// Names of the judged quantities, in the order of [`Quantities::judged`].
-pub const JUDGED: [&str; 4] = ["phi", "z_star", "B", "G"];
-
-impl Quantities {
-    /// (Φ, z*, B, G).
-    pub fn judged(&self) -> [f64; 4] {
-        [self.phi, self.z_star, self.bulk, self.shear]
-    }
-}
-
 /// Measure Φ, z*, f0, B, G of an equilibrium state, always with the *default* force threshold
 /// (10⁻⁴ a² P) for force-carrying contacts, whatever tolerances the run used, so that a
 /// tolerance sweep changes the state and not the definition of z*.
@@ -135,8 +84,7 @@ pub fn quantities(sim: &Simulation, rule: RattlerRule) -> Result<Quantities> {
     p.tolerances = EquilibriumTolerances::default();
     s.set_params(p)?;
     let m = measure(&s, rule);
-    let r =
-        moduli(&s, &m, &options_for(&s, rule)).map_err(|e| anyhow!("moduli of the state: {e}"))?;
+    let r = moduli(&s, &m, &options_for(&s, rule))?;
     Ok(Quantities {
         phi: m.packing_fraction,
         z_star: m.backbone_coordination,
@@ -193,6 +141,19 @@ impl Assembled {
     pub fn total(&self) -> Cost {
         self.gas.plus(self.frictionless).plus(self.friction_on)
     }
+
+    /// Its record, assembled with cap `cap`.
+    pub fn row(&self, cap: f64) -> SampleRow {
+        SampleRow {
+            grains: self.grains,
+            seed: self.seed,
+            cap,
+            q: self.q,
+            gas: self.gas,
+            frictionless: self.frictionless,
+            friction_on: self.friction_on,
+        }
+    }
 }
 
 /// The ED gas of protocol A for these parameters: the same random stream as
@@ -217,7 +178,9 @@ pub fn compress_a(
     params: &AssemblyParams,
 ) -> Result<(Simulation, Cost, Simulation, Cost)> {
     let stages = assembly_stages(Protocol::A, params);
-    let (first, rest) = stages.split_first().context("protocol A has no stages")?;
+    let (first, rest) = stages
+        .split_first()
+        .context_with(|| "protocol A has no stages".into())?;
     let m = Meter::start();
     let mut sim = Simulation::new(cell, grains, first.md(&params.md), first.target())?;
     // As `granpack_protocol::assemble` does: grains renumbered in Morton order before the MD.
@@ -322,7 +285,7 @@ pub fn segment(
             .eq(segment_schedule(p_top))
     );
     let mut top = None;
-    let mut cost = Cost::zero();
+    let mut cost = zero_cost();
     for (k, stage) in stages.iter().enumerate() {
         let p = stage.pressure;
         let stage = Stage {
@@ -333,15 +296,14 @@ pub fn segment(
         let m = Meter::start();
         let s0 = sim.steps();
         run_stage(&mut sim, &stage, &mut Uninterrupted, &mut |_| {})
-            .map_err(|e| anyhow!("{e}"))
-            .with_context(|| format!("stage {k} ({p:.3e} Pa)"))?;
+            .context_with(|| format!("stage {k} ({p:.3e} Pa)"))?;
         cost = cost.plus(m.stop(sim.steps() - s0));
         if (p - p_top).abs() <= 1e-9 * p_top && top.is_none() {
             top = Some((quantities(&sim, RattlerRule::Frictional)?, sim.clone()));
         }
     }
     let back = quantities(&sim, RattlerRule::Frictional)?;
-    let (top, top_state) = top.context("p_top not in the schedule")?;
+    let (top, top_state) = top.context_with(|| "p_top not in the schedule".into())?;
     Ok(Segment {
         top,
         back,
@@ -353,22 +315,6 @@ pub fn segment(
 // ---------------------------------------------------------------------------------------------
 // Energy drift without damping
 // ---------------------------------------------------------------------------------------------
-
-/// Result of a drift run.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Drift {
-    /// c_Δt.
-    pub c: f64,
-    /// max_t |E(t) − E0| / E0.
-    pub drift: f64,
-    /// Stop reason name (`steps_done` when it ran its time).
-    pub stop: String,
-    /// Cost.
-    pub cost: Cost,
-}
-
-/// Simulated duration of the drift runs, in units of √(m_min/K_N,max) at the start.
-pub const DRIFT_DURATION: f64 = 300.0;
 
 /// Energy drift of velocity Verlet on `base`'s configuration: fixed cell, no damping (ζ = 0),
 /// μ = 0 (so that nothing but the integrator can change the energy), random velocities with
@@ -430,27 +376,6 @@ pub fn drift(base: &Simulation, c: f64, seed: u64) -> Result<Drift> {
 // Moduli solvers
 // ---------------------------------------------------------------------------------------------
 
-/// One moduli computation of the solver sweep.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ModuliRun {
-    /// Label (`direct`, `CG 1e-6`, ...).
-    pub label: String,
-    /// Geometric (prestress) terms included.
-    pub geometric: bool,
-    /// CG tolerance (`None` for the direct solver).
-    pub tolerance: Option<f64>,
-    /// B (Pa) or NaN when the solve failed.
-    pub bulk: f64,
-    /// G (Pa) or NaN.
-    pub shear: f64,
-    /// CG iterations.
-    pub iterations: Option<usize>,
-    /// Smallest wall time over the repeats (s).
-    pub wall: f64,
-    /// Error message of a failed solve.
-    pub error: Option<String>,
-}
-
 /// Solve the moduli of `sim` with `solver` (± geometric terms), `repeats` times; the smallest
 /// wall time is kept (the solve is deterministic).
 pub fn moduli_run(
@@ -508,21 +433,6 @@ pub fn moduli_run(
 // "Model no more than a scene needs"
 // ---------------------------------------------------------------------------------------------
 
-/// A with/without comparison.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct WithWithout {
-    /// What is skipped.
-    pub what: String,
-    /// The scene.
-    pub scene: String,
-    /// Cost with the saving (the default).
-    pub with: Cost,
-    /// Cost without it.
-    pub without: Cost,
-    /// Results compared: (name, with, without).
-    pub results: Vec<(String, f64, f64)>,
-}
-
 /// (a) μ = 0: the frictionless compression of A's gas with `reduced_model` on (default) and
 /// off, back to back on the same thread. Same Φ, z within round-off is expected.
 pub fn reduced_model_rows(params: &AssemblyParams) -> Result<WithWithout> {
@@ -532,7 +442,7 @@ pub fn reduced_model_rows(params: &AssemblyParams) -> Result<WithWithout> {
     let stage = assembly_stages(Protocol::A, params)
         .into_iter()
         .next()
-        .context("protocol A has no stages")?;
+        .context_with(|| "protocol A has no stages".into())?;
     let run = |reduced: bool| -> Result<(Cost, f64, f64, f64)> {
         let mut md = stage.md(&params.md);
         md.reduced_model = reduced;
@@ -600,11 +510,17 @@ pub fn md_gas(params: &AssemblyParams) -> Result<((Cell, Grains), Cost)> {
         let steps = ((need / (rate * sim.dt())).ceil() as u64).clamp(1, 100);
         let r = sim.run_steps(steps);
         if r.name() != "steps_done" {
-            bail!("MD gas compression: {}", r.describe());
+            return Err(RunError::Stopped {
+                what: "MD gas compression",
+                reason: r.describe(),
+            });
         }
         guard += steps;
         if guard > params.max_steps {
-            bail!("MD gas compression exceeded {} steps", params.max_steps);
+            return Err(RunError::Budget {
+                what: "MD gas compression",
+                steps: params.max_steps,
+            });
         }
     }
     sim.set_target(StressTarget::fixed_cell(scale))?;
@@ -613,11 +529,17 @@ pub fn md_gas(params: &AssemblyParams) -> Result<((Cell, Grains), Cost)> {
     while sim.contact_count() > 0 {
         let r = sim.run_steps(10);
         if r.name() != "steps_done" {
-            bail!("MD gas relaxation: {}", r.describe());
+            return Err(RunError::Stopped {
+                what: "MD gas relaxation",
+                reason: r.describe(),
+            });
         }
         relax += 10;
         if relax > params.max_steps {
-            bail!("MD gas relaxation exceeded {} steps", params.max_steps);
+            return Err(RunError::Budget {
+                what: "MD gas relaxation",
+                steps: params.max_steps,
+            });
         }
     }
     let cost = m.stop(sim.steps());

@@ -1,8 +1,26 @@
 //! Running the plan: the assemblies, the knob segments and their moduli, in parallel jobs, into
-//! [`Raw`](super::Raw).
+//! [`Raw`].
 
-use super::*;
+use super::error::{Context, Result, RunError};
+use super::runs::{self, Assembled};
+use super::{Plan, Sweeps, machine, segment_md};
+use granpack_md::{MdParams, RateCap, Simulation};
+use granpack_moduli::{Ordering, Solver};
 use granpack_protocol::RattlerRule;
+use granpack_report::speed_accuracy::report::pressure_name;
+use granpack_report::speed_accuracy::{
+    Drift, Knobs, Meta, QUICK_CAP, Raw, SampleRow, SegKey, SegRaw, SegRow, WithWithout,
+};
+use rayon::prelude::*;
+use std::time::Instant;
+
+struct Clock<'a>(Instant, &'a (dyn Fn(&str) + Sync));
+
+impl Clock<'_> {
+    fn say(&self, msg: &str) {
+        (self.1)(&format!("[{:7.1} s] {msg}", self.0.elapsed().as_secs_f64()));
+    }
+}
 
 pub(crate) fn cg(tolerance: f64) -> Solver {
     Solver::ConjugateGradient {
@@ -36,22 +54,21 @@ pub(crate) enum Out2 {
     AdaptiveDt(Result<(WithWithout, f64, f64), String>),
 }
 
-pub(crate) fn simulate(args: &Args) -> Result<Raw> {
-    let clock = Clock(Instant::now());
+/// Simulate `plan` into its raw records. `command` is recorded as the run's command line;
+/// `say` is told the progress (one line per finished job, with the elapsed wall time).
+pub fn run(study: &Plan, command: &str, say: &(dyn Fn(&str) + Sync)) -> Result<Raw> {
+    let quick = study.sweeps == Sweeps::Quick;
+    let clock = Clock(Instant::now(), say);
     let cpu0 = runs::process_cpu_seconds();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = args.threads.unwrap_or(cores).max(1);
-    let (grains, p_top, plan) = if args.quick {
-        (args.grains.min(40), args.p_top.min(1e5), Plan::quick())
-    } else {
-        let plan = match args.plan {
-            PlanChoice::Full => Plan::full(),
-            PlanChoice::Rate => Plan::rate(),
-        };
-        (args.grains, args.p_top, plan)
+    let threads = study.threads.unwrap_or(cores).max(1);
+    let (grains, p_top, plan) = match study.sweeps {
+        Sweeps::Quick => (study.grains.min(40), study.p_top.min(1e5), Knobs::quick()),
+        Sweeps::Full => (study.grains, study.p_top, Knobs::full()),
+        Sweeps::Rate => (study.grains, study.p_top, Knobs::rate()),
     };
-    let mut sizes = args.sizes.clone().unwrap_or_else(|| {
-        if args.quick {
+    let mut sizes = study.sizes.clone().unwrap_or_else(|| {
+        if quick {
             vec![32, grains]
         } else {
             vec![grains / 2, grains, grains * 2]
@@ -63,41 +80,48 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
     sizes.sort_unstable();
     sizes.dedup();
     let cap_grains = sizes[0];
-    let seeds = if args.quick {
-        args.seeds.min(2)
+    let seeds = if quick {
+        study.seeds.min(2)
     } else {
-        args.seeds
+        study.seeds
     };
     if seeds < 2 {
-        bail!("--seeds must be at least 2 (the accuracy targets are spreads over seeds)");
+        return Err(RunError::Plan {
+            field: "seeds",
+            value: seeds.to_string(),
+            allowed: "at least 2 (the accuracy targets are spreads over seeds)",
+        });
     }
-    if sizes.iter().any(|&n| n < 30) {
-        bail!("every size must be at least 30 grains (the periodic cell needs > 2 cutoffs)");
+    if let Some(n) = sizes.iter().find(|&&n| n < 30) {
+        return Err(RunError::Plan {
+            field: "sizes",
+            value: n.to_string(),
+            allowed: "at least 30 grains each (the periodic cell needs > 2 cutoffs)",
+        });
     }
-    let load_before = load_average();
+    let load_before = granpack_core::cpu::load_average();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?;
     clock.say(&format!(
         "speed-accuracy: base N = {grains}, sizes {sizes:?} x {seeds} seeds, segment to \
-         {p_top:.0e} Pa, {threads} thread(s) on {cores} core(s), out {:?}",
-        args.out
+         {p_top:.0e} Pa, {threads} thread(s) on {cores} core(s)"
     ));
-    let max_steps = args.max_steps;
+    let max_steps = study.max_steps;
     let default_cap = granpack_protocol::AssemblyParams::default().assembly_inertia;
     // The cap of the N-sweep assemblies: the default, or 3e-3 in quick mode (fewer steps).
-    let sample_cap = if args.quick { QUICK_CAP } else { default_cap };
+    let sample_cap = if quick { QUICK_CAP } else { default_cap };
     let params = |n: usize, seed: u64| runs::AssemblyParams {
         assembly_inertia: sample_cap,
         ..runs::assembly_params(n, seed, max_steps)
     };
 
     // ---- phase 1: assemblies (N sweep, caps) and the gas / reduced-model rows ----------------
-    let base_params = params(grains, args.seed);
+    let base_params = params(grains, study.seed);
     let mut jobs1: Vec<Job1> = Vec::new();
     for &n in sizes.iter().rev() {
         for s in 0..seeds {
-            jobs1.push(Job1::Assemble(n, args.seed + s));
+            jobs1.push(Job1::Assemble(n, study.seed + s));
         }
     }
     // Longest cap runs early (the smallest cap is the slowest), the rows in between.
@@ -121,7 +145,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
                     Job1::Assemble(n, seed) => {
                         let p = params(*n, *seed);
                         let a = runs::assemble_a(&p)
-                            .with_context(|| format!("assembly N = {n}, seed {seed}"))?;
+                            .context_with(|| format!("assembly N = {n}, seed {seed}"))?;
                         clock.say(&format!(
                             "assembled A N = {n} seed {seed}: Φ = {:.4}, z* = {:.3}, B = {:.3e}, \
                              G = {:.3e} (cpu {:.1} s, {} steps)",
@@ -135,10 +159,10 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
                         Ok(Out1::Sample(Box::new(a)))
                     }
                     Job1::Cap(c) => {
-                        let p = params(cap_grains, args.seed);
+                        let p = params(cap_grains, study.seed);
                         let r = runs::assemble_a_with_cap(&p, *c)
-                            .map(|a| SampleRow::of(&a, *c))
-                            .map_err(|e| format!("{e:#}"));
+                            .map(|a| a.row(*c))
+                            .map_err(|e| e.to_string());
                         clock.say(&format!(
                             "assembly cap {c:.0e} (N = {cap_grains}): {}",
                             match &r {
@@ -153,13 +177,12 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
                         Ok(Out1::Cap(*c, r))
                     }
                     Job1::Reduced => {
-                        let r =
-                            runs::reduced_model_rows(&base_params).map_err(|e| format!("{e:#}"));
+                        let r = runs::reduced_model_rows(&base_params).map_err(|e| e.to_string());
                         clock.say("row (a) reduced model: done");
                         Ok(Out1::Row(r))
                     }
                     Job1::Gas => {
-                        let r = runs::gas_rows(&base_params).map_err(|e| format!("{e:#}"));
+                        let r = runs::gas_rows(&base_params).map_err(|e| e.to_string());
                         clock.say("row (b) ED gas vs MD gas: done");
                         Ok(Out1::Row(r))
                     }
@@ -180,9 +203,9 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
     assembled.sort_by_key(|a| (a.grains, a.seed));
     if let Some(a) = assembled
         .iter()
-        .find(|a| a.grains == cap_grains && a.seed == args.seed)
+        .find(|a| a.grains == cap_grains && a.seed == study.seed)
     {
-        cap_rows.push((sample_cap, Ok(SampleRow::of(a, sample_cap))));
+        cap_rows.push((sample_cap, Ok(a.row(sample_cap))));
     }
     cap_rows.sort_by(|a, b| a.0.total_cmp(&b.0));
     let state_of = |n: usize, seed: u64| -> Result<&Simulation> {
@@ -190,9 +213,9 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
             .iter()
             .find(|a| a.grains == n && a.seed == seed)
             .map(|a| &a.sim)
-            .with_context(|| format!("state N = {n}, seed {seed} missing"))
+            .context_with(|| format!("state N = {n}, seed {seed} missing"))
     };
-    let base = state_of(grains, args.seed)?;
+    let base = state_of(grains, study.seed)?;
 
     // ---- phase 2: segments, drift, adaptive Δt ----------------------------------------------
     let defaults = SegKey::defaults();
@@ -227,9 +250,9 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
             far_inertia: plan.rate_far,
         }));
     }
-    let mut jobs2: Vec<Job2> = keys.iter().map(|&k| Job2::Segment(k, args.seed)).collect();
+    let mut jobs2: Vec<Job2> = keys.iter().map(|&k| Job2::Segment(k, study.seed)).collect();
     for s in 1..seeds {
-        jobs2.push(Job2::Segment(defaults, args.seed + s));
+        jobs2.push(Job2::Segment(defaults, study.seed + s));
     }
     // The most expensive first (steps ∝ 1/c_Δt; a smaller I_max or tolerance costs more).
     let weight = |j: &Job2| match j {
@@ -248,9 +271,9 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
                 Job2::Segment(k, seed) => {
                     let r = state_of(grains, *seed)
                         .and_then(|b| {
-                            runs::segment(b, k.md(), k.unloading_inertia, p_top, max_steps)
+                            runs::segment(b, segment_md(k), k.unloading_inertia, p_top, max_steps)
                         })
-                        .map_err(|e| format!("{e:#}"));
+                        .map_err(|e| e.to_string());
                     clock.say(&format!(
                         "segment seed {seed}, I_max = {:.0e} (unloading {:?}, {:?}), c_dt = {}, \
                          tol = {:.0e}: {}",
@@ -268,7 +291,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
                     Out2::Segment(*k, *seed, Box::new(r))
                 }
                 Job2::Drift(c) => {
-                    let r = runs::drift(base, *c, args.seed).map_err(|e| format!("{e:#}"));
+                    let r = runs::drift(base, *c, study.seed).map_err(|e| e.to_string());
                     clock.say(&format!(
                         "drift c_dt = {c}: {}",
                         match &r {
@@ -280,7 +303,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
                     Out2::Drift(r)
                 }
                 Job2::AdaptiveDt => {
-                    let r = runs::adaptive_dt_rows(base, max_steps).map_err(|e| format!("{e:#}"));
+                    let r = runs::adaptive_dt_rows(base, max_steps).map_err(|e| e.to_string());
                     clock.say("row (c) adaptive dt: done");
                     Out2::AdaptiveDt(r)
                 }
@@ -296,7 +319,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
             Out2::Segment(key, seed, r) => {
                 let result = match *r {
                     Ok(s) => {
-                        if key == defaults && seed == args.seed {
+                        if key == defaults && seed == study.seed {
                             default_top = Some((s.top_state.clone(), s.cost.seconds()));
                         }
                         Ok(SegRaw {
@@ -309,7 +332,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
                 };
                 segments.push(SegRow { key, seed, result });
             }
-            Out2::Drift(r) => drift.push(r.map_err(anyhow::Error::msg)?),
+            Out2::Drift(r) => drift.push(r.map_err(RunError::Failed)?),
             Out2::AdaptiveDt(r) => rows.push(r.map(|(w, a, b)| {
                 dt_low = a;
                 dt_cycle_max = b;
@@ -318,20 +341,17 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
         }
     }
     drift.sort_by(|a, b| a.c.total_cmp(&b.c));
-    let (top_state, top_cost) = default_top.context("the default segment failed")?;
+    let (top_state, top_cost) = default_top.context_with(|| "the default segment failed".into())?;
 
     // ---- phase 3: moduli solvers (one at a time, so the timings are not shared) --------------
     let largest = *sizes.last().expect("sizes");
     let big = assembled
         .iter()
-        .find(|a| a.grains == largest && a.seed == args.seed)
-        .context("largest state missing")?;
+        .find(|a| a.grains == largest && a.seed == study.seed)
+        .context_with(|| "largest state missing".into())?;
     let scenes: Vec<(String, usize, bool, &Simulation, RattlerRule, f64)> = vec![
         (
-            format!(
-                "N = {grains}, {} (default segment)",
-                report::pressure_name(p_top)
-            ),
+            format!("N = {grains}, {} (default segment)", pressure_name(p_top)),
             grains,
             true,
             &top_state,
@@ -386,7 +406,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
         match r {
             Ok(w) => with_without.push(w),
             Err(e) => {
-                eprintln!("a with/without row failed: {e}");
+                say(&format!("a with/without row failed: {e}"));
                 with_without_failed.push(e);
             }
         }
@@ -401,7 +421,7 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
     ));
     Ok(Raw {
         meta: Meta {
-            command: std::env::args().skip(1).collect::<Vec<_>>().join(" "),
+            command: command.to_string(),
             machine: machine(),
             cores,
             threads,
@@ -409,21 +429,18 @@ pub(crate) fn simulate(args: &Args) -> Result<Raw> {
             cap_grains,
             sizes,
             seeds,
-            seed: args.seed,
+            seed: study.seed,
             p_top,
-            quick: args.quick,
+            quick,
             wall,
             cpu,
             load_before,
-            load_after: load_average(),
+            load_after: granpack_core::cpu::load_average(),
             md_defaults: MdParams::default(),
             assembly_inertia_default: default_cap,
         },
         plan,
-        samples: assembled
-            .iter()
-            .map(|a| SampleRow::of(a, sample_cap))
-            .collect(),
+        samples: assembled.iter().map(|a| a.row(sample_cap)).collect(),
         caps: cap_rows,
         segments,
         drift,
