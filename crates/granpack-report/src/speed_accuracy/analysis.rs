@@ -387,29 +387,7 @@ pub fn analyze(raw: &Raw) -> Result<Analysis> {
             let mut pt = KnobPoint::new(knob, v, fmt_value(v), m.grains);
             pt.reference = close(v, ref_value);
             pt.default = key == defaults;
-            match base_seg(key).ok_or(SpeedAccuracyError::SegmentMissing)? {
-                Ok(s) => {
-                    pt.cost = s.cost;
-                    let (q, r) = (both(s), both(reference));
-                    for i in 0..8 {
-                        let sp = &segment_spread[i];
-                        let zq = z_quantum(sp.mean);
-                        let quantum: &dyn Fn(f64) -> f64 =
-                            if i % 4 == 1 { &zq } else { &no_quantum };
-                        pt.errors.push(ErrorEntry::judged(
-                            seg_names[i].clone(),
-                            q[i],
-                            r[i],
-                            sp.rms / sp.mean,
-                            m.grains,
-                            quantum,
-                        ));
-                    }
-                    pt.target_samples = seed_runs.len();
-                    pt.finish();
-                }
-                Err(e) => pt.failed = Some(e.clone()),
-            }
+            judge(&mut pt, key, reference)?;
             points.push(pt);
         }
     }

@@ -668,3 +668,23 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
     writeln!(md)?;
     Ok(md)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_and_pressures_are_named_as_the_report_writes_them() {
+        assert_eq!(fmt_value(1e-4), "1e-4");
+        assert_eq!(fmt_value(0.05), "0.05");
+        assert_eq!(fmt_value(100.0), "1e2");
+        assert_eq!(fmt_value(3.0), "3");
+        assert_eq!(fmt_value(f64::INFINITY), "—");
+        assert_eq!(pressure_name(1e6), "1 MPa");
+        assert_eq!(pressure_name(1e5), "100 kPa");
+        assert_eq!(e3(f64::NAN), "—");
+        assert_eq!(e3(0.0), "0");
+        assert_eq!(e3(f64::INFINITY), "∞");
+        assert_eq!(e3(1.234e-3), "1.23e-3");
+    }
+}
