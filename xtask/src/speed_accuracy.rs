@@ -83,6 +83,10 @@ impl Args {
 
 /// `cargo xtask speed-accuracy [--out DIR] [--grains N] [--quick] ...`.
 pub fn main(args: Args) -> Result<()> {
+    let plan = args.plan();
+    if args.from_results.is_none() {
+        plan.validate()?;
+    }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {:?}", args.out))?;
     let command = std::env::args().skip(1).collect::<Vec<_>>().join(" ");
     let raw = match &args.from_results {
@@ -90,7 +94,7 @@ pub fn main(args: Args) -> Result<()> {
             granpack_io::read_json::<Raw>(path).with_context(|| format!("reading {path:?}"))?
         }
         None => {
-            let raw = simulate(&args.plan(), &command, &|m| eprintln!("{m}"))?;
+            let raw = simulate(&plan, &command, &|m| eprintln!("{m}"))?;
             granpack_io::write_json(&args.out.join("results.json"), &raw)?;
             raw
         }

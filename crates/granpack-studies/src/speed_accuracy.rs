@@ -97,6 +97,66 @@ impl Default for Plan {
     }
 }
 
+/// A plan with what it leaves open decided: N, top pressure, knob values, sizes and seeds.
+pub(crate) struct Resolved {
+    pub(crate) grains: usize,
+    pub(crate) p_top: f64,
+    pub(crate) knobs: Knobs,
+    pub(crate) sizes: Vec<usize>,
+    pub(crate) seeds: u64,
+}
+
+impl Plan {
+    /// Check the plan as it will run (after [`Sweeps::Quick`]'s limits and the default sizes):
+    /// at least 2 seeds and every size at least 30 grains; the error names the field.
+    pub fn validate(&self) -> Result<()> {
+        self.resolve().map(|_| ())
+    }
+
+    pub(crate) fn resolve(&self) -> Result<Resolved> {
+        let quick = self.sweeps == Sweeps::Quick;
+        let (grains, p_top, knobs) = match self.sweeps {
+            Sweeps::Quick => (self.grains.min(40), self.p_top.min(1e5), Knobs::quick()),
+            Sweeps::Full => (self.grains, self.p_top, Knobs::full()),
+            Sweeps::Rate => (self.grains, self.p_top, Knobs::rate()),
+        };
+        let mut sizes = self.sizes.clone().unwrap_or_else(|| {
+            if quick {
+                vec![32, grains]
+            } else {
+                vec![grains / 2, grains, grains * 2]
+            }
+        });
+        if !sizes.contains(&grains) {
+            sizes.push(grains);
+        }
+        sizes.sort_unstable();
+        sizes.dedup();
+        let seeds = if quick { self.seeds.min(2) } else { self.seeds };
+        if seeds < 2 {
+            return Err(RunError::Plan {
+                field: "seeds",
+                value: seeds.to_string(),
+                allowed: "at least 2 (the accuracy targets are spreads over seeds)",
+            });
+        }
+        if let Some(n) = sizes.iter().find(|&&n| n < 30) {
+            return Err(RunError::Plan {
+                field: "sizes",
+                value: n.to_string(),
+                allowed: "at least 30 grains each (the periodic cell needs > 2 cutoffs)",
+            });
+        }
+        Ok(Resolved {
+            grains,
+            p_top,
+            knobs,
+            sizes,
+            seeds,
+        })
+    }
+}
+
 /// Tolerances at force tolerance `t`: torque and stress scaled by the same factor from their
 /// defaults, kinetic by its square (its default 10⁻⁸ = (10⁻⁴)²: kinetic energy goes as force²).
 pub fn tolerances(t: f64) -> EquilibriumTolerances {

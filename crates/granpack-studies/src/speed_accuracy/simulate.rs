@@ -3,13 +3,13 @@
 
 use super::error::{Context, Result, RunError};
 use super::runs::{self, Assembled};
-use super::{Plan, Sweeps, machine, segment_md};
+use super::{Plan, Resolved, Sweeps, machine, segment_md};
 use granpack_md::{MdParams, RateCap, Simulation};
 use granpack_moduli::{Ordering, Solver};
 use granpack_protocol::RattlerRule;
 use granpack_report::speed_accuracy::report::pressure_name;
 use granpack_report::speed_accuracy::{
-    Drift, Knobs, Meta, QUICK_CAP, Raw, SampleRow, SegKey, SegRaw, SegRow, WithWithout,
+    Drift, Meta, QUICK_CAP, Raw, SampleRow, SegKey, SegRaw, SegRow, WithWithout,
 };
 use rayon::prelude::*;
 use std::time::Instant;
@@ -62,43 +62,14 @@ pub fn run(study: &Plan, command: &str, say: &(dyn Fn(&str) + Sync)) -> Result<R
     let cpu0 = runs::process_cpu_seconds();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = study.threads.unwrap_or(cores).max(1);
-    let (grains, p_top, plan) = match study.sweeps {
-        Sweeps::Quick => (study.grains.min(40), study.p_top.min(1e5), Knobs::quick()),
-        Sweeps::Full => (study.grains, study.p_top, Knobs::full()),
-        Sweeps::Rate => (study.grains, study.p_top, Knobs::rate()),
-    };
-    let mut sizes = study.sizes.clone().unwrap_or_else(|| {
-        if quick {
-            vec![32, grains]
-        } else {
-            vec![grains / 2, grains, grains * 2]
-        }
-    });
-    if !sizes.contains(&grains) {
-        sizes.push(grains);
-    }
-    sizes.sort_unstable();
-    sizes.dedup();
+    let Resolved {
+        grains,
+        p_top,
+        knobs: plan,
+        sizes,
+        seeds,
+    } = study.resolve()?;
     let cap_grains = sizes[0];
-    let seeds = if quick {
-        study.seeds.min(2)
-    } else {
-        study.seeds
-    };
-    if seeds < 2 {
-        return Err(RunError::Plan {
-            field: "seeds",
-            value: seeds.to_string(),
-            allowed: "at least 2 (the accuracy targets are spreads over seeds)",
-        });
-    }
-    if let Some(n) = sizes.iter().find(|&&n| n < 30) {
-        return Err(RunError::Plan {
-            field: "sizes",
-            value: n.to_string(),
-            allowed: "at least 30 grains each (the periodic cell needs > 2 cutoffs)",
-        });
-    }
     let load_before = granpack_core::cpu::load_average();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -55,7 +55,7 @@ fn a_plan_with_one_seed_or_a_tiny_size_is_refused_naming_the_field() {
         seeds: 1,
         ..Plan::default()
     };
-    let e = run(&one_seed, "", &|_| {}).unwrap_err();
+    let e = one_seed.validate().unwrap_err();
     assert!(matches!(e, RunError::Plan { field: "seeds", .. }), "{e}");
     let tiny = Plan {
         sizes: Some(vec![20]),
@@ -64,6 +64,16 @@ fn a_plan_with_one_seed_or_a_tiny_size_is_refused_naming_the_field() {
     let e = run(&tiny, "", &|_| {}).unwrap_err();
     assert!(matches!(e, RunError::Plan { field: "sizes", .. }), "{e}");
     assert!(e.to_string().contains("sizes = 20"), "{e}");
+    // The default sizes N/2, N, 2N: N = 50 makes a sample of 25 grains.
+    let small = Plan {
+        grains: 50,
+        ..Plan::default()
+    };
+    assert!(matches!(
+        small.validate(),
+        Err(RunError::Plan { field: "sizes", .. })
+    ));
+    assert!(Plan::default().validate().is_ok());
 }
 
 #[test]
