@@ -275,6 +275,38 @@ pub fn main(args: Args) -> Result<()> {
     }
     let load_after = granpack_core::cpu::load_average_text();
 
+    let md = render(
+        &args,
+        &std::env::args()
+            .skip(2)
+            .map(|a| format!(" {a}"))
+            .collect::<String>(),
+        &granpack_core::cpu::machine(),
+        &load_before,
+        &load_after,
+        &lmp,
+        &lammps_version(&lmp),
+        &states,
+        &rows,
+        &moving_rows,
+    );
+    finish(&args, &md, &rows, &moving_rows)
+}
+
+/// The report (PEERS.md) of the compared states.
+#[allow(clippy::too_many_arguments)]
+fn render(
+    args: &Args,
+    command_args: &str,
+    machine: &str,
+    load_before: &str,
+    load_after: &str,
+    lmp: &Path,
+    lmp_version: &str,
+    states: &[Source],
+    rows: &[Row],
+    moving_rows: &[moving::MovingRow],
+) -> String {
     let t = args.threads;
     let mut md = String::from("# granpack against LAMMPS (`cargo xtask bench-peers`)\n\n");
     let _ = writeln!(
@@ -282,27 +314,24 @@ pub fn main(args: Args) -> Result<()> {
         "Command: `cargo xtask bench-peers{}` (release build). Machine: {}; load average (1, 5, 15 min) {} before, {} after \
          (a shared machine: compare the ratios, measured in the same run, more than the absolute times). \
          LAMMPS: `{}` ({}), one process, `OMP_NUM_THREADS=1`. See `xtask/src/peers.rs` for the setup and the lever-arm note.\n",
-        std::env::args()
-            .skip(2)
-            .map(|a| format!(" {a}"))
-            .collect::<String>(),
-        granpack_core::cpu::machine(),
+        command_args,
+        machine,
         load_before,
         load_after,
         lmp.display(),
-        lammps_version(&lmp)
+        lmp_version
     );
     md.push_str("## States (`granpack_protocol::jammed`)\n\n");
-    build_table(&mut md, &states);
+    build_table(&mut md, states);
     md.push_str("\nBuild times (wall, and CPU of the single build thread) are those measured when the state was built, also when it now comes from the cache; for tiled states they include the build of the copied state. Gas, frictionless and z* columns of a tiled state are those of the copied state. Residuals in reduced units (force / a²P, stress / P, kinetic / (P a³) per grain), frictional rattler rule.\n\n");
-    moving_table(&mut md, &moving_rows);
+    moving_table(&mut md, moving_rows);
     if args.agreement_only {
-        return finish(&args, &md, &rows, &moving_rows);
+        return md;
     }
     md.push_str("## Agreement (same exported start, damping off)\n\n");
     md.push_str("| state | N | contacts | Δt (s) | steps | max force diff / ⟨F_N⟩ | max position diff / a | / max displacement | tolerance (10/κ) | max displacement / a |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
-    for r in &rows {
+    for r in rows {
         let _ = writeln!(
             md,
             "| {} | {} | {} | {:.3e} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
@@ -333,7 +362,7 @@ pub fn main(args: Args) -> Result<()> {
         "| state | granpack 1 thread | LAMMPS 1 thread | LAMMPS / granpack | LAMMPS `Pair` (fastest run) | granpack {t} threads | speed-up {t} / 1 | {t}-thread run bit-identical |"
     );
     md.push_str("|---|---|---|---|---|---|---|---|\n");
-    for r in &rows {
+    for r in rows {
         let _ = writeln!(
             md,
             "| {} | {:.3} ({:.3}) | {:.3} ({:.3}) | {:.2} ({:.2}) | {:.3} | {:.3} ({:.3}) | {:.2} ({:.2}) | {} |",
@@ -358,7 +387,7 @@ pub fn main(args: Args) -> Result<()> {
         "| state | granpack 1 thread, warm | (mean) | cold | granpack {t} threads, warm | cold | speed-up {t} / 1 (warm) | granpack 1 thread, Morton order, warm | LAMMPS 1 thread (`Neigh`) | LAMMPS / granpack (1 thread: warm; warm mean; cold; Morton) | LAMMPS history transfer (`Modify` excess) | rebuilds in the timed run: granpack | LAMMPS |"
     );
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for r in &rows {
+    for r in rows {
         let b = r.g_build_ms;
         let l = median(&r.l_build_ms);
         let _ = writeln!(
@@ -395,7 +424,7 @@ pub fn main(args: Args) -> Result<()> {
         args.rebuild_rounds.max(1),
         args.rebuild_steps
     );
-    finish(&args, &md, &rows, &moving_rows)
+    md
 }
 
 #[cfg(test)]
@@ -440,5 +469,172 @@ Dangerous builds = 0
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
         assert_eq!(min(&[4.0, 1.0, 2.0]), 1.0);
+    }
+}
+
+/// The report's text pinned on synthetic rows (`tests/golden/bench-peers*.md`, written by the
+/// renderer before it moved to the library): the moved renderer must give the same bytes.
+#[cfg(test)]
+mod golden {
+    use super::*;
+    use granpack_core::Material;
+    use granpack_md::{LeverArm, MdParams, Residuals, StressTarget};
+
+    fn residuals(k: f64) -> Residuals {
+        Residuals {
+            force: 1.25e-5 * k,
+            torque: 2e-6 * k,
+            stress: 3.5e-6 * k,
+            kinetic: 4.75e-9 * k,
+            rotational_kinetic: 1e-10 * k,
+        }
+    }
+
+    fn report(tiles: usize) -> JammedReport {
+        JammedReport {
+            key: "N4000-P1e4-s1".into(),
+            gas_packing_fraction: 0.58312,
+            gas_reduced_pressure: 31.5,
+            gas_collisions_per_grain: 812.0,
+            gas_seconds: 3.25,
+            compress_steps: 120345,
+            compress_seconds: 45.678,
+            friction_steps: 5400,
+            friction_seconds: 2.25,
+            total_seconds: 51.05,
+            cpu_seconds: 50.95,
+            packing_fraction: 0.637812,
+            pressure: 1.0002e4,
+            contacts: 12000,
+            coordination: 6.0123,
+            backbone_coordination: 6.05789,
+            rattler_fraction: 0.01875,
+            residuals_frictionless: residuals(1.0),
+            residuals: residuals(2.0),
+            tiles,
+            tile_steps: if tiles > 1 { 2500 } else { 0 },
+            tile_seconds: if tiles > 1 { 12.5 } else { 0.0 },
+        }
+    }
+
+    fn sources() -> Vec<Source> {
+        let m = Material::default();
+        let (cell, g) = granpack_core::scenes::overlapping_lattice(3, 1e-3, 1e-6, &m, 1, 0.0);
+        let sim = Simulation::new(cell, g, MdParams::default(), StressTarget::fixed_cell(1e4))
+            .expect("lattice");
+        vec![
+            Source {
+                label: "N4000-P1e4".into(),
+                sim: sim.clone(),
+                report: Some(report(1)),
+                outcome: "cached".into(),
+            },
+            Source {
+                label: "N32000-P1e4".into(),
+                sim: sim.clone(),
+                report: Some(report(2)),
+                outcome: "built now".into(),
+            },
+            Source {
+                label: "N27-P1e4".into(),
+                sim,
+                report: None,
+                outcome: "from state.ckpt".into(),
+            },
+        ]
+    }
+
+    fn rows() -> Vec<Row> {
+        let row = |label: &str, k: f64, identical: bool| Row {
+            label: label.into(),
+            grains: 4000,
+            contacts: 12034,
+            dt: 1.2345e-7 * k,
+            steps: 300,
+            force_err: 3.2e-13 * k,
+            pos_err_diam: 1.5e-9 * k,
+            pos_err_disp: 2.5e-5 * k,
+            pos_tol: 2.6e-4,
+            max_disp_diam: 6.1e-5,
+            threads_identical: identical,
+            g1: vec![0.412 * k, 0.398 * k, 0.405 * k],
+            gt: vec![0.231 * k, 0.225 * k, 0.240 * k],
+            lmp: vec![0.331, 0.329, 0.345],
+            lmp_pair_us: 0.2957,
+            g_rebuilds: 7,
+            l_rebuilds: 8,
+            g_build_ms: BuildTimes {
+                warm1: 1.234 * k,
+                warm1_mean: 1.301 * k,
+                cold1: 2.5,
+                warm_t: 0.75,
+                cold_t: 1.5,
+                sorted1: 1.0,
+            },
+            l_build_ms: vec![2.2, 2.0, 2.4, 2.1],
+            l_history_ms: 0.125,
+        };
+        vec![row("N4000-P1e4", 1.0, true), row("N4000-P1e6", 1.7, false)]
+    }
+
+    fn moving_rows() -> Vec<moving::MovingRow> {
+        [LeverArm::Lammps, LeverArm::Consistent]
+            .into_iter()
+            .enumerate()
+            .map(|(k, arm)| moving::MovingRow {
+                label: "N4000-P1e4".into(),
+                lever_arm: arm,
+                grains: 4000,
+                steps: 300,
+                dt: 1.2345e-7,
+                sliding_fraction: 0.4321,
+                max_disp_diam: 1.2e-3,
+                pos_err_diam: 1e-15 * (1.0 + 1e6 * k as f64),
+                pos_err_disp: 8e-13 * (1.0 + 1e6 * k as f64),
+                force_err: 5e-12,
+            })
+            .collect()
+    }
+
+    fn rendered(extra: &[&str]) -> String {
+        let mut argv = vec!["bench-peers", "--threads", "2", "--repeats", "3"];
+        argv.extend_from_slice(extra);
+        let args = Args::try_parse_from(argv).expect("valid arguments");
+        render(
+            &args,
+            " --grains 4000 --pressures 1e4,1e6",
+            "test machine (2 cores)",
+            "1.00 0.50 0.25",
+            "1.10 0.60 0.30",
+            Path::new("/usr/bin/lmp"),
+            "LAMMPS (29 Sep 2021 - Update 2)",
+            &sources(),
+            &rows(),
+            &moving_rows(),
+        )
+    }
+
+    fn check(name: &str, text: &str) {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../crates/granpack-report/tests/golden")
+            .join(name);
+        if std::env::var_os("GRANPACK_WRITE_GOLDEN").is_some() {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, text).unwrap();
+        }
+        let want = std::fs::read_to_string(&path).expect("golden file");
+        assert_eq!(text, want, "{name}");
+    }
+
+    #[test]
+    fn report_text_is_the_pinned_one() {
+        check("bench-peers.md", &rendered(&[]));
+        check(
+            "bench-peers-agreement-only.md",
+            &rendered(&["--agreement-only"]),
+        );
+        let mut md = String::new();
+        build_table(&mut md, &sources());
+        check("bench-peers-build-only.md", &md);
     }
 }

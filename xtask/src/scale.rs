@@ -289,17 +289,20 @@ pub fn main(args: Args) -> Result<()> {
         &rows,
         &big,
         hwm_end,
+        &machine(),
         &load_before,
         &load_after,
         started.elapsed().as_secs_f64(),
     )
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_report(
     args: &Args,
     rows: &[Row],
     big: &Large,
     hwm_end: u64,
+    machine: &str,
     load_before: &str,
     load_after: &str,
     wall: f64,
@@ -318,10 +321,7 @@ fn write_report(
          size and thread count, interleaved; µs per grain-step of CPU time (all threads of the \
          process) and of wall time, best (median) of the runs. On a shared machine the CPU \
          time is the figure of the work done, the wall time of {t} threads that of the speed-up.\n",
-        machine(),
-        args.pressure,
-        args.seed,
-        args.repeats
+        machine, args.pressure, args.seed, args.repeats
     )?;
     writeln!(
         md,
@@ -447,4 +447,102 @@ fn write_report(
         chart.display()
     );
     Ok(())
+}
+
+/// The report and chart pinned on synthetic rows (`tests/golden/scale*`, written by the
+/// renderer before it moved to the library): the moved renderer must give the same bytes.
+#[cfg(test)]
+mod golden {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    fn cost(wall: f64, cpu: f64) -> Cost {
+        Cost { wall, cpu }
+    }
+
+    fn rows() -> Vec<Row> {
+        let row = |n: usize, how: &str, k: f64, identical: bool| Row {
+            n,
+            how: how.into(),
+            build_s: 12.5 * k,
+            steps: 40_000_000 / n as u64,
+            contacts: 3 * n + 17,
+            one: vec![cost(0.41 * k, 0.405 * k), cost(0.43 * k, 0.42 * k)],
+            many: vec![
+                cost(0.23 * k, 0.45 * k),
+                cost(0.22 * k, 0.44 * k),
+                cost(0.25 * k, 0.47 * k),
+            ],
+            identical,
+        };
+        vec![
+            row(1000, "built directly (cached)", 1.0, true),
+            row(4000, "built directly", 1.05, true),
+            row(
+                32000,
+                "2³ copies of N = 4000, 2500 re-equilibration steps",
+                1.1,
+                false,
+            ),
+        ]
+    }
+
+    fn big() -> Large {
+        Large {
+            n: 32000,
+            rss_kb: 51_200,
+            hwm_kb: 61_440,
+            ckpt_bytes: 4_321_987,
+            write_s: 0.0123,
+            read_s: 0.0456,
+            restart_identical: true,
+            exports: vec![
+                ("largest.data".into(), 3_210_000, 0.25),
+                ("largest.xyz".into(), 2_100_000, 0.125),
+            ],
+        }
+    }
+
+    fn check(name: &str, text: &str) {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../crates/granpack-report/tests/golden")
+            .join(name);
+        if std::env::var_os("GRANPACK_WRITE_GOLDEN").is_some() {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, text).unwrap();
+        }
+        let want = std::fs::read_to_string(&path).expect("golden file");
+        assert_eq!(text, want, "{name}");
+    }
+
+    #[test]
+    fn report_and_chart_are_the_pinned_ones() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("scale.md");
+        let args = Cli::try_parse_from(["scale", "--threads", "2", "--out", out.to_str().unwrap()])
+            .unwrap()
+            .args;
+        write_report(
+            &args,
+            &rows(),
+            &big(),
+            71_680,
+            "test machine (2 cores)",
+            "1.00 0.50 0.25",
+            "1.50 0.75 0.40",
+            1234.5,
+        )
+        .unwrap();
+        check("scale.md", &std::fs::read_to_string(&out).unwrap());
+        check(
+            "scale-cost.svg",
+            &std::fs::read_to_string(dir.path().join("scale/cost.svg")).unwrap(),
+        );
+    }
 }

@@ -28,11 +28,12 @@ use granpack_moduli::{
     FloppyPolicy, ModuliError, ModuliOptions, Solver, compute, networks::jittered_fcc, statistics,
 };
 use granpack_report::chart::xy::{Series, chart, color};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+mod float;
 mod report;
 mod scenes;
 use report::*;
@@ -54,6 +55,10 @@ pub struct Args {
     /// Seed of the random states.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Run nothing: rewrite STABILITY.md and the charts in `--out` from the `stability.json`
+    /// of this directory (the raw results of an earlier run).
+    #[arg(long)]
+    pub from_results: Option<PathBuf>,
 }
 
 fn lg(x: f64) -> f64 {
@@ -68,11 +73,26 @@ fn fmt_opt(x: Option<f64>) -> String {
 // Task
 // ---------------------------------------------------------------------------------------------
 
-/// Everything measured, for stability.json.
-#[derive(Debug, Serialize)]
+/// Everything measured, for stability.json; the report is rendered from it alone.
+#[derive(Debug, Serialize, Deserialize)]
 struct Results {
+    /// The command line that produced the results (after `cargo xtask`).
+    #[serde(default)]
+    command: String,
+    /// "dev" or "release".
+    #[serde(default)]
+    build: String,
+    /// Grains of the event-driven growth runs.
+    #[serde(default)]
+    ed_grains: usize,
+    /// FCC unit cells per side of the moduli networks.
+    #[serde(default)]
+    fcc_cells: usize,
     dt: Vec<DtPoint>,
     cell: Vec<CellPoint>,
+    /// The I_max values of the cell map.
+    #[serde(default)]
+    cell_max_inertia: Vec<f64>,
     tangential: Vec<LoopPoint>,
     ed_targets: Vec<EdPoint>,
     ed_monitor: Vec<EdWindow>,
@@ -80,13 +100,26 @@ struct Results {
     wall_seconds: Vec<(String, f64)>,
 }
 
-/// `cargo xtask stability [--out DIR]`.
+/// `cargo xtask stability [--out DIR] [--from-results DIR]`.
 pub fn main(args: Args) -> Result<()> {
-    let started = Instant::now();
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {:?}", args.out))?;
-    let mut walls = Vec::new();
+    let results = match &args.from_results {
+        Some(dir) => granpack_io::read_json(&dir.join("stability.json"))?,
+        None => {
+            let r = run(&args)?;
+            granpack_io::write_json(&args.out.join("stability.json"), &r)?;
+            r
+        }
+    };
+    let md = render(&results, &args.out)?;
+    granpack_io::write_atomic(&args.out.join("STABILITY.md"), md.as_bytes())?;
+    eprintln!("stability: written to {:?}", args.out);
+    Ok(())
+}
+
+/// STABILITY.md (returned) and the charts (written to `out`) of `r`.
+fn render(r: &Results, out: &Path) -> Result<String> {
     let mut md = String::new();
-    let cmdline: Vec<String> = std::env::args().skip(1).collect();
     writeln!(
         md,
         "# Stability maps (docs/physics.md §9)\n\nProduced by `cargo xtask {}` ({} build).\n\n\
@@ -95,14 +128,25 @@ pub fn main(args: Args) -> Result<()> {
          `tests/stability.rs`. The driver's guards (`granpack_md::TIME_STEP_LIMIT`, \
          `granpack_md::MIN_CELL_MASS_FACTOR`) stop or refuse the runs beyond the boundaries \
          found before they existed; their docs quote the unguarded numbers.\n",
-        cmdline.join(" "),
-        if cfg!(debug_assertions) {
-            "dev"
-        } else {
-            "release"
-        }
+        r.command, r.build
     )?;
+    section_dt(&mut md, &r.dt, out)?;
+    section_cell(&mut md, &r.cell, &r.cell_max_inertia, out)?;
+    section_tangential(&mut md, &r.tangential, out)?;
+    section_ed(&mut md, &r.ed_targets, &r.ed_monitor, r.ed_grains, out)?;
+    section_moduli(&mut md, &r.moduli, r.fcc_cells, out)?;
+    writeln!(md, "## Cost\n\n| map | wall (s) |\n|---|---|")?;
+    for (k, v) in &r.wall_seconds {
+        writeln!(md, "| {k} | {v:.1} |")?;
+    }
+    Ok(md)
+}
 
+/// The five maps' runs.
+fn run(args: &Args) -> Result<Results> {
+    let started = Instant::now();
+    let mut walls = Vec::new();
+    let cmdline: Vec<String> = std::env::args().skip(1).collect();
     // 1. Δt
     let t = Instant::now();
     let cs = [
@@ -121,7 +165,6 @@ pub fn main(args: Args) -> Result<()> {
     };
     walls.push(("dt".to_string(), t.elapsed().as_secs_f64()));
     eprintln!("dt map: {:.1} s", t.elapsed().as_secs_f64());
-    section_dt(&mut md, &dt, &args.out)?;
 
     // 2. Cell
     let t = Instant::now();
@@ -139,7 +182,6 @@ pub fn main(args: Args) -> Result<()> {
     };
     walls.push(("cell".to_string(), t.elapsed().as_secs_f64()));
     eprintln!("cell map: {:.1} s", t.elapsed().as_secs_f64());
-    section_cell(&mut md, &cell, &imax, &args.out)?;
 
     // 3. Tangential law
     let t = Instant::now();
@@ -157,7 +199,6 @@ pub fn main(args: Args) -> Result<()> {
         })
         .collect();
     walls.push(("tangential".to_string(), t.elapsed().as_secs_f64()));
-    section_tangential(&mut md, &tangential, &args.out)?;
 
     // 4. ED
     let t = Instant::now();
@@ -179,7 +220,6 @@ pub fn main(args: Args) -> Result<()> {
     };
     walls.push(("ed".to_string(), t.elapsed().as_secs_f64()));
     eprintln!("ed map: {:.1} s", t.elapsed().as_secs_f64());
-    section_ed(&mut md, &ed_targets, &ed_mon, args.ed_grains, &args.out)?;
 
     // 5. Moduli
     let t = Instant::now();
@@ -193,27 +233,27 @@ pub fn main(args: Args) -> Result<()> {
     };
     walls.push(("moduli".to_string(), t.elapsed().as_secs_f64()));
     eprintln!("moduli map: {:.1} s", t.elapsed().as_secs_f64());
-    section_moduli(&mut md, &moduli, args.fcc_cells, &args.out)?;
 
     let total = started.elapsed().as_secs_f64();
     walls.push(("total".to_string(), total));
-    writeln!(md, "## Cost\n\n| map | wall (s) |\n|---|---|")?;
-    for (k, v) in &walls {
-        writeln!(md, "| {k} | {v:.1} |")?;
-    }
-    granpack_io::write_atomic(&args.out.join("STABILITY.md"), md.as_bytes())?;
-    granpack_io::write_json(
-        &args.out.join("stability.json"),
-        &Results {
-            dt,
-            cell,
-            tangential,
-            ed_targets,
-            ed_monitor: ed_mon,
-            moduli,
-            wall_seconds: walls,
-        },
-    )?;
-    eprintln!("stability: done in {total:.1} s, written to {:?}", args.out);
-    Ok(())
+    eprintln!("stability: runs done in {total:.1} s");
+    Ok(Results {
+        command: cmdline.join(" "),
+        build: if cfg!(debug_assertions) {
+            "dev"
+        } else {
+            "release"
+        }
+        .into(),
+        ed_grains: args.ed_grains,
+        fcc_cells: args.fcc_cells,
+        dt,
+        cell,
+        cell_max_inertia: imax.to_vec(),
+        tangential,
+        ed_targets,
+        ed_monitor: ed_mon,
+        moduli,
+        wall_seconds: walls,
+    })
 }
