@@ -27,6 +27,7 @@ pub mod reference;
 pub mod report;
 pub mod rows;
 pub mod run;
+pub mod stability;
 pub mod stats;
 pub mod synthetic;
 pub mod table;

@@ -3,3 +3,5 @@
 //! runs that produce its raw records, and an error type of its own. The analysis of the records
 //! (aggregation, tables, charts, the markdown reports) lives in `granpack-report`, so that a
 //! report can be regenerated from committed raw records without running anything.
+
+pub mod stability;

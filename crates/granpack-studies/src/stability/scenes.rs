@@ -2,9 +2,22 @@
 //! step, the closed loop of one contact, the event-driven growth near jamming and the moduli of
 //! diluted FCC networks.
 
-use super::*;
+use super::error::StabilityError;
+use glam::DVec3;
+use granpack_contact::{
+    ContactHistory, ContactParams, PairState, TangentialUpdate, evaluate, tangential_energy,
+};
+use granpack_core::{Cell, Grains, Material, Rng};
+use granpack_ed::{Collider, ColliderParams, EdError, GrowParams, Halt, grow_gas_with, mix_with};
+use granpack_md::{MdParams, Simulation, StopReason, StressTarget};
+use granpack_moduli::{
+    FloppyPolicy, ModuliError, ModuliOptions, Solver, compute, networks::jittered_fcc, statistics,
+};
+use granpack_report::stability::{CellPoint, DtPoint, EdPoint, EdWindow, ModuliPoint};
+use std::time::Instant;
 
-pub(crate) const A: f64 = 1e-3;
+/// The grain diameter of every scene (m).
+pub const A: f64 = 1e-3;
 
 /// A simple cubic lattice of `k³` grains of diameter `A` compressed so that neighbours overlap
 /// by `h` (m), jittered by 0.2 h, with Gaussian velocities of scale `speed` (m/s).
@@ -21,27 +34,6 @@ pub fn overlapping_lattice(
 // ---------------------------------------------------------------------------------------------
 // 1. Time step
 // ---------------------------------------------------------------------------------------------
-
-/// One run of the Δt map.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct DtPoint {
-    /// c_Δt.
-    pub c: f64,
-    /// Damping ratio ζ.
-    pub zeta: f64,
-    /// max_t |E(t) − E0| / E0 over the run (until the stop).
-    #[serde(with = "float")]
-    pub drift: f64,
-    /// max_t (E(t) − E0) / E0: energy created (the damped runs only lose energy when stable).
-    #[serde(with = "float")]
-    pub rise: f64,
-    /// Stop reason name.
-    pub stop: String,
-    /// Stop detail.
-    pub detail: String,
-    /// Steps run.
-    pub steps: u64,
-}
 
 /// Lattice of the Δt map: 4³ grains, overlap 2·10⁻³ of a diameter, frictional (μ = 0.3).
 pub fn dt_run(c: f64, zeta: f64, seed: u64) -> DtPoint {
@@ -97,40 +89,17 @@ pub fn dt_run(c: f64, zeta: f64, seed: u64) -> DtPoint {
 // 2. Cell mass and I_max
 // ---------------------------------------------------------------------------------------------
 
-/// One run of the cell-control map.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct CellPoint {
-    /// cell_mass_factor.
-    pub mass_factor: f64,
-    /// I_max.
-    pub max_inertia: f64,
-    /// max p(t) / P_target − 1 (P_target = 1.5 P0).
-    #[serde(with = "float")]
-    pub overshoot: f64,
-    /// |p − P_target| / P_target at the end of the run.
-    #[serde(with = "float")]
-    pub final_error: f64,
-    /// Crossings of the target pressure (oscillation count).
-    pub crossings: usize,
-    /// Time to first reach the target, in units of the time at the strain-rate cap.
-    #[serde(with = "float")]
-    pub rise_time: f64,
-    /// Stop reason name.
-    pub stop: String,
-    /// Steps run.
-    pub steps: u64,
-    /// (t / t_cap, p / P_target) samples.
-    #[serde(with = "float::pairs")]
-    pub series: Vec<(f64, f64)>,
-}
-
-/// Pressure step P0 → 1.5 P0 on a 4³ lattice overlapping by 10⁻³ of a diameter (ζ = 0.98,
-/// μ = 0.3), for a given cell mass factor and I_max. The run lasts 6 times the time the cell
-/// needs at the strain-rate cap (at least 3000 steps).
-pub fn cell_run(mass_factor: f64, max_inertia: f64, seed: u64) -> CellPoint {
+/// The scene of the cell map: a 4³ lattice overlapping by 10⁻³ of a diameter at rest (glass,
+/// μ = 0.3, ζ = 0.98), whose Hertz pressure P0 is measured on a fixed cell, under the target
+/// 1.5 P0 with `cell_mass_factor = mass_factor` and `max_inertia`. Returns the simulation, or
+/// the driver's refusal of the parameters (below `MIN_CELL_MASS_FACTOR`), and the target (Pa).
+pub fn pressure_step(
+    mass_factor: f64,
+    max_inertia: f64,
+    seed: u64,
+) -> (Result<Simulation, granpack_md::MdError>, f64) {
     let material = Material::default();
-    let h = 1e-6;
-    let (cell, g) = overlapping_lattice(4, h, &material, seed, 0.0);
+    let (cell, g) = overlapping_lattice(4, 1e-6, &material, seed, 0.0);
     let probe = Simulation::new(
         cell,
         g.clone(),
@@ -141,15 +110,27 @@ pub fn cell_run(mass_factor: f64, max_inertia: f64, seed: u64) -> CellPoint {
         StressTarget::fixed_cell(1e4),
     )
     .expect("valid lattice state");
-    let p0 = probe.pressure();
-    let target = 1.5 * p0;
+    let target = 1.5 * probe.pressure();
     let params = MdParams {
         material,
         cell_mass_factor: mass_factor,
         max_inertia,
         ..MdParams::default()
     };
-    let mut sim = match Simulation::new(cell, g, params, StressTarget::isotropic(target)) {
+    (
+        Simulation::new(cell, g, params, StressTarget::isotropic(target)),
+        target,
+    )
+}
+
+/// Pressure step P0 → 1.5 P0 on a 4³ lattice overlapping by 10⁻³ of a diameter (ζ = 0.98,
+/// μ = 0.3), for a given cell mass factor and I_max. The run lasts 6 times the time the cell
+/// needs at the strain-rate cap (at least 3000 steps).
+pub fn cell_run(mass_factor: f64, max_inertia: f64, seed: u64) -> CellPoint {
+    let material = Material::default();
+    let h = 1e-6;
+    let (sim, target) = pressure_step(mass_factor, max_inertia, seed);
+    let mut sim = match sim {
         Ok(sim) => sim,
         // Below MIN_CELL_MASS_FACTOR the driver refuses the parameters: that is the guard.
         Err(_) => {
@@ -216,7 +197,8 @@ pub fn cell_run(mass_factor: f64, max_inertia: f64, seed: u64) -> CellPoint {
     }
 }
 
-pub(crate) fn g_mass(m: &Material) -> f64 {
+/// The mass of a grain of diameter [`A`] of `m`.
+pub fn g_mass(m: &Material) -> f64 {
     m.density * std::f64::consts::PI / 6.0 * A * A * A
 }
 
@@ -224,32 +206,18 @@ pub(crate) fn g_mass(m: &Material) -> f64 {
 // 3. Tangential law
 // ---------------------------------------------------------------------------------------------
 
-/// Energy created by one contact on a closed loading loop.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct LoopPoint {
-    /// Relative normal amplitude A: h = h0 (1 + A sin φ).
-    pub amplitude: f64,
-    /// Energy created per cycle, plain law, relative to the Hertz energy at h0.
-    #[serde(with = "float")]
-    pub plain: f64,
-    /// Same, energy-consistent law.
-    #[serde(with = "float")]
-    pub consistent: f64,
-}
-
 /// Energy created per cycle (J, averaged over `cycles`) on the loop
 /// `h = h0 (1 + A sin φ)`, `u_T = u0 (1 − cos φ)/2` (tangential loading while the contact is
 /// stiffer, unloading while it is softer: the Elata–Berryman loop), with `steps` steps per
 /// cycle. Energy created = stored tangential energy at the end − work done on the tangential
 /// force (trapezoidal); the Hertz normal force is a potential force and cancels over a cycle.
-/// Friction is made huge so that the contact never slides. Returns (created per cycle,
-/// Hertz energy at h0).
+/// Friction is made huge so that the contact never slides.
 pub fn loop_energy(
     law: TangentialUpdate,
     amplitude: f64,
     cycles: usize,
     steps: usize,
-) -> (f64, f64) {
+) -> LoopEnergy {
     let m = Material {
         friction: 1e3,
         damping_ratio: 0.0,
@@ -279,6 +247,7 @@ pub fn loop_energy(
     let mut work = 0.0;
     let total = cycles * steps;
     let mut last_kt = first.tangential_stiffness;
+    let mut slid = first.sliding;
     for s in 1..=total {
         let phi0 = std::f64::consts::TAU * (s - 1) as f64 / steps as f64;
         let phi = std::f64::consts::TAU * s as f64 / steps as f64;
@@ -290,6 +259,7 @@ pub fn loop_energy(
         work += -0.5 * (ft_prev.y + ft.y) * du;
         ft_prev = ft;
         last_kt = o.tangential_stiffness;
+        slid |= o.sliding;
     }
     let stored = tangential_energy(hist.tangential_force, last_kt);
     let e_ref = granpack_contact::hertz_energy(
@@ -297,62 +267,30 @@ pub fn loop_energy(
         granpack_contact::effective_radius(0.5 * A, 0.5 * A),
         h0,
     );
-    ((stored - work) / cycles as f64, e_ref)
+    LoopEnergy {
+        created: (stored - work) / cycles as f64,
+        hertz_energy: e_ref,
+        slid,
+    }
+}
+
+/// What [`loop_energy`] measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopEnergy {
+    /// Energy created per cycle (J): positive created, negative dissipated.
+    pub created: f64,
+    /// The Hertz energy at h0 (J), the scale of `created`.
+    pub hertz_energy: f64,
+    /// Whether the contact reached the Coulomb limit at any step (it must not: μ = 10³).
+    pub slid: bool,
 }
 
 // ---------------------------------------------------------------------------------------------
 // 4. Event-driven collider
 // ---------------------------------------------------------------------------------------------
 
-/// Outcome of `grow_gas_with` towards one target.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EdPoint {
-    /// Target Φ.
-    pub target: f64,
-    /// "ok" or "target_unreachable" (or another error name).
-    pub outcome: String,
-    /// Φ reached.
-    #[serde(with = "float")]
-    pub reached: f64,
-    /// Collisions of the growth (and thermalization).
-    pub collisions: u64,
-    /// Reduced pressure after 50 collisions per grain of mixing (successful targets).
-    #[serde(with = "float::option")]
-    pub reduced_pressure: Option<f64>,
-    /// Collisions per grain per unit time (1/s, thermal speed = 1 diameter/s) during mixing.
-    #[serde(with = "float::option")]
-    pub collision_rate: Option<f64>,
-    /// min over pairs of (distance − σ)/σ of the final state (negative = overlap).
-    #[serde(with = "float::option")]
-    pub min_gap: Option<f64>,
-    /// Error message, if any.
-    pub detail: String,
-    /// Wall time (s).
-    #[serde(with = "float")]
-    pub wall: f64,
-}
-
-/// One window of the monitored growth.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EdWindow {
-    /// Φ at the end of the window.
-    #[serde(with = "float")]
-    pub phi: f64,
-    /// Reduced pressure over the window.
-    #[serde(with = "float")]
-    pub z: f64,
-    /// Collisions per grain per unit time over the window (1/s).
-    #[serde(with = "float")]
-    pub rate: f64,
-    /// Events per unit time (1/s).
-    #[serde(with = "float")]
-    pub event_rate: f64,
-    /// min over listed pairs of (distance − σ)/σ at the end of the window.
-    #[serde(with = "float")]
-    pub min_gap: f64,
-}
-
-pub(crate) fn min_gap(cell: &Cell, pos: &[DVec3], radii: &[f64]) -> f64 {
+/// min over all pairs of (distance − σ)/σ (negative: overlap), O(N²).
+pub fn min_gap(cell: &Cell, pos: &[DVec3], radii: &[f64]) -> f64 {
     let mut g = f64::INFINITY;
     for i in 0..pos.len() {
         for j in i + 1..pos.len() {
@@ -435,14 +373,14 @@ pub fn ed_monitor(
     jam_pressure: f64,
     max_cpg: f64,
     seed: u64,
-) -> Result<Vec<EdWindow>> {
+) -> Result<Vec<EdWindow>, StabilityError> {
     let r0 = 0.5 * A;
     let radii0 = vec![r0; n];
     let masses = vec![g_mass(&Material::default()); n];
     let mut rng = Rng::new(seed);
     let phi0 = 0.5;
     let gas = grow_gas_with(&radii0, &masses, phi0, &GrowParams::default(), &mut rng)
-        .context("growth to 0.5")?;
+        .map_err(StabilityError::Gas)?;
     let s0 = (phi0 / target).cbrt();
     let radii = vec![r0 / s0; n];
     let kt = granpack_ed::reference_kt(&radii0, &masses);
@@ -499,34 +437,8 @@ pub fn ed_monitor(
 // 5. Moduli
 // ---------------------------------------------------------------------------------------------
 
-/// One network of the moduli map.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ModuliPoint {
-    /// Fraction of FCC contacts kept.
-    pub keep: f64,
-    /// z* on the structure (rattlers removed).
-    #[serde(with = "float")]
-    pub z_star: f64,
-    /// Rattlers removed.
-    pub rattlers: usize,
-    /// Outcome with FloppyPolicy::Remove and CG: "ok" or the error kind.
-    pub cg_outcome: String,
-    /// CG iterations (max over the six right-hand sides) when it converged.
-    pub cg_iterations: Option<usize>,
-    /// Floppy modes removed (CG run).
-    pub floppy_modes: Option<usize>,
-    /// Outcome of the direct solve with FloppyPolicy::Remove.
-    pub direct_outcome: String,
-    /// Outcome of the direct solve with FloppyPolicy::Error.
-    pub strict_outcome: String,
-    /// Outcome with the rattler rule off (min_contacts = 0) and FloppyPolicy::Error.
-    pub rattlers_in_outcome: String,
-    /// Bulk modulus (direct, N/m² for these networks) when it exists.
-    #[serde(with = "float::option")]
-    pub bulk: Option<f64>,
-}
-
-pub(crate) fn outcome(r: &Result<granpack_moduli::Moduli, ModuliError>) -> String {
+/// The name of a moduli outcome in the map: `ok` or the error kind.
+pub fn outcome(r: &Result<granpack_moduli::Moduli, ModuliError>) -> String {
     match r {
         Ok(_) => "ok".into(),
         Err(ModuliError::NoRigidity { .. }) => "NoRigidity".into(),
@@ -583,7 +495,3 @@ pub fn moduli_run(cells: usize, keep: f64, seed: u64) -> ModuliPoint {
         bulk: direct.as_ref().ok().map(|m| m.bulk),
     }
 }
-
-// ---------------------------------------------------------------------------------------------
-// Charts
-// ---------------------------------------------------------------------------------------------

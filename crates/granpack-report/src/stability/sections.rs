@@ -1,8 +1,30 @@
 //! The sections of `STABILITY.md`: one chart and one boundary table per map.
 
-use super::*;
+use super::records::{CellPoint, DtPoint, EdPoint, EdWindow, LoopPoint, ModuliPoint};
+use crate::Result;
+use crate::chart::xy::{Series, chart, color};
+use std::fmt::Write as _;
+use std::path::Path;
 
-pub(crate) fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
+/// `writeln!` into a `String` (which cannot fail), as a `Result` of this crate for `?`.
+macro_rules! put {
+    ($($t:tt)*) => {{
+        let _ = writeln!($($t)*);
+        Ok::<(), crate::ReportError>(())
+    }};
+}
+
+/// log10, floored at 1e-300 so that zero plots.
+pub(crate) fn lg(x: f64) -> f64 {
+    x.max(1e-300).log10()
+}
+
+/// `{:.4e}` or a dash.
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map(|v| format!("{v:.4e}")).unwrap_or_else(|| "—".into())
+}
+
+pub(super) fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<()> {
     let mut series = Vec::new();
     for (k, z) in [0.0, 0.98].iter().enumerate() {
         let pts: Vec<&DtPoint> = dt.iter().filter(|p| p.zeta == *z).collect();
@@ -56,7 +78,7 @@ pub(crate) fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<
         &series,
         &[],
     )?;
-    writeln!(
+    put!(
         md,
         "## 1. Time step c_Δt\n\n![dt](dt.svg)\n\n4³ simple-cubic lattice overlapping by h = 2·10⁻³ a \
          (jittered 0.2 h, random velocities 1 cm/s), μ = 0.3, fixed cell, K_N,max from the current \
@@ -69,13 +91,16 @@ pub(crate) fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<
     for c in &cs {
         let a = dt.iter().find(|p| p.zeta == 0.0 && p.c == *c).unwrap();
         let b = dt.iter().find(|p| p.zeta == 0.98 && p.c == *c).unwrap();
-        writeln!(
+        put!(
             md,
             "| {c} | {:.3e} | {} | {:.3e} | {} |",
-            a.drift, a.stop, b.rise, b.stop
+            a.drift,
+            a.stop,
+            b.rise,
+            b.stop
         )?;
     }
-    writeln!(md, "\n**Boundaries found:**\n")?;
+    put!(md, "\n**Boundaries found:**\n")?;
     for z in [0.0, 0.98] {
         let pts: Vec<&DtPoint> = dt.iter().filter(|p| p.zeta == z).collect();
         let first_unstable = pts.iter().find(|p| p.stop == "instability");
@@ -99,7 +124,7 @@ pub(crate) fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<
             .filter(|p| p.stop == "steps_done" && err(p) > 1e-1)
             .map(|p| format!("{}", p.c))
             .collect();
-        writeln!(
+        put!(
             md,
             "- ζ = {z}: largest c_Δt with energy error < 10⁻³{}: **{last_good}**; smallest c_Δt stopped as \
              `Instability`: **{}**{}; runs that finished with an energy error > 10 % without a stop \
@@ -122,11 +147,11 @@ pub(crate) fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<
             }
         )?;
     }
-    writeln!(md)?;
+    put!(md)?;
     Ok(())
 }
 
-pub(crate) fn section_cell(
+pub(super) fn section_cell(
     md: &mut String,
     cell: &[CellPoint],
     imax: &[f64],
@@ -184,7 +209,7 @@ pub(crate) fn section_cell(
         &ts,
         &[(1.0, "target")],
     )?;
-    writeln!(
+    put!(
         md,
         "## 2. Cell mass and I_max\n\n![cell](cell.svg)\n\n![cell series](cell_series.svg)\n\n\
          4³ lattice overlapping by 10⁻³ a at rest in equilibrium at its Hertz pressure P0, glass, \
@@ -194,7 +219,7 @@ pub(crate) fn section_cell(
          | cell_mass_factor | I_max | overshoot | crossings | first reach (t/t_cap) | final error | stop |\n|---|---|---|---|---|---|---|"
     )?;
     for p in cell {
-        writeln!(
+        put!(
             md,
             "| {:e} | {:e} | {:.3e} | {} | {:.2} | {:.2e} | {} |",
             p.mass_factor,
@@ -206,7 +231,7 @@ pub(crate) fn section_cell(
             p.stop
         )?;
     }
-    writeln!(md, "\n**Boundaries found:**\n")?;
+    put!(md, "\n**Boundaries found:**\n")?;
     for &i in imax {
         let pts: Vec<&CellPoint> = cell.iter().filter(|p| p.max_inertia == i).collect();
         let ok_mass = pts
@@ -231,7 +256,7 @@ pub(crate) fn section_cell(
                 v.join(", ")
             }
         };
-        writeln!(
+        put!(
             md,
             "- I_max = {i:e}: largest mass factor with overshoot < 1 %: {ok_mass:e}; smallest with \
              overshoot ≥ 1 %: {bad:e}; refused at validation (below MIN_CELL_MASS_FACTOR = \
@@ -241,11 +266,11 @@ pub(crate) fn section_cell(
             list("instability")
         )?;
     }
-    writeln!(md)?;
+    put!(md)?;
     Ok(())
 }
 
-pub(crate) fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -> Result<()> {
+pub(super) fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -> Result<()> {
     let series = vec![
         Series {
             label: "plain Mindlin: log10(created/E_N)".into(),
@@ -274,7 +299,7 @@ pub(crate) fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -
         &series,
         &[],
     )?;
-    writeln!(
+    put!(
         md,
         "## 3. Tangential law (plain Mindlin vs Elata–Berryman)\n\n![tangential](tangential.svg)\n\n\
          One contact of two 1 mm glass beads driven with `granpack_contact::evaluate` on the closed \
@@ -287,10 +312,12 @@ pub(crate) fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -
          | A | plain | energy consistent |\n|---|---|---|"
     )?;
     for p in t {
-        writeln!(
+        put!(
             md,
             "| {} | {:+.3e} | {:+.3e} |",
-            p.amplitude, p.plain, p.consistent
+            p.amplitude,
+            p.plain,
+            p.consistent
         )?;
     }
     let plain_min = t.iter().map(|p| p.plain).fold(f64::INFINITY, f64::min);
@@ -298,7 +325,7 @@ pub(crate) fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -
         .iter()
         .map(|p| p.consistent)
         .fold(f64::NEG_INFINITY, f64::max);
-    writeln!(
+    put!(
         md,
         "\n**Boundary found:** the plain law creates energy at every amplitude tried (smallest \
          created/E_N = {plain_min:.3e}); the energy-consistent law creates none (largest value \
@@ -307,7 +334,7 @@ pub(crate) fn section_tangential(md: &mut String, t: &[LoopPoint], out: &Path) -
     Ok(())
 }
 
-pub(crate) fn section_ed(
+pub(super) fn section_ed(
     md: &mut String,
     ed: &[EdPoint],
     mon: &[EdWindow],
@@ -358,7 +385,7 @@ pub(crate) fn section_ed(
         &[gap],
         &[(lg(1e-16 / 1e-18), "gap = 1e-16 σ (round-off)")],
     )?;
-    writeln!(
+    put!(
         md,
         "## 4. Event-driven collider near jamming\n\n![ed](ed.svg)\n\n![ed gap](ed_gap.svg)\n\n\
          `grow_gas_with` (default parameters: growth rate 0.01, jam guard Z > 10⁵, budget 20 000 \
@@ -370,7 +397,7 @@ pub(crate) fn section_ed(
          | target Φ | outcome | Φ reached | collisions | Z (mixing) | collisions/grain/s | min gap | wall (s) |\n|---|---|---|---|---|---|---|---|"
     )?;
     for p in ed {
-        writeln!(
+        put!(
             md,
             "| {} | {} | {:.5} | {} | {} | {} | {} | {:.1} |",
             p.target,
@@ -384,7 +411,7 @@ pub(crate) fn section_ed(
         )?;
     }
     for p in ed.iter().filter(|p| p.outcome != "ok") {
-        writeln!(md, "\n- target {}: `{}`", p.target, p.detail)?;
+        put!(md, "\n- target {}: `{}`", p.target, p.detail)?;
     }
     let last_ok = ed
         .iter()
@@ -398,7 +425,7 @@ pub(crate) fn section_ed(
         .fold(f64::NAN, f64::min);
     let jam = mon.last();
     let worst_gap = mon.iter().map(|w| w.min_gap).fold(f64::INFINITY, f64::min);
-    writeln!(
+    put!(
         md,
         "\n**Boundaries found:** highest target reached: {last_ok}; lowest target refused with \
          `TargetUnreachable`: {first_bad}. The monitored growth stopped at Φ = {:.5} with Z = {:.3e} \
@@ -412,7 +439,7 @@ pub(crate) fn section_ed(
     Ok(())
 }
 
-pub(crate) fn section_moduli(
+pub(super) fn section_moduli(
     md: &mut String,
     m: &[ModuliPoint],
     cells: usize,
@@ -457,7 +484,7 @@ pub(crate) fn section_moduli(
         &[it, fl, refused],
         &[],
     )?;
-    writeln!(
+    put!(
         md,
         "## 5. Moduli: floppy modes, rattlers, near-isostatic networks\n\n![moduli](moduli.svg)\n\n\
          `networks::jittered_fcc({cells}, seed, 0.05, keep)`: {} grains, each FCC contact kept with \
@@ -469,7 +496,7 @@ pub(crate) fn section_moduli(
         4 * cells * cells * cells
     )?;
     for p in m {
-        writeln!(
+        put!(
             md,
             "| {} | {:.3} | {:+.3} | {} | {} | {} | {} | {} | {} | {} | {} |",
             p.keep,
@@ -505,7 +532,7 @@ pub(crate) fn section_moduli(
         .filter(|p| p.rattlers_in_outcome.starts_with("FloppyModes"))
         .map(|p| format!("{}", p.keep))
         .collect();
-    writeln!(
+    put!(
         md,
         "\n**Boundaries found:** lowest z* with a rigid solution: {rigid_min:.3}; highest z* refused \
          with `NoRigidity`: {norig_max:.3}. FloppyPolicy::Error refused (FloppyModes) the networks \
