@@ -1,69 +1,44 @@
 //! Regression tests for the stability boundaries of SPEC §8 (`cargo xtask stability` maps them):
 //! each fails if a method silently stops refusing what it cannot do.
 
-use glam::DVec3;
-use granpack::contact::{
-    ContactHistory, ContactParams, PairState, TangentialUpdate, evaluate, tangential_energy,
-};
-use granpack::core::{Cell, Grains, Material, Rng};
+use granpack::contact::TangentialUpdate;
+use granpack::core::{Material, Rng};
 use granpack::ed::{EdError, GrowParams, grow_gas_with};
 use granpack::md::{MdParams, Simulation, StopReason, StressTarget};
 use granpack::moduli::{FloppyPolicy, ModuliError, ModuliOptions, compute, networks::jittered_fcc};
-
-const A: f64 = 1e-3;
+// The scenes of the maps: one home, shared with `cargo xtask stability`.
+use granpack_studies::stability::{A, g_mass, loop_energy, overlapping_lattice, pressure_step};
 
 fn grain_mass() -> f64 {
-    2500.0 * std::f64::consts::PI / 6.0 * A * A * A
+    g_mass(&Material::default())
 }
 
-/// A simple cubic lattice of `k³` grains compressed so that neighbours overlap by `h`.
-fn overlapping_lattice(
-    k: usize,
-    h: f64,
-    material: &Material,
-    seed: u64,
-    speed: f64,
-) -> (Cell, Grains) {
-    granpack_core::scenes::overlapping_lattice(k, A, h, material, seed, speed)
-}
-
-/// The Δt map's run: 4³ lattice, h = 2e-3 a, μ = 0.3, fixed cell, K_N,max from the contacts,
-/// 300 √(m/K) of simulated time. Returns (stop reason, max |ΔE|/E0).
-fn dt_run(c: f64, zeta: f64) -> (StopReason, f64) {
-    let material = Material {
-        damping_ratio: zeta,
-        ..Material::default()
-    };
-    let (cell, g) = overlapping_lattice(4, 2e-6, &material, 1, 0.01);
-    let params = MdParams {
-        material,
-        time_step_factor: c,
-        stiff_force_factor: 1.0,
-        ..MdParams::default()
-    };
-    let mut sim = Simulation::new(cell, g, params, StressTarget::fixed_cell(1e4)).unwrap();
-    let t_end = 300.0 * sim.dt() / c;
-    let e0 = sim.total_energy();
-    let mut drift: f64 = 0.0;
-    while sim.time() < t_end {
-        let stop = sim.run_steps(10);
-        drift = drift.max((sim.total_energy() - e0).abs() / e0);
-        if stop != StopReason::StepsDone {
-            return (stop, drift);
-        }
-    }
-    (StopReason::StepsDone, drift)
+/// The Δt map's run (`granpack_studies::stability::dt_run`: 4³ lattice, h = 2e-3 a, μ = 0.3,
+/// fixed cell, K_N,max from the contacts, 300 √(m/K) of simulated time). Returns (stopped as
+/// an instability, stop description, max |ΔE|/E0).
+fn dt_run(c: f64, zeta: f64) -> (bool, String, f64) {
+    let p = granpack_studies::stability::dt_run(c, zeta, 1);
+    (
+        p.stop
+            == StopReason::Instability {
+                detail: String::new(),
+            }
+            .name(),
+        format!("{} {}", p.stop, p.detail),
+        p.drift,
+    )
 }
 
 #[test]
 fn time_step_beyond_the_stability_limit_ends_as_instability() {
     for zeta in [0.0, 0.98] {
-        let (stop, drift) = dt_run(0.1, zeta);
-        assert_eq!(stop, StopReason::StepsDone, "ζ = {zeta}");
+        let (unstable, stop, drift) = dt_run(0.1, zeta);
+        assert!(stop.starts_with("steps_done"), "ζ = {zeta}: {stop}");
+        assert!(!unstable);
         if zeta == 0.0 {
             // μ = 0.3: the Elata–Berryman rescale dissipates ≈ 0.8 % whatever Δt; the Δt error
             // is the departure from a much smaller step.
-            let (_, fine) = dt_run(0.02, zeta);
+            let (_, _, fine) = dt_run(0.02, zeta);
             assert!((drift - fine).abs() < 1e-3, "c = 0.1: {drift} vs {fine}");
         }
         // Beyond TIME_STEP_LIMIT/(1 + ζ) the driver refuses to go on. Without damping,
@@ -75,40 +50,27 @@ fn time_step_beyond_the_stability_limit_ends_as_instability() {
             &[0.3, 0.4, 1.4, 2.0]
         };
         let largest_accepted = if zeta == 0.0 { 0.5 } else { 0.2 };
-        let (stop, _) = dt_run(largest_accepted, zeta);
-        assert_eq!(
-            stop,
-            StopReason::StepsDone,
-            "c_Δt = {largest_accepted}, ζ = {zeta}"
+        let (_, stop, _) = dt_run(largest_accepted, zeta);
+        assert!(
+            stop.starts_with("steps_done"),
+            "c_Δt = {largest_accepted}, ζ = {zeta}: {stop}"
         );
         for &c in refused {
-            let (stop, drift) = dt_run(c, zeta);
+            let (unstable, stop, drift) = dt_run(c, zeta);
             assert!(
-                matches!(stop, StopReason::Instability { .. }),
-                "c_Δt = {c}, ζ = {zeta}: expected the instability stop, got {stop:?} with drift {drift:e}"
+                unstable,
+                "c_Δt = {c}, ζ = {zeta}: expected the instability stop, got {stop} with drift {drift:e}"
             );
         }
     }
 }
 
-/// Pressure step P0 → 1.5 P0 on the 4³ lattice; returns (stop, overshoot max p/P_t − 1).
-fn pressure_step(mass_factor: f64, max_inertia: f64, t_end: f64) -> (StopReason, f64) {
-    let material = Material::default();
-    let (cell, g) = overlapping_lattice(4, 1e-6, &material, 1, 0.0);
-    let probe = Simulation::new(
-        cell,
-        g.clone(),
-        MdParams::default(),
-        StressTarget::fixed_cell(1e4),
-    )
-    .unwrap();
-    let target = 1.5 * probe.pressure();
-    let params = MdParams {
-        cell_mass_factor: mass_factor,
-        max_inertia,
-        ..MdParams::default()
-    };
-    let mut sim = Simulation::new(cell, g, params, StressTarget::isotropic(target)).unwrap();
+/// The cell map's pressure step P0 → 1.5 P0 on the 4³ lattice
+/// (`granpack_studies::stability::pressure_step`), run until `t_end`; returns (stop, overshoot
+/// max p/P_t − 1).
+fn pressure_step_run(mass_factor: f64, max_inertia: f64, t_end: f64) -> (StopReason, f64) {
+    let (sim, target) = pressure_step(mass_factor, max_inertia, 1);
+    let mut sim = sim.unwrap();
     let mut over = f64::NEG_INFINITY;
     while sim.time() < t_end {
         let stop = sim.run_steps(5);
@@ -125,12 +87,12 @@ fn stress_control_overshoot_boundary() {
     // The default (cell mass factor 1, I_max 1e-4): the capped strain rate reaches the target
     // without overshooting it by more than 2 %. The whole map of overshoots against mass factor
     // and I_max: `cargo xtask stability`, docs/stability/STABILITY.md.
-    let (stop, over) = pressure_step(1.0, 1e-4, 4e-4);
+    let (stop, over) = pressure_step_run(1.0, 1e-4, 4e-4);
     assert_eq!(stop, StopReason::StepsDone);
     assert!(over > -0.01, "target not reached: {over}");
     assert!(over < 0.02, "overshoot {over}");
     // A heavy cell with a loose cap overshoots: the map's boundary must stay visible.
-    let (_, over) = pressure_step(1.0, 1e-3, 4e-4);
+    let (_, over) = pressure_step_run(1.0, 1e-3, 4e-4);
     assert!(over > 0.05, "expected an overshoot at I_max = 1e-3: {over}");
 }
 
@@ -151,62 +113,25 @@ fn a_cell_too_light_to_follow_the_grains_is_refused() {
         assert!(err.to_string().contains("cell_mass_factor"), "{err}");
     }
     // The smallest accepted mass converges without ringing.
-    let (stop, over) = pressure_step(granpack::md::MIN_CELL_MASS_FACTOR, 1e-2, 4e-4);
+    let (stop, over) = pressure_step_run(granpack::md::MIN_CELL_MASS_FACTOR, 1e-2, 4e-4);
     assert_eq!(stop, StopReason::StepsDone);
     assert!(over.abs() < 0.05, "overshoot {over}");
 }
 
 /// Energy created per cycle (relative to the Hertz energy at h0) on the loop
-/// h = h0 (1 + A sin φ), u_T = u0 (1 − cos φ)/2.
-fn loop_energy(law: TangentialUpdate, amplitude: f64) -> f64 {
-    let m = Material {
-        friction: 1e3,
-        damping_ratio: 0.0,
-        ..Material::default()
-    };
-    let params = ContactParams::from_material(&m).with_tangential(law);
-    let (h0, u0, dt, steps, cycles) = (1e-6, 1e-7, 1e-8, 1000usize, 4usize);
-    let pair = |phi: f64, vy: f64| PairState {
-        branch: DVec3::new(
-            A - h0 * (1.0 + amplitude * phi.sin()),
-            u0 * 0.5 * (1.0 - phi.cos()),
-            0.0,
-        ),
-        radius_i: 0.5 * A,
-        radius_j: 0.5 * A,
-        effective_mass: 0.5 * grain_mass(),
-        relative_velocity: DVec3::new(0.0, vy, 0.0),
-        spin_i: DVec3::ZERO,
-        spin_j: DVec3::ZERO,
-    };
-    let mut hist = ContactHistory::default();
-    let o = evaluate(&params, &pair(0.0, 0.0), dt, &mut hist).unwrap();
-    let mut ft_prev = (o.force - o.normal_force * o.normal).y;
-    let (mut work, mut kt) = (0.0, o.tangential_stiffness);
-    for s in 1..=steps * cycles {
-        let tau = std::f64::consts::TAU / steps as f64;
-        let (phi0, phi) = (tau * (s - 1) as f64, tau * s as f64);
-        let du = u0 * 0.5 * (phi0.cos() - phi.cos());
-        let o = evaluate(&params, &pair(phi, du / dt), dt, &mut hist).unwrap();
-        assert!(!o.sliding);
-        let ft = (o.force - o.normal_force * o.normal).y;
-        work -= 0.5 * (ft_prev + ft) * du;
-        ft_prev = ft;
-        kt = o.tangential_stiffness;
-    }
-    let e_n = granpack::contact::hertz_energy(
-        params.effective_modulus,
-        granpack::contact::effective_radius(0.5 * A, 0.5 * A),
-        h0,
-    );
-    (tangential_energy(hist.tangential_force, kt) - work) / cycles as f64 / e_n
+/// h = h0 (1 + A sin φ), u_T = u0 (1 − cos φ)/2 (`granpack_studies::stability::loop_energy`,
+/// 4 cycles of 1000 steps); the contact must never slide.
+fn loop_energy_ratio(law: TangentialUpdate, amplitude: f64) -> f64 {
+    let e = loop_energy(law, amplitude, 4, 1000);
+    assert!(!e.slid, "A = {amplitude}: the contact slid");
+    e.created / e.hertz_energy
 }
 
 #[test]
 fn plain_mindlin_creates_energy_on_the_eb_loop_and_the_consistent_law_does_not() {
     for amp in [0.05, 0.3] {
-        let plain = loop_energy(TangentialUpdate::Plain, amp);
-        let consistent = loop_energy(TangentialUpdate::EnergyConsistent, amp);
+        let plain = loop_energy_ratio(TangentialUpdate::Plain, amp);
+        let consistent = loop_energy_ratio(TangentialUpdate::EnergyConsistent, amp);
         assert!(
             plain > 1e-6,
             "A = {amp}: the plain law should create energy: {plain:e}"
