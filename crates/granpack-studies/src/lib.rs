@@ -4,4 +4,6 @@
 //! (aggregation, tables, charts, the markdown reports) lives in `granpack-report`, so that a
 //! report can be regenerated from committed raw records without running anything.
 
+pub mod peers;
+pub mod scale;
 pub mod stability;

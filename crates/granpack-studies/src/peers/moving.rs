@@ -11,40 +11,24 @@
 //! and force differences after the run and the fraction of granpack's contacts at the Coulomb
 //! limit at the end.
 
-use anyhow::{Result, bail};
+use super::error::{PeersError, io};
+use super::lammps::{lammps_setup, read_frames, run_lammps};
 use glam::DVec3;
 use granpack_io::Format;
 use granpack_md::{LeverArm, Simulation, StopReason};
+use granpack_report::peers::MovingRow;
 use std::path::Path;
 
-/// One moving-state comparison.
-pub(super) struct MovingRow {
-    pub label: String,
-    pub lever_arm: LeverArm,
-    pub grains: usize,
-    pub steps: u64,
-    pub dt: f64,
-    /// Contacts at the Coulomb limit at the end of granpack's run / contacts.
-    pub sliding_fraction: f64,
-    /// Largest displacement of the run / mean diameter.
-    pub max_disp_diam: f64,
-    /// Largest position difference / mean diameter and / largest displacement.
-    pub pos_err_diam: f64,
-    pub pos_err_disp: f64,
-    /// Largest per-grain force difference at the end / mean normal force.
-    pub force_err: f64,
-}
-
 /// Compare granpack and LAMMPS on `sim0` set in motion, for each lever-arm convention.
-pub(super) fn compare_moving(
+pub fn compare_moving(
     lmp: &Path,
     sim0: &Simulation,
     label: &str,
     work: &Path,
     steps: u64,
-) -> Result<Vec<MovingRow>> {
+) -> Result<Vec<MovingRow>, PeersError> {
     let dir = work.join(format!("{label}-moving"));
-    std::fs::create_dir_all(&dir)?;
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     // Δt of the imported state, as the main comparison uses
     let mut params = *sim0.params();
     params.material.damping_ratio = 0.0;
@@ -68,15 +52,15 @@ pub(super) fn compare_moving(
         "{}neigh_modify delay 0 every 1 check yes\n\
          dump 1 all custom {steps} out.dump id x y z fx fy fz\ndump_modify 1 format float %.17g sort id\n\
          thermo {steps}\nrun {steps}\n",
-        super::lammps_setup(&m, skin, dt)
+        lammps_setup(&m, skin, dt)
     );
-    super::run_lammps(lmp, &dir, &input, "moving")?;
-    let frames = super::read_frames(&dir.join("out.dump"))?;
+    run_lammps(lmp, &dir, &input, "moving")?;
+    let frames = read_frames(&dir.join("out.dump"))?;
     if frames.len() < 2 {
-        bail!(
-            "{label}: LAMMPS dump has {} frames, expected 2",
+        return Err(PeersError::Lammps(format!(
+            "{label}: dump has {} frames, expected 2",
             frames.len()
-        );
+        )));
     }
     let mut rows = Vec::new();
     for arm in [LeverArm::Lammps, LeverArm::Consistent] {
@@ -86,7 +70,10 @@ pub(super) fn compare_moving(
         let mut sim = particles.to_simulation(p, sim0.target().pressure_scale, &data)?;
         let start: Vec<DVec3> = sim.grains().positions.clone();
         if let StopReason::Instability { detail } = sim.run_steps(steps) {
-            bail!("{label}: granpack unstable: {detail}");
+            return Err(PeersError::Unstable {
+                label: label.to_string(),
+                detail,
+            });
         }
         let cell = *sim.cell();
         let end = &sim.grains().positions;

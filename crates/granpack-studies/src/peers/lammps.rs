@@ -1,9 +1,28 @@
 //! Driving LAMMPS: finding the binary, its input setup, running it and reading its log and dumped
 //! frames back.
 
-use super::*;
+use super::error::{PeersError, io};
+use glam::DVec3;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
-pub(crate) fn find_lmp() -> Option<PathBuf> {
+/// LAMMPS timing of one run, from its log (seconds; the `avg` column of the breakdown).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LammpsLog {
+    /// `Loop time`.
+    pub loop_s: f64,
+    /// The `Pair` section.
+    pub pair_s: f64,
+    /// The `Neigh` section.
+    pub neigh_s: f64,
+    /// The `Modify` section.
+    pub modify_s: f64,
+    /// `Neighbor list builds`.
+    pub builds: u64,
+}
+
+/// The first `lmp`, `lmp_serial`, `lmp_stable` or `lmp_mpi` on `PATH`.
+pub fn find_lmp() -> Option<PathBuf> {
     let path = std::env::var_os("PATH")?;
     std::env::split_paths(&path)
         .flat_map(|d| ["lmp", "lmp_serial", "lmp_stable", "lmp_mpi"].map(|n| d.join(n)))
@@ -11,22 +30,30 @@ pub(crate) fn find_lmp() -> Option<PathBuf> {
 }
 
 /// `(id-ordered positions, forces)` of each frame of a `dump custom id x y z fx fy fz`.
-pub(crate) fn read_frames(path: &Path) -> Result<Vec<(Vec<DVec3>, Vec<DVec3>)>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+pub fn read_frames(path: &Path) -> Result<Vec<(Vec<DVec3>, Vec<DVec3>)>, PeersError> {
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    let bad = |what: &str| PeersError::Lammps(format!("{}: {what}", path.display()));
     let lines: Vec<&str> = text.lines().collect();
     let mut frames = Vec::new();
     let mut k = 0;
     while k < lines.len() {
         if lines[k].starts_with("ITEM: NUMBER OF ATOMS") {
-            let n: usize = lines[k + 1].trim().parse()?;
+            let n: usize = lines
+                .get(k + 1)
+                .and_then(|l| l.trim().parse().ok())
+                .ok_or_else(|| bad("unreadable atom count"))?;
             let start = k + 7; // box (4 lines), ITEM: ATOMS
-            let mut rows: Vec<(u64, DVec3, DVec3)> = lines[start..start + n]
+            let atoms = lines
+                .get(start..start + n)
+                .ok_or_else(|| bad("truncated frame"))?;
+            let mut rows: Vec<(u64, DVec3, DVec3)> = atoms
                 .iter()
                 .map(|l| {
-                    let v: Vec<f64> = l
+                    let mut v: Vec<f64> = l
                         .split_whitespace()
                         .map(|t| t.parse().unwrap_or(f64::NAN))
                         .collect();
+                    v.resize(7, f64::NAN);
                     (
                         v[0] as u64,
                         DVec3::new(v[1], v[2], v[3]),
@@ -49,7 +76,7 @@ pub(crate) fn read_frames(path: &Path) -> Result<Vec<(Vec<DVec3>, Vec<DVec3>)>> 
 
 /// Loop time, the `Pair` and `Neigh` rows of the timing breakdown (avg column) and the number
 /// of neighbour list builds of the last run in a LAMMPS log.
-pub(crate) fn parse_log(log: &str) -> Option<LammpsLog> {
+pub fn parse_log(log: &str) -> Option<LammpsLog> {
     let loop_s = log.lines().rev().find_map(|l| {
         l.strip_prefix("Loop time of ")?
             .split_whitespace()
@@ -80,29 +107,45 @@ pub(crate) fn parse_log(log: &str) -> Option<LammpsLog> {
     })
 }
 
-pub(crate) fn run_lammps(lmp: &Path, dir: &Path, input: &str, name: &str) -> Result<LammpsLog> {
-    let inp = format!("in.{name}");
-    let log = format!("log.{name}");
-    std::fs::write(dir.join(&inp), input)?;
+/// Run LAMMPS on `input` in `dir` (one process, `OMP_NUM_THREADS=1`), files `in.NAME` and
+/// `log.NAME`; its timing.
+pub fn run_lammps(
+    lmp: &Path,
+    dir: &Path,
+    input: &str,
+    name: &str,
+) -> Result<LammpsLog, PeersError> {
+    let inp = dir.join(format!("in.{name}"));
+    let log = dir.join(format!("log.{name}"));
+    std::fs::write(&inp, input).map_err(io(&inp))?;
     let out = Command::new(lmp)
-        .args(["-in", &inp, "-log", &log, "-screen", "none", "-nocite"])
+        .args([
+            "-in",
+            &format!("in.{name}"),
+            "-log",
+            &format!("log.{name}"),
+            "-screen",
+            "none",
+            "-nocite",
+        ])
         .env("OMP_NUM_THREADS", "1")
         .current_dir(dir)
-        .output()?;
+        .output()
+        .map_err(io(lmp))?;
     if !out.status.success() {
-        bail!(
-            "LAMMPS failed ({}); see {}",
+        return Err(PeersError::Lammps(format!(
+            "failed ({}); see {}",
             out.status,
-            dir.join(&log).display()
-        );
+            log.display()
+        )));
     }
-    let text = std::fs::read_to_string(dir.join(&log))?;
-    parse_log(&text).with_context(|| format!("no timing in {}", dir.join(&log).display()))
+    let text = std::fs::read_to_string(&log).map_err(io(&log))?;
+    parse_log(&text).ok_or_else(|| PeersError::Lammps(format!("no timing in {}", log.display())))
 }
 
 /// The LAMMPS input up to the run: `state.data`, `pair granular` with the material `m`, the
 /// neighbour skin (m) and the time step (s).
-pub(crate) fn lammps_setup(m: &granpack_core::Material, skin: f64, dt: f64) -> String {
+pub fn lammps_setup(m: &granpack_core::Material, skin: f64, dt: f64) -> String {
     format!(
         "units si\natom_style sphere\nboundary p p p\natom_modify map array\ncomm_modify vel yes\n\
          read_data state.data\npair_style granular\n\
@@ -114,7 +157,8 @@ pub(crate) fn lammps_setup(m: &granpack_core::Material, skin: f64, dt: f64) -> S
     )
 }
 
-pub(crate) fn lammps_version(lmp: &Path) -> String {
+/// The version line of `lmp -h`.
+pub fn lammps_version(lmp: &Path) -> String {
     Command::new(lmp)
         .arg("-h")
         .output()

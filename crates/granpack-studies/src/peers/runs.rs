@@ -1,32 +1,25 @@
 //! The granpack side of the comparison: the states (cached jammed or `--from`), the timed runs,
 //! the neighbour-rebuild timings and the per-state comparison against LAMMPS.
 
-use super::*;
-
-pub(crate) fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
-}
-
-pub(crate) fn min(v: &[f64]) -> f64 {
-    v.iter().cloned().fold(f64::INFINITY, f64::min)
-}
+use super::error::{PeersError, io};
+use super::lammps::{LammpsLog, lammps_setup, read_frames, run_lammps};
+use super::{PeersPlan, State};
+use glam::DVec3;
+use granpack_io::{Checkpoint, Format, read_checkpoint, write_checkpoint};
+use granpack_md::{Simulation, StopReason};
+use granpack_neighbors::NeighborList;
+use granpack_protocol::jammed::{CacheOutcome, JammedParams, JammedReport, jammed_cached};
+use granpack_report::peers::{BuildTimes, POS_TOL_KAPPA, PeersRow, median};
+use std::path::Path;
+use std::time::Instant;
 
 /// `sim` set up to step like `granpack step --threads t`; run `steps` on a pool of `t` threads.
 /// Returns (µs per grain-step, neighbour rebuilds during the run, final simulation).
-pub(crate) fn granpack_run(
+pub fn granpack_run(
     start: &Simulation,
     steps: u64,
     t: usize,
-) -> Result<(f64, u64, Simulation)> {
+) -> Result<(f64, u64, Simulation), PeersError> {
     let mut sim = start.clone();
     let mut p = *sim.params();
     p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
@@ -38,7 +31,10 @@ pub(crate) fn granpack_run(
     let stop = pool.install(|| sim.run_steps(steps));
     let wall = t0.elapsed().as_secs_f64();
     if let StopReason::Instability { detail } = stop {
-        bail!("granpack unstable: {detail}");
+        return Err(PeersError::Unstable {
+            label: format!("N = {n}"),
+            detail,
+        });
     }
     Ok((
         1e6 * wall / (n as f64 * steps as f64),
@@ -49,7 +45,7 @@ pub(crate) fn granpack_run(
 
 /// The neighbour-list inputs of a simulation, as its driver builds them: cell, positions,
 /// radii and skin (`skin_fraction` × mean diameter).
-pub(crate) fn build_inputs(sim: &Simulation) -> (granpack_core::Cell, Vec<DVec3>, Vec<f64>, f64) {
+pub fn build_inputs(sim: &Simulation) -> (granpack_core::Cell, Vec<DVec3>, Vec<f64>, f64) {
     let g = sim.grains();
     let skin = sim.params().skin_fraction * sim.mean_diameter();
     (*sim.cell(), g.positions.clone(), g.radii.clone(), skin)
@@ -57,7 +53,7 @@ pub(crate) fn build_inputs(sim: &Simulation) -> (granpack_core::Cell, Vec<DVec3>
 
 /// Wall times (ms) of `reps` calls of `NeighborList::build` on `pool`: from warm buffers (one
 /// list, warmed up by an untimed build) or cold (a new list for every build), appended to `out`.
-pub(crate) fn time_builds(
+pub fn time_builds(
     pool: &rayon::ThreadPool,
     inputs: &(granpack_core::Cell, Vec<DVec3>, Vec<f64>, f64),
     cold: bool,
@@ -83,9 +79,16 @@ pub(crate) fn time_builds(
     });
 }
 
-pub(crate) fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -> Result<Row> {
+/// Compare granpack with LAMMPS on `sim0` at rest: forces, trajectory, speed and neighbour
+/// rebuild (see the module doc), in `plan.work/label`.
+pub fn compare(
+    lmp: &Path,
+    sim0: &Simulation,
+    label: &str,
+    args: &PeersPlan,
+) -> Result<PeersRow, PeersError> {
     let dir = args.work.join(label);
-    std::fs::create_dir_all(&dir)?;
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     let data = dir.join("state.data");
     granpack_io::export(sim0, Format::LammpsData, &data)?;
     // granpack from the exported file: fresh contacts, no damping, fixed cell, fixed Δt.
@@ -179,10 +182,10 @@ pub(crate) fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -
 
     let frames = read_frames(&dir.join("out.dump"))?;
     if frames.len() < 2 {
-        bail!(
-            "{label}: LAMMPS dump has {} frames, expected 2",
+        return Err(PeersError::Lammps(format!(
+            "{label}: dump has {} frames, expected 2",
             frames.len()
-        );
+        )));
     }
     let force_err = frames[0]
         .1
@@ -205,7 +208,7 @@ pub(crate) fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -
         .map(|(a, b)| cell.branch(*a - *b).length())
         .fold(0.0, f64::max);
     let a = sim.mean_diameter();
-    Ok(Row {
+    Ok(PeersRow {
         label: label.to_string(),
         grains: n,
         contacts: sim.contact_count(),
@@ -237,10 +240,10 @@ pub(crate) fn compare(lmp: &Path, sim0: &Simulation, label: &str, args: &Args) -
 
 /// The jammed state of `params` from the cache directory `dir`, built (and stored there) when
 /// missing, with a progress line every 10 s; shared by bench-peers and scale.
-pub(crate) fn cached_jammed(
+pub fn cached_jammed(
     params: &JammedParams,
     dir: &Path,
-) -> Result<(Simulation, JammedReport, CacheOutcome)> {
+) -> Result<(Simulation, JammedReport, CacheOutcome), PeersError> {
     let t0 = Instant::now();
     let mut last = Instant::now();
     Ok(jammed_cached(
@@ -278,7 +281,9 @@ pub(crate) fn cached_jammed(
     )?)
 }
 
-pub(crate) fn load_states(args: &Args) -> Result<Vec<Source>> {
+/// The states of `plan`: its `from` checkpoints, or the cached (or newly built) jammed states
+/// of each (N, P), with a line on stderr for each.
+pub fn load_states(args: &PeersPlan) -> Result<Vec<State>, PeersError> {
     let mut states = Vec::new();
     if !args.from.is_empty() {
         for f in &args.from {
@@ -289,7 +294,7 @@ pub(crate) fn load_states(args: &Args) -> Result<Vec<Source>> {
                 sim.grains().len(),
                 sim.target().pressure_scale
             );
-            states.push(Source {
+            states.push(State {
                 label,
                 sim,
                 report: JammedReport::from_meta(&ck.meta),
@@ -345,7 +350,7 @@ pub(crate) fn load_states(args: &Args) -> Result<Vec<Source>> {
                 report.residuals.stress,
                 report.residuals.kinetic
             );
-            states.push(Source {
+            states.push(State {
                 label: format!("N{n}-P{p:.0e}"),
                 sim,
                 report: Some(report),
