@@ -24,6 +24,7 @@ pub mod costs;
 pub mod error;
 pub mod figures;
 pub mod peers;
+pub mod protocol_d;
 pub mod reference;
 pub mod report;
 pub mod rows;

@@ -5,5 +5,6 @@
 //! report can be regenerated from committed raw records without running anything.
 
 pub mod peers;
+pub mod protocol_d;
 pub mod scale;
 pub mod stability;
