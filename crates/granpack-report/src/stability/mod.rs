@@ -11,6 +11,8 @@
 pub mod float;
 mod records;
 mod sections;
+#[cfg(test)]
+mod tests;
 
 pub use records::{
     CellPoint, DtPoint, EdPoint, EdWindow, LoopPoint, ModuliPoint, StabilityResults,

@@ -29,8 +29,11 @@ pub fn find_lmp() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
+/// One frame of a dump: positions and forces, in id order.
+pub type Frame = (Vec<DVec3>, Vec<DVec3>);
+
 /// `(id-ordered positions, forces)` of each frame of a `dump custom id x y z fx fy fz`.
-pub fn read_frames(path: &Path) -> Result<Vec<(Vec<DVec3>, Vec<DVec3>)>, PeersError> {
+pub fn read_frames(path: &Path) -> Result<Vec<Frame>, PeersError> {
     let text = std::fs::read_to_string(path).map_err(io(path))?;
     let bad = |what: &str| PeersError::Lammps(format!("{}: {what}", path.display()));
     let lines: Vec<&str> = text.lines().collect();
