@@ -54,7 +54,7 @@ pub fn build_table(md: &mut String, states: &[StateRow]) {
 /// The moving-state table (`granpack_studies::peers::moving`).
 pub fn moving_table(md: &mut String, rows: &[MovingRow]) {
     md.push_str("## Agreement on a moving, sliding state (same exported start, damping off)\n\n");
-    md.push_str("The state above with random velocities and spins (each grain moves by about three mean overlaps over the run), exported with them and stepped by both codes; granpack with `--lever-arm lammps` (the radii in the contact-point velocity, as `pair granular`) and with its default `consistent` (`R − h/2`). See `xtask/src/peers/moving.rs`.\n\n");
+    md.push_str("The state above with random velocities and spins (each grain moves by about three mean overlaps over the run), exported with them and stepped by both codes; granpack with `--lever-arm lammps` (the radii in the contact-point velocity, as `pair granular`) and with its default `consistent` (`R − h/2`). See `crates/granpack-studies/src/peers/moving.rs`.\n\n");
     md.push_str("| state | granpack lever arm | N | Δt (s) | steps | sliding contacts at the end | max position diff / a | / max displacement | max force diff at the end / ⟨F_N⟩ | max displacement / a |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
@@ -90,7 +90,7 @@ pub fn render(
         md,
         "Command: `cargo xtask bench-peers{}` (release build). Machine: {}; load average (1, 5, 15 min) {} before, {} after \
          (a shared machine: compare the ratios, measured in the same run, more than the absolute times). \
-         LAMMPS: `{}` ({}), one process, `OMP_NUM_THREADS=1`. See `xtask/src/peers.rs` for the setup and the lever-arm note.\n",
+         LAMMPS: `{}` ({}), one process, `OMP_NUM_THREADS=1`. See `crates/granpack-studies/src/peers/mod.rs` for the setup and the lever-arm note.\n",
         h.command_args, h.machine, h.load_before, h.load_after, h.lammps, h.lammps_version
     );
     md.push_str("## States (`granpack_protocol::jammed`)\n\n");
