@@ -5,4 +5,8 @@
 //! report can be regenerated from committed raw records without running anything.
 
 pub mod cost;
+pub mod peers;
+pub mod protocol_d;
+pub mod scale;
 pub mod speed_accuracy;
+pub mod stability;
