@@ -11,7 +11,6 @@ mod speed_accuracy;
 mod stability;
 mod stage_costs;
 
-use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 /// granpack's task runner (`cargo xtask <task> --help` for a task's options).
@@ -45,8 +44,8 @@ enum Task {
     Scale(scale::Args),
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().task {
+fn main() -> std::process::ExitCode {
+    let done = match Cli::parse().task {
         Task::PaperFigures(a) => paper::main(a),
         Task::SpeedAccuracy(a) => speed_accuracy::main(a),
         Task::CostTable(a) => cost::main(a),
@@ -56,13 +55,67 @@ fn main() -> Result<()> {
         Task::ProtocolD(a) => protocol_d::main(a),
         Task::Fuzz(a) => fuzz::main(a),
         Task::Scale(a) => scale::main(a),
+    };
+    match done {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", granpack_core::error_chain(&*e));
+            // Bad input exits with status 2, as clap's own refusals and the granpack binary do.
+            std::process::ExitCode::from(if bad_input(&e) { 2 } else { 1 })
+        }
     }
+}
+
+/// Whether `e` refuses the input (a flag or plan value out of range) rather than reporting a
+/// failure of the run.
+fn bad_input(e: &anyhow::Error) -> bool {
+    use granpack_studies::{cost, peers, protocol_d, scale, speed_accuracy, stability};
+    e.chain().any(|c| {
+        c.is::<granpack_core::ParamError>()
+            || matches!(
+                c.downcast_ref(),
+                Some(speed_accuracy::RunError::Plan { .. })
+            )
+            || matches!(c.downcast_ref(), Some(cost::CostError::Variant { .. }))
+            || matches!(c.downcast_ref(), Some(peers::PeersError::Plan { .. }))
+            || matches!(
+                c.downcast_ref(),
+                Some(
+                    protocol_d::ProtocolDError::Plan { .. }
+                        | protocol_d::ProtocolDError::UnknownSetting(_)
+                )
+            )
+            || matches!(
+                c.downcast_ref(),
+                Some(scale::ScaleError::Plan { .. } | scale::ScaleError::Size { .. })
+            )
+            || matches!(
+                c.downcast_ref(),
+                Some(stability::StabilityError::Plan { .. })
+            )
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use clap::CommandFactory;
+
+    #[test]
+    fn plan_refusals_are_bad_input_and_run_failures_are_not() {
+        let plan = granpack_studies::speed_accuracy::RunError::Plan {
+            field: "seeds",
+            value: "1".into(),
+            allowed: "at least 2",
+        };
+        assert!(bad_input(&anyhow::Error::new(plan)));
+        let param = granpack_core::ParamError::new("grains", 3, ">= 4");
+        assert!(bad_input(
+            &anyhow::Error::new(param).context("speed-accuracy")
+        ));
+        let io = std::io::Error::other("disk full");
+        assert!(!bad_input(&anyhow::Error::new(io)));
+    }
 
     #[test]
     fn command_line_is_consistent_and_names_every_task() {

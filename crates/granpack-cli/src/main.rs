@@ -154,7 +154,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("granpack: error: {e:#}");
+            eprintln!("granpack: error: {}", granpack_core::error_chain(&*e));
             if is_user_error(&e) {
                 ExitCode::from(2)
             } else {

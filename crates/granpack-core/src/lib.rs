@@ -100,9 +100,54 @@ pub fn strain_rate_for_inertia(inertia: f64, mass: f64, diameter: f64, pressure:
     inertia / (mass / (diameter * pressure)).sqrt()
 }
 
+/// The message of `e` followed by its causes, `a: b: c`, each text once: a cause whose text
+/// the message already holds (an error type that prints its source in its own message) is
+/// not repeated. What the command-line front ends print for a failed command.
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let t = c.to_string();
+        if !text.contains(&t) {
+            text.push_str(": ");
+            text.push_str(&t);
+        }
+        cause = c.source();
+    }
+    text
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[derive(Debug)]
+    struct Wrap(&'static str, Option<Box<Wrap>>);
+    impl std::fmt::Display for Wrap {
+        fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str(self.0)
+        }
+    }
+    impl std::error::Error for Wrap {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            self.1.as_deref().map(|w| w as _)
+        }
+    }
+
+    #[test]
+    fn error_chain_names_each_cause_once() {
+        let os = || Box::new(Wrap("No such file (os error 2)", None));
+        // A message that already prints its source, and one that does not.
+        let printed = Wrap("/x: No such file (os error 2)", Some(os()));
+        assert_eq!(error_chain(&printed), "/x: No such file (os error 2)");
+        let context = Wrap("reading /x", Some(Box::new(printed)));
+        assert_eq!(
+            error_chain(&context),
+            "reading /x: /x: No such file (os error 2)"
+        );
+        let bare = Wrap("reading /x", Some(os()));
+        assert_eq!(error_chain(&bare), "reading /x: No such file (os error 2)");
+    }
 
     #[test]
     fn kappa_matches_paper_at_both_ends_of_the_cycle() {
