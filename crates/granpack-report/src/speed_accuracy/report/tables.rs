@@ -3,63 +3,90 @@
 
 use super::*;
 
-pub(crate) fn write_csv(path: &Path, points: &[KnobPoint]) -> Result<()> {
-    let mut s = String::from(
-        "knob,value,label,reference,default,wall_s,cpu_s,steps,iterations,quantity,measured,\
-         reference_value,rel_error,rel_seed_rms,target,target_n4000,max_error,max_ratio,\
-         max_ratio_n4000,pareto,status\n",
-    );
-    let f = |x: f64| {
-        if x.is_finite() {
-            format!("{x:.6e}")
-        } else {
-            String::new()
-        }
-    };
-    for p in points {
-        let status = p
-            .failed
-            .clone()
-            .unwrap_or_else(|| "ok".into())
-            .replace(['"', '\n'], "'");
-        let head = format!(
-            "\"{}\",{},\"{}\",{},{},{},{},{},{}",
-            p.knob,
-            f(p.value),
-            p.label,
-            p.reference,
-            p.default,
-            f(p.cost.wall),
-            p.cost.cpu.map(f).unwrap_or_default(),
-            p.cost.steps,
-            p.iterations.map(|i| i.to_string()).unwrap_or_default(),
-        );
-        let tail = format!(
-            "{},{},{},{},\"{}\"",
-            f(p.max_error),
-            f(p.max_ratio),
-            f(p.max_ratio_4000),
-            p.pareto,
-            status
-        );
-        if p.errors.is_empty() {
-            writeln!(s, "{head},,,,,,,,{tail}")?;
-        }
-        for e in &p.errors {
-            writeln!(
-                s,
-                "{head},\"{}\",{},{},{},{},{},{},{tail}",
-                e.quantity,
-                f(e.measured),
-                f(e.reference),
-                f(e.error),
-                f(e.spread),
-                f(e.target),
-                f(e.target_4000),
-            )?;
+/// Column names of `points.csv` (the field names of [`PointLine`]).
+const POINTS_HEADER: &str = "knob,value,label,reference,default,wall_s,cpu_s,steps,iterations,\
+     quantity,measured,reference_value,rel_error,rel_seed_rms,target,target_n4000,max_error,\
+     max_ratio,max_ratio_n4000,pareto,status";
+
+/// One line of `points.csv` (written with the `csv` crate): one knob value and one judged
+/// quantity (the quantity columns empty for a point without errors); numbers in `{:.6e}`,
+/// empty where not finite.
+#[derive(serde::Serialize)]
+struct PointLine<'a> {
+    knob: &'a str,
+    value: String,
+    label: &'a str,
+    reference: bool,
+    default: bool,
+    wall_s: String,
+    cpu_s: String,
+    steps: u64,
+    iterations: Option<usize>,
+    quantity: &'a str,
+    measured: String,
+    reference_value: String,
+    rel_error: String,
+    rel_seed_rms: String,
+    target: String,
+    target_n4000: String,
+    max_error: String,
+    max_ratio: String,
+    max_ratio_n4000: String,
+    pareto: bool,
+    status: &'a str,
+}
+
+/// `{:.6e}`, empty where not finite.
+fn sci(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.6e}")
+    } else {
+        String::new()
+    }
+}
+
+impl<'a> PointLine<'a> {
+    /// The line of point `p` and its judged quantity `e` (`None`: a point without errors).
+    fn new(p: &'a KnobPoint, e: Option<&'a crate::speed_accuracy::analysis::ErrorEntry>) -> Self {
+        let q = |v: fn(&crate::speed_accuracy::analysis::ErrorEntry) -> f64| {
+            e.map_or_else(String::new, |e| sci(v(e)))
+        };
+        PointLine {
+            knob: &p.knob,
+            value: sci(p.value),
+            label: &p.label,
+            reference: p.reference,
+            default: p.default,
+            wall_s: sci(p.cost.wall),
+            cpu_s: p.cost.cpu.map(sci).unwrap_or_default(),
+            steps: p.cost.steps,
+            iterations: p.iterations,
+            quantity: e.map_or("", |e| e.quantity.as_str()),
+            measured: q(|e| e.measured),
+            reference_value: q(|e| e.reference),
+            rel_error: q(|e| e.error),
+            rel_seed_rms: q(|e| e.spread),
+            target: q(|e| e.target),
+            target_n4000: q(|e| e.target_4000),
+            max_error: sci(p.max_error),
+            max_ratio: sci(p.max_ratio),
+            max_ratio_n4000: sci(p.max_ratio_4000),
+            pareto: p.pareto,
+            status: p.failed.as_deref().unwrap_or("ok"),
         }
     }
-    granpack_io::write_atomic(path, s.as_bytes())?;
+}
+
+pub(crate) fn write_csv(path: &Path, points: &[KnobPoint]) -> Result<()> {
+    let mut lines = Vec::new();
+    for p in points {
+        if p.errors.is_empty() {
+            lines.push(PointLine::new(p, None));
+        }
+        lines.extend(p.errors.iter().map(|e| PointLine::new(p, Some(e))));
+    }
+    let text = crate::rows::write_csv(POINTS_HEADER, lines).map_err(crate::ReportError::from)?;
+    granpack_io::write_atomic(path, text.as_bytes())?;
     Ok(())
 }
 
@@ -221,4 +248,78 @@ pub(crate) fn verdict(
         resolved,
         notes,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::speed_accuracy::analysis::ErrorEntry;
+    use crate::speed_accuracy::records::Cost;
+
+    #[test]
+    fn points_csv_reads_back_cell_for_cell_with_the_header_and_quoting() {
+        let point = |failed: Option<&str>, errors: Vec<ErrorEntry>| KnobPoint {
+            knob: "I_max".into(),
+            value: 1e-3,
+            label: "1e-3".into(),
+            reference: false,
+            default: true,
+            cost: Cost {
+                wall: 2.5,
+                cpu: None,
+                steps: 1200,
+            },
+            iterations: Some(7),
+            errors,
+            max_error: f64::INFINITY,
+            max_ratio: 0.5,
+            max_ratio_4000: f64::NAN,
+            spread_ratio: 1.0,
+            target_grains: 400,
+            target_samples: 3,
+            pareto: true,
+            failed: failed.map(String::from),
+        };
+        let e = ErrorEntry {
+            quantity: "z_star@1 MPa".into(),
+            measured: 6.2,
+            reference: 6.0,
+            error: 0.2 / 6.0,
+            spread: 0.01,
+            target: 0.005,
+            target_4000: 0.0016,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("points.csv");
+        // A failure message with a comma, a quote and a line break, which a hand-written
+        // writer had to mangle.
+        let failed = "stopped: budget, \"2e7\"\nsteps";
+        write_csv(&path, &[point(None, vec![e]), point(Some(failed), vec![])]).unwrap();
+        let mut r = csv::Reader::from_path(&path).unwrap();
+        let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+        assert_eq!(header.join(","), POINTS_HEADER);
+        let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 2);
+        let cell = |row: usize, name: &str| {
+            let k = header.iter().position(|h| h == name).unwrap();
+            rows[row][k].to_string()
+        };
+        assert_eq!(cell(0, "quantity"), "z_star@1 MPa");
+        assert_eq!(cell(0, "measured"), "6.200000e0");
+        assert_eq!(cell(0, "cpu_s"), "");
+        assert_eq!(cell(0, "iterations"), "7");
+        assert_eq!(
+            cell(0, "max_error"),
+            "",
+            "a non-finite value is an empty cell"
+        );
+        assert_eq!(cell(0, "max_ratio"), "5.000000e-1");
+        assert_eq!(cell(0, "status"), "ok");
+        assert_eq!(
+            cell(1, "quantity"),
+            "",
+            "a point without errors has empty quantity cells"
+        );
+        assert_eq!(cell(1, "status"), failed);
+    }
 }
