@@ -2,9 +2,10 @@
 //! the grid of settings, the runs as `runs.csv` holds them, the mean ± r.m.s. per setting
 //! (`table.md`) and the figure (`protocol-d.svg`). The runs are `granpack_studies::protocol_d`.
 //!
-//! `runs.csv` keeps its hand-written format (fixed decimals per column, `,` and newlines of the
-//! stop reason replaced by `;`) so that the committed file and the runs appended to it by an
-//! interrupted sweep stay one file.
+//! `runs.csv` is read and written with the `csv` crate, with the committed file's fixed
+//! decimals per column, so that the committed file and the runs an interrupted sweep appends to
+//! it stay one file (older files, whose stop reasons had `,` and line breaks replaced by `;`,
+//! read the same).
 
 mod error;
 mod figure;
@@ -107,47 +108,88 @@ pub fn gas_name(g: GasVelocities) -> String {
     }
 }
 
-/// The line of runs.csv of run `r` of setting `s` (the format the committed file has).
-pub fn csv_line(r: &Run, s: &Setting) -> String {
-    format!(
-        "{},{},{},{:e},{},{},{:.6},{:.5},{:.5},{},{:.2},{}",
-        r.label,
-        r.grains,
-        r.seed,
-        s.cap,
-        s.zeta,
-        gas_name(s.gas),
-        r.phi,
-        r.z_star,
-        r.f0,
-        r.steps,
-        r.cpu_s,
-        r.stop.replace([',', '\n'], ";")
-    )
+/// One line of runs.csv as the `csv` crate writes it: the numbers pre-formatted with the
+/// committed file's fixed decimals per column.
+#[derive(serde::Serialize)]
+struct Line<'a> {
+    label: &'a str,
+    grains: usize,
+    seed: u64,
+    cap: String,
+    zeta: String,
+    gas: String,
+    phi: String,
+    z_star: String,
+    f0: String,
+    steps: u64,
+    cpu_s: String,
+    stop: &'a str,
 }
 
-/// Parse runs.csv (header, then one line per run); unknown lines are an error.
+/// The line of runs.csv of run `r` of setting `s` (without its line break), written with the
+/// `csv` crate: a stop reason with a comma, a quote or a line break is quoted, not altered.
+pub fn csv_line(r: &Run, s: &Setting) -> String {
+    let line = Line {
+        label: &r.label,
+        grains: r.grains,
+        seed: r.seed,
+        cap: format!("{:e}", s.cap),
+        zeta: format!("{}", s.zeta),
+        gas: gas_name(s.gas),
+        phi: format!("{:.6}", r.phi),
+        z_star: format!("{:.5}", r.z_star),
+        f0: format!("{:.5}", r.f0),
+        steps: r.steps,
+        cpu_s: format!("{:.2}", r.cpu_s),
+        stop: &r.stop,
+    };
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    // Writing plain fields into memory cannot fail.
+    let bytes = w
+        .serialize(line)
+        .ok()
+        .and_then(|()| w.into_inner().ok())
+        .unwrap_or_default();
+    String::from_utf8_lossy(&bytes).trim_end().to_string()
+}
+
+/// Parse runs.csv (header, then one record per run, read with the `csv` crate; blank lines
+/// are skipped); a record of another shape is an error naming its line.
 pub fn parse_csv(text: &str) -> Result<Vec<Run>, RunsCsvError> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text.as_bytes());
     let mut out = Vec::new();
-    for (k, line) in text.lines().enumerate() {
+    for (k, record) in reader.records().enumerate() {
+        let line = |rec: &csv::StringRecord| rec.position().map_or(k + 1, |p| p.line() as usize);
+        let f = match record {
+            Ok(f) => f,
+            Err(e) => {
+                return Err(RunsCsvError::Fields {
+                    line: e.position().map_or(k + 1, |p| p.line() as usize),
+                    fields: 0,
+                });
+            }
+        };
         if k == 0 {
-            if line != HEADER {
-                return Err(RunsCsvError::Header(line.to_string()));
+            let header = f.iter().collect::<Vec<_>>().join(",");
+            if header != HEADER {
+                return Err(RunsCsvError::Header(header));
             }
             continue;
         }
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').collect();
+        let line = line(&f);
         if f.len() != 12 {
             return Err(RunsCsvError::Fields {
-                line: k + 1,
+                line,
                 fields: f.len(),
             });
         }
         let field = |i: usize| RunsCsvError::Field {
-            line: k + 1,
+            line,
             field: i + 1,
             text: f[i].to_string(),
         };
@@ -321,6 +363,17 @@ mod tests {
         };
         let text = format!("{HEADER}\n{}\n", csv_line(&r, &s));
         assert_eq!(parse_csv(&text).unwrap(), vec![r.clone()]);
+        // The committed file's format, byte for byte, and a stop reason that needs quoting.
+        assert_eq!(
+            csv_line(&r, &s),
+            "cap1e-3_zeta0.98_thermal1,1000,2,1e-3,0.98,thermal(p_ratio=1),0.590800,4.60500,0.11400,296250,19.90,equilibrium"
+        );
+        let odd = Run {
+            stop: "budget, \"2e7\" steps".into(),
+            ..r.clone()
+        };
+        let text = format!("{HEADER}\n{}\n\n{}\n", csv_line(&r, &s), csv_line(&odd, &s));
+        assert_eq!(parse_csv(&text).unwrap(), vec![r.clone(), odd]);
         assert!(matches!(parse_csv("a,b\n"), Err(RunsCsvError::Header(_))));
         let short = format!("{HEADER}\nx,1,2\n");
         assert!(matches!(
