@@ -298,14 +298,13 @@ impl Sink for Slots<'_> {
 /// scalar law's operations bit for bit (`granpack_contact::lanes`), so the result does not
 /// depend on how the contacts are grouped or on the instruction set.
 #[inline(always)]
-fn process_block<T: Lanes, S: Sink>(
-    inputs: &ForceInputs,
-    pairs: &[[u32; 2]],
-    constants: &[PairConstants],
-    histories: &mut [ContactHistory],
-    outputs: &mut [PairOut],
-    sink: &mut S,
-) -> BlockSum {
+fn process_block<T: Lanes, S: Sink>(inputs: &ForceInputs, run: PairRun, sink: &mut S) -> BlockSum {
+    let PairRun {
+        pairs,
+        constants,
+        histories,
+        outputs,
+    } = run;
     let mut part = StressLanes::<T>::default();
     // Every per-grain (per-pair) slice cut to one length, so that one bounds check per index
     // covers them all (the compiler merges the identical comparisons).
@@ -501,86 +500,98 @@ pub fn force_loop_isa() -> &'static str {
     }
 }
 
-/// One call of [`process_block`] with lanes `T`, as a `pulp` operation: `vectorize` compiles
-/// it (inlined) with the instruction set of the token it is given.
-struct Block<'a, 'b, T, S> {
-    inputs: &'a ForceInputs<'b>,
+/// The per-pair arrays of a run of consecutive pairs (one block, or the cross pairs): the
+/// grains of each pair, the law's constants, the histories and the last outputs.
+pub(super) struct PairRun<'a> {
     pairs: &'a [[u32; 2]],
     constants: &'a [PairConstants],
     histories: &'a mut [ContactHistory],
     outputs: &'a mut [PairOut],
+}
+
+impl<'a> PairRun<'a> {
+    /// The arrays of a run (all four of one length).
+    fn new(
+        pairs: &'a [[u32; 2]],
+        constants: &'a [PairConstants],
+        histories: &'a mut [ContactHistory],
+        outputs: &'a mut [PairOut],
+    ) -> Self {
+        Self {
+            pairs,
+            constants,
+            histories,
+            outputs,
+        }
+    }
+
+    /// The runs of at most [`STRESS_BLOCK`] pairs that these arrays split into, in order.
+    fn blocks(self) -> impl Iterator<Item = PairRun<'a>> {
+        self.pairs
+            .chunks(STRESS_BLOCK)
+            .zip(self.constants.chunks(STRESS_BLOCK))
+            .zip(self.histories.chunks_mut(STRESS_BLOCK))
+            .zip(self.outputs.chunks_mut(STRESS_BLOCK))
+            .map(|(((p, k), h), o)| PairRun::new(p, k, h, o))
+    }
+}
+
+/// One call of [`process_block`] with lanes `T`, as a `pulp` operation: `vectorize` compiles
+/// it (inlined) with the instruction set of the token it is given.
+struct Block<'a, 'b, 'c, T, S> {
+    inputs: &'a ForceInputs<'b>,
+    run: PairRun<'c>,
     sink: &'a mut S,
     lanes: std::marker::PhantomData<T>,
 }
 
-impl<T: Lanes, S: Sink> pulp::WithSimd for Block<'_, '_, T, S> {
+impl<T: Lanes, S: Sink> pulp::WithSimd for Block<'_, '_, '_, T, S> {
     type Output = BlockSum;
 
     #[inline(always)]
     fn with_simd<Simd: pulp::Simd>(self, _: Simd) -> BlockSum {
-        process_block::<T, S>(
-            self.inputs,
-            self.pairs,
-            self.constants,
-            self.histories,
-            self.outputs,
-            self.sink,
-        )
+        process_block::<T, S>(self.inputs, self.run, self.sink)
     }
 }
 
 /// [`process_block`] in the build for `isa` (which [`Isa::detect`] found on this CPU; a build
 /// the CPU lacks falls back to the portable one).
 #[inline(always)]
-fn run_block<S: Sink>(
-    isa: Isa,
-    inputs: &ForceInputs,
-    pairs: &[[u32; 2]],
-    constants: &[PairConstants],
-    histories: &mut [ContactHistory],
-    outputs: &mut [PairOut],
-    sink: &mut S,
-) -> BlockSum {
-    fn block<'a, 'b, T, S>(
-        inputs: &'a ForceInputs<'b>,
-        pairs: &'a [[u32; 2]],
-        constants: &'a [PairConstants],
-        histories: &'a mut [ContactHistory],
-        outputs: &'a mut [PairOut],
-        sink: &'a mut S,
-    ) -> Block<'a, 'b, T, S> {
-        Block {
-            inputs,
-            pairs,
-            constants,
-            histories,
-            outputs,
-            sink,
-            lanes: std::marker::PhantomData,
-        }
-    }
+fn run_block<S: Sink>(isa: Isa, inputs: &ForceInputs, run: PairRun, sink: &mut S) -> BlockSum {
     #[cfg(target_arch = "x86_64")]
     match isa {
         Isa::Avx512 => {
             if let Some(simd) = pulp::x86::V4::try_new() {
+                let lanes = std::marker::PhantomData::<F64x8>;
                 return pulp::Simd::vectorize(
                     simd,
-                    block::<F64x8, S>(inputs, pairs, constants, histories, outputs, sink),
+                    Block {
+                        inputs,
+                        run,
+                        sink,
+                        lanes,
+                    },
                 );
             }
         }
         Isa::Avx2 => {
             if let Some(simd) = pulp::x86::V3::try_new() {
+                let lanes = std::marker::PhantomData::<F64x4>;
                 return pulp::Simd::vectorize(
                     simd,
-                    block::<F64x4, S>(inputs, pairs, constants, histories, outputs, sink),
+                    Block {
+                        inputs,
+                        run,
+                        sink,
+                        lanes,
+                    },
                 );
             }
         }
         Isa::Portable => {}
     }
     let _ = isa;
-    process_block::<F64x4, S>(inputs, pairs, constants, histories, outputs, sink)
+    process_block::<F64x4, S>(inputs, run, sink)
 }
 
 impl Simulation {
@@ -620,10 +631,7 @@ impl Simulation {
                     part.evaluate(
                         isa,
                         &inputs,
-                        pairs,
-                        constants,
-                        histories,
-                        outputs,
+                        PairRun::new(pairs, constants, histories, outputs),
                         &mut self.block_sums,
                         self.nlist.incidence(),
                         &mut self.s.forces,
@@ -643,14 +651,8 @@ impl Simulation {
                     torques,
                     rot: inputs.rot,
                 };
-                for (((pc, kc), hc), oc) in pairs
-                    .chunks(STRESS_BLOCK)
-                    .zip(constants.chunks(STRESS_BLOCK))
-                    .zip(histories.chunks_mut(STRESS_BLOCK))
-                    .zip(outputs.chunks_mut(STRESS_BLOCK))
-                {
-                    let part = run_block(isa, &inputs, pc, kc, hc, oc, &mut sink);
-                    total.merge(&part);
+                for block in PairRun::new(pairs, constants, histories, outputs).blocks() {
+                    total.merge(&run_block(isa, &inputs, block, &mut sink));
                 }
             }
         }

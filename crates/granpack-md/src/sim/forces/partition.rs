@@ -15,7 +15,7 @@
 //! (`docs/md-performance.md`).
 
 use super::{
-    BlockSum, ContactHistory, DVec3, ForceInputs, Isa, PairConstants, PairForce, PairOut,
+    BlockSum, ContactHistory, DVec3, ForceInputs, Isa, PairConstants, PairForce, PairOut, PairRun,
     STRESS_BLOCK, Sink, Slots, run_block,
 };
 use rayon::prelude::*;
@@ -103,22 +103,25 @@ impl Partition {
         self.requested == threads
     }
 
-    /// Evaluate every pair: histories and outputs updated, `forces` and `torques` (per grain)
-    /// set, `block_sums` (per block) filled; the same bits as the serial path.
-    #[allow(clippy::too_many_arguments)]
+    /// Evaluate every pair of `run` (all the pairs, whose `incidence` is the neighbour list's):
+    /// histories and outputs updated, `forces` and `torques` (per grain) set, `block_sums`
+    /// (per block) filled; the same bits as the serial path.
     pub(super) fn evaluate(
         &mut self,
         isa: Isa,
         inputs: &ForceInputs,
-        pairs: &[[u32; 2]],
-        constants: &[PairConstants],
-        histories: &mut [ContactHistory],
-        outputs: &mut [PairOut],
+        run: PairRun,
         block_sums: &mut [BlockSum],
         incidence: (&[u32], &[u32]),
         forces: &mut [DVec3],
         torques: &mut [DVec3],
     ) {
+        let PairRun {
+            pairs,
+            constants,
+            histories,
+            outputs,
+        } = run;
         // 1. The cross pairs, on copies of their histories.
         for (x, &p) in self.cross.iter().enumerate() {
             self.cross_histories[x] = histories[p as usize];
@@ -131,8 +134,8 @@ impl Partition {
             .zip(self.cross_histories.par_chunks_mut(STRESS_BLOCK))
             .zip(self.cross_outputs.par_chunks_mut(STRESS_BLOCK))
             .zip(self.cross_slots.par_chunks_mut(STRESS_BLOCK))
-            .for_each(|((((pc, kc), hc), oc), fc)| {
-                run_block(isa, inputs, pc, kc, hc, oc, &mut Slots { slots: fc });
+            .for_each(|((((p, k), h), o), slots)| {
+                run_block(isa, inputs, PairRun::new(p, k, h, o), &mut Slots { slots });
             });
         // 2. Each thread its range: its pieces of every per-pair and per-grain array.
         let t_count = self.pair_bounds.len() - 1;
@@ -148,41 +151,43 @@ impl Partition {
             let (f, fr) = f_rest.split_at_mut(g1 - g0);
             let (tq, tr) = t_rest.split_at_mut(g1 - g0);
             (h_rest, o_rest, b_rest, f_rest, t_rest) = (hr, or, br, fr, tr);
-            pieces.push((t, h, o, b, f, tq));
+            let own = PairRun::new(&pairs[p0..p1], &constants[p0..p1], h, o);
+            pieces.push((t, own, b, f, tq));
         }
+        let shared = Shared {
+            isa,
+            inputs,
+            pairs,
+            incidence,
+        };
         let this = &*self;
-        pieces.into_par_iter().for_each(|(t, h, o, b, f, tq)| {
-            this.thread(t, isa, inputs, pairs, constants, h, o, b, incidence, f, tq);
-        });
+        pieces
+            .into_par_iter()
+            .for_each(|(t, own, b, f, tq)| this.thread(t, &shared, own, b, f, tq));
     }
 
-    /// Thread `t`'s part: its grains' forces from the cross pairs before its range, its blocks,
-    /// then the cross pairs after its range.
-    #[allow(clippy::too_many_arguments)]
+    /// Thread `t`'s part (its pairs `own`, their blocks' sums, its grains' forces and torques):
+    /// its grains' forces from the cross pairs before its range, its blocks, then the cross
+    /// pairs after its range.
     fn thread(
         &self,
         t: usize,
-        isa: Isa,
-        inputs: &ForceInputs,
-        pairs: &[[u32; 2]],
-        constants: &[PairConstants],
-        histories: &mut [ContactHistory],
-        outputs: &mut [PairOut],
+        shared: &Shared,
+        own: PairRun,
         block_sums: &mut [BlockSum],
-        incidence: (&[u32], &[u32]),
         forces: &mut [DVec3],
         torques: &mut [DVec3],
     ) {
         let (p0, p1) = (self.pair_bounds[t], self.pair_bounds[t + 1]);
         let g0 = self.grain_bounds[t];
-        let rot = inputs.rot;
-        let (start, list) = incidence;
+        let rot = shared.inputs.rot;
+        let (start, list) = shared.incidence;
         let pairs_of = |g: usize| &list[start[g] as usize..start[g + 1] as usize];
         for (k, (f, tq)) in forces.iter_mut().zip(torques.iter_mut()).enumerate() {
             (*f, *tq) = (DVec3::ZERO, DVec3::ZERO);
             let g = g0 + k;
             for &p in pairs_of(g).iter().take_while(|&&p| (p as usize) < p0) {
-                self.add_cross(p as usize, g, pairs, rot, f, tq);
+                self.add_cross(p as usize, g, shared.pairs, rot, f, tq);
             }
         }
         let mut sink = Owned {
@@ -191,24 +196,15 @@ impl Partition {
             first: g0,
             rot,
         };
-        for (((pc, kc), (hc, oc)), sum) in pairs[p0..p1]
-            .chunks(STRESS_BLOCK)
-            .zip(constants[p0..p1].chunks(STRESS_BLOCK))
-            .zip(
-                histories
-                    .chunks_mut(STRESS_BLOCK)
-                    .zip(outputs.chunks_mut(STRESS_BLOCK)),
-            )
-            .zip(block_sums.iter_mut())
-        {
-            *sum = run_block(isa, inputs, pc, kc, hc, oc, &mut sink);
+        for (block, sum) in own.blocks().zip(block_sums.iter_mut()) {
+            *sum = run_block(shared.isa, shared.inputs, block, &mut sink);
         }
         for (k, (f, tq)) in forces.iter_mut().zip(torques.iter_mut()).enumerate() {
             let g = g0 + k;
             let all = pairs_of(g);
             if all.last().is_some_and(|&p| p as usize >= p1) {
                 for &p in all.iter().filter(|&&p| p as usize >= p1) {
-                    self.add_cross(p as usize, g, pairs, rot, f, tq);
+                    self.add_cross(p as usize, g, shared.pairs, rot, f, tq);
                 }
             }
         }
@@ -244,6 +240,14 @@ impl Partition {
             }
         }
     }
+}
+
+/// What every thread reads: the build, the inputs, all the pairs and their incidence.
+struct Shared<'a, 'b> {
+    isa: Isa,
+    inputs: &'a ForceInputs<'b>,
+    pairs: &'a [[u32; 2]],
+    incidence: (&'a [u32], &'a [u32]),
 }
 
 /// A thread's sink: the contributions to its own grains (from `first` on), added at once as
