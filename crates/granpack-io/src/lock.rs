@@ -19,10 +19,10 @@
 //! honour), `DIR/granpack.lock.excl`, naming the holder the same way and removed when the lock
 //! is dropped. A process that dies without dropping it (SIGKILL, a crashed node) leaves the
 //! file behind: a later run on the same host sees that the recorded pid is gone and takes the
-//! lock over (of several runs doing so at once, the one that creates `granpack.lock.excl.takeover`
-//! exclusively removes the dead holder's file; the others are refused); a run on another host
-//! cannot check, and is refused with a message that names the holder and the file to remove
-//! once that run is known to have ended.
+//! lock over (of several runs doing so at once, the one that creates
+//! `granpack.lock.excl.takeover` exclusively removes the dead holder's file; the others are
+//! refused); a run on another host cannot check, and is refused with a message that names the
+//! holder and the file to remove once that run is known to have ended.
 
 use crate::IoError;
 use std::fs::{File, OpenOptions, TryLockError};

@@ -603,9 +603,9 @@ impl Simulation {
     /// Parallel path: each thread evaluates a range of pairs and adds their forces to its own
     /// grains, the cross pairs between ranges coming through slots ([`partition`]), then the
     /// kick runs in parallel. Both add the same terms in the same order, so the forces are
-    /// bit-identical for any thread count; the
-    /// stress is summed per block of [`STRESS_BLOCK`] pairs, then over blocks in order, in both
-    /// paths, with the kinetic term from the velocities before the kick.
+    /// bit-identical for any thread count; the stress is summed per block of [`STRESS_BLOCK`]
+    /// pairs, then over blocks in order, in both paths, with the kinetic term from the
+    /// velocities before the kick.
     pub(super) fn compute_forces(&mut self, dt: f64, kick: Option<f64>) {
         let parallel = self.s.pairs.len() >= self.s.params.parallel_threshold;
         let mut total = BlockSum::default();
