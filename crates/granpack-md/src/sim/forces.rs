@@ -625,6 +625,7 @@ impl Simulation {
                         g.positions.len(),
                         pairs,
                         constants,
+                        self.nlist.incidence(),
                     )));
                 }
                 if let Some(part) = self.partition.as_deref_mut() {
@@ -633,7 +634,6 @@ impl Simulation {
                         &inputs,
                         PairRun::new(pairs, constants, histories, outputs),
                         &mut self.block_sums,
-                        self.nlist.incidence(),
                         &mut self.s.forces,
                         &mut self.s.torques,
                     );

@@ -32,6 +32,10 @@ pub(in crate::sim) struct Partition {
     grain_bounds: Vec<usize>,
     /// Index into the cross lists of each pair (`u32::MAX`: not a cross pair).
     cross_index: Vec<u32>,
+    /// Per thread, the (grain, cross pair) terms its grains take before its range, ascending
+    /// by pair for each grain, and those after its range.
+    before: Vec<Vec<(u32, u32)>>,
+    after: Vec<Vec<(u32, u32)>>,
     /// The cross pairs (indices, ascending), their grains and constants.
     cross: Vec<u32>,
     cross_pairs: Vec<[u32; 2]>,
@@ -43,13 +47,14 @@ pub(in crate::sim) struct Partition {
 }
 
 impl Partition {
-    /// The split of `pairs` (sorted by first grain, with `constants`) of `n` grains over
-    /// `threads` threads.
+    /// The split of `pairs` (sorted by first grain, with `constants` and the neighbour list's
+    /// `incidence`: each grain's pairs, ascending) of `n` grains over `threads` threads.
     pub(super) fn new(
         threads: usize,
         n: usize,
         pairs: &[[u32; 2]],
         constants: &[PairConstants],
+        incidence: (&[u32], &[u32]),
     ) -> Self {
         let np = pairs.len();
         let blocks = np.div_ceil(STRESS_BLOCK);
@@ -83,12 +88,32 @@ impl Partition {
                 }
             }
         }
+        let (start, list) = incidence;
+        let mut before = vec![Vec::new(); t_count];
+        let mut after = vec![Vec::new(); t_count];
+        for t in 0..t_count {
+            let (p0, p1) = (pair_bounds[t], pair_bounds[t + 1]);
+            for g in grain_bounds[t]..grain_bounds[t + 1] {
+                for &p in &list[start[g] as usize..start[g + 1] as usize] {
+                    let terms = if (p as usize) < p0 {
+                        &mut before[t]
+                    } else if (p as usize) >= p1 {
+                        &mut after[t]
+                    } else {
+                        continue;
+                    };
+                    terms.push((g as u32, p));
+                }
+            }
+        }
         let m = cross.len();
         Self {
             requested: threads,
             pair_bounds,
             grain_bounds,
             cross_index,
+            before,
+            after,
             cross_pairs: cross.iter().map(|&p| pairs[p as usize]).collect(),
             cross_constants: cross.iter().map(|&p| constants[p as usize]).collect(),
             cross,
@@ -103,8 +128,7 @@ impl Partition {
         self.requested == threads
     }
 
-    /// Evaluate every pair of `run` (all the pairs, whose `incidence` is the neighbour list's):
-    /// histories and outputs updated, `forces` and `torques` (per grain) set, `block_sums`
+    /// Evaluate every pair of `run` (all the pairs): histories and outputs updated, `forces` and `torques` (per grain) set, `block_sums`
     /// (per block) filled; the same bits as the serial path.
     pub(super) fn evaluate(
         &mut self,
@@ -112,7 +136,6 @@ impl Partition {
         inputs: &ForceInputs,
         run: PairRun,
         block_sums: &mut [BlockSum],
-        incidence: (&[u32], &[u32]),
         forces: &mut [DVec3],
         torques: &mut [DVec3],
     ) {
@@ -154,12 +177,7 @@ impl Partition {
             let own = PairRun::new(&pairs[p0..p1], &constants[p0..p1], h, o);
             pieces.push((t, own, b, f, tq));
         }
-        let shared = Shared {
-            isa,
-            inputs,
-            pairs,
-            incidence,
-        };
+        let shared = Shared { isa, inputs, pairs };
         let this = &*self;
         pieces
             .into_par_iter()
@@ -178,17 +196,20 @@ impl Partition {
         forces: &mut [DVec3],
         torques: &mut [DVec3],
     ) {
-        let (p0, p1) = (self.pair_bounds[t], self.pair_bounds[t + 1]);
         let g0 = self.grain_bounds[t];
         let rot = shared.inputs.rot;
-        let (start, list) = shared.incidence;
-        let pairs_of = |g: usize| &list[start[g] as usize..start[g + 1] as usize];
-        for (k, (f, tq)) in forces.iter_mut().zip(torques.iter_mut()).enumerate() {
-            (*f, *tq) = (DVec3::ZERO, DVec3::ZERO);
-            let g = g0 + k;
-            for &p in pairs_of(g).iter().take_while(|&&p| (p as usize) < p0) {
-                self.add_cross(p as usize, g, shared.pairs, rot, f, tq);
-            }
+        forces.fill(DVec3::ZERO);
+        torques.fill(DVec3::ZERO);
+        for &(g, p) in &self.before[t] {
+            let k = g as usize - g0;
+            self.add_cross(
+                p as usize,
+                g as usize,
+                shared.pairs,
+                rot,
+                &mut forces[k],
+                &mut torques[k],
+            );
         }
         let mut sink = Owned {
             forces: &mut *forces,
@@ -199,14 +220,16 @@ impl Partition {
         for (block, sum) in own.blocks().zip(block_sums.iter_mut()) {
             *sum = run_block(shared.isa, shared.inputs, block, &mut sink);
         }
-        for (k, (f, tq)) in forces.iter_mut().zip(torques.iter_mut()).enumerate() {
-            let g = g0 + k;
-            let all = pairs_of(g);
-            if all.last().is_some_and(|&p| p as usize >= p1) {
-                for &p in all.iter().filter(|&&p| p as usize >= p1) {
-                    self.add_cross(p as usize, g, shared.pairs, rot, f, tq);
-                }
-            }
+        for &(g, p) in &self.after[t] {
+            let k = g as usize - g0;
+            self.add_cross(
+                p as usize,
+                g as usize,
+                shared.pairs,
+                rot,
+                &mut forces[k],
+                &mut torques[k],
+            );
         }
     }
 
@@ -242,12 +265,11 @@ impl Partition {
     }
 }
 
-/// What every thread reads: the build, the inputs, all the pairs and their incidence.
+/// What every thread reads: the build, the inputs and all the pairs.
 struct Shared<'a, 'b> {
     isa: Isa,
     inputs: &'a ForceInputs<'b>,
     pairs: &'a [[u32; 2]],
-    incidence: (&'a [u32], &'a [u32]),
 }
 
 /// A thread's sink: the contributions to its own grains (from `first` on), added at once as
