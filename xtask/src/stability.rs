@@ -31,16 +31,20 @@ pub struct Args {
 
 /// `cargo xtask stability [--out DIR] [--from-results DIR]`.
 pub fn main(args: Args) -> Result<()> {
+    let plan = StabilityPlan {
+        ed_grains: args.ed_grains,
+        fcc_cells: args.fcc_cells,
+        seed: args.seed,
+        ..StabilityPlan::default()
+    };
+    // Refused before anything is written.
+    if args.from_results.is_none() {
+        plan.validate()?;
+    }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {:?}", args.out))?;
     let results = match &args.from_results {
         Some(dir) => granpack_report::stability::read(dir)?,
         None => {
-            let plan = StabilityPlan {
-                ed_grains: args.ed_grains,
-                fcc_cells: args.fcc_cells,
-                seed: args.seed,
-                ..StabilityPlan::default()
-            };
             let command: Vec<String> = std::env::args().skip(1).collect();
             let r = stability::run(&plan, &command.join(" "), &mut |map, s| {
                 eprintln!("{map} map: {s:.1} s")
