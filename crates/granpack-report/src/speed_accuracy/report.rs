@@ -557,8 +557,7 @@ fn report(raw: &Raw, an: &Analysis) -> Result<String> {
                 .join(", ")
         )?;
     }
-    if an.sizes.len() >= 2 {
-        let (a, b) = (&an.sizes[0], an.sizes.last().expect("sizes"));
+    if let [a, .., b] = an.sizes.as_slice() {
         let expo = (b.cpu / a.cpu).ln() / (b.grains as f64 / a.grains as f64).ln();
         writeln!(
             md,

@@ -87,18 +87,15 @@ pub(super) fn section_dt(md: &mut String, dt: &[DtPoint], out: &Path) -> Result<
          so the error is the largest rise max (E − E0)/E0.\n\n\
          | c_Δt | ζ = 0: max abs ΔE/E0 | stop | ζ = 0.98: max rise ΔE/E0 | stop |\n|---|---|---|---|---|"
     )?;
-    let cs: Vec<f64> = dt.iter().filter(|p| p.zeta == 0.0).map(|p| p.c).collect();
-    for c in &cs {
-        let a = dt.iter().find(|p| p.zeta == 0.0 && p.c == *c).unwrap();
-        let b = dt.iter().find(|p| p.zeta == 0.98 && p.c == *c).unwrap();
-        put!(
-            md,
-            "| {c} | {:.3e} | {} | {:.3e} | {} |",
-            a.drift,
-            a.stop,
-            b.rise,
-            b.stop
-        )?;
+    for a in dt.iter().filter(|p| p.zeta == 0.0) {
+        let c = a.c;
+        // A stability.json without the damped run of this c_Δt (edited, or cut short) gets
+        // dashes in its columns.
+        let damped = match dt.iter().find(|p| p.zeta == 0.98 && p.c == c) {
+            Some(b) => format!("{:.3e} | {}", b.rise, b.stop),
+            None => "— | —".into(),
+        };
+        put!(md, "| {c} | {:.3e} | {} | {damped} |", a.drift, a.stop)?;
     }
     put!(md, "\n**Boundaries found:**\n")?;
     for z in [0.0, 0.98] {

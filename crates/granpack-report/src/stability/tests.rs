@@ -128,3 +128,14 @@ fn non_finite_values_survive_the_json_round_trip() {
     std::fs::write(dir.path().join(RESULTS_FILE), bad).unwrap();
     assert!(read(dir.path()).is_err());
 }
+
+#[test]
+fn results_without_a_damped_run_get_dashes_not_a_panic() {
+    let mut r = results();
+    let c = r.dt.iter().find(|p| p.zeta == 0.0).unwrap().c;
+    r.dt.retain(|p| !(p.zeta == 0.98 && p.c == c));
+    let dir = tempfile::tempdir().unwrap();
+    let md = render(&r, dir.path()).unwrap();
+    assert!(md.contains(&format!("| {c} | ")), "{md}");
+    assert!(md.contains("| — | — |"), "{md}");
+}

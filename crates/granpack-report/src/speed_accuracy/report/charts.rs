@@ -188,10 +188,12 @@ pub(crate) fn write_charts(out: &Path, raw: &Raw, an: &Analysis) -> Result<()> {
         "Moduli: direct vs CG, with and without geometric terms",
         &panels,
     )?;
-    // N.
-    let big = an.sizes.last().map(|s| s.grains).unwrap_or(0);
+    // N (not drawn for records without the size sweep, e.g. a rate-only run).
+    let Some(b) = an.sizes.last() else {
+        return Ok(());
+    };
+    let big = b.grains;
     let mk = |bias: bool| -> Vec<Series> {
-        let b = an.sizes.last().expect("sizes");
         let value = |s: &super::super::analysis::SizeStats, k: usize| {
             if bias {
                 (s.q[k].mean / b.q[k].mean - 1.0).abs()
