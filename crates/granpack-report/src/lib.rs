@@ -38,6 +38,17 @@ pub mod stats;
 pub mod synthetic;
 pub mod table;
 
+/// The golden files of the renderers' tests (`tests/golden/`): `text` must be the file `name`,
+/// byte for byte.
+#[cfg(test)]
+pub(crate) fn assert_golden(name: &str, text: &str) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(name);
+    let want = std::fs::read_to_string(&path).expect("golden file");
+    assert_eq!(text, want, "{name}");
+}
+
 pub use claims::{Claim, Verdict, claims};
 pub use error::{ReportError, Result};
 pub use report::{Output, write_all, write_selected};

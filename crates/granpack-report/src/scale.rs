@@ -299,14 +299,6 @@ mod golden {
         }
     }
 
-    fn check(name: &str, text: &str) {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("tests/golden")
-            .join(name);
-        let want = std::fs::read_to_string(&path).expect("golden file");
-        assert_eq!(text, want, "{name}");
-    }
-
     #[test]
     fn report_and_chart_are_the_pinned_ones() {
         let dir = tempfile::tempdir().unwrap();
@@ -324,8 +316,8 @@ mod golden {
         };
         let chart = write(&out, &header, &rows(), &big()).unwrap();
         assert_eq!(chart, dir.path().join("scale/cost.svg"));
-        check("scale.md", &std::fs::read_to_string(&out).unwrap());
-        check(
+        crate::assert_golden("scale.md", &std::fs::read_to_string(&out).unwrap());
+        crate::assert_golden(
             "scale-cost.svg",
             &std::fs::read_to_string(dir.path().join("scale/cost.svg")).unwrap(),
         );

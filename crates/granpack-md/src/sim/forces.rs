@@ -554,6 +554,23 @@ impl<T: Lanes, S: Sink> pulp::WithSimd for Block<'_, '_, '_, T, S> {
     }
 }
 
+/// [`process_block`] with lanes `T`, compiled for the instruction set of `simd`.
+#[inline(always)]
+fn vectorized<Simd: pulp::Simd, T: Lanes, S: Sink>(
+    simd: Simd,
+    inputs: &ForceInputs,
+    run: PairRun,
+    sink: &mut S,
+) -> BlockSum {
+    let lanes = std::marker::PhantomData::<T>;
+    simd.vectorize(Block {
+        inputs,
+        run,
+        sink,
+        lanes,
+    })
+}
+
 /// [`process_block`] in the build for `isa` (which [`Isa::detect`] found on this CPU; a build
 /// the CPU lacks falls back to the portable one).
 #[inline(always)]
@@ -562,30 +579,12 @@ fn run_block<S: Sink>(isa: Isa, inputs: &ForceInputs, run: PairRun, sink: &mut S
     match isa {
         Isa::Avx512 => {
             if let Some(simd) = pulp::x86::V4::try_new() {
-                let lanes = std::marker::PhantomData::<F64x8>;
-                return pulp::Simd::vectorize(
-                    simd,
-                    Block {
-                        inputs,
-                        run,
-                        sink,
-                        lanes,
-                    },
-                );
+                return vectorized::<_, F64x8, S>(simd, inputs, run, sink);
             }
         }
         Isa::Avx2 => {
             if let Some(simd) = pulp::x86::V3::try_new() {
-                let lanes = std::marker::PhantomData::<F64x4>;
-                return pulp::Simd::vectorize(
-                    simd,
-                    Block {
-                        inputs,
-                        run,
-                        sink,
-                        lanes,
-                    },
-                );
+                return vectorized::<_, F64x4, S>(simd, inputs, run, sink);
             }
         }
         Isa::Portable => {}

@@ -3,7 +3,6 @@
 
 use super::*;
 use granpack_md::Residuals;
-use std::path::Path;
 
 fn residuals(k: f64) -> Residuals {
     Residuals {
@@ -130,21 +129,13 @@ fn rendered(agreement_only: bool) -> String {
     render(&header, &settings, &sources(), &rows(), &moving_rows())
 }
 
-fn pinned(name: &str, text: &str) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden")
-        .join(name);
-    let want = std::fs::read_to_string(&path).expect("golden file");
-    assert_eq!(text, want, "{name}");
-}
-
 #[test]
 fn report_text_is_the_pinned_one() {
-    pinned("bench-peers.md", &rendered(false));
-    pinned("bench-peers-agreement-only.md", &rendered(true));
+    crate::assert_golden("bench-peers.md", &rendered(false));
+    crate::assert_golden("bench-peers-agreement-only.md", &rendered(true));
     let mut md = String::new();
     build_table(&mut md, &sources());
-    pinned("bench-peers-build-only.md", &md);
+    crate::assert_golden("bench-peers-build-only.md", &md);
 }
 
 #[test]

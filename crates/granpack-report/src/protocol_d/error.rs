@@ -14,6 +14,14 @@ pub enum RunsCsvError {
         /// Fields found.
         fields: usize,
     },
+    /// The CSV reader refused a record.
+    #[error("runs.csv line {line}: {message}")]
+    Csv {
+        /// 1-based line number.
+        line: usize,
+        /// The reader's message.
+        message: String,
+    },
     /// A field is not a number.
     #[error("runs.csv line {line} field {field}: `{text}` is not a number")]
     Field {

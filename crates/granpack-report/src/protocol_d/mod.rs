@@ -164,16 +164,10 @@ pub fn parse_csv(text: &str) -> Result<Vec<Run>, RunsCsvError> {
         .from_reader(text.as_bytes());
     let mut out = Vec::new();
     for (k, record) in reader.records().enumerate() {
-        let line = |rec: &csv::StringRecord| rec.position().map_or(k + 1, |p| p.line() as usize);
-        let f = match record {
-            Ok(f) => f,
-            Err(e) => {
-                return Err(RunsCsvError::Fields {
-                    line: e.position().map_or(k + 1, |p| p.line() as usize),
-                    fields: 0,
-                });
-            }
-        };
+        let f = record.map_err(|e| RunsCsvError::Csv {
+            line: e.position().map_or(k + 1, |p| p.line() as usize),
+            message: e.to_string(),
+        })?;
         if k == 0 {
             let header = f.iter().collect::<Vec<_>>().join(",");
             if header != HEADER {
@@ -181,7 +175,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<Run>, RunsCsvError> {
             }
             continue;
         }
-        let line = line(&f);
+        let line = f.position().map_or(k + 1, |p| p.line() as usize);
         if f.len() != 12 {
             return Err(RunsCsvError::Fields {
                 line,

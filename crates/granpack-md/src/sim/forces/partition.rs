@@ -200,17 +200,7 @@ impl Partition {
         let rot = shared.inputs.rot;
         forces.fill(DVec3::ZERO);
         torques.fill(DVec3::ZERO);
-        for &(g, p) in &self.before[t] {
-            let k = g as usize - g0;
-            self.add_cross(
-                p as usize,
-                g as usize,
-                shared.pairs,
-                rot,
-                &mut forces[k],
-                &mut torques[k],
-            );
-        }
+        self.add_cross(&self.before[t], shared.pairs, rot, g0, forces, torques);
         let mut sink = Owned {
             forces: &mut *forces,
             torques: &mut *torques,
@@ -220,46 +210,40 @@ impl Partition {
         for (block, sum) in own.blocks().zip(block_sums.iter_mut()) {
             *sum = run_block(shared.isa, shared.inputs, block, &mut sink);
         }
-        for &(g, p) in &self.after[t] {
-            let k = g as usize - g0;
-            self.add_cross(
-                p as usize,
-                g as usize,
-                shared.pairs,
-                rot,
-                &mut forces[k],
-                &mut torques[k],
-            );
-        }
+        self.add_cross(&self.after[t], shared.pairs, rot, g0, forces, torques);
     }
 
-    /// Add cross pair `p`'s slot to grain `g` (one of its two grains), as the serial loop adds
-    /// the pair's force and torque to that grain. An open pair's slot holds −0, which changes
-    /// no sum, except in the subtraction on the first grain (−(−0) would turn a −0 sum into
-    /// +0), which therefore looks at whether the pair is closed.
-    #[inline(always)]
+    /// Add the slots of the cross terms `terms` ((grain, pair), in order) to the forces and
+    /// torques of the grains from `g0` on, as the serial loop adds each pair's force and torque
+    /// to that grain. An open pair's slot holds −0, which changes no sum, except in the
+    /// subtraction on the first grain (−(−0) would turn a −0 sum into +0), which therefore looks
+    /// at whether the pair is closed.
     fn add_cross(
         &self,
-        p: usize,
-        g: usize,
+        terms: &[(u32, u32)],
         pairs: &[[u32; 2]],
         rot: bool,
-        f: &mut DVec3,
-        tq: &mut DVec3,
+        g0: usize,
+        forces: &mut [DVec3],
+        torques: &mut [DVec3],
     ) {
-        let x = self.cross_index[p] as usize;
-        let slot = &self.cross_slots[x];
-        if pairs[p][1] as usize == g {
-            *f += slot.force;
-            if rot {
-                *tq += slot.torque_j;
-            }
-        } else {
-            if self.cross_outputs[x].active {
-                *f -= slot.force;
-            }
-            if rot {
-                *tq += slot.torque_i;
+        for &(g, p) in terms {
+            let (g, p) = (g as usize, p as usize);
+            let (f, tq) = (&mut forces[g - g0], &mut torques[g - g0]);
+            let x = self.cross_index[p] as usize;
+            let slot = &self.cross_slots[x];
+            if pairs[p][1] as usize == g {
+                *f += slot.force;
+                if rot {
+                    *tq += slot.torque_j;
+                }
+            } else {
+                if self.cross_outputs[x].active {
+                    *f -= slot.force;
+                }
+                if rot {
+                    *tq += slot.torque_i;
+                }
             }
         }
     }
