@@ -48,6 +48,7 @@ fn run(label: &str, sim: &Simulation) -> Vec<Row> {
         &mut base,
         step(dev, SMALL).tolerances(),
         DynamicParams::default().max_steps,
+        &mut |_| {},
     )
     .unwrap();
     println!(

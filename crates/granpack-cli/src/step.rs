@@ -88,7 +88,7 @@ pub fn run(a: &StepArgs) -> Result<()> {
     if let Some(arm) = lever_arm {
         p.lever_arm = arm;
     }
-    p.parallel_threshold = if a.threads > 1 { 0 } else { usize::MAX };
+    p.parallel_threshold = granpack_md::parallel_threshold_for(a.threads);
     if a.dt.is_some() {
         p.fixed_time_step = a.dt;
     }

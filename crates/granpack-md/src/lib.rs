@@ -205,7 +205,22 @@ impl Default for MdParams {
     }
 }
 
+/// The [`MdParams::parallel_threshold`] of a run on a rayon pool of `threads`: 0 (every step's
+/// force evaluation parallel) for more than one thread, `usize::MAX` (serial) for one. The
+/// results are bit-identical either way.
+pub const fn parallel_threshold_for(threads: usize) -> usize {
+    if threads > 1 { 0 } else { usize::MAX }
+}
+
 impl MdParams {
+    /// These parameters with the [`parallel_threshold_for`] `threads`.
+    pub fn with_threads(self, threads: usize) -> Self {
+        Self {
+            parallel_threshold: parallel_threshold_for(threads),
+            ..self
+        }
+    }
+
     /// Validate every field once, at the boundary; the error names the field.
     pub fn validate(&self) -> Result<(), ParamError> {
         self.material.validate()?;

@@ -59,25 +59,18 @@ fn report(label: &str, sim: &Simulation) -> Result<(), Box<dyn std::error::Error
         .map(|s| s.tolerances())
         .reduce(|a, b| if a.force <= b.force { a } else { b })
         .unwrap();
-    let tight_steps = if std::env::var_os("DYNAMIC_G_PROGRESS").is_some() {
-        // The same as `tighten`, with the residuals on stderr every 10 000 steps.
-        let mut md = *base.params();
-        md.tolerances = finest;
-        base.set_params(md)?;
-        let mut last = 0;
-        granpack_protocol::equilibrate(&mut base, "tighten", 20_000_000, &mut |p| {
-            if p.steps >= last + 10_000 {
-                last = p.steps;
-                eprintln!(
-                    "{label} tighten: {} steps, residuals {:?}",
-                    p.steps, p.residuals
-                );
-            }
-        })?
-        .0
-    } else {
-        tighten(&mut base, finest, 20_000_000)?
-    };
+    // With DYNAMIC_G_PROGRESS set, the residuals go to stderr every 10 000 steps.
+    let verbose = std::env::var_os("DYNAMIC_G_PROGRESS").is_some();
+    let mut last = 0;
+    let tight_steps = tighten(&mut base, finest, 20_000_000, &mut |p| {
+        if verbose && p.steps >= last + 10_000 {
+            last = p.steps;
+            eprintln!(
+                "{label} tighten: {} steps, residuals {:?}",
+                p.steps, p.residuals
+            );
+        }
+    })?;
     let contacts = base.contact_count();
     println!(
         "## {label}: N={} P={:.3e} Pa phi={:.4} contacts={contacts} at-limit={} (>=0.98: {}) tighten={tight_steps} steps",

@@ -27,10 +27,10 @@
 //! `(resolution · |δ|)²` (kinetic), and the starting state must already meet them
 //! ([`tighten`]).
 
-use crate::{Branch, CycleParams, ProtocolError, equilibrate};
+use crate::{Branch, CycleParams, Progress, ProtocolError, Stage, Uninterrupted, run_stage};
 use glam::DVec3;
 use granpack_core::{ParamError, check_range};
-use granpack_md::{EquilibriumTolerances, Simulation, StressTarget};
+use granpack_md::{EquilibriumTolerances, Simulation};
 use granpack_moduli::{ModuliError, ModuliOptions};
 use serde::{Deserialize, Serialize};
 
@@ -148,39 +148,49 @@ impl From<ParamError> for DynamicError {
     }
 }
 
-/// Tighten the equilibrium of `sim` to `tolerances` (the other MD parameters are kept) and run
-/// it back to equilibrium; returns the MD steps it took.
+/// Tighten the equilibrium of `sim` to `tolerances` (its target and other parameters kept) and
+/// run it back to equilibrium, reporting to `progress`; returns the MD steps it took. A stage
+/// ([`Stage::holding`]) run by [`run_stage`]: at the tolerances the state already has, it only
+/// re-checks it.
 pub fn tighten(
     sim: &mut Simulation,
     tolerances: EquilibriumTolerances,
     max_steps: u64,
+    progress: &mut dyn FnMut(&Progress),
 ) -> Result<u64, ProtocolError> {
-    let mut md = *sim.params();
-    md.tolerances = tolerances;
-    sim.set_params(md)?;
-    Ok(equilibrate(sim, "dynamic check: tighten", max_steps, &mut |_| {})?.0)
+    let stage = Stage {
+        tolerances,
+        ..Stage::holding("dynamic check: tighten", sim, max_steps)?
+    };
+    Ok(run_stage(sim, &stage, &mut Uninterrupted, progress)?.0)
 }
 
 /// Take `sim` (in equilibrium at the first pressure of `cycle`'s schedule) up the ascending
-/// branch of `cycle` to `pressure` (one of its pressures), stage by stage with the cycle's
-/// loading cap, as [`crate::run_cycle`] does; returns the MD steps.
+/// branch of `cycle` to `pressure` (one of its pressures), one stage per pressure at the
+/// cycle's loading cap and [`CycleParams::max_steps`], run by [`run_stage`]; μ, ζ, the rate
+/// control and the tolerances stay `sim`'s. Returns the MD steps.
 pub fn load_to(
     sim: &mut Simulation,
     pressure: f64,
     cycle: &CycleParams,
 ) -> Result<u64, ProtocolError> {
     cycle.validate()?;
-    let mut md = *sim.params();
-    md.max_inertia = cycle.max_inertia_for(Branch::Ascending);
-    sim.set_params(md)?;
+    let md = *sim.params();
     let mut steps = 0;
     for (p, branch) in cycle.schedule().into_iter().skip(1) {
         if branch != Branch::Ascending || p > pressure * (1.0 + 1e-9) {
             break;
         }
-        sim.set_target(StressTarget::isotropic(p))?;
-        let stage = format!("dynamic check: load to {p:.3e} Pa");
-        steps += equilibrate(sim, &stage, cycle.max_steps, &mut |_| {})?.0;
+        let stage = Stage {
+            max_inertia: cycle.max_inertia_for(Branch::Ascending),
+            ..Stage::from_md(
+                format!("dynamic check: load to {p:.3e} Pa"),
+                p,
+                &md,
+                cycle.max_steps,
+            )
+        };
+        steps += run_stage(sim, &stage, &mut Uninterrupted, &mut |_| {})?.0;
     }
     Ok(steps)
 }
@@ -237,25 +247,19 @@ pub fn stress_step(base: &Simulation, params: &DynamicParams) -> Result<StressSt
             },
         });
     }
-    let mut sim = base.clone();
-    let mut md = *sim.params();
-    md.tolerances = tol;
-    sim.set_params(md)?;
     let p = base.target().pressure_scale;
     let ds = params.magnitude * p;
     let target = base.target().stress + params.direction.vector() * ds;
-    let mut t = StressTarget::per_axis(target);
     // Keep the pressure scale of the starting state: the reduced tolerances, the inertia cap
     // and the time step rule stay those of the base state.
-    t.pressure_scale = p;
-    sim.set_target(t)?;
+    let stage = Stage {
+        stress: Some(target.to_array()),
+        tolerances: tol,
+        ..Stage::holding("dynamic check: stress step", base, params.max_steps)?
+    };
     let before = mobilized_contacts(base, AT_LIMIT);
-    let (steps, _) = equilibrate(
-        &mut sim,
-        "dynamic check: stress step",
-        params.max_steps,
-        &mut |_| {},
-    )?;
+    let mut sim = base.clone();
+    let (steps, _) = run_stage(&mut sim, &stage, &mut Uninterrupted, &mut |_| {})?;
     let l0 = base.cell().lengths;
     let l1 = sim.cell().lengths;
     let strain = DVec3::new(

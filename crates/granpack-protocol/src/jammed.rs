@@ -71,7 +71,7 @@
 //! Units: SI throughout (m, Pa, s, kg).
 
 use crate::{GasError, Progress, ProtocolError, measure};
-use granpack_core::{Cell, Grains, Rng, check_positive, check_range};
+use granpack_core::{Cell, Grains, Material, Rng, check_positive, check_range};
 use granpack_md::{
     EquilibriumTolerances, MdParams, Residuals, Simulation, SimulationState, StopReason,
     StressTarget,
@@ -238,7 +238,7 @@ impl JammedParams {
             )
             .into());
         }
-        self.compress_params(MdParams::default()).validate()?;
+        self.md(BuildPhase::Frictionless).validate()?;
         Ok(())
     }
 
@@ -264,18 +264,55 @@ impl JammedParams {
         )
     }
 
-    fn compress_params(&self, base: MdParams) -> MdParams {
-        let mut md = base;
-        md.parallel_threshold = self.parallel_threshold;
-        md.material.friction = 0.0;
-        md.material.damping_ratio = self.damping_ratio;
-        md.max_inertia = self.max_inertia;
-        md.cell_mass_factor = self.cell_mass_factor;
-        md.cell_damping = self.cell_damping;
-        md.time_step_factor = self.time_step_factor;
-        md.tolerances = self.frictionless_tolerances;
-        md
+    /// The MD parameters of one part of the build (module docs): the numerics of the build
+    /// (cap, cell, c_Δt, threads) on [`MdParams::default`], with μ = 0, this builder's ζ and the
+    /// frictionless tolerances for the compression; μ = [`JammedParams::friction`] and the
+    /// final tolerances with friction; and the default numerics and ζ with that μ and those
+    /// tolerances for the state handed over.
+    pub(crate) fn md(&self, phase: BuildPhase) -> MdParams {
+        let default = MdParams::default();
+        let numerics = MdParams {
+            parallel_threshold: self.parallel_threshold,
+            max_inertia: self.max_inertia,
+            cell_mass_factor: self.cell_mass_factor,
+            cell_damping: self.cell_damping,
+            time_step_factor: self.time_step_factor,
+            ..default
+        };
+        let material = |friction, damping_ratio| Material {
+            friction,
+            damping_ratio,
+            ..default.material
+        };
+        match phase {
+            BuildPhase::Frictionless => MdParams {
+                material: material(0.0, self.damping_ratio),
+                tolerances: self.frictionless_tolerances,
+                ..numerics
+            },
+            BuildPhase::Frictional => MdParams {
+                material: material(self.friction, self.damping_ratio),
+                tolerances: self.tolerances,
+                ..numerics
+            },
+            BuildPhase::Handover => MdParams {
+                material: material(self.friction, default.material.damping_ratio),
+                tolerances: self.tolerances,
+                ..default
+            },
+        }
     }
+}
+
+/// The parts of the build with their own MD parameters ([`JammedParams::md`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum BuildPhase {
+    /// Steps 2 (and the growth to P): the frictionless compression.
+    Frictionless,
+    /// Steps 3 and 4: friction on, and the re-equilibration of tiles.
+    Frictional,
+    /// The returned state's parameters.
+    Handover,
 }
 
 /// How a jammed state was built, and what it is (all measured).

@@ -30,6 +30,7 @@
 use crate::{
     AssemblyParams, Progress, Protocol, ProtocolError, Relaxation, StageControl, relax_with,
 };
+use glam::DVec3;
 use granpack_core::{ParamError, check_positive, check_range};
 use granpack_md::{EquilibriumTolerances, MdParams, RateCap, Simulation, StressTarget};
 use serde::{Deserialize, Serialize};
@@ -42,8 +43,15 @@ pub struct Stage {
     /// Name of the stage, unique within a job: the key under which [`StageControl`] skips,
     /// continues or checkpoints it (default: `"stage"`).
     pub label: String,
-    /// Isotropic stress target P (Pa), > 0 (default: 10⁴, the paper's 10 kPa).
+    /// Isotropic stress target P (Pa), > 0; with `stress`, the target's pressure scale
+    /// (default: 10⁴, the paper's 10 kPa).
     pub pressure: f64,
+    /// Principal stresses of a per-axis target (Pa, compression positive, each > 0) on the
+    /// three stress-controlled axes, with `pressure` as its pressure scale (the reduced
+    /// tolerances, the inertia cap and the time step rule); `None`: isotropic at `pressure`
+    /// (default: `None`; the dynamic check's stress steps set it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stress: Option<[f64; 3]>,
     /// Friction coefficient μ of the contacts, in [0, 1000] (default: 0.3, the paper's μ).
     pub friction: f64,
     /// Normal damping ratio ζ of the contacts, in [0, 1000] (default: 0.98, the material's).
@@ -75,6 +83,7 @@ impl Stage {
         Self {
             label: label.into(),
             pressure,
+            stress: None,
             friction: md.material.friction,
             damping_ratio: md.material.damping_ratio,
             max_inertia: md.max_inertia,
@@ -85,12 +94,43 @@ impl Stage {
         }
     }
 
+    /// A damped stage that keeps `sim`'s parameters and its target (isotropic, or per-axis on
+    /// three stress-controlled axes): run as it is, it only re-checks the state. Refused for a
+    /// target with a strain-controlled axis, which a stage cannot carry.
+    pub fn holding(
+        label: impl Into<String>,
+        sim: &Simulation,
+        max_steps: u64,
+    ) -> Result<Self, ParamError> {
+        let t = sim.target();
+        if t.controlled != [true; 3] || t.strain_rate != DVec3::ZERO {
+            return Err(ParamError::new(
+                "target",
+                format!("controlled axes {:?}", t.controlled),
+                "stress control on all three axes",
+            ));
+        }
+        let stress = (*t != StressTarget::isotropic(t.pressure_scale)).then(|| t.stress.to_array());
+        Ok(Self {
+            stress,
+            ..Self::from_md(label, t.pressure_scale, sim.params(), max_steps)
+        })
+    }
+
     /// Validate every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), ParamError> {
         if self.label.is_empty() {
             return Err(ParamError::new("label", "\"\"", "a non-empty name"));
         }
         check_positive("pressure", self.pressure)?;
+        if let Some(stress) = self.stress {
+            for (name, value) in ["stress[0]", "stress[1]", "stress[2]"]
+                .into_iter()
+                .zip(stress)
+            {
+                check_positive(name, value)?;
+            }
+        }
         check_range("friction", self.friction, 0.0, 1e3)?;
         check_range("damping_ratio", self.damping_ratio, 0.0, 1e3)?;
         granpack_md::check_max_inertia("max_inertia", self.max_inertia)?;
@@ -119,13 +159,31 @@ impl Stage {
 
     /// The stage's stress target.
     pub fn target(&self) -> StressTarget {
-        StressTarget::isotropic(self.pressure)
+        match self.stress {
+            None => StressTarget::isotropic(self.pressure),
+            Some(stress) => StressTarget {
+                pressure_scale: self.pressure,
+                ..StressTarget::per_axis(DVec3::from_array(stress))
+            },
+        }
     }
 
-    /// Whether `target` already is this stage's: isotropic at its pressure to 10⁻⁹ relative.
+    /// Whether `target` already is this stage's, to 10⁻⁹ of the pressure: isotropic at its
+    /// pressure, or the per-axis stresses at that pressure scale.
     fn holds(&self, target: &StressTarget) -> bool {
-        (target.pressure_scale - self.pressure).abs() <= 1e-9 * self.pressure
-            && *target == StressTarget::isotropic(target.pressure_scale)
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * self.pressure;
+        if !close(target.pressure_scale, self.pressure) {
+            return false;
+        }
+        match self.stress {
+            None => *target == StressTarget::isotropic(target.pressure_scale),
+            Some(stress) => {
+                let want = self.target();
+                (0..3).all(|a| close(target.stress[a], stress[a]))
+                    && target.controlled == want.controlled
+                    && target.strain_rate == want.strain_rate
+            }
+        }
     }
 }
 
@@ -216,6 +274,7 @@ pub fn assembly_stages(protocol: Protocol, params: &AssemblyParams) -> Vec<Stage
     let compress = Stage {
         label: format!("{protocol}: compress gas, mu={mu0}"),
         pressure: params.pressure,
+        stress: None,
         friction: mu0,
         damping_ratio: assembly_zeta,
         max_inertia: params.assembly_inertia,
@@ -262,6 +321,7 @@ pub fn vibration_stage(params: &AssemblyParams) -> Stage {
     Stage {
         label: "C: dissipative compression, mu=0.3".into(),
         pressure: params.pressure,
+        stress: None,
         friction: params.friction,
         damping_ratio: params.md.material.damping_ratio,
         max_inertia: params.assembly_inertia,
@@ -453,6 +513,13 @@ mod tests {
                 },
                 "max_steps",
             ),
+            (
+                Stage {
+                    stress: Some([1e4, -1.0, 1e4]),
+                    ..d.clone()
+                },
+                "stress[1]",
+            ),
         ] {
             let e = bad(stage);
             assert_eq!(e.field, field);
@@ -507,5 +574,53 @@ mod tests {
         let (steps, _) = run_stage(&mut by_stage, &again, &mut Uninterrupted, &mut |_| {}).unwrap();
         assert_eq!(steps, 0);
         assert_eq!(by_stage.state(), &before);
+    }
+
+    /// A per-axis stage is the dynamic check's stress step: it ends bit for bit where
+    /// `set_params` (new tolerances), `set_target` (the per-axis stresses at the starting
+    /// pressure scale) and the damped relaxation end; [`Stage::holding`] of the result keeps
+    /// that target (a re-check without a step) and refuses a strain-controlled axis.
+    #[test]
+    fn a_per_axis_stage_is_the_stress_step_by_hand() {
+        let start = crate::jammed_state(80, 1e6, 3).unwrap().sim;
+        let md = *start.params();
+        let tol = EquilibriumTolerances {
+            force: 5e-4,
+            ..md.tolerances
+        };
+        let stress = [1.01e6, 0.995e6, 0.995e6];
+        let stage = Stage {
+            stress: Some(stress),
+            tolerances: tol,
+            ..Stage::holding("step", &start, 1_000_000).unwrap()
+        };
+        assert_eq!(stage.pressure, 1e6);
+        let mut by_stage = start.clone();
+        let (steps, _) = run_stage(&mut by_stage, &stage, &mut Uninterrupted, &mut |_| {}).unwrap();
+        let mut by_hand = start.clone();
+        by_hand
+            .set_params(granpack_md::MdParams {
+                tolerances: tol,
+                ..md
+            })
+            .unwrap();
+        let mut target = StressTarget::per_axis(DVec3::from_array(stress));
+        target.pressure_scale = 1e6;
+        by_hand.set_target(target).unwrap();
+        let (hand_steps, _) =
+            crate::equilibrate(&mut by_hand, "step", 1_000_000, &mut |_| {}).unwrap();
+        assert!(steps > 0);
+        assert_eq!(steps, hand_steps);
+        assert_eq!(by_stage.state(), by_hand.state());
+        let again = Stage::holding("again", &by_stage, 1_000_000).unwrap();
+        assert_eq!(again.stress, Some(stress));
+        let before = by_stage.state().clone();
+        let (steps, _) = run_stage(&mut by_stage, &again, &mut Uninterrupted, &mut |_| {}).unwrap();
+        assert_eq!(steps, 0);
+        assert_eq!(by_stage.state(), &before);
+        let mut strained = start;
+        strained.set_target(StressTarget::fixed_cell(1e6)).unwrap();
+        let e = Stage::holding("fixed", &strained, 10).unwrap_err();
+        assert_eq!(e.field, "target");
     }
 }

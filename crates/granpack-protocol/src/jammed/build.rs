@@ -55,7 +55,7 @@ pub(crate) fn build_untiled(
     let mut sim = Simulation::new(
         cell,
         grains,
-        params.compress_params(base),
+        params.md(BuildPhase::Frictionless),
         StressTarget::isotropic(p_assembly),
     )?;
     sim.sort_spatially();
@@ -85,8 +85,7 @@ pub(crate) fn build_untiled(
 
     // Friction on, production numerics, loose tolerances kept; the frictional rattler rule now
     // counts grains held by 2–3 contacts.
-    sim.set_params(friction_params(params))?;
-    sim.set_friction(params.friction)?;
+    sim.set_params(params.md(BuildPhase::Frictional))?;
     let (friction_steps, friction_seconds) = if sim.residuals().worst(&params.tolerances).is_some()
     {
         let stage = format!("jammed: set mu={}", params.friction);
@@ -102,10 +101,7 @@ pub(crate) fn build_untiled(
         (0, 0.0)
     };
     let residuals = sim.residuals();
-    let mut fin = base;
-    fin.material.friction = params.friction;
-    fin.tolerances = params.tolerances;
-    sim.set_params(fin)?;
+    sim.set_params(params.md(BuildPhase::Handover))?;
     sim.freeze();
     let report = JammedReport {
         key: params.cache_key(),
@@ -134,20 +130,6 @@ pub(crate) fn build_untiled(
     Ok(Jammed { sim, report, rng })
 }
 
-/// The build parameters of the MD stages with friction.
-pub(crate) fn friction_params(params: &JammedParams) -> MdParams {
-    let mut md = MdParams::default();
-    md.material.friction = params.friction;
-    md.material.damping_ratio = params.damping_ratio;
-    md.tolerances = params.tolerances;
-    md.cell_mass_factor = params.cell_mass_factor;
-    md.cell_damping = params.cell_damping;
-    md.max_inertia = params.max_inertia;
-    md.time_step_factor = params.time_step_factor;
-    md.parallel_threshold = params.parallel_threshold;
-    md
-}
-
 /// `params.tiles`³ periodic copies of the built state `base` (of `params.base()`), then
 /// re-equilibrated with friction (the copies start with fresh contacts: their normal forces
 /// are the base's, their tangential forces zero).
@@ -174,7 +156,7 @@ pub(crate) fn tile(
             }
         }
     }
-    let md = friction_params(params);
+    let md = params.md(BuildPhase::Frictional);
     let grains = Grains::at_rest(positions, radii, &md.material);
     let mut sim = Simulation::new(
         Cell::new(l * k as f64),
@@ -193,10 +175,7 @@ pub(crate) fn tile(
         progress,
     )?;
     let residuals = sim.residuals();
-    let mut fin = MdParams::default();
-    fin.material.friction = params.friction;
-    fin.tolerances = params.tolerances;
-    sim.set_params(fin)?;
+    sim.set_params(params.md(BuildPhase::Handover))?;
     sim.freeze();
     let n = params.grains;
     let report = JammedReport {

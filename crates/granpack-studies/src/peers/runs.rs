@@ -21,9 +21,7 @@ pub fn granpack_run(
     t: usize,
 ) -> Result<(f64, u64, Simulation), PeersError> {
     let mut sim = start.clone();
-    let mut p = *sim.params();
-    p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
-    sim.set_params(p)?;
+    sim.set_params(sim.params().with_threads(t))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
     let n = sim.grains().len();
     let r0 = sim.rebuild_count();

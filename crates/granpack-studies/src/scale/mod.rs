@@ -124,7 +124,7 @@ pub fn params_for(n: usize, args: &ScalePlan) -> Result<JammedParams, ScaleError
     };
     Ok(JammedParams {
         tiles,
-        parallel_threshold: if args.threads > 1 { 0 } else { usize::MAX },
+        parallel_threshold: granpack_md::parallel_threshold_for(args.threads),
         ..JammedParams::new(n, args.pressure, args.seed)
     })
 }
@@ -158,9 +158,7 @@ pub fn state(n: usize, args: &ScalePlan) -> Result<(Simulation, String, f64), Sc
 /// Steps `steps` from `start` on a pool of `t` threads: the cost and the end state.
 pub fn timed(start: &Simulation, steps: u64, t: usize) -> Result<(Cost, Simulation), ScaleError> {
     let mut sim = start.clone();
-    let mut p = *sim.params();
-    p.parallel_threshold = if t > 1 { 0 } else { usize::MAX };
-    sim.set_params(p)?;
+    sim.set_params(sim.params().with_threads(t))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
     let cpu0 = process_cpu_seconds().unwrap_or(f64::NAN);
     let t0 = Instant::now();

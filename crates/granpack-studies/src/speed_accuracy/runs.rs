@@ -104,16 +104,8 @@ pub fn assembly_params(grains: usize, seed: u64, max_steps: u64) -> AssemblyPara
         grains,
         seed,
         max_steps,
-        md: serial(MdParams::default()),
+        md: MdParams::default().with_threads(1),
         ..AssemblyParams::default()
-    }
-}
-
-/// `md` with force evaluation forced serial (bit-identical results, one thread per run).
-pub fn serial(md: MdParams) -> MdParams {
-    MdParams {
-        parallel_threshold: usize::MAX,
-        ..md
     }
 }
 
@@ -263,7 +255,7 @@ pub fn segment(
     let mut sim = base.clone();
     let md = MdParams {
         material: base.params().material,
-        ..serial(md)
+        ..md.with_threads(1)
     };
     sim.set_params(md)?;
     let cycle = CycleParams {
@@ -321,7 +313,7 @@ pub fn segment(
 /// a kinetic energy equal to the elastic energy of the state (contacts open and close), run
 /// for [`DRIFT_DURATION`] √(m_min/K_N,max) with time-step factor `c`.
 pub fn drift(base: &Simulation, c: f64, seed: u64) -> Result<Drift> {
-    let mut params = serial(*base.params());
+    let mut params = base.params().with_threads(1);
     params.time_step_factor = c;
     params.material.friction = 0.0;
     params.material.damping_ratio = 0.0;
@@ -595,7 +587,7 @@ pub fn adaptive_dt_rows(base: &Simulation, max_steps: u64) -> Result<(WithWithou
     let dt_low = base.dt();
     let run = |fixed: Option<f64>| -> Result<(Cost, Quantities)> {
         let mut sim = base.clone();
-        let mut md = serial(*sim.params());
+        let mut md = sim.params().with_threads(1);
         md.fixed_time_step = fixed;
         sim.set_params(md)?;
         let m = Meter::start();
