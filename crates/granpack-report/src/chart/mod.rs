@@ -5,7 +5,9 @@
 //! - [`cost`]: cost against error, log–log, with point labels and the Pareto front
 //!   (speed-accuracy charts).
 //! - [`xy`]: plain series against a linear x (stability maps).
+//! - [`bars`]: means with error bars against a log x, panels side by side (protocol-D sweep).
 
+pub mod bars;
 pub mod cost;
 pub mod pressure;
 pub mod xy;
