@@ -11,6 +11,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "robust_refused/record_cases.rs"]
+mod record_cases;
 #[path = "robust_refused/scene_cases.rs"]
 mod scene_cases;
 
@@ -99,7 +101,6 @@ fn cases(f: &Fixtures) -> Vec<Case> {
     let cli = "command line";
     let ck = "checkpoint";
     let imp = "imported file";
-    let rec = "job directory record";
     let c = |kind, what, files: Vec<(&'static str, Vec<u8>)>, args: Vec<&'static str>| Case {
         kind,
         what,
@@ -146,18 +147,6 @@ fn cases(f: &Fixtures) -> Vec<Case> {
             "--out",
             "$DIR/out",
         ]
-    };
-    // The manifest `granpack cycle --from $DIR/a.ckpt --out $DIR/out` writes (default arguments).
-    let manifest = || {
-        serde_json::to_vec_pretty(&serde_json::json!({
-            "format": 1,
-            "from": "$DIR/a.ckpt",
-            "from_steps": f.ckpt.state.steps,
-            "protocol": "A",
-            "seed": 1,
-            "cycle": granpack_protocol::CycleParams::default(),
-        }))
-        .unwrap()
     };
     vec![
         // Command-line values.
@@ -617,58 +606,10 @@ fn cases(f: &Fixtures) -> Vec<Case> {
             xyzf(f.xyz.replace("3.88e-3", "1.8e-3").into_bytes()),
             imp_xyz.clone(),
         ),
-        // Records of a job directory (granpack cycle resumes from them).
-        c(
-            rec,
-            "job.json damaged",
-            vec![good_ckpt(), ("out/job.json", b"{\"format\": 1,".to_vec())],
-            cycle(&[]),
-        ),
-        c(
-            rec,
-            "job.json of a run with other arguments",
-            vec![
-                good_ckpt(),
-                (
-                    "out/job.json",
-                    b"{\"format\": 1, \"cycle\": {\"p_max\": 5e7}}".to_vec(),
-                ),
-            ],
-            cycle(&[]),
-        ),
-        c(
-            rec,
-            "job.json not JSON",
-            vec![good_ckpt(), ("out/job.json", b"\x00\x01binary".to_vec())],
-            cycle(&[]),
-        ),
-        c(
-            rec,
-            "stages.json damaged",
-            vec![
-                good_ckpt(),
-                ("out/job.json", manifest()),
-                (
-                    "out/stages.json",
-                    b"[{\"name\": \"x\", \"steps\": -3}]".to_vec(),
-                ),
-            ],
-            cycle(&[]),
-        ),
-        c(
-            rec,
-            "cycle.json damaged",
-            vec![
-                good_ckpt(),
-                ("out/job.json", manifest()),
-                (
-                    "out/cycle.json",
-                    b"[{\"index\": 0, \"branch\": \"Sideways\"}]".to_vec(),
-                ),
-            ],
-            cycle(&[]),
-        ),
     ]
+    .into_iter()
+    .chain(record_cases::record_cases(f))
+    .collect()
 }
 
 fn run(args: &[String]) -> (i32, String) {
