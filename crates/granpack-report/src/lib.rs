@@ -39,12 +39,17 @@ pub mod synthetic;
 pub mod table;
 
 /// The golden files of the renderers' tests (`tests/golden/`): `text` must be the file `name`,
-/// byte for byte.
+/// byte for byte. `GRANPACK_BLESS=1 cargo test -p granpack-report` rewrites them (review the
+/// diff before committing it).
 #[cfg(test)]
 pub(crate) fn assert_golden(name: &str, text: &str) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/golden")
         .join(name);
+    if std::env::var_os("GRANPACK_BLESS").is_some() {
+        std::fs::write(&path, text).expect("golden file");
+        return;
+    }
     let want = std::fs::read_to_string(&path).expect("golden file");
     assert_eq!(text, want, "{name}");
 }

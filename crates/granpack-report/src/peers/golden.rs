@@ -105,6 +105,7 @@ fn moving_rows() -> Vec<MovingRow> {
             max_disp_diam: 1.2e-3,
             pos_err_diam: 1e-15 * (1.0 + 1e6 * k as f64),
             pos_err_disp: 8e-13 * (1.0 + 1e6 * k as f64),
+            reorder_diff_disp: 2e-13 * (1.0 + 1e3 * k as f64),
             force_err: 5e-12,
         })
         .collect()
@@ -178,6 +179,19 @@ fn the_tolerances_pass_the_good_rows_and_name_the_first_bad_one() {
             .unwrap_err()
             .contains("LAMMPS lever arms")
     );
+    // The tolerance follows granpack's own divergence under reordering: 10 times it, and at
+    // least 1e-9; a NaN divergence fails.
+    let mut noisy = moving.clone();
+    noisy[0].reorder_diff_disp = 4e-9;
+    noisy[0].pos_err_disp = 3.9e-8;
+    assert_eq!(check(&good, &noisy, 2), Ok(()));
+    noisy[0].pos_err_disp = 4.1e-8;
+    assert!(check(&good, &noisy, 2).unwrap_err().contains("4.0e-9"));
+    let mut floor = moving.clone();
+    floor[0].pos_err_disp = 0.9e-9;
+    assert_eq!(check(&good, &floor, 2), Ok(()));
+    floor[0].reorder_diff_disp = f64::NAN;
+    assert!(check(&good, &floor, 2).is_err());
     // The default lever arm is not held to the round-off tolerance.
     let mut loose = moving;
     loose[1].pos_err_disp = 1e-3;

@@ -17,10 +17,14 @@ pub const FORCE_TOL: f64 = 1e-9;
 /// times the stiffness number κ = (Ẽ/P)^(2/3) (tolerance 10/κ: 2.6e-4 at 10 kPa, 5.6e-3 at
 /// 1 MPa for glass).
 pub const POS_TOL_KAPPA: f64 = 10.0;
-/// Largest position difference on the moving, sliding state with `--lever-arm lammps`,
-/// relative to the largest displacement of the run ("near round-off": the two codes do the
-/// same physics in different operation orders).
+/// Floor of the position tolerance on the moving, sliding state with `--lever-arm lammps`,
+/// relative to the largest displacement of the run.
 pub const MOVING_POS_TOL: f64 = 1e-9;
+/// The position tolerance on the moving state, in units of granpack's own round-off
+/// divergence ([`MovingRow::reorder_diff_disp`]): the two codes do the same physics in
+/// different operation orders, so they may differ by what a different order of granpack's own
+/// sums gives, within a decade; the tolerance is the larger of this and [`MOVING_POS_TOL`].
+pub const MOVING_REORDER_FACTOR: f64 = 10.0;
 
 /// The median of `v` (NaN if empty).
 pub fn median(v: &[f64]) -> f64 {
@@ -139,8 +143,23 @@ pub struct MovingRow {
     pub pos_err_diam: f64,
     /// Largest position difference / largest displacement.
     pub pos_err_disp: f64,
+    /// Largest position difference between granpack's run and the same run on the grains
+    /// numbered in reverse order / largest displacement: granpack's own round-off divergence.
+    pub reorder_diff_disp: f64,
     /// Largest per-grain force difference at the end / mean normal force.
     pub force_err: f64,
+}
+
+impl MovingRow {
+    /// The position tolerance of the row (relative to the largest displacement): the larger of
+    /// [`MOVING_POS_TOL`] and [`MOVING_REORDER_FACTOR`] × [`MovingRow::reorder_diff_disp`]
+    /// (NaN if the reordered run gave NaN, so that the check fails).
+    pub fn moving_tolerance(&self) -> f64 {
+        if self.reorder_diff_disp.is_nan() {
+            return f64::NAN;
+        }
+        MOVING_POS_TOL.max(MOVING_REORDER_FACTOR * self.reorder_diff_disp)
+    }
 }
 
 /// What the report's first paragraph says about the run.
@@ -177,13 +196,16 @@ pub struct Settings {
 
 /// Whether the rows meet the tolerances: the first failure, in words.
 pub fn check(rows: &[PeersRow], moving_rows: &[MovingRow], threads: usize) -> Result<(), String> {
-    for r in moving_rows {
-        if r.lever_arm == LeverArm::Lammps
-            && (r.pos_err_disp.is_nan() || r.pos_err_disp > MOVING_POS_TOL)
-        {
+    for r in moving_rows
+        .iter()
+        .filter(|r| r.lever_arm == LeverArm::Lammps)
+    {
+        let tol = r.moving_tolerance();
+        // NaN in either fails.
+        if !(r.pos_err_disp <= tol) {
             return Err(format!(
-                "{} moving: with the LAMMPS lever arms, positions differ by {:.1e} of the largest displacement (tolerance {MOVING_POS_TOL:e})",
-                r.label, r.pos_err_disp
+                "{} moving: with the LAMMPS lever arms, positions differ by {:.1e} of the largest displacement (tolerance {tol:.1e}: the larger of {MOVING_POS_TOL:e} and {MOVING_REORDER_FACTOR} times granpack's own divergence under reordering, {:.1e})",
+                r.label, r.pos_err_disp, r.reorder_diff_disp
             ));
         }
     }

@@ -2,7 +2,8 @@
 //! neighbour rebuild, and the one-line summaries printed as each state finishes.
 
 use super::{
-    FORCE_TOL, Header, MovingRow, POS_TOL_KAPPA, PeersRow, Settings, StateRow, median, min,
+    FORCE_TOL, Header, MOVING_POS_TOL, MOVING_REORDER_FACTOR, MovingRow, POS_TOL_KAPPA, PeersRow,
+    Settings, StateRow, median, min,
 };
 use std::fmt::Write as _;
 
@@ -54,13 +55,16 @@ pub fn build_table(md: &mut String, states: &[StateRow]) {
 /// The moving-state table (`granpack_studies::peers::moving`).
 pub fn moving_table(md: &mut String, rows: &[MovingRow]) {
     md.push_str("## Agreement on a moving, sliding state (same exported start, damping off)\n\n");
-    md.push_str("The state above with random velocities and spins (each grain moves by about three mean overlaps over the run), exported with them and stepped by both codes; granpack with `--lever-arm lammps` (the radii in the contact-point velocity, as `pair granular`) and with its default `consistent` (`R − h/2`). See `crates/granpack-studies/src/peers/moving.rs`.\n\n");
-    md.push_str("| state | granpack lever arm | N | Δt (s) | steps | sliding contacts at the end | max position diff / a | / max displacement | max force diff at the end / ⟨F_N⟩ | max displacement / a |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    let _ = write!(
+        md,
+        "The state above with random velocities and spins (each grain moves by about three mean overlaps over the run), exported with them and stepped by both codes; granpack with `--lever-arm lammps` (the radii in the contact-point velocity, as `pair granular`) and with its default `consistent` (`R − h/2`). \"granpack reordered\" is granpack's own round-off divergence: the largest position difference between its run and the same run on the grains numbered in reverse order (every force sum in another order, the same physics). With the LAMMPS lever arms the difference to LAMMPS must be within {MOVING_REORDER_FACTOR} times that (at least {MOVING_POS_TOL:e}) of the largest displacement. See `crates/granpack-studies/src/peers/moving.rs`.\n\n"
+    );
+    md.push_str("| state | granpack lever arm | N | Δt (s) | steps | sliding contacts at the end | max position diff / a | / max displacement | granpack reordered / max displacement | max force diff at the end / ⟨F_N⟩ | max displacement / a |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.3e} | {} | {:.1} % | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
+            "| {} | {} | {} | {:.3e} | {} | {:.1} % | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
             r.label,
             r.lever_arm.name(),
             r.grains,
@@ -69,6 +73,7 @@ pub fn moving_table(md: &mut String, rows: &[MovingRow]) {
             100.0 * r.sliding_fraction,
             r.pos_err_diam,
             r.pos_err_disp,
+            r.reorder_diff_disp,
             r.force_err,
             r.max_disp_diam
         );
@@ -202,7 +207,7 @@ pub fn render(
 /// The line printed when a moving-state comparison finishes.
 pub fn moving_summary_line(r: &MovingRow) -> String {
     format!(
-        "{} moving, lever arm {}: N={} dt={:.3e}s steps={}: sliding {:.1}% of contacts; positions diff {:.1e} a ({:.1e} of the largest displacement {:.1e} a); forces diff {:.1e} of <F_N>",
+        "{} moving, lever arm {}: N={} dt={:.3e}s steps={}: sliding {:.1}% of contacts; positions diff {:.1e} a ({:.1e} of the largest displacement {:.1e} a; granpack reordered {:.1e}); forces diff {:.1e} of <F_N>",
         r.label,
         r.lever_arm.name(),
         r.grains,
@@ -212,6 +217,7 @@ pub fn moving_summary_line(r: &MovingRow) -> String {
         r.pos_err_diam,
         r.pos_err_disp,
         r.max_disp_diam,
+        r.reorder_diff_disp,
         r.force_err
     )
 }

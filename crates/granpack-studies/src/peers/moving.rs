@@ -10,6 +10,21 @@
 //! with its default `LeverArm::Consistent` (`R − h/2`). The table reports the largest position
 //! and force differences after the run and the fraction of granpack's contacts at the Coulomb
 //! limit at the end.
+//!
+//! The scale of "near round-off" is granpack's own: each granpack run is repeated on the same
+//! grains numbered in reverse order, which changes the order of every force sum (neighbour
+//! lists, pair order, accumulation) but not the physics, and the largest position difference
+//! between the two runs is reported beside the difference to LAMMPS. Where contacts slide,
+//! open and close, a round-off difference is amplified at the few contacts where it moves a
+//! discontinuity (a contact closing a step earlier, a sliding one sticking), so the largest
+//! difference over grains is an extreme value that grows with N and varies from run to run.
+//! Measured at 300 steps (`bench-peers --agreement-only`, 2026-12-18), LAMMPS against
+//! granpack and granpack reordered, of the largest displacement: N = 4000, 10 kPa 3.0·10⁻¹⁰
+//! and 2.8·10⁻¹³; 1 MPa 2.4·10⁻¹¹ and 4.1·10⁻¹¹; N = 32 000, 10 kPa 3.3·10⁻⁹ and
+//! 4.8·10⁻¹⁰; 1 MPa 1.0·10⁻¹⁰ and 1.0·10⁻¹⁰. The check
+//! ([`granpack_report::peers::MovingRow::moving_tolerance`]) therefore allows ten times the
+//! reordered divergence, and at least 10⁻⁹; the default lever arm differs from LAMMPS by
+//! 10⁻⁵–10⁻⁴, far above either.
 
 use super::error::{PeersError, io};
 use super::lammps::{lammps_setup, read_frames, run_lammps};
@@ -67,14 +82,19 @@ pub fn compare_moving(
         let mut p = params;
         p.lever_arm = arm;
         p.fixed_time_step = Some(dt);
-        let mut sim = particles.to_simulation(p, sim0.target().pressure_scale, &data)?;
-        let start: Vec<DVec3> = sim.grains().positions.clone();
-        if let StopReason::Instability { detail } = sim.run_steps(steps) {
-            return Err(PeersError::Unstable {
-                label: label.to_string(),
-                detail,
-            });
-        }
+        let run = |particles: &granpack_io::Particles| -> Result<_, PeersError> {
+            let mut sim = particles.to_simulation(p, sim0.target().pressure_scale, &data)?;
+            let start: Vec<DVec3> = sim.grains().positions.clone();
+            if let StopReason::Instability { detail } = sim.run_steps(steps) {
+                return Err(PeersError::Unstable {
+                    label: label.to_string(),
+                    detail,
+                });
+            }
+            Ok((start, sim))
+        };
+        let (start, sim) = run(&particles)?;
+        let (_, reversed) = run(&reversed_order(&particles))?;
         let cell = *sim.cell();
         let end = &sim.grains().positions;
         let max_dist = |a: &[DVec3], b: &[DVec3]| {
@@ -85,6 +105,8 @@ pub fn compare_moving(
         };
         let pos_err = max_dist(&frames[1].0, end);
         let disp = max_dist(&start, end);
+        let reversed_end: Vec<DVec3> = reversed.grains().positions.iter().rev().copied().collect();
+        let reorder_err = max_dist(&reversed_end, end);
         let contacts = sim.contacts();
         let mean_fn =
             contacts.iter().map(|c| c.normal_force).sum::<f64>() / contacts.len().max(1) as f64;
@@ -107,8 +129,25 @@ pub fn compare_moving(
             max_disp_diam: disp / a,
             pos_err_diam: pos_err / a,
             pos_err_disp: pos_err / disp,
+            reorder_diff_disp: reorder_err / disp,
             force_err,
         });
     }
     Ok(rows)
+}
+
+/// The same grains numbered in reverse order.
+fn reversed_order(p: &granpack_io::Particles) -> granpack_io::Particles {
+    let rev = |v: &[DVec3]| v.iter().rev().copied().collect::<Vec<_>>();
+    granpack_io::Particles {
+        cell: p.cell,
+        positions: rev(&p.positions),
+        radii: p.radii.iter().rev().copied().collect(),
+        velocities: rev(&p.velocities),
+        spins: rev(&p.spins),
+        densities: p
+            .densities
+            .as_ref()
+            .map(|d| d.iter().rev().copied().collect()),
+    }
 }
