@@ -201,8 +201,7 @@ pub fn check(rows: &[PeersRow], moving_rows: &[MovingRow], threads: usize) -> Re
         .filter(|r| r.lever_arm == LeverArm::Lammps)
     {
         let tol = r.moving_tolerance();
-        // NaN in either fails.
-        if !(r.pos_err_disp <= tol) {
+        if r.pos_err_disp.is_nan() || tol.is_nan() || r.pos_err_disp > tol {
             return Err(format!(
                 "{} moving: with the LAMMPS lever arms, positions differ by {:.1e} of the largest displacement (tolerance {tol:.1e}: the larger of {MOVING_POS_TOL:e} and {MOVING_REORDER_FACTOR} times granpack's own divergence under reordering, {:.1e})",
                 r.label, r.pos_err_disp, r.reorder_diff_disp
