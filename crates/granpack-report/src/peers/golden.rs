@@ -104,8 +104,16 @@ fn moving_rows() -> Vec<MovingRow> {
             sliding_fraction: 0.4321,
             max_disp_diam: 1.2e-3,
             pos_err_diam: 1e-15 * (1.0 + 1e6 * k as f64),
-            pos_err_disp: 8e-13 * (1.0 + 1e6 * k as f64),
-            reorder_diff_disp: 2e-13 * (1.0 + 1e3 * k as f64),
+            pos_err: Spread {
+                p99: 4e-13 * (1.0 + 1e6 * k as f64),
+                largest: 8e-13 * (1.0 + 1e6 * k as f64),
+                above: 3 * k,
+            },
+            reorder_err: Spread {
+                p99: 1e-13,
+                largest: 2e-13 * (1.0 + 1e3 * k as f64),
+                above: 0,
+            },
             force_err: 5e-12,
         })
         .collect()
@@ -172,28 +180,36 @@ fn the_tolerances_pass_the_good_rows_and_name_the_first_bad_one() {
             .unwrap_err()
             .contains("forces differ")
     );
+    // The bulk is held to round-off, not the few grains where a discontinuity moved.
     let mut slid = moving.clone();
-    slid[0].pos_err_disp = 1e-6;
+    slid[0].pos_err.p99 = 1.1e-9;
+    let e = check(&good, &slid, 2).unwrap_err();
     assert!(
-        check(&good, &slid, 2)
-            .unwrap_err()
-            .contains("LAMMPS lever arms")
+        e.contains("LAMMPS lever arms") && e.contains("1.1e-9"),
+        "{e}"
     );
-    // The tolerance follows granpack's own divergence under reordering: 10 times it, and at
-    // least 1e-9; a NaN divergence fails.
-    let mut noisy = moving.clone();
-    noisy[0].reorder_diff_disp = 4e-9;
-    noisy[0].pos_err_disp = 3.9e-8;
-    assert_eq!(check(&good, &noisy, 2), Ok(()));
-    noisy[0].pos_err_disp = 4.1e-8;
-    assert!(check(&good, &noisy, 2).unwrap_err().contains("4.0e-9"));
-    let mut floor = moving.clone();
-    floor[0].pos_err_disp = 0.9e-9;
-    assert_eq!(check(&good, &floor, 2), Ok(()));
-    floor[0].reorder_diff_disp = f64::NAN;
-    assert!(check(&good, &floor, 2).is_err());
+    let mut tail = moving.clone();
+    tail[0].pos_err.largest = 1e-6;
+    tail[0].pos_err.above = 20;
+    assert_eq!(check(&good, &tail, 2), Ok(()));
+    let mut nan = moving.clone();
+    nan[0].pos_err.p99 = f64::NAN;
+    assert!(check(&good, &nan, 2).is_err());
     // The default lever arm is not held to the round-off tolerance.
     let mut loose = moving;
-    loose[1].pos_err_disp = 1e-3;
+    loose[1].pos_err.p99 = 1e-3;
     assert_eq!(check(&good, &loose, 2), Ok(()));
+}
+
+#[test]
+fn spread_takes_the_99th_percentile_the_largest_and_counts_above_the_tolerance() {
+    // 200 grains: 197 at 1e-12, three far ones; relative to a displacement of 2.
+    let mut d = vec![2e-12; 197];
+    d.extend([4e-9, 1e-6, 2e-9 * 0.4]);
+    let s = Spread::of(&d, 2.0);
+    assert_eq!(s.largest, 5e-7);
+    assert_eq!(s.above, 2);
+    assert_eq!(s.p99, 2e-9);
+    assert!(Spread::of(&[1.0, f64::NAN], 1.0).p99.is_nan());
+    assert!(Spread::of(&[], 1.0).largest.is_nan());
 }

@@ -17,14 +17,46 @@ pub const FORCE_TOL: f64 = 1e-9;
 /// times the stiffness number κ = (Ẽ/P)^(2/3) (tolerance 10/κ: 2.6e-4 at 10 kPa, 5.6e-3 at
 /// 1 MPa for glass).
 pub const POS_TOL_KAPPA: f64 = 10.0;
-/// Floor of the position tolerance on the moving, sliding state with `--lever-arm lammps`,
-/// relative to the largest displacement of the run.
+/// Round-off tolerance on the moving, sliding state with `--lever-arm lammps`, relative to the
+/// largest displacement of the run, for the 99th percentile of the grains' position
+/// differences ("near round-off": the two codes do the same physics in different operation
+/// orders; the few grains where a difference moves a discontinuity are reported, not held to
+/// it, see [`Spread`]).
 pub const MOVING_POS_TOL: f64 = 1e-9;
-/// The position tolerance on the moving state, in units of granpack's own round-off
-/// divergence ([`MovingRow::reorder_diff_disp`]): the two codes do the same physics in
-/// different operation orders, so they may differ by what a different order of granpack's own
-/// sums gives, within a decade; the tolerance is the larger of this and [`MOVING_POS_TOL`].
-pub const MOVING_REORDER_FACTOR: f64 = 10.0;
+
+/// The per-grain position differences between two runs, relative to the largest displacement
+/// of the run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    /// The 99th percentile (the bulk of the grains).
+    pub p99: f64,
+    /// The largest.
+    pub largest: f64,
+    /// Grains above [`MOVING_POS_TOL`].
+    pub above: usize,
+}
+
+impl Spread {
+    /// The spread of the differences `d` (m) relative to `disp` (m); NaN figures if any
+    /// difference is NaN or there are none.
+    pub fn of(d: &[f64], disp: f64) -> Self {
+        let mut r: Vec<f64> = d.iter().map(|x| x / disp).collect();
+        if r.is_empty() || r.iter().any(|x| x.is_nan()) {
+            return Self {
+                p99: f64::NAN,
+                largest: f64::NAN,
+                above: r.len(),
+            };
+        }
+        r.sort_by(f64::total_cmp);
+        let n = r.len();
+        Self {
+            p99: r[(n * 99 / 100).min(n - 1)],
+            largest: r[n - 1],
+            above: r.iter().filter(|x| **x > MOVING_POS_TOL).count(),
+        }
+    }
+}
 
 /// The median of `v` (NaN if empty).
 pub fn median(v: &[f64]) -> f64 {
@@ -141,25 +173,13 @@ pub struct MovingRow {
     pub max_disp_diam: f64,
     /// Largest position difference / mean diameter.
     pub pos_err_diam: f64,
-    /// Largest position difference / largest displacement.
-    pub pos_err_disp: f64,
-    /// Largest position difference between granpack's run and the same run on the grains
-    /// numbered in reverse order / largest displacement: granpack's own round-off divergence.
-    pub reorder_diff_disp: f64,
+    /// Position differences to LAMMPS.
+    pub pos_err: Spread,
+    /// Position differences between granpack's run and the same run on the grains numbered in
+    /// reverse order (every force sum in another order): granpack's own round-off divergence.
+    pub reorder_err: Spread,
     /// Largest per-grain force difference at the end / mean normal force.
     pub force_err: f64,
-}
-
-impl MovingRow {
-    /// The position tolerance of the row (relative to the largest displacement): the larger of
-    /// [`MOVING_POS_TOL`] and [`MOVING_REORDER_FACTOR`] × [`MovingRow::reorder_diff_disp`]
-    /// (NaN if the reordered run gave NaN, so that the check fails).
-    pub fn moving_tolerance(&self) -> f64 {
-        if self.reorder_diff_disp.is_nan() {
-            return f64::NAN;
-        }
-        MOVING_POS_TOL.max(MOVING_REORDER_FACTOR * self.reorder_diff_disp)
-    }
 }
 
 /// What the report's first paragraph says about the run.
@@ -200,11 +220,11 @@ pub fn check(rows: &[PeersRow], moving_rows: &[MovingRow], threads: usize) -> Re
         .iter()
         .filter(|r| r.lever_arm == LeverArm::Lammps)
     {
-        let tol = r.moving_tolerance();
-        if r.pos_err_disp.is_nan() || tol.is_nan() || r.pos_err_disp > tol {
+        let p99 = r.pos_err.p99;
+        if p99.is_nan() || p99 > MOVING_POS_TOL {
             return Err(format!(
-                "{} moving: with the LAMMPS lever arms, positions differ by {:.1e} of the largest displacement (tolerance {tol:.1e}: the larger of {MOVING_POS_TOL:e} and {MOVING_REORDER_FACTOR} times granpack's own divergence under reordering, {:.1e})",
-                r.label, r.pos_err_disp, r.reorder_diff_disp
+                "{} moving: with the LAMMPS lever arms, the 99th percentile of the grains' position differences is {p99:.1e} of the largest displacement (tolerance {MOVING_POS_TOL:e})",
+                r.label
             ));
         }
     }

@@ -2,8 +2,8 @@
 //! neighbour rebuild, and the one-line summaries printed as each state finishes.
 
 use super::{
-    FORCE_TOL, Header, MOVING_POS_TOL, MOVING_REORDER_FACTOR, MovingRow, POS_TOL_KAPPA, PeersRow,
-    Settings, StateRow, median, min,
+    FORCE_TOL, Header, MOVING_POS_TOL, MovingRow, POS_TOL_KAPPA, PeersRow, Settings, StateRow,
+    median, min,
 };
 use std::fmt::Write as _;
 
@@ -57,14 +57,14 @@ pub fn moving_table(md: &mut String, rows: &[MovingRow]) {
     md.push_str("## Agreement on a moving, sliding state (same exported start, damping off)\n\n");
     let _ = write!(
         md,
-        "The state above with random velocities and spins (each grain moves by about three mean overlaps over the run), exported with them and stepped by both codes; granpack with `--lever-arm lammps` (the radii in the contact-point velocity, as `pair granular`) and with its default `consistent` (`R − h/2`). \"granpack reordered\" is granpack's own round-off divergence: the largest position difference between its run and the same run on the grains numbered in reverse order (every force sum in another order, the same physics). With the LAMMPS lever arms the difference to LAMMPS must be within {MOVING_REORDER_FACTOR} times that (at least {MOVING_POS_TOL:e}) of the largest displacement. See `crates/granpack-studies/src/peers/moving.rs`.\n\n"
+        "The state above with random velocities and spins (each grain moves by about three mean overlaps over the run), exported with them and stepped by both codes; granpack with `--lever-arm lammps` (the radii in the contact-point velocity, as `pair granular`) and with its default `consistent` (`R − h/2`). Position differences relative to the largest displacement: the 99th percentile of the grains (held to {MOVING_POS_TOL:e} with the LAMMPS lever arms), the largest, and the grains above {MOVING_POS_TOL:e}; \"granpack reordered\" is granpack's own divergence, its run against the same run on the grains numbered in reverse order (every force sum in another order, the same physics): where a round-off difference moves a discontinuity (a contact closing a step earlier, a sliding one sticking), a few grains differ by more, in granpack's own runs as against LAMMPS. See `crates/granpack-studies/src/peers/moving.rs`.\n\n"
     );
-    md.push_str("| state | granpack lever arm | N | Δt (s) | steps | sliding contacts at the end | max position diff / a | / max displacement | granpack reordered / max displacement | max force diff at the end / ⟨F_N⟩ | max displacement / a |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| state | granpack lever arm | N | Δt (s) | steps | sliding contacts at the end | max position diff / a | position diff: 99th pct | largest | grains above | granpack reordered: 99th pct | largest | grains above | max force diff at the end / ⟨F_N⟩ | max displacement / a |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.3e} | {} | {:.1} % | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
+            "| {} | {} | {} | {:.3e} | {} | {:.1} % | {:.1e} | {:.1e} | {:.1e} | {} | {:.1e} | {:.1e} | {} | {:.1e} | {:.1e} |",
             r.label,
             r.lever_arm.name(),
             r.grains,
@@ -72,8 +72,12 @@ pub fn moving_table(md: &mut String, rows: &[MovingRow]) {
             r.steps,
             100.0 * r.sliding_fraction,
             r.pos_err_diam,
-            r.pos_err_disp,
-            r.reorder_diff_disp,
+            r.pos_err.p99,
+            r.pos_err.largest,
+            r.pos_err.above,
+            r.reorder_err.p99,
+            r.reorder_err.largest,
+            r.reorder_err.above,
             r.force_err,
             r.max_disp_diam
         );
@@ -207,7 +211,7 @@ pub fn render(
 /// The line printed when a moving-state comparison finishes.
 pub fn moving_summary_line(r: &MovingRow) -> String {
     format!(
-        "{} moving, lever arm {}: N={} dt={:.3e}s steps={}: sliding {:.1}% of contacts; positions diff {:.1e} a ({:.1e} of the largest displacement {:.1e} a; granpack reordered {:.1e}); forces diff {:.1e} of <F_N>",
+        "{} moving, lever arm {}: N={} dt={:.3e}s steps={}: sliding {:.1}% of contacts; positions diff {:.1e} a; of the largest displacement {:.1e} a: 99th percentile {:.1e}, largest {:.1e}, {} grains above {MOVING_POS_TOL:e} (granpack reordered: {:.1e}, {:.1e}, {}); forces diff {:.1e} of <F_N>",
         r.label,
         r.lever_arm.name(),
         r.grains,
@@ -215,9 +219,13 @@ pub fn moving_summary_line(r: &MovingRow) -> String {
         r.steps,
         100.0 * r.sliding_fraction,
         r.pos_err_diam,
-        r.pos_err_disp,
         r.max_disp_diam,
-        r.reorder_diff_disp,
+        r.pos_err.p99,
+        r.pos_err.largest,
+        r.pos_err.above,
+        r.reorder_err.p99,
+        r.reorder_err.largest,
+        r.reorder_err.above,
         r.force_err
     )
 }

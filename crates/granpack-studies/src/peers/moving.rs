@@ -7,31 +7,37 @@
 //! file with its velocities and spins and imported back (fresh contacts, as LAMMPS starts), then
 //! both codes step it with damping off and the same Δt, granpack once with
 //! `LeverArm::Lammps` (the radii in the contact-point velocity, as `pair granular`) and once
-//! with its default `LeverArm::Consistent` (`R − h/2`). The table reports the largest position
-//! and force differences after the run and the fraction of granpack's contacts at the Coulomb
-//! limit at the end.
+//! with its default `LeverArm::Consistent` (`R − h/2`). The table reports the position
+//! differences after the run (99th percentile, largest, grains above the tolerance), the
+//! largest force difference and the fraction of granpack's contacts at the Coulomb limit at
+//! the end.
 //!
-//! The scale of "near round-off" is granpack's own: each granpack run is repeated on the same
-//! grains numbered in reverse order, which changes the order of every force sum (neighbour
-//! lists, pair order, accumulation) but not the physics, and the largest position difference
-//! between the two runs is reported beside the difference to LAMMPS. Where contacts slide,
-//! open and close, a round-off difference is amplified at the few contacts where it moves a
-//! discontinuity (a contact closing a step earlier, a sliding one sticking), so the largest
-//! difference over grains is an extreme value that grows with N and varies from run to run.
-//! Measured at 300 steps (`bench-peers --agreement-only`, 2026-12-18), LAMMPS against
-//! granpack and granpack reordered, of the largest displacement: N = 4000, 10 kPa 3.0·10⁻¹⁰
-//! and 2.8·10⁻¹³; 1 MPa 2.4·10⁻¹¹ and 4.1·10⁻¹¹; N = 32 000, 10 kPa 3.3·10⁻⁹ and
-//! 4.8·10⁻¹⁰; 1 MPa 1.0·10⁻¹⁰ and 1.0·10⁻¹⁰. The check
-//! ([`granpack_report::peers::MovingRow::moving_tolerance`]) therefore allows ten times the
-//! reordered divergence, and at least 10⁻⁹; the default lever arm differs from LAMMPS by
-//! 10⁻⁵–10⁻⁴, far above either.
+//! Where contacts slide, open and close, a round-off difference is amplified at the few
+//! grains where it moves a discontinuity (a contact closing a step earlier, a sliding one
+//! sticking): the largest difference over grains is an extreme value that grows with N and
+//! with the steps and varies from run to run, while the bulk stays at round-off. So the check
+//! holds the 99th percentile of the per-grain position differences to the round-off tolerance
+//! ([`granpack_report::peers::MOVING_POS_TOL`]), and the table also gives the largest one and
+//! the grains above the tolerance, for LAMMPS and for granpack's own divergence: the same run
+//! on the grains numbered in reverse order, which changes the order of every force sum but
+//! not the physics. Measured (`bench-peers --agreement-only`, 2026-12-18, LAMMPS lever arms),
+//! of the largest displacement, LAMMPS against granpack and granpack reordered:
+//! - 300 steps: N = 4000, 10 kPa: 99th percentile 9.2·10⁻¹¹ and 0 (the reversed sums give the
+//!   same bits for most grains), largest 3.0·10⁻¹⁰ and 2.8·10⁻¹³; N = 32 000, 10 kPa: 99th
+//!   percentile 1.7·10⁻¹⁰ and 6.3·10⁻¹¹, largest 3.3·10⁻⁹ and 4.8·10⁻¹⁰;
+//! - 1000 steps: N = 4000, 10 kPa: 99th percentile 2.4·10⁻¹⁰ and 1.7·10⁻¹⁰, largest 6.7·10⁻⁹
+//!   (3 grains above 10⁻⁹) and 2.6·10⁻¹⁰; N = 32 000, 10 kPa: 99th percentile 4.5·10⁻¹⁰ and
+//!   3.7·10⁻¹⁰, largest 1.2·10⁻⁸ (20 grains above 10⁻⁹) and 4.5·10⁻⁹ (12 grains);
+//! - at 1 MPa every figure is below 10⁻⁹.
+//!
+//! With the default lever arm the largest difference to LAMMPS is 10⁻⁵–10⁻³.
 
 use super::error::{PeersError, io};
 use super::lammps::{lammps_setup, read_frames, run_lammps};
 use glam::DVec3;
 use granpack_io::Format;
 use granpack_md::{LeverArm, Simulation, StopReason};
-use granpack_report::peers::MovingRow;
+use granpack_report::peers::{MovingRow, Spread};
 use std::path::Path;
 
 /// Compare granpack and LAMMPS on `sim0` set in motion, for each lever-arm convention.
@@ -97,16 +103,16 @@ pub fn compare_moving(
         let (_, reversed) = run(&reversed_order(&particles))?;
         let cell = *sim.cell();
         let end = &sim.grains().positions;
-        let max_dist = |a: &[DVec3], b: &[DVec3]| {
+        let dist = |a: &[DVec3], b: &[DVec3]| -> Vec<f64> {
             a.iter()
                 .zip(b)
                 .map(|(x, y)| cell.branch(*x - *y).length())
-                .fold(0.0, f64::max)
+                .collect()
         };
-        let pos_err = max_dist(&frames[1].0, end);
-        let disp = max_dist(&start, end);
+        let disp = dist(&start, end).into_iter().fold(0.0, f64::max);
         let reversed_end: Vec<DVec3> = reversed.grains().positions.iter().rev().copied().collect();
-        let reorder_err = max_dist(&reversed_end, end);
+        let lammps_diff = Spread::of(&dist(&frames[1].0, end), disp);
+        let reorder_diff = Spread::of(&dist(&reversed_end, end), disp);
         let contacts = sim.contacts();
         let mean_fn =
             contacts.iter().map(|c| c.normal_force).sum::<f64>() / contacts.len().max(1) as f64;
@@ -127,9 +133,9 @@ pub fn compare_moving(
             sliding_fraction: contacts.iter().filter(|c| c.sliding).count() as f64
                 / contacts.len().max(1) as f64,
             max_disp_diam: disp / a,
-            pos_err_diam: pos_err / a,
-            pos_err_disp: pos_err / disp,
-            reorder_diff_disp: reorder_err / disp,
+            pos_err_diam: lammps_diff.largest * disp / a,
+            pos_err: lammps_diff,
+            reorder_err: reorder_diff,
             force_err,
         });
     }
