@@ -6,7 +6,7 @@
 use crate::{UsageError, load_state};
 use anyhow::Result;
 use granpack_core::Rng;
-use granpack_io::{Checkpoint, Format, ImportError, write_checkpoint};
+use granpack_io::{Format, ImportError};
 use granpack_md::MdParams;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -109,12 +109,7 @@ pub fn run_import(a: &ImportArgs) -> Result<()> {
     let mut meta = BTreeMap::new();
     meta.insert("imported_from".to_string(), a.file.display().to_string());
     meta.insert("import_format".to_string(), format.to_string());
-    let ckpt = Checkpoint {
-        state: sim.state().clone(),
-        rng: Rng::new(0),
-        meta,
-    };
-    write_checkpoint(&a.out, &ckpt)?;
+    granpack_io::write_state(&a.out, sim.state(), &Rng::new(0), &meta)?;
     println!(
         "imported {} grains ({} contacts, no tangential history) from {} to {}",
         sim.grains().len(),

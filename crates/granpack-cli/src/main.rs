@@ -13,7 +13,7 @@ mod tasks;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use granpack_core::ParamError;
-use granpack_io::{Checkpoint, IoError, read_checkpoint, write_checkpoint, write_json};
+use granpack_io::{Checkpoint, IoError, read_checkpoint, write_json};
 use granpack_md::Simulation;
 use granpack_protocol::{AssemblyParams, Protocol, RattlerRule, Record};
 use std::collections::BTreeMap;
@@ -257,12 +257,7 @@ fn assemble(a: &AssembleArgs) -> Result<()> {
         out.rattler_rule.meta_value(),
     );
     meta.insert("params".to_string(), serde_json::to_string(&params)?);
-    let ckpt = Checkpoint {
-        state: out.sim.state().clone(),
-        rng: out.rng.clone(),
-        meta,
-    };
-    write_checkpoint(&a.out.join("state.ckpt"), &ckpt)?;
+    granpack_io::write_state(&a.out.join("state.ckpt"), out.sim.state(), &out.rng, &meta)?;
     write_json(&a.out.join("record.json"), &out.record)?;
     print_summary(&out.record);
     Ok(())
@@ -288,15 +283,24 @@ pub(crate) fn print_summary(r: &Record) {
 }
 
 /// Load a checkpoint and rebuild its simulation, plus its protocol metadata.
-pub(crate) fn load_state(path: &Path) -> Result<(Simulation, Checkpoint)> {
-    let ckpt = read_checkpoint(path)?;
-    let sim = Simulation::from_state(ckpt.state.clone())
+pub(crate) fn load_state(path: &Path) -> Result<(Simulation, Carried)> {
+    let Checkpoint { state, rng, meta } = read_checkpoint(path)?;
+    let sim = Simulation::from_state(state)
         .with_context(|| format!("{}: invalid state", path.display()))?;
-    Ok((sim, ckpt))
+    Ok((sim, Carried { rng, meta }))
+}
+
+/// What a checkpoint carries beside its state, which [`load_state`] moves into the simulation
+/// (a copy would double the memory of a large state).
+pub(crate) struct Carried {
+    /// The random stream.
+    pub rng: granpack_core::Rng,
+    /// The metadata.
+    pub meta: BTreeMap<String, String>,
 }
 
 /// Protocol, seed and rattler rule stored in a checkpoint's metadata.
-pub(crate) fn meta_of(path: &Path, ckpt: &Checkpoint) -> Result<(Protocol, u64, RattlerRule)> {
+pub(crate) fn meta_of(path: &Path, ckpt: &Carried) -> Result<(Protocol, u64, RattlerRule)> {
     // A checkpoint without the key (one not written by an assembly) is taken as frictional.
     let rule =
         RattlerRule::from_meta_value(ckpt.meta.get(RattlerRule::META_KEY).map(String::as_str))

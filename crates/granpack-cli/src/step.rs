@@ -20,7 +20,6 @@
 
 use crate::{UsageError, load_state};
 use anyhow::{Result, bail};
-use granpack_io::{Checkpoint, write_checkpoint};
 use granpack_md::{LeverArm, StopReason, StressTarget};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -112,12 +111,7 @@ pub fn run(a: &StepArgs) -> Result<()> {
     restored.parallel_threshold = original.parallel_threshold;
     sim.set_params(restored)?;
     if let Some(out) = &a.out {
-        let ckpt = Checkpoint {
-            state: sim.state().clone(),
-            rng: ckpt.rng,
-            meta: ckpt.meta,
-        };
-        write_checkpoint(out, &ckpt)?;
+        granpack_io::write_state(out, sim.state(), &ckpt.rng, &ckpt.meta)?;
     }
     println!(
         "step: N={n} steps={} dt={dt0:e} s threads={} isa={} damping={} lever-arm={} wall={wall:.3}s -> {us:.4} us per grain-step; P={:.4e} Pa contacts={}{}",

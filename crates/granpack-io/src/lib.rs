@@ -35,12 +35,14 @@ pub mod faults;
 pub mod fuzz;
 pub mod lammps;
 mod lock;
+pub mod stream;
 pub mod vtk;
 pub mod vtp;
 pub mod xyz;
 
 pub use exchange::{Format, ImportError, Particles, export, export_series, export_text, import};
 pub use lock::{DirLock, EXCLUSIVE_LOCK_FILE, LOCK_FILE, lock_dir, lock_dir_unless_read_only};
+pub use stream::{CheckpointRef, write_checkpoint_ref, write_state};
 
 use granpack_core::Rng;
 use granpack_md::SimulationState;
@@ -141,12 +143,16 @@ pub struct Checkpoint {
 }
 
 pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    bytes.iter().fold(FNV_OFFSET, |h, &b| fnv1a_step(h, b))
+}
+
+/// The FNV-1a offset basis (the hash of no bytes).
+pub(crate) const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// One byte of FNV-1a.
+#[inline]
+pub(crate) fn fnv1a_step(h: u64, b: u8) -> u64 {
+    (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
 }
 
 pub(crate) fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
@@ -160,6 +166,15 @@ pub(crate) fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
 /// then renamed over `path` (and the directory synced). On any error the temporary file is
 /// removed and `path` keeps its previous content ([`IoError::Write`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    write_atomic_with(path, |f| faults::write_all(f, bytes))
+}
+
+/// [`write_atomic`] of what `write` writes into the temporary file (through
+/// [`faults::write_all`], so that the fault hooks see it).
+pub(crate) fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>,
+) -> Result<(), IoError> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -167,7 +182,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
-        faults::write_all(&mut f, bytes)?;
+        write(&mut f)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
@@ -269,9 +284,9 @@ pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoErro
     Ok(ckpt)
 }
 
-/// Write a checkpoint atomically.
+/// Write a checkpoint atomically, streamed ([`stream`]: no copy of the state or its bytes).
 pub fn write_checkpoint(path: &Path, ckpt: &Checkpoint) -> Result<(), IoError> {
-    write_atomic(path, &encode_checkpoint(ckpt))
+    write_checkpoint_ref(path, ckpt.as_ref())
 }
 
 /// Read a checkpoint, checking magic, version, length and hash.

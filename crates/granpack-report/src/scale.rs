@@ -60,6 +60,22 @@ pub struct Large {
     pub restart_identical: bool,
     /// (file name, bytes, seconds) of each export.
     pub exports: Vec<(String, u64, f64)>,
+    /// The memory of a restart cycle, if it could be measured.
+    pub cycle: Option<CycleMemory>,
+}
+
+/// The memory of a restart cycle of the largest state on its own (read the checkpoint, step
+/// it, write a checkpoint), from a high-water mark reset once every other state was dropped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleMemory {
+    /// Steps of the cycle.
+    pub steps: u64,
+    /// Threads of the cycle.
+    pub threads: usize,
+    /// Resident memory when the mark was reset (kB).
+    pub before_kb: u64,
+    /// Peak resident memory during the cycle (kB).
+    pub peak_kb: u64,
 }
 
 /// What the report's first paragraph says about the run.
@@ -176,6 +192,29 @@ pub fn render(h: &Header, rows: &[ScaleRow], big: &Large) -> String {
         big.hwm_kb as f64 * 1024.0 / big.n as f64,
         big.hwm_end_kb as f64 / 1024.0
     );
+    match &big.cycle {
+        Some(c) => {
+            let _ = writeln!(
+                md,
+                "- A restart cycle on its own (read the checkpoint, {} steps on {} threads, write a \
+                 checkpoint), with the high-water mark reset (`/proc/self/clear_refs`) after every \
+                 other state was dropped: peak {:.0} MB ({:.0} bytes per grain; goal ≤ 1 KB), from \
+                 {:.0} MB resident before it.",
+                c.steps,
+                c.threads,
+                c.peak_kb as f64 / 1024.0,
+                c.peak_kb as f64 * 1024.0 / big.n as f64,
+                c.before_kb as f64 / 1024.0
+            );
+        }
+        None => {
+            let _ = writeln!(
+                md,
+                "- The memory of a restart cycle on its own was not measured (no \
+                 `/proc/self/clear_refs` to reset the high-water mark)."
+            );
+        }
+    }
     let _ = writeln!(
         md,
         "- Checkpoint: {:.1} MB ({:.0} bytes per grain), written in {:.2} s (atomic: temporary file, \
@@ -288,6 +327,12 @@ mod golden {
             rss_kb: 51_200,
             hwm_kb: 61_440,
             hwm_end_kb: 71_680,
+            cycle: Some(CycleMemory {
+                steps: 10,
+                threads: 2,
+                before_kb: 3_072,
+                peak_kb: 40_960,
+            }),
             ckpt_bytes: 4_321_987,
             write_s: 0.0123,
             read_s: 0.0456,

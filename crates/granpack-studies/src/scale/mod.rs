@@ -22,7 +22,7 @@ use granpack_core::cpu::process_cpu_seconds;
 use granpack_io::{Checkpoint, Format, encode_checkpoint, read_checkpoint, write_checkpoint};
 use granpack_md::{Simulation, StopReason};
 use granpack_protocol::jammed::{CacheOutcome, JammedParams};
-pub use granpack_report::scale::{Cost, Large, ScaleRow};
+pub use granpack_report::scale::{Cost, CycleMemory, Large, ScaleRow};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -158,6 +158,12 @@ pub fn state(n: usize, args: &ScalePlan) -> Result<(Simulation, String, f64), Sc
 /// Steps `steps` from `start` on a pool of `t` threads: the cost and the end state.
 pub fn timed(start: &Simulation, steps: u64, t: usize) -> Result<(Cost, Simulation), ScaleError> {
     let mut sim = start.clone();
+    let cost = step_timed(&mut sim, steps, t)?;
+    Ok((cost, sim))
+}
+
+/// Steps `sim` itself `steps` on a pool of `t` threads: the cost.
+pub fn step_timed(sim: &mut Simulation, steps: u64, t: usize) -> Result<Cost, ScaleError> {
     sim.set_params(sim.params().with_threads(t))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
     let cpu0 = process_cpu_seconds().unwrap_or(f64::NAN);
@@ -172,13 +178,10 @@ pub fn timed(start: &Simulation, steps: u64, t: usize) -> Result<(Cost, Simulati
         });
     }
     let per = 1e6 / (sim.grains().len() as f64 * steps as f64);
-    Ok((
-        Cost {
-            wall: wall * per,
-            cpu: cpu * per,
-        },
-        sim,
-    ))
+    Ok(Cost {
+        wall: wall * per,
+        cpu: cpu * per,
+    })
 }
 
 /// Memory, checkpoint, restart and exports of the largest state.
@@ -233,7 +236,34 @@ pub fn large(sim: &Simulation, args: &ScalePlan) -> Result<Large, ScaleError> {
         read_s,
         restart_identical,
         exports,
+        cycle: None,
     })
+}
+
+/// The memory of a restart cycle of the checkpoint at `path` on its own ([`CycleMemory`]): the
+/// high-water mark is reset (Linux: `5` into `/proc/self/clear_refs`), then the checkpoint is
+/// read, stepped `steps` on `threads` threads and written to `out`. `None` where the mark
+/// cannot be reset.
+pub fn cycle_memory(
+    path: &std::path::Path,
+    out: &std::path::Path,
+    steps: u64,
+    threads: usize,
+) -> Result<Option<CycleMemory>, ScaleError> {
+    if std::fs::write("/proc/self/clear_refs", "5").is_err() {
+        return Ok(None);
+    }
+    let before_kb = memory_kb().0;
+    let ckpt = read_checkpoint(path)?;
+    let mut sim = Simulation::from_state(ckpt.state)?;
+    step_timed(&mut sim, steps, threads)?;
+    granpack_io::write_state(out, sim.state(), &ckpt.rng, &ckpt.meta)?;
+    Ok(Some(CycleMemory {
+        steps,
+        threads,
+        before_kb,
+        peak_kb: memory_kb().1,
+    }))
 }
 
 /// Run every size of `plan`: the rows of the table and the largest size's extra figures.
@@ -277,5 +307,12 @@ pub fn run(args: &ScalePlan) -> Result<(Vec<ScaleRow>, Large), ScaleError> {
     }
     let mut big = big.expect("the largest size was run");
     big.hwm_end_kb = memory_kb().1;
+    // Every state of the loop is dropped by now.
+    big.cycle = cycle_memory(
+        &args.work.join("largest.ckpt"),
+        &args.work.join("cycle.ckpt"),
+        args.restart_steps,
+        args.threads,
+    )?;
     Ok((rows, big))
 }
