@@ -56,6 +56,14 @@ impl Spread {
             above: r.iter().filter(|x| **x > MOVING_POS_TOL).count(),
         }
     }
+
+    /// The 99th percentile, the largest and the count, separated by `sep` (tables and lines).
+    pub fn figures(&self, sep: &str) -> String {
+        format!(
+            "{:.1e}{sep}{:.1e}{sep}{}",
+            self.p99, self.largest, self.above
+        )
+    }
 }
 
 /// The median of `v` (NaN if empty).

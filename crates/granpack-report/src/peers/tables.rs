@@ -64,7 +64,7 @@ pub fn moving_table(md: &mut String, rows: &[MovingRow]) {
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.3e} | {} | {:.1} % | {:.1e} | {:.1e} | {:.1e} | {} | {:.1e} | {:.1e} | {} | {:.1e} | {:.1e} |",
+            "| {} | {} | {} | {:.3e} | {} | {:.1} % | {:.1e} | {} | {} | {:.1e} | {:.1e} |",
             r.label,
             r.lever_arm.name(),
             r.grains,
@@ -72,12 +72,8 @@ pub fn moving_table(md: &mut String, rows: &[MovingRow]) {
             r.steps,
             100.0 * r.sliding_fraction,
             r.pos_err_diam,
-            r.pos_err.p99,
-            r.pos_err.largest,
-            r.pos_err.above,
-            r.reorder_err.p99,
-            r.reorder_err.largest,
-            r.reorder_err.above,
+            r.pos_err.figures(" | "),
+            r.reorder_err.figures(" | "),
             r.force_err,
             r.max_disp_diam
         );
@@ -211,7 +207,7 @@ pub fn render(
 /// The line printed when a moving-state comparison finishes.
 pub fn moving_summary_line(r: &MovingRow) -> String {
     format!(
-        "{} moving, lever arm {}: N={} dt={:.3e}s steps={}: sliding {:.1}% of contacts; positions diff {:.1e} a; of the largest displacement {:.1e} a: 99th percentile {:.1e}, largest {:.1e}, {} grains above {MOVING_POS_TOL:e} (granpack reordered: {:.1e}, {:.1e}, {}); forces diff {:.1e} of <F_N>",
+        "{} moving, lever arm {}: N={} dt={:.3e}s steps={}: sliding {:.1}% of contacts; positions diff {:.1e} a; of the largest displacement {:.1e} a: 99th percentile, largest, grains above {MOVING_POS_TOL:e}: {} (granpack reordered: {}); forces diff {:.1e} of <F_N>",
         r.label,
         r.lever_arm.name(),
         r.grains,
@@ -220,12 +216,8 @@ pub fn moving_summary_line(r: &MovingRow) -> String {
         100.0 * r.sliding_fraction,
         r.pos_err_diam,
         r.max_disp_diam,
-        r.pos_err.p99,
-        r.pos_err.largest,
-        r.pos_err.above,
-        r.reorder_err.p99,
-        r.reorder_err.largest,
-        r.reorder_err.above,
+        r.pos_err.figures(", "),
+        r.reorder_err.figures(", "),
         r.force_err
     )
 }
