@@ -12,12 +12,13 @@
 //! trajectories are those of the code they replace, bit for bit:
 //! 1. the numerics (inertia cap, rate control, tolerances) through one
 //!    [`Simulation::set_params`] of the simulation's parameters with those three replaced
-//!    (the cycle's change of cap at its start and at its turn);
+//!    (the cycle's change of cap at its start and at its turn, the dynamic check's tolerances);
 //! 2. the damping ratio ζ through [`Simulation::set_damping_ratio`];
 //! 3. the friction coefficient μ through [`Simulation::set_friction`];
-//! 4. the isotropic target through [`Simulation::set_target`], unless the simulation's target
-//!    already is isotropic at the stage's pressure to 10⁻⁹ relative (the re-check of a state at
-//!    its own pressure, e.g. the cycle's first state);
+//! 4. the target (isotropic, or the per-axis [`Stage::stress`]) through
+//!    [`Simulation::set_target`], unless the simulation's target already is the stage's to
+//!    10⁻⁹ of its pressure (the re-check of a state at its own pressure, e.g. the cycle's first
+//!    state, or [`Stage::holding`]);
 //!
 //! then it relaxes to equilibrium under the [`StageControl`] ([`crate::relax_with`]). The
 //! setters differ: `set_params` also re-evaluates the time step from the current contacts,

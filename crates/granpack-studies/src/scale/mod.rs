@@ -11,7 +11,9 @@
 //!
 //! The largest size also gets: peak resident memory (VmHWM) after building and stepping it, and
 //! at the end; a checkpoint written and read back (size, times), the restart stepped beside the
-//! original and compared byte for byte; exports (LAMMPS data, extended XYZ) with size and time.
+//! original and compared byte for byte; exports (LAMMPS data, extended XYZ) with size and time;
+//! and, once every state is dropped, the peak memory of a restart cycle on its own
+//! ([`cycle_memory`]).
 
 mod error;
 
