@@ -2,13 +2,13 @@
 //! and the files a reader opens. Plain functions on plain data, so the xtask, the CLI and any
 //! later binding call the same code and the unit tests run on synthetic rows in milliseconds.
 //!
-//! - [`rows`]: records → one flat [`rows::Row`] per equilibrium state; `records.csv` (`csv` +
+//! - [`rows`](mod@rows): records → one flat [`rows::Row`] per equilibrium state; `records.csv` (`csv` +
 //!   serde).
 //! - [`stats`]: mean ± r.m.s. over samples along the cycle ([`stats::series`]) and effective
 //!   exponents d ln X/d ln P ([`stats::exponent`]).
-//! - [`table`] and [`reference`]: Table 1 and the paper's values, compiled into the crate from
+//! - [`table`] and [`reference`](mod@reference): Table 1 and the paper's values, compiled into the crate from
 //!   `data/paper-table1.csv` (the report needs no file outside the repository).
-//! - [`claims`]: the paper's qualitative statements, one small function per claim, each with a
+//! - [`claims`](mod@claims): the paper's qualitative statements, one small function per claim, each with a
 //!   PASS and a FAIL unit test.
 //! - [`chart`]: the one chart module (plotters, SVG) with the one palette of every figure of
 //!   the project; [`figures`]: Figures 1–4 of the paper reproduction.
