@@ -143,16 +143,28 @@ pub struct Checkpoint {
 }
 
 pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(FNV_OFFSET, |h, &b| fnv1a_step(h, b))
+    fnv1a_extend(FNV_OFFSET, bytes)
 }
 
 /// The FNV-1a offset basis (the hash of no bytes).
 pub(crate) const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
-/// One byte of FNV-1a.
+/// The FNV-1a hash `h` of some bytes continued over `bytes`.
 #[inline]
-pub(crate) fn fnv1a_step(h: u64, b: u8) -> u64 {
-    (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+pub(crate) fn fnv1a_extend(h: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(h, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// The checkpoint header of a payload of `len` bytes with FNV-1a hash `hash`.
+pub(crate) fn header(len: u64, hash: u64) -> Vec<u8> {
+    let mut out = Vec::with_capacity(HEADER);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+    out.extend_from_slice(&len.to_le_bytes());
+    out.extend_from_slice(&hash.to_le_bytes());
+    out
 }
 
 pub(crate) fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
@@ -232,11 +244,7 @@ pub(crate) fn remove_stale_temporaries(dir: &Path) {
 /// Encode a checkpoint into bytes (header + payload).
 pub fn encode_checkpoint(ckpt: &Checkpoint) -> Vec<u8> {
     let payload = postcard::to_allocvec(ckpt).expect("postcard encoding of plain data cannot fail");
-    let mut out = Vec::with_capacity(HEADER + payload.len());
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
-    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
+    let mut out = header(payload.len() as u64, fnv1a(&payload));
     out.extend_from_slice(&payload);
     out
 }

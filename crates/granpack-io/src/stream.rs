@@ -4,7 +4,7 @@
 //! (the encoded bytes are ≈ 360 per grain, as large as the state itself). The file is byte for
 //! byte the one [`crate::encode_checkpoint`] gives.
 
-use crate::{CHECKPOINT_VERSION, Checkpoint, HEADER, IoError, MAGIC, faults, write_atomic_with};
+use crate::{Checkpoint, IoError, faults, write_atomic_with};
 use granpack_core::Rng;
 use granpack_md::SimulationState;
 use postcard::ser_flavors::Flavor;
@@ -52,12 +52,7 @@ pub fn write_checkpoint_ref(path: &Path, ckpt: CheckpointRef) -> Result<(), IoEr
     let (len, hash) = postcard::serialize_with_flavor(&ckpt, Digest::default())
         .expect("postcard encoding of plain data into a digest cannot fail");
     write_atomic_with(path, |f| {
-        let mut header = Vec::with_capacity(HEADER);
-        header.extend_from_slice(MAGIC);
-        header.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
-        header.extend_from_slice(&len.to_le_bytes());
-        header.extend_from_slice(&hash.to_le_bytes());
-        faults::write_all(f, &header)?;
+        faults::write_all(f, &crate::header(len, hash))?;
         let mut out = Chunks {
             w: f,
             buf: Vec::with_capacity(CHUNK),
@@ -94,14 +89,12 @@ impl Flavor for Digest {
     type Output = (u64, u64);
 
     fn try_push(&mut self, b: u8) -> postcard::Result<()> {
-        self.len += 1;
-        self.hash = crate::fnv1a_step(self.hash, b);
-        Ok(())
+        self.try_extend(&[b])
     }
 
     fn try_extend(&mut self, data: &[u8]) -> postcard::Result<()> {
         self.len += data.len() as u64;
-        self.hash = data.iter().fold(self.hash, |h, &b| crate::fnv1a_step(h, b));
+        self.hash = crate::fnv1a_extend(self.hash, data);
         Ok(())
     }
 

@@ -21,7 +21,7 @@ pub use error::ScaleError;
 
 use error::io;
 use granpack_core::cpu::process_cpu_seconds;
-use granpack_io::{Checkpoint, Format, encode_checkpoint, read_checkpoint, write_checkpoint};
+use granpack_io::{Checkpoint, Format, encode_checkpoint, read_checkpoint};
 use granpack_md::{Simulation, StopReason};
 use granpack_protocol::jammed::{CacheOutcome, JammedParams};
 pub use granpack_report::scale::{Cost, CycleMemory, Large, ScaleRow};
@@ -191,13 +191,13 @@ pub fn large(sim: &Simulation, args: &ScalePlan) -> Result<Large, ScaleError> {
     let (rss_kb, hwm_kb) = memory_kb();
     std::fs::create_dir_all(&args.work).map_err(io(&args.work))?;
     let path = args.work.join("largest.ckpt");
-    let ckpt = Checkpoint {
-        state: sim.state().clone(),
-        rng: granpack_core::Rng::new(args.seed),
-        meta: Default::default(),
-    };
     let t0 = Instant::now();
-    write_checkpoint(&path, &ckpt)?;
+    granpack_io::write_state(
+        &path,
+        sim.state(),
+        &granpack_core::Rng::new(args.seed),
+        &Default::default(),
+    )?;
     let write_s = t0.elapsed().as_secs_f64();
     let ckpt_bytes = std::fs::metadata(&path).map_err(io(&path))?.len();
     let t0 = Instant::now();
