@@ -104,6 +104,9 @@ struct AssembleArgs {
     /// Inertia-number cap while compressing the gas.
     #[arg(long, default_value_t = granpack_protocol::ASSEMBLY_MAX_INERTIA)]
     assembly_inertia: f64,
+    /// Protocol C only: inertia-number cap of the dissipative recompression of the mixed state.
+    #[arg(long, default_value_t = granpack_protocol::RECOMPRESSION_MAX_INERTIA)]
+    recompression_inertia: f64,
     /// How the frictionless (μ = 0) compression relaxes: damped (plain damped MD) or fire
     /// (FIRE on the grains' velocities, docs/relaxation.md).
     #[arg(long, default_value = "damped")]
@@ -222,6 +225,7 @@ fn assemble(a: &AssembleArgs) -> Result<()> {
     params.md.material.density = a.density;
     params.friction = a.friction;
     params.assembly_inertia = a.assembly_inertia;
+    params.recompression_inertia = a.recompression_inertia;
     params.frictionless_relaxation = a.relaxation.parse()?;
     params.validate()?;
     if a.from.is_some() && protocol != Protocol::C {

@@ -16,7 +16,7 @@ use granpack_protocol::{
 /// `-dtC` (largest c_Δt C, e.g. `-dt0.1`: no growth); `-z0` (in [`zero_damping`]) runs the
 /// stage without contact damping.
 fn relaxation(name: &str) -> Relaxation {
-    if name == "damped" {
+    if name == "damped" || name == "approach-fire" {
         return Relaxation::Damped;
     }
     let mut fire = FireParams::default();
@@ -83,11 +83,40 @@ fn main() {
             sim.sort_spatially();
             let mut first_within = None;
             let c0 = thread_cpu_seconds().unwrap_or(0.0);
+            // `approach-fire`: the damped run's own segments until the pressure first comes
+            // within 1 % of the target (the travel, bit for bit the damped run's), then FIRE
+            // without contact damping for the approach.
+            let mut travel = 0;
+            let mut fire_approach = false;
+            if *name == "approach-fire" {
+                let poll = 20 * sim.params().check_interval;
+                let s0 = sim.steps();
+                loop {
+                    let stop = sim.run_to_equilibrium(poll, &mut |_, _| {});
+                    if matches!(stop, granpack_md::StopReason::Equilibrium) {
+                        break;
+                    }
+                    if (sim.pressure() / params.pressure - 1.0).abs() < 0.01 {
+                        fire_approach = true;
+                        break;
+                    }
+                }
+                travel = sim.steps() - s0;
+                first_within = Some(travel);
+                if fire_approach {
+                    sim.set_damping_ratio(0.0).unwrap();
+                }
+            }
+            let approach = if fire_approach {
+                relaxation("fire-cell-dt0.3")
+            } else {
+                params.frictionless_relaxation
+            };
             let (s1, _) = relax_with(
                 &mut sim,
                 "A: compress gas, mu=0",
                 params.max_steps,
-                &params.frictionless_relaxation,
+                &approach,
                 &mut Uninterrupted,
                 &mut |p| {
                     if first_within.is_none() && (p.pressure / p.target - 1.0).abs() < 0.01 {
@@ -96,10 +125,11 @@ fn main() {
                 },
             )
             .unwrap();
+            let s1 = s1 + travel;
             let c1 = thread_cpu_seconds().unwrap_or(0.0);
             let cz = thread_cpu_seconds().unwrap_or(0.0);
             let mut zeta_steps = 0;
-            if zero_damping(name) {
+            if zero_damping(name) || fire_approach {
                 sim.set_damping_ratio(params.md.material.damping_ratio)
                     .unwrap();
                 zeta_steps = equilibrate(&mut sim, "A: set damping", params.max_steps, &mut |_| {})

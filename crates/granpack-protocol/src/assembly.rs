@@ -169,7 +169,7 @@ pub fn assemble_with(
 /// ([`AssemblyParams::dilation`], every contact opens), draw Maxwellian velocities, mix with
 /// the elastic event-driven collider until [`AssemblyParams::mixing_collisions`] collisions per
 /// grain, then compress with μ = [`AssemblyParams::friction`] to equilibrium at
-/// [`AssemblyParams::pressure`].
+/// [`AssemblyParams::pressure`], at the cap [`AssemblyParams::recompression_inertia`].
 ///
 /// "Strongly dissipative collisions" (paper) means here: the grains start the compression at
 /// rest (the hard-sphere velocities are discarded) and every contact carries the viscous normal

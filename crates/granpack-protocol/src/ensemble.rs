@@ -129,8 +129,25 @@ struct JobManifest<'a> {
     protocol: Protocol,
     sample: usize,
     seed: u64,
-    assembly: &'a AssemblyParams,
+    assembly: serde_json::Value,
     cycle: &'a Option<CycleParams>,
+}
+
+/// The assembly parameters that a job of `protocol` depends on: all of `ap`, except, for A, B
+/// and D, the recompression cap, which only C's recompression reads (so that their job
+/// directories stay the same whatever C's cap is, and those made before the cap was a
+/// parameter are still theirs).
+fn assembly_manifest(
+    protocol: Protocol,
+    ap: &AssemblyParams,
+) -> Result<serde_json::Value, ProtocolError> {
+    let mut v = serde_json::to_value(ap).map_err(|e| ProtocolError::from(OutputError::from(e)))?;
+    if protocol != Protocol::C
+        && let Some(fields) = v.as_object_mut()
+    {
+        fields.remove("recompression_inertia");
+    }
+    Ok(v)
 }
 
 fn open_job<'a>(
@@ -144,21 +161,19 @@ fn open_job<'a>(
         return Ok(JobDir::in_memory());
     };
     let path = d.out.join("jobs").join(format!("{protocol}-{sample}"));
+    let assembly = assembly_manifest(protocol, ap)?;
+    let mut meta = BTreeMap::new();
+    meta.insert("protocol".to_string(), protocol.to_string());
+    meta.insert("seed".to_string(), ap.seed.to_string());
+    meta.insert("params".to_string(), assembly.to_string());
     let manifest = JobManifest {
         format: 1,
         protocol,
         sample,
         seed: ap.seed,
-        assembly: ap,
+        assembly,
         cycle,
     };
-    let mut meta = BTreeMap::new();
-    meta.insert("protocol".to_string(), protocol.to_string());
-    meta.insert("seed".to_string(), ap.seed.to_string());
-    meta.insert(
-        "params".to_string(),
-        serde_json::to_string(ap).map_err(|e| ProtocolError::from(OutputError::from(e)))?,
-    );
     JobDir::open(&path, &manifest, meta, d.stop)
 }
 
@@ -410,5 +425,33 @@ mod tests {
         let (m, r) = mean_rms(&[1.0, 2.0, 3.0, 4.0]);
         assert_eq!(m, 2.5);
         assert!((r - 1.25f64.sqrt()).abs() < 1e-15);
+    }
+
+    /// Only C's manifest holds C's recompression cap: A, B and D jobs are the same jobs
+    /// whatever it is (and their manifests hold every other field), C's jobs are not.
+    #[test]
+    fn only_protocol_c_depends_on_the_recompression_cap() {
+        let p = AssemblyParams::default();
+        let q = AssemblyParams {
+            recompression_inertia: 1e-3,
+            ..p.clone()
+        };
+        for protocol in [Protocol::A, Protocol::B, Protocol::D] {
+            let (mp, mq) = (
+                assembly_manifest(protocol, &p).unwrap(),
+                assembly_manifest(protocol, &q).unwrap(),
+            );
+            assert_eq!(mp, mq, "{protocol}");
+            assert!(mp.get("recompression_inertia").is_none());
+            assert_eq!(mp["assembly_inertia"], 1e-3);
+            assert_eq!(mp["mixing_collisions"], 50.0);
+        }
+        let (cp, cq) = (
+            assembly_manifest(Protocol::C, &p).unwrap(),
+            assembly_manifest(Protocol::C, &q).unwrap(),
+        );
+        assert_eq!(cp["recompression_inertia"], 1e-4);
+        assert_eq!(cq["recompression_inertia"], 1e-3);
+        assert_eq!(cp, serde_json::to_value(&p).unwrap());
     }
 }

@@ -35,7 +35,9 @@
 //!   (`granpack-ed`); random sequential addition remains available for low Φ0.
 //! - Assembly from the gas uses a larger inertia cap than the quasi-static cycle
 //!   ([`AssemblyParams::assembly_inertia`], default 10⁻³; the cycle uses 10⁻⁴ while loading
-//!   and 10⁻⁵ while unloading, see [`CycleParams`]).
+//!   and 10⁻⁵ while unloading, see [`CycleParams`]). C's recompression of the mixed state has
+//!   its own cap ([`AssemblyParams::recompression_inertia`], default 10⁻⁴): its z* and f0 still
+//!   move between 10⁻³ and 10⁻⁴ and no longer below (`docs/physics.md`, §6).
 //! - The grains of the gas start at rest (the gas's thermal velocities are discarded): the
 //!   compression, not the gas temperature, is what the paper controls
 //!   ([`GasVelocities::AtRest`], the default). [`GasVelocities::Thermal`] keeps the
@@ -101,7 +103,8 @@ pub use assembly::{
 };
 pub use gas::{gas, granular_temperature, random_sequential_addition};
 pub use params::{
-    ASSEMBLY_MAX_INERTIA, AssemblyParams, GasMethod, GasVelocities, Protocol, Relaxation,
+    ASSEMBLY_MAX_INERTIA, AssemblyParams, GasMethod, GasVelocities, Protocol,
+    RECOMPRESSION_MAX_INERTIA, Relaxation,
 };
 
 /// Errors of the procedures.

@@ -158,6 +158,11 @@ pub struct AssemblyParams {
     pub dilation: f64,
     /// Protocol C: mean collisions per grain of the event-driven mixing.
     pub mixing_collisions: f64,
+    /// Protocol C: inertia-number cap I_max of the dissipative recompression of the mixed
+    /// state (dimensionless; allowed range [`granpack_md::MAX_INERTIA_RANGE`] = [10⁻⁹, 1];
+    /// default: [`RECOMPRESSION_MAX_INERTIA`] = 10⁻⁴). Separate from `assembly_inertia`
+    /// because the two converge at different caps (`docs/physics.md`, §6).
+    pub recompression_inertia: f64,
     /// Step budget of each equilibration stage.
     pub max_steps: u64,
     /// How the frictionless (μ = 0) compression relaxes (default: [`Relaxation::Damped`];
@@ -175,6 +180,11 @@ pub struct AssemblyParams {
 /// ([`crate::jammed::JammedParams::max_inertia`]).
 pub const ASSEMBLY_MAX_INERTIA: f64 = 1e-3;
 
+/// Default inertia-number cap I_max of protocol C's recompression (dimensionless): 10⁻⁴, where
+/// C's z* and f0 stop moving with the cap (at 10⁻³ they are not converged; `docs/physics.md`,
+/// §6).
+pub const RECOMPRESSION_MAX_INERTIA: f64 = 1e-4;
+
 impl Default for AssemblyParams {
     fn default() -> Self {
         Self {
@@ -191,6 +201,7 @@ impl Default for AssemblyParams {
             assembly_damping_ratio: None,
             dilation: 1.005,
             mixing_collisions: 50.0,
+            recompression_inertia: RECOMPRESSION_MAX_INERTIA,
             max_steps: 20_000_000,
             frictionless_relaxation: Relaxation::Damped,
             md: MdParams::default(),
@@ -240,6 +251,7 @@ impl AssemblyParams {
         }
         check_range("dilation", self.dilation, 1.0, 2.0)?;
         check_range("mixing_collisions", self.mixing_collisions, 0.0, 1e6)?;
+        granpack_md::check_max_inertia("recompression_inertia", self.recompression_inertia)?;
         if self.max_steps == 0 {
             return Err(ParamError::new("max_steps", 0, ">= 1"));
         }

@@ -316,8 +316,9 @@ pub fn assembly_stages(protocol: Protocol, params: &AssemblyParams) -> Vec<Stage
 }
 
 /// Protocol C's recompression of the dilated and mixed A state, with μ =
-/// [`AssemblyParams::friction`] and the material's ζ at the assembly cap. Its label says
-/// `mu=0.3` whatever μ is: it is the resume key of existing runs.
+/// [`AssemblyParams::friction`] and the material's ζ at the recompression cap
+/// [`AssemblyParams::recompression_inertia`]. Its label says `mu=0.3` whatever μ is: it is the
+/// resume key of existing runs (whose manifests tell the cap).
 pub fn vibration_stage(params: &AssemblyParams) -> Stage {
     Stage {
         label: "C: dissipative compression, mu=0.3".into(),
@@ -325,7 +326,7 @@ pub fn vibration_stage(params: &AssemblyParams) -> Stage {
         stress: None,
         friction: params.friction,
         damping_ratio: params.md.material.damping_ratio,
-        max_inertia: params.assembly_inertia,
+        max_inertia: params.recompression_inertia,
         rate_cap: params.md.rate_cap,
         tolerances: params.md.tolerances,
         max_steps: params.max_steps,
@@ -449,6 +450,29 @@ mod tests {
         let md = a[0].md(&p.md);
         assert_eq!(md.material.friction, 0.0);
         assert_eq!(md.max_inertia, 1e-3);
+        // C's recompression runs at its own cap (default 10⁻⁴), its A state's compression at
+        // the assembly cap; changing one leaves the other alone.
+        let c = assembly_stages(Protocol::C, &p);
+        let recompression = c.last().unwrap();
+        assert_eq!(recompression.max_inertia, 1e-4);
+        assert_eq!(recompression.md(&p.md).max_inertia, 1e-4);
+        assert_eq!(c[0].max_inertia, 1e-3);
+        let q = AssemblyParams {
+            recompression_inertia: 3e-5,
+            assembly_inertia: 2e-3,
+            ..p.clone()
+        };
+        let c = assembly_stages(Protocol::C, &q);
+        assert_eq!(c.last().unwrap().max_inertia, 3e-5);
+        assert_eq!(c[0].max_inertia, 2e-3);
+        for protocol in [Protocol::A, Protocol::B, Protocol::D] {
+            assert!(
+                assembly_stages(protocol, &q)
+                    .iter()
+                    .all(|s| s.max_inertia == 2e-3),
+                "{protocol}"
+            );
+        }
         let cp = CycleParams::default();
         let cycle = cp.stages(Protocol::A, &p.md);
         for (stage, (pressure, branch)) in cycle.iter().zip(cp.schedule()) {

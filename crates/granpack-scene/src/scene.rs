@@ -159,6 +159,9 @@ pub struct AssemblyScene {
     /// Protocol C: mean collisions per grain of the event-driven mixing, in [0, 1e6]
     /// (default: 50).
     pub mixing_collisions: f64,
+    /// Protocol C: inertia-number cap of the dissipative recompression of the mixed state, in
+    /// [1e-9, 1] (default: 1e-4).
+    pub recompression_max_inertia: f64,
     /// Step budget of each equilibration stage, ≥ 1 (default: 20000000).
     pub max_steps: u64,
 }
@@ -173,6 +176,7 @@ impl Default for AssemblyScene {
             max_inertia: a.assembly_inertia,
             dilation: a.dilation,
             mixing_collisions: a.mixing_collisions,
+            recompression_max_inertia: a.recompression_inertia,
             max_steps: a.max_steps,
         }
     }
@@ -367,6 +371,7 @@ impl Scene {
             assembly_inertia: a.max_inertia,
             dilation: a.dilation,
             mixing_collisions: a.mixing_collisions,
+            recompression_inertia: a.recompression_max_inertia,
             max_steps: a.max_steps,
             ..AssemblyParams::default()
         };
@@ -466,6 +471,7 @@ fn assembly_path(field: &str) -> String {
     match field {
         "grains" => field.to_string(),
         "assembly_inertia" => "assembly.max_inertia".to_string(),
+        "recompression_inertia" => "assembly.recompression_max_inertia".to_string(),
         "diameter" | "friction" | "young_modulus" | "poisson_ratio" | "density"
         | "damping_ratio" => format!("material.{field}"),
         _ => format!("assembly.{field}"),

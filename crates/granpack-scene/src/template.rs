@@ -231,6 +231,13 @@ impl Scene {
             true,
         );
         w.key(
+            "Protocol C: inertia-number cap of the dissipative recompression of the mixed\n\
+             state, in [1e-9, 1]. (default: 1e-4)",
+            "recompression_max_inertia",
+            float(a.recompression_max_inertia),
+            true,
+        );
+        w.key(
             "Step budget of each equilibration stage, >= 1. (default: 20000000)",
             "max_steps",
             a.max_steps.to_string(),
