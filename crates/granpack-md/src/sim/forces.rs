@@ -698,12 +698,14 @@ impl Simulation {
         self.s.overlap_excess = total.overlap_excess;
         if parallel && let Some(h) = kick {
             let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
+            // One piece per thread: this pass is too short to pay for more steals.
+            let piece = inv_mass.len().div_ceil(rayon::current_num_threads()).max(1);
             g.velocities
                 .par_iter_mut()
                 .zip(g.spins.par_iter_mut())
                 .zip(forces.par_iter().zip(torques.par_iter()))
                 .enumerate()
-                .with_min_len(256)
+                .with_min_len(piece)
                 .for_each(|(k, ((v, w), (f, t)))| {
                     *v += *f * (h * inv_mass[k]);
                     if rot {

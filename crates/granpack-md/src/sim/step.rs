@@ -32,6 +32,8 @@ impl Simulation {
                 *w += *t * (h * *ii);
             };
             if parallel {
+                // One piece per thread: this pass is too short to pay for more steals.
+                let piece = g.positions.len().div_ceil(rayon::current_num_threads()).max(1);
                 // One pass over the grains: translation, then (with rotations) spin.
                 let translation = g
                     .positions
@@ -47,13 +49,13 @@ impl Simulation {
                                 .zip(self.s.torques.par_iter())
                                 .zip(self.inv_inertia.par_iter()),
                         )
-                        .with_min_len(1024)
+                        .with_min_len(piece)
                         .for_each(|(a, b)| {
                             kick_drift(a);
                             spin_kick(b);
                         });
                 } else {
-                    translation.with_min_len(1024).for_each(kick_drift);
+                    translation.with_min_len(piece).for_each(kick_drift);
                 }
             } else {
                 let translation = g

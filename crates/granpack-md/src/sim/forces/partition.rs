@@ -151,12 +151,16 @@ impl Partition {
             self.cross_outputs[x] = outputs[p as usize];
         }
         self.cross_slots.fill(PairForce::OPEN);
+        // One piece per thread, as the grain passes.
+        let blocks = self.cross_pairs.len().div_ceil(STRESS_BLOCK);
+        let piece = blocks.div_ceil(rayon::current_num_threads()).max(1);
         self.cross_pairs
             .par_chunks(STRESS_BLOCK)
             .zip(self.cross_constants.par_chunks(STRESS_BLOCK))
             .zip(self.cross_histories.par_chunks_mut(STRESS_BLOCK))
             .zip(self.cross_outputs.par_chunks_mut(STRESS_BLOCK))
             .zip(self.cross_slots.par_chunks_mut(STRESS_BLOCK))
+            .with_min_len(piece)
             .for_each(|((((p, k), h), o), slots)| {
                 run_block(isa, inputs, PairRun::new(p, k, h, o), &mut Slots { slots });
             });
