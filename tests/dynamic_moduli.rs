@@ -6,6 +6,7 @@
 //! (10⁻³ and 10⁻² of P) and both signs of a deviatoric step are run on each state.
 //! Measured numbers at N ≥ 1000 and their discussion: `docs/dynamic-moduli.md`.
 
+use granpack::core::DVec3;
 use granpack::core::Rng;
 use granpack::md::Simulation;
 use granpack::moduli::{ModuliOptions, SlidingContacts};
@@ -109,16 +110,43 @@ fn shear_and_bulk_moduli_of_a_c_d_match_md_stress_steps() {
 
     for (label, sim) in [("A", &a.sim), ("C", &c.sim), ("D", &d.sim)] {
         let rows = run(label, sim);
-        for r in &rows {
-            // Sliding can only add compliance: the MD is never stiffer than the elastic
-            // matrix, beyond the MD resolution.
-            assert!(
-                r.elastic.relative_difference < 3.0 * RES,
-                "{label} {:?} {:+e}: MD stiffer than the elastic matrix by {:.3e}",
-                r.direction,
-                r.magnitude,
-                r.elastic.relative_difference
+        // Sliding can only add compliance: the MD's linear response is never stiffer than the
+        // elastic matrix, beyond the MD resolution. A step of one sign is not its linear
+        // response: in the poorly coordinated C and D packings a deviatoric step of either
+        // sign also compacts the sample a little (a part of the strain even in δ, which
+        // softens one sign and stiffens the other; docs/dynamic-moduli.md). The linear
+        // response is the odd part, (Δε(+δ) − Δε(−δ))/2, compared here with the odd part
+        // of the predictions; the isotropic step, of one sign, is compared as it is.
+        let iso = rows
+            .iter()
+            .find(|r| r.direction == StressDirection::Isotropic)
+            .unwrap();
+        assert!(
+            iso.elastic.relative_difference < 3.0 * RES,
+            "{label} isotropic: MD stiffer than the elastic matrix by {:.3e}",
+            iso.elastic.relative_difference
+        );
+        for magnitude in [SMALL, LARGE] {
+            let (up, down) = (
+                &dev(&rows, magnitude).elastic,
+                &dev(&rows, -magnitude).elastic,
             );
+            let odd = |a: [f64; 3], b: [f64; 3]| (DVec3::from(a) - DVec3::from(b)) * 0.5;
+            let ds = magnitude * sim.target().pressure_scale;
+            let direction = up.params.direction;
+            let md = direction.modulus(ds, odd(up.strain_md, down.strain_md));
+            let matrix = direction.modulus(ds, odd(up.strain_matrix, down.strain_matrix));
+            println!(
+                "{label} deviatoric ±{magnitude:e}, odd part: MD {md:.4e} Pa, elastic {matrix:.4e}"
+            );
+            assert!(
+                md / matrix - 1.0 < 3.0 * RES,
+                "{label} deviatoric ±{magnitude:e}: MD's odd part stiffer than the elastic \
+                 matrix by {:.3e}",
+                md / matrix - 1.0
+            );
+        }
+        for r in &rows {
             // The sliding variant is the softer matrix.
             assert!(r.sliding.static_pa <= r.elastic.static_pa * (1.0 + 1e-12));
         }
