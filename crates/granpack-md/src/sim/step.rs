@@ -33,7 +33,11 @@ impl Simulation {
             };
             if parallel {
                 // One piece per thread: this pass is too short to pay for more steals.
-                let piece = g.positions.len().div_ceil(rayon::current_num_threads()).max(1);
+                let piece = g
+                    .positions
+                    .len()
+                    .div_ceil(rayon::current_num_threads())
+                    .max(1);
                 // One pass over the grains: translation, then (with rotations) spin.
                 let translation = g
                     .positions
