@@ -180,9 +180,9 @@ pub struct AssemblyParams {
 /// ([`crate::jammed::JammedParams::max_inertia`]).
 pub const ASSEMBLY_MAX_INERTIA: f64 = 1e-3;
 
-/// Default inertia-number cap I_max of protocol C's recompression (dimensionless): 10⁻⁴, where
-/// C's z* and f0 stop moving with the cap (at 10⁻³ they are not converged; `docs/physics.md`,
-/// §6).
+/// Default inertia-number cap I_max of protocol C's recompression (dimensionless): 10⁻⁴, the
+/// paper's quasi-static bound, where most of the rate dependence of C's z* and f0 is gone (at
+/// 10⁻³ they are not converged; `docs/physics.md`, §6).
 pub const RECOMPRESSION_MAX_INERTIA: f64 = 1e-4;
 
 impl Default for AssemblyParams {

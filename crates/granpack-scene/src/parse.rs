@@ -300,6 +300,10 @@ mod tests {
         let e = err("version = 1\n[assembly]\nmax_inertia = 2.0\n");
         assert_eq!(e.field(), Some("assembly.max_inertia"), "{e}");
 
+        let e = err("version = 1\n[assembly]\nrecompression_max_inertia = 0.0\n");
+        assert_eq!(e.field(), Some("assembly.recompression_max_inertia"), "{e}");
+        assert_eq!(e.location().unwrap().line, 3);
+
         let e = err("version = 1\n[material]\npoisson_ratio = 0.5\n");
         assert_eq!(e.field(), Some("material.poisson_ratio"), "{e}");
         assert!(e.to_string().contains("(-1, 0.5)"), "{e}");
