@@ -51,6 +51,13 @@ pub const TIME_STEP_LIMIT: f64 = 0.5;
 /// blocks in order, on one thread or many, so that it is bit-identical for any thread count.
 const STRESS_BLOCK: usize = 512;
 
+/// The least length of a piece of a parallel pass over `len` items (grains, or blocks of cross
+/// pairs): one piece per thread of the current pool. The passes of a step are too short to pay
+/// for more steals than the fork-join itself.
+fn piece_per_thread(len: usize) -> usize {
+    len.div_ceil(rayon::current_num_threads()).max(1)
+}
+
 /// A periodic stress-controlled MD simulation.
 #[derive(Debug, Clone)]
 pub struct Simulation {

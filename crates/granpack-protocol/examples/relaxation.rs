@@ -89,12 +89,15 @@ fn main() {
             let mut travel = 0;
             let mut fire_approach = false;
             if *name == "approach-fire" {
+                // The segments of `relax_with` (20 checks), so that the damped prefix is the
+                // damped run's; the pressure is looked at once per segment.
                 let poll = 20 * sim.params().check_interval;
                 let s0 = sim.steps();
                 loop {
-                    let stop = sim.run_to_equilibrium(poll, &mut |_, _| {});
-                    if matches!(stop, granpack_md::StopReason::Equilibrium) {
-                        break;
+                    match sim.run_to_equilibrium(poll, &mut |_, _| {}) {
+                        granpack_md::StopReason::Equilibrium => break,
+                        granpack_md::StopReason::StepBudget { .. } => {}
+                        other => panic!("seed {seed}, approach-fire travel: {other:?}"),
                     }
                     if (sim.pressure() / params.pressure - 1.0).abs() < 0.01 {
                         fire_approach = true;

@@ -2,7 +2,7 @@
 //! lane law a batch at a time, their forces added to the grains serially or gathered per grain
 //! in parallel (see the crate docs, "The force loop").
 
-use super::{MAX_OVERLAP, STRESS_BLOCK, Simulation};
+use super::{MAX_OVERLAP, STRESS_BLOCK, Simulation, piece_per_thread};
 use glam::{DMat3, DVec3};
 use granpack_contact::{
     ContactHistory, ContactParams, F64x4, F64x8, Lanes, LawInput, PairConstants, V3, law,
@@ -698,14 +698,12 @@ impl Simulation {
         self.s.overlap_excess = total.overlap_excess;
         if parallel && let Some(h) = kick {
             let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
-            // One piece per thread: this pass is too short to pay for more steals.
-            let piece = inv_mass.len().div_ceil(rayon::current_num_threads()).max(1);
             g.velocities
                 .par_iter_mut()
                 .zip(g.spins.par_iter_mut())
                 .zip(forces.par_iter().zip(torques.par_iter()))
                 .enumerate()
-                .with_min_len(piece)
+                .with_min_len(piece_per_thread(inv_mass.len()))
                 .for_each(|(k, ((v, w), (f, t)))| {
                     *v += *f * (h * inv_mass[k]);
                     if rot {

@@ -32,12 +32,7 @@ impl Simulation {
                 *w += *t * (h * *ii);
             };
             if parallel {
-                // One piece per thread: this pass is too short to pay for more steals.
-                let piece = g
-                    .positions
-                    .len()
-                    .div_ceil(rayon::current_num_threads())
-                    .max(1);
+                let piece = piece_per_thread(g.positions.len());
                 // One pass over the grains: translation, then (with rotations) spin.
                 let translation = g
                     .positions

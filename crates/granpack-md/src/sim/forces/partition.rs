@@ -151,9 +151,7 @@ impl Partition {
             self.cross_outputs[x] = outputs[p as usize];
         }
         self.cross_slots.fill(PairForce::OPEN);
-        // One piece per thread, as the grain passes.
-        let blocks = self.cross_pairs.len().div_ceil(STRESS_BLOCK);
-        let piece = blocks.div_ceil(rayon::current_num_threads()).max(1);
+        let piece = crate::sim::piece_per_thread(self.cross_pairs.len().div_ceil(STRESS_BLOCK));
         self.cross_pairs
             .par_chunks(STRESS_BLOCK)
             .zip(self.cross_constants.par_chunks(STRESS_BLOCK))
