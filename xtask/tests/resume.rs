@@ -1,5 +1,6 @@
 //! `cargo xtask paper-figures` killed (SIGKILL at a random point, or SIGTERM) and rerun with
-//! the same arguments gives records bit-identical to an uninterrupted run's.
+//! the same arguments gives records bit-identical to an uninterrupted run's; run.json counts
+//! the killed invocation's time; a second run into a running one's directory is refused.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -81,17 +82,45 @@ fn killed_and_terminated_runs_resume_bit_exactly() {
         !killed.join("records.json").exists(),
         "the run finished before the kill; the test needs a longer run"
     );
+    let killed_after = fraction * wall;
     finish(&killed);
     assert!(
         full == records(&killed),
         "records differ after SIGKILL + rerun"
     );
+    // The killed invocation's time is in run.json: its last heartbeat, as a piece of its own.
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(killed.join("run.json")).unwrap()).unwrap();
+    let pieces = run["pieces"].as_array().unwrap();
+    let outcomes: Vec<&str> = pieces
+        .iter()
+        .map(|p| p["outcome"].as_str().unwrap())
+        .collect();
+    assert_eq!(outcomes, ["killed", "complete"], "{run}");
+    let seconds: Vec<f64> = pieces
+        .iter()
+        .map(|p| p["wall_seconds"].as_f64().unwrap())
+        .collect();
+    assert!(
+        (0.0..=killed_after + 1.0).contains(&seconds[0]),
+        "killed after {killed_after:.2} s: {seconds:?}"
+    );
+    let sum = run["wall_seconds"].as_f64().unwrap();
+    assert!((sum - seconds[0] - seconds[1]).abs() < 1e-9, "{run}");
+    assert!(!killed.join("jobs/running.json").exists());
 
     // SIGTERM: the running job checkpoints and the process exits 143 saying how to resume.
     let termed = tmp.path().join("termed");
     let child = start(&termed);
-    std::thread::sleep(Duration::from_secs_f64(0.5 * wall));
+    std::thread::sleep(Duration::from_secs_f64(0.25 * wall));
     let pid = child.id().to_string();
+    // A second run into the same directory meanwhile is refused (exit status 2), naming the
+    // first, and leaves it alone.
+    let o = start(&termed).wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("pid {pid}")), "{err}");
+    std::thread::sleep(Duration::from_secs_f64(0.25 * wall));
     assert!(
         Command::new("kill")
             .args(["-TERM", &pid])

@@ -26,6 +26,7 @@ pub mod costs;
 pub mod error;
 pub mod figures;
 pub mod peers;
+pub mod pieces;
 pub mod protocol_d;
 pub mod reference;
 pub mod report;

@@ -38,7 +38,9 @@ pub struct RunInfo {
 pub struct RunPiece {
     /// Wall seconds of the piece.
     pub wall_seconds: f64,
-    /// `complete`, or the signal that interrupted it (`SIGINT`, `SIGTERM`).
+    /// `complete`, the signal that interrupted it (`SIGINT`, `SIGTERM`), `failed` (a job's
+    /// error), or `killed` (it ended without recording itself: the time is that of its last
+    /// heartbeat, `granpack_scene::pieces`).
     pub outcome: String,
     /// Worker threads of the piece.
     pub threads: usize,

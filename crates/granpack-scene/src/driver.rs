@@ -15,12 +15,11 @@ use crate::progress::Display;
 use crate::scene::Scene;
 use granpack_io::IoError;
 use granpack_protocol::{EnsembleDir, JobProgress, ProtocolError, SampleResult};
-use granpack_report::{RunInfo, RunPiece};
+use granpack_report::{RunInfo, pieces};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::Instant;
 
 /// File name of the resolved scene beside the records.
 pub const SCENE_FILE: &str = "scene.toml";
@@ -226,9 +225,18 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
         error,
     })?;
     let jobs = out.join("jobs");
-    if !jobs.exists() {
+    let fresh = !jobs.exists();
+    std::fs::create_dir_all(&jobs).map_err(|error| IoError::Os {
+        path: jobs.clone(),
+        error,
+    })?;
+    // One invocation at a time in the directory: a second is refused here, naming the first,
+    // before it reads or writes anything of the run.
+    let _lock = granpack_io::lock_dir_unless_read_only(&jobs)?;
+    if fresh {
         write_scene(out, scene)?;
     }
+    let mut pieces = pieces::recorded(&jobs)?;
     let protocols: Vec<String> = params.protocols.iter().map(|p| p.to_string()).collect();
     eprintln!(
         "{name}: preset {}, N = {}, {} sample(s) x protocols {}, {threads} thread(s) on {cores} core(s), seed {}, out {}",
@@ -255,19 +263,24 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
     let commit = git_commit();
     let display =
         matches!(opts.progress, Progress::Display).then(|| Display::new(&params, threads));
-    let start = Instant::now();
+    let running = pieces::Running::start(&jobs, threads, &commit)?;
     let dir = EnsembleDir { out, stop };
-    let results = pool.install(|| {
-        granpack_protocol::run_ensemble_in(&params, Some(&dir), &|jp| match opts.progress {
-            Progress::Callback(f) => f(jp),
-            Progress::Display => {
-                if let Some(d) = &display {
-                    d.event(jp)
+    let results = running.beating(|| {
+        pool.install(|| {
+            granpack_protocol::run_ensemble_in(&params, Some(&dir), &|jp| {
+                running.on_event(jp);
+                match opts.progress {
+                    Progress::Callback(f) => f(jp),
+                    Progress::Display => {
+                        if let Some(d) = &display {
+                            d.event(jp)
+                        }
+                    }
                 }
-            }
+            })
         })
     });
-    let piece_seconds = start.elapsed().as_secs_f64();
+    let piece_seconds = running.seconds();
     if let Some(d) = &display {
         d.finish();
     }
@@ -280,25 +293,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
         _ => StopCause::Request,
     };
     drop(signals);
-    let pieces_path = jobs.join("pieces.json");
-    let mut pieces: Vec<RunPiece> = if pieces_path.exists() {
-        granpack_io::read_json(&pieces_path)?
-    } else {
-        Vec::new()
-    };
-    let piece = |outcome: &str| RunPiece {
-        wall_seconds: piece_seconds,
-        outcome: outcome.to_string(),
-        threads,
-        commit: Some(commit.clone()),
-        cpu_seconds: granpack_core::cpu::process_cpu_seconds(),
-        load_average: granpack_core::cpu::load_average_1min(),
-    };
     let results: Vec<SampleResult> = match results {
         Ok(r) => r,
         Err(e) if e.is_interrupted() => {
-            pieces.push(piece(cause.name()));
-            granpack_io::write_json(&pieces_path, &pieces)?;
+            running.finish(&mut pieces, cause.name())?;
             eprintln!(
                 "{name}: interrupted by {} after {piece_seconds:.1} s; {}; the running jobs are checkpointed in {}. Resume with the same command:\n  {}",
                 cause.name(),
@@ -311,9 +309,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
             return Ok(Outcome::Interrupted { by: cause });
         }
         Err(e) if matches!(e.root(), ProtocolError::OtherRun { .. }) => {
+            // Nothing of this run was done in the other run's directory.
+            running.discard()?;
             return Err(DriverError::OtherRun(Box::new(e)));
         }
         Err(error) => {
+            // The run's error is the one to report; a piece that cannot be written is lost.
+            let _ = running.finish(&mut pieces, pieces::FAILED);
             return Err(DriverError::Run {
                 seconds: piece_seconds,
                 error: Box::new(error),
@@ -321,8 +323,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, DriverError> {
             });
         }
     };
-    pieces.push(piece("complete"));
-    granpack_io::write_json(&pieces_path, &pieces)?;
+    running.finish(&mut pieces, "complete")?;
     let wall_seconds = pieces.iter().map(|p| p.wall_seconds).sum();
     eprintln!(
         "{name}: ensemble done in {piece_seconds:.1} s ({} piece(s), {wall_seconds:.1} s in all); writing {}",

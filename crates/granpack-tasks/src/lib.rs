@@ -8,7 +8,8 @@
 //!                      current.ckpt, stages.json, assembled.ckpt, assembly.json,
 //!                      state-NN.ckpt, cycle.json), plus
 //! DIR/tasks/K/result.json   the task's SampleResult, written last (its presence = done)
-//! DIR/tasks/K/pieces.json   one RunPiece per invocation that ran (wall, CPU, outcome)
+//! DIR/tasks/K/pieces.json   one RunPiece per invocation that ran (wall, CPU, outcome; a
+//!                            killed one's from its heartbeat, DIR/tasks/K/running.json)
 //! DIR/slurm/           submit.sh, task.sbatch, gather.sbatch (`granpack plan --emit slurm`)
 //! DIR/logs/            the Slurm jobs' output (appended across requeues)
 //! ```

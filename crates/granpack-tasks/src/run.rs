@@ -16,18 +16,17 @@ use granpack_core::Rng;
 use granpack_protocol::{
     Assembled, AssemblyParams, CycleParams, JobDir, JobEvent, JobProgress, Protocol, SampleResult,
 };
-use granpack_report::{RunInfo, RunPiece};
+use granpack_report::{RunInfo, RunPiece, pieces};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
-use std::time::Instant;
 
 /// The file whose presence marks a finished task (its [`SampleResult`], or for an
 /// assembly-only task its assembly record).
 pub const RESULT: &str = "result.json";
 /// One [`RunPiece`] per invocation that ran the task.
-pub const PIECES: &str = "pieces.json";
+pub const PIECES: &str = pieces::PIECES_FILE;
 
 /// What running a task did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -110,33 +109,47 @@ pub fn run_task(
     if is_done(plan_dir, t) {
         return Ok(TaskOutcome::AlreadyDone);
     }
-    let start = Instant::now();
-    let result = run_unfinished(&plan, plan_dir, t, stop, progress);
+    // A C task waits for its A task, and writes nothing before it can start. Finished, not
+    // only assembled: the A task's directory is then no one's to write.
+    if let Some(dep) = t.after.filter(|&d| !is_done(plan_dir, &plan.tasks[d])) {
+        return Err(not_ready(t, dep));
+    }
+    // The task's directory is locked before its pieces are read: a second invocation of the
+    // same task is refused here, and a killed one's piece is appended (`granpack_report::pieces`).
+    let dir = task_dir(plan_dir, t);
+    std::fs::create_dir_all(&dir).map_err(|error| granpack_io::IoError::Os {
+        path: dir.clone(),
+        error,
+    })?;
+    let _lock = granpack_io::lock_dir_unless_read_only(&dir)?;
+    let mut pieces = pieces::recorded(&dir)?;
+    let commit = plan.meta.commit.as_deref().unwrap_or("unknown");
+    let running = pieces::Running::start(&dir, threads, commit)?;
+    let result = running.beating(|| {
+        run_unfinished(&plan, plan_dir, t, stop, &|jp| {
+            running.on_event(jp);
+            progress(jp)
+        })
+    });
     let outcome = match &result {
         Ok(()) => "complete".to_string(),
+        Err(TaskError::NotReady { .. }) => {
+            running.discard()?;
+            return result.map(|()| TaskOutcome::Finished);
+        }
         Err(e) if e.is_interrupted() => "interrupted".to_string(),
         Err(e) => format!("failed: {e}"),
     };
-    if !matches!(result, Err(TaskError::NotReady { .. })) {
-        let path = task_dir(plan_dir, t).join(PIECES);
-        let mut pieces: Vec<RunPiece> = if path.exists() {
-            granpack_io::read_json(&path)?
-        } else {
-            Vec::new()
-        };
-        pieces.push(RunPiece {
-            wall_seconds: start.elapsed().as_secs_f64(),
-            outcome,
-            threads,
-            commit: plan.meta.commit.clone(),
-            cpu_seconds: granpack_core::cpu::process_cpu_seconds(),
-            load_average: granpack_core::cpu::load_average_1min(),
-        });
-        if task_dir(plan_dir, t).exists() {
-            granpack_io::write_json(&path, &pieces)?;
-        }
-    }
+    running.finish(&mut pieces, &outcome)?;
     result.map(|()| TaskOutcome::Finished)
+}
+
+fn not_ready(t: &Task, needs: usize) -> TaskError {
+    TaskError::NotReady {
+        index: t.index,
+        label: t.label(),
+        needs,
+    }
 }
 
 fn run_unfinished(
@@ -173,19 +186,10 @@ fn run_unfinished(
         Some(dep) => {
             // C: made from the assembled A state of its sample, read from the A task.
             let d = &plan.tasks[dep];
-            let not_ready = || TaskError::NotReady {
-                index: t.index,
-                label: label.clone(),
-                needs: dep,
-            };
-            // Finished, not only assembled: the A task's directory is then no one's to write.
-            if !is_done(plan_dir, d) {
-                return Err(not_ready());
-            }
             let a_state = open(plan, plan_dir, d, &ap, stop)?
                 .load_assembled()
                 .map_err(in_task)?
-                .ok_or_else(not_ready)?;
+                .ok_or_else(|| not_ready(t, dep))?;
             let mut job = open(plan, plan_dir, t, &ap, stop)?;
             let c = job
                 .assembled(|job| {
