@@ -710,7 +710,9 @@ fn every_refused_input_exits_2_leaves_nothing_and_matches_the_table() {
          rewrites this file.\n\n\
          Faults of the machine are tested apart, since their messages depend on the system: a \
          read-only output directory and a second run into a busy one \
-         (`crates/granpack-cli/tests/faults_cli.rs`), a full disk during a checkpoint write, SIGKILL \
+         (`crates/granpack-cli/tests/faults_cli.rs` for the single-job commands, \
+         `xtask/tests/resume.rs` for an ensemble: refused before it reads or writes anything, \
+         exit 2, naming the first's pid), a full disk during a checkpoint write, SIGKILL \
          during checkpoint writes, a checkpoint of another format version \
          (`crates/granpack-io/tests/faults.rs`); random and mutated files for every reader in \
          `crates/granpack-io/tests/fuzz.rs` and `cargo xtask fuzz`.\n",
