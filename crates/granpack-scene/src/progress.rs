@@ -4,14 +4,16 @@
 //! or `CI` is set.
 //!
 //! ## The ETA
-//! Work is counted in units: a job's assembly and each of its cycle states. The mean wall time
-//! of the units finished in this invocation is taken per kind (assembly, loading state,
-//! unloading state); a kind with no finished unit yet is estimated from one that has, with the
-//! step ratios measured at N = 4000 (issue 13: assembly 1.41 M steps, a loading state 33 k, an
-//! unloading state 101 k at the 10⁻⁵ cap). The remaining work of the unfinished jobs, divided by
-//! the workers that can be busy (threads, at most the unfinished jobs), is the ETA. Units read
-//! back from a previous invocation count as done but not in the means. Before the first unit
-//! finishes there is no ETA.
+//! Work is counted in units: a job's assembly and each of its cycle states. A unit's cost is
+//! its prior MD steps (`PRIOR_STEPS`: by protocol and kind — assembly, loading state,
+//! unloading state — as measured on the published-size run) times the wall seconds per prior
+//! step of its kind, measured on the units of that kind finished in this invocation, whatever
+//! their protocol (an A assembly, six times a B one, predicts the B assemblies without
+//! inflating them); a kind with no finished unit yet takes the seconds per step of one that has.
+//! The remaining work of the unfinished jobs, divided by the workers that can be busy
+//! (threads, at most the unfinished jobs), is the ETA. Units read back from a previous
+//! invocation count as done but not in the measurement. Before the first unit finishes there is
+//! no ETA.
 
 use granpack_protocol::{Branch, EnsembleParams, JobEvent, JobProgress, ensemble_jobs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -22,9 +24,26 @@ use std::time::Instant;
 
 /// Seconds between two plain progress lines.
 const PLAIN_INTERVAL: f64 = 10.0;
-/// Prior cost ratios of the unit kinds (MD steps at N = 4000, issue 13), used only until a unit
-/// of the kind has finished.
-const PRIOR_STEPS: [f64; 3] = [1.41e6, 33.4e3, 101e3];
+/// Prior cost ratios of the units, by protocol (A, B, C, D) and kind (assembly, loading state,
+/// unloading state): MD steps per unit at N = 4000, the means of the published-size run
+/// (`docs/paper-run/README.md`, "Where the time goes"; C's assembly is its mixing and
+/// recompression). Only their ratios matter.
+const PRIOR_STEPS: [[f64; 3]; 4] = [
+    [1587e3, 31.7e3, 43.3e3],
+    [323e3, 34.7e3, 52.5e3],
+    [199e3, 48.8e3, 55.2e3],
+    [370e3, 52.4e3, 64.0e3],
+];
+
+/// The row of [`PRIOR_STEPS`] of a job label (`A#0` → 0).
+fn protocol_row(label: &str) -> usize {
+    match label.as_bytes().first() {
+        Some(b'B') => 1,
+        Some(b'C') => 2,
+        Some(b'D') => 3,
+        _ => 0,
+    }
+}
 
 #[derive(Debug, Clone, Default)]
 struct Job {
@@ -40,9 +59,9 @@ struct Tracker {
     states: usize,
     /// Cycle states of each branch in the schedule: [ascending, descending].
     per_branch: [usize; 2],
-    /// (sum of wall seconds, count) of units finished in this invocation: assembly, loading
-    /// state, unloading state.
-    kinds: [(f64, usize); 3],
+    /// (sum of wall seconds, sum of prior steps) of the units finished in this invocation, by
+    /// kind: assembly, loading state, unloading state.
+    kinds: [(f64, f64); 3],
     /// Units finished by job: (assembly done, ascending done, descending done).
     branch_done: BTreeMap<String, [usize; 2]>,
     last_line: f64,
@@ -78,32 +97,28 @@ impl Tracker {
         (done, total)
     }
 
-    /// Mean wall seconds of a unit of each kind, from finished units; a kind not measured yet is
-    /// scaled by the prior step ratios from the latest measured kind (kinds in order assembly,
-    /// loading, unloading: a loading state predicts an unloading state better than the
-    /// assembly does, the cost per step being the same).
-    fn means(&self) -> Option<[f64; 3]> {
+    /// Wall seconds per prior step of each kind, from finished units; a kind not measured yet
+    /// takes the latest measured kind's (kinds in order assembly, loading, unloading: a loading
+    /// state predicts an unloading state better than the assembly does, the cost per step
+    /// being the same).
+    fn rates(&self) -> Option<[f64; 3]> {
         let known: Vec<(usize, f64)> = self
             .kinds
             .iter()
             .enumerate()
-            .filter(|(_, (_, n))| *n > 0)
-            .map(|(k, (s, n))| (k, s / *n as f64))
+            .filter(|(_, (_, steps))| *steps > 0.0)
+            .map(|(k, (s, steps))| (k, s / steps))
             .collect();
-        let &(k0, m0) = known.last()?;
-        let mut m = [0.0; 3];
-        for (k, slot) in m.iter_mut().enumerate() {
-            *slot = known
-                .iter()
-                .find(|(j, _)| *j == k)
-                .map(|(_, v)| *v)
-                .unwrap_or(m0 * PRIOR_STEPS[k] / PRIOR_STEPS[k0]);
+        let &(_, latest) = known.last()?;
+        let mut r = [latest; 3];
+        for &(k, v) in &known {
+            r[k] = v;
         }
-        Some(m)
+        Some(r)
     }
 
     fn eta(&self, threads: usize) -> Option<f64> {
-        let m = self.means()?;
+        let r = self.rates()?;
         let mut remaining = 0.0;
         let mut open = 0;
         for (label, j) in &self.jobs {
@@ -111,12 +126,13 @@ impl Tracker {
                 continue;
             }
             open += 1;
+            let prior = PRIOR_STEPS[protocol_row(label)];
             let [up, down] = self.branch_done.get(label).copied().unwrap_or([0, 0]);
             if !j.assembled {
-                remaining += m[0];
+                remaining += r[0] * prior[0];
             }
-            remaining += (self.per_branch[0].saturating_sub(up)) as f64 * m[1];
-            remaining += (self.per_branch[1].saturating_sub(down)) as f64 * m[2];
+            remaining += (self.per_branch[0].saturating_sub(up)) as f64 * r[1] * prior[1];
+            remaining += (self.per_branch[1].saturating_sub(down)) as f64 * r[2] * prior[2];
         }
         if open == 0 {
             return Some(0.0);
@@ -178,7 +194,7 @@ impl Display {
         let t = Tracker {
             states: schedule.len(),
             per_branch: [up, schedule.len() - up],
-            kinds: [(0.0, 0); 3],
+            kinds: [(0.0, 0.0); 3],
             branch_done: BTreeMap::new(),
             last_line: f64::NEG_INFINITY,
             jobs,
@@ -252,7 +268,7 @@ impl Display {
             }
             if counted != Some(false) {
                 t.kinds[kind].0 += wall;
-                t.kinds[kind].1 += 1;
+                t.kinds[kind].1 += PRIOR_STEPS[protocol_row(jp.job)][kind];
             }
         }
         let line = t.line(elapsed, self.threads);
@@ -345,11 +361,18 @@ mod tests {
             },
         );
         let t = d.t.lock().unwrap();
-        let unloading = 4.0 * PRIOR_STEPS[2] / PRIOR_STEPS[1];
+        // Seconds per prior step: assembly from A#0's, loading from A#0's state, unloading (none
+        // finished) as loading. Each unit is its protocol's prior steps at its kind's rate.
+        let [a, b] = [PRIOR_STEPS[0], PRIOR_STEPS[1]];
+        let (r_asm, r_state) = (100.0 / a[0], 4.0 / a[1]);
+        let rest = |p: [f64; 3], asm: f64, up: f64| {
+            asm * r_asm * p[0] + up * r_state * p[1] + 8.0 * r_state * p[2]
+        };
         // A#0: 8 loading + 8 unloading states left; B#1: assembly + 8 + 8; A#1, B#0: all.
-        let remaining = (8.0 * 4.0 + 8.0 * unloading)
-            + (100.0 + 8.0 * 4.0 + 8.0 * unloading)
-            + 2.0 * (100.0 + 9.0 * 4.0 + 8.0 * unloading);
+        let remaining =
+            rest(a, 0.0, 8.0) + rest(b, 1.0, 8.0) + rest(a, 1.0, 9.0) + rest(b, 1.0, 9.0);
+        // B's assembly is predicted from A's by the prior ratio, not as long as A's.
+        assert!(rest(b, 1.0, 0.0) - rest(b, 0.0, 0.0) < 0.25 * 100.0);
         let eta = t.eta(2).unwrap();
         assert!(
             (eta - remaining / 2.0).abs() < 1e-9 * eta,
