@@ -461,6 +461,36 @@ mod tests {
         assert!((r - 1.25f64.sqrt()).abs() < 1e-15);
     }
 
+    /// One worker takes the jobs from the queue longest first: A's chain (then C from its
+    /// assembled state), D, B — not in the listing's order (A and C, B, D).
+    #[test]
+    fn jobs_start_longest_first() {
+        let params = EnsembleParams {
+            protocols: vec![Protocol::A, Protocol::B, Protocol::C, Protocol::D],
+            samples: 1,
+            seed: 3,
+            assembly: AssemblyParams {
+                grains: 60,
+                ..AssemblyParams::default()
+            },
+            cycle: None,
+        };
+        let order = std::sync::Mutex::new(Vec::new());
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            run_ensemble(&params, &|jp| {
+                if matches!(jp.event, JobEvent::Assembled { .. }) {
+                    order.lock().unwrap().push(jp.job.to_string());
+                }
+            })
+        })
+        .unwrap();
+        assert_eq!(order.into_inner().unwrap(), ["A#0", "C#0", "D#0", "B#0"]);
+    }
+
     /// Only C's manifest holds C's recompression cap: A, B and D jobs are the same jobs
     /// whatever it is (and their manifests hold every other field), C's jobs are not.
     #[test]
