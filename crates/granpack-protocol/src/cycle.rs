@@ -201,6 +201,13 @@ impl CycleParams {
         out.extend((0..k).rev().map(|i| (p(i), Branch::Descending)));
         out
     }
+
+    /// States of the [`schedule`](Self::schedule) on each branch: [ascending, descending].
+    pub fn branch_counts(&self) -> [usize; 2] {
+        let s = self.schedule();
+        let up = s.iter().filter(|x| x.1 == Branch::Ascending).count();
+        [up, s.len() - up]
+    }
 }
 
 /// Which branch of the cycle a state is on.

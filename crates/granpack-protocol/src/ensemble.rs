@@ -122,21 +122,35 @@ pub fn ensemble_jobs(params: &EnsembleParams) -> Vec<JobSpec> {
     jobs
 }
 
-/// Relative cost of a job, for the order in which an ensemble starts them: MD CPU seconds of
-/// one N = 4000 sample in `docs/paper-run/` (A's assembly 840, A's cycle 460, C's mixing and
-/// cycle 550, B 650, D 740), the same ranking as at N = 400. Only the order of the jobs
-/// depends on it, never a result.
-fn expected_cost(spec: &JobSpec) -> u32 {
-    spec.chain
-        .iter()
-        .map(|p| match p {
-            Protocol::A => 840 + 460,
-            Protocol::B => 650,
-            Protocol::C => 550,
-            Protocol::D => 740,
-        })
-        .sum::<u32>()
-        + if spec.chain == [Protocol::C] { 840 } else { 0 }
+impl Protocol {
+    /// Prior cost of a job's units for this protocol, [assembly, loading state, unloading
+    /// state]: MD steps per unit at N = 4000, the means of the published-size run
+    /// (`docs/paper-run/README.md`, "Where the time goes"; C's assembly is its mixing and
+    /// recompression from A's assembled state). Only their ratios are used — the order in which
+    /// an ensemble starts its jobs and the progress display's ETA — never a result.
+    pub fn prior_steps(self) -> [f64; 3] {
+        match self {
+            Protocol::A => [1587e3, 31.7e3, 43.3e3],
+            Protocol::B => [323e3, 34.7e3, 52.5e3],
+            Protocol::C => [199e3, 48.8e3, 55.2e3],
+            Protocol::D => [370e3, 52.4e3, 64.0e3],
+        }
+    }
+}
+
+/// Prior MD steps of a job with `states` cycle states on each branch ([`Protocol::prior_steps`];
+/// a job of C alone assembles A first), for the order in which an ensemble starts its jobs.
+fn expected_steps(spec: &JobSpec, states: [usize; 2]) -> f64 {
+    let unit = |p: Protocol| {
+        let [assembly, up, down] = p.prior_steps();
+        assembly + states[0] as f64 * up + states[1] as f64 * down
+    };
+    let a_assembly = if spec.chain == [Protocol::C] {
+        Protocol::A.prior_steps()[0]
+    } else {
+        0.0
+    };
+    a_assembly + spec.chain.iter().map(|&p| unit(p)).sum::<f64>()
 }
 
 /// What a job directory's manifest holds: everything its results depend on.
@@ -204,8 +218,9 @@ pub fn run_ensemble(
 
 /// Run an ensemble; jobs run in parallel on the current rayon pool, each worker taking the next
 /// of one queue ordered longest first, each job serially inside (parallelism is across samples;
-/// once the queue is empty, a free worker takes over the C chain of a running A job). Protocol C sample k is made from the A state of sample k
-/// (assembled once and shared when both are asked for). Results come back sorted by protocol
+/// once the queue is empty, a free worker takes over the C chain of a running A job). Protocol
+/// C sample k is made from the A state of sample k (assembled once and shared when both are
+/// asked for). Results come back sorted by protocol
 /// and sample, identical for any thread count.
 ///
 /// With a directory, every job keeps its progress in `OUT/jobs/<P>-<k>/` ([`crate::jobs`]): a
@@ -228,8 +243,11 @@ pub fn run_ensemble_in(
     // Every worker takes the next job of one queue, longest first, so that the ensemble ends
     // on short jobs (a queue rather than rayon's halving of the job list, whose last job can
     // be a whole A chain run alone). The results do not depend on the order.
+    let states = params.cycle.as_ref().map_or([0, 0], |c| c.branch_counts());
     let mut order: Vec<usize> = (0..jobs.len()).collect();
-    order.sort_by_key(|&i| std::cmp::Reverse(expected_cost(&jobs[i])));
+    order.sort_by(|&i, &k| {
+        expected_steps(&jobs[k], states).total_cmp(&expected_steps(&jobs[i], states))
+    });
     let next = AtomicUsize::new(0);
     let slots: Vec<OnceLock<Result<Vec<SampleResult>, ProtocolError>>> =
         jobs.iter().map(|_| OnceLock::new()).collect();

@@ -5,7 +5,7 @@
 //!
 //! ## The ETA
 //! Work is counted in units: a job's assembly and each of its cycle states. A unit's cost is
-//! its prior MD steps (`PRIOR_STEPS`: by protocol and kind — assembly, loading state,
+//! its prior MD steps (`Protocol::prior_steps`: by protocol and kind — assembly, loading state,
 //! unloading state — as measured on the published-size run) times the wall seconds per prior
 //! step of its kind, measured on the units of that kind finished in this invocation, whatever
 //! their protocol (an A assembly, six times a B one, predicts the B assemblies without
@@ -15,7 +15,7 @@
 //! invocation count as done but not in the measurement. Before the first unit finishes there is
 //! no ETA.
 
-use granpack_protocol::{Branch, EnsembleParams, JobEvent, JobProgress, ensemble_jobs};
+use granpack_protocol::{Branch, EnsembleParams, JobEvent, JobProgress, Protocol, ensemble_jobs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -24,25 +24,15 @@ use std::time::Instant;
 
 /// Seconds between two plain progress lines.
 const PLAIN_INTERVAL: f64 = 10.0;
-/// Prior cost ratios of the units, by protocol (A, B, C, D) and kind (assembly, loading state,
-/// unloading state): MD steps per unit at N = 4000, the means of the published-size run
-/// (`docs/paper-run/README.md`, "Where the time goes"; C's assembly is its mixing and
-/// recompression). Only their ratios matter.
-const PRIOR_STEPS: [[f64; 3]; 4] = [
-    [1587e3, 31.7e3, 43.3e3],
-    [323e3, 34.7e3, 52.5e3],
-    [199e3, 48.8e3, 55.2e3],
-    [370e3, 52.4e3, 64.0e3],
-];
-
-/// The row of [`PRIOR_STEPS`] of a job label (`A#0` → 0).
-fn protocol_row(label: &str) -> usize {
-    match label.as_bytes().first() {
-        Some(b'B') => 1,
-        Some(b'C') => 2,
-        Some(b'D') => 3,
-        _ => 0,
-    }
+/// The prior steps ([`Protocol::prior_steps`]) of the protocol of a job label (`A#0`).
+fn prior_steps(label: &str) -> [f64; 3] {
+    let p: Protocol = label
+        .split('#')
+        .next()
+        .unwrap_or("A")
+        .parse()
+        .unwrap_or(Protocol::A);
+    p.prior_steps()
 }
 
 #[derive(Debug, Clone, Default)]
@@ -126,7 +116,7 @@ impl Tracker {
                 continue;
             }
             open += 1;
-            let prior = PRIOR_STEPS[protocol_row(label)];
+            let prior = prior_steps(label);
             let [up, down] = self.branch_done.get(label).copied().unwrap_or([0, 0]);
             if !j.assembled {
                 remaining += r[0] * prior[0];
@@ -185,15 +175,10 @@ impl Display {
                 jobs.insert(format!("{p}#{}", spec.sample), Job::default());
             }
         }
-        let schedule = params
-            .cycle
-            .as_ref()
-            .map(|c| c.schedule())
-            .unwrap_or_default();
-        let up = schedule.iter().filter(|s| s.1 == Branch::Ascending).count();
+        let per_branch = params.cycle.as_ref().map_or([0, 0], |c| c.branch_counts());
         let t = Tracker {
-            states: schedule.len(),
-            per_branch: [up, schedule.len() - up],
+            states: per_branch[0] + per_branch[1],
+            per_branch,
             kinds: [(0.0, 0.0); 3],
             branch_done: BTreeMap::new(),
             last_line: f64::NEG_INFINITY,
@@ -268,7 +253,7 @@ impl Display {
             }
             if counted != Some(false) {
                 t.kinds[kind].0 += wall;
-                t.kinds[kind].1 += PRIOR_STEPS[protocol_row(jp.job)][kind];
+                t.kinds[kind].1 += prior_steps(jp.job)[kind];
             }
         }
         let line = t.line(elapsed, self.threads);
@@ -313,7 +298,7 @@ impl Display {
 mod tests {
     use super::*;
     use granpack_md::Residuals;
-    use granpack_protocol::{AssemblyParams, CycleParams, Progress, Protocol};
+    use granpack_protocol::{AssemblyParams, CycleParams, Progress};
 
     fn params() -> EnsembleParams {
         EnsembleParams {
@@ -363,7 +348,7 @@ mod tests {
         let t = d.t.lock().unwrap();
         // Seconds per prior step: assembly from A#0's, loading from A#0's state, unloading (none
         // finished) as loading. Each unit is its protocol's prior steps at its kind's rate.
-        let [a, b] = [PRIOR_STEPS[0], PRIOR_STEPS[1]];
+        let [a, b] = [Protocol::A.prior_steps(), Protocol::B.prior_steps()];
         let (r_asm, r_state) = (100.0 / a[0], 4.0 / a[1]);
         let rest = |p: [f64; 3], asm: f64, up: f64| {
             asm * r_asm * p[0] + up * r_state * p[1] + 8.0 * r_state * p[2]
