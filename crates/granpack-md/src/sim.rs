@@ -3,6 +3,7 @@
 mod control;
 mod forces;
 mod measure;
+mod pieces;
 mod setup;
 mod state;
 mod step;
@@ -16,7 +17,6 @@ use glam::{DMat3, DVec3, IVec3};
 use granpack_contact::{ContactHistory, ContactParams, PairConstants};
 use granpack_core::{Cell, Grains, ParamError};
 use granpack_neighbors::NeighborList;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use state::{ContactView, SimulationState, StressTarget};
@@ -51,11 +51,14 @@ pub const TIME_STEP_LIMIT: f64 = 0.5;
 /// blocks in order, on one thread or many, so that it is bit-identical for any thread count.
 const STRESS_BLOCK: usize = 512;
 
-/// The least length of a piece of a parallel pass over `len` items (grains, or blocks of cross
-/// pairs): one piece per thread of the current pool. The passes of a step are too short to pay
-/// for more steals than the fork-join itself.
-fn piece_per_thread(len: usize) -> usize {
-    len.div_ceil(rayon::current_num_threads()).max(1)
+/// When a step applies the grains' closing half kick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Closing {
+    /// Before the step returns: the state is complete.
+    Now,
+    /// On the parallel path, with the next step's opening pass ([`Simulation::pending_kick`]);
+    /// for a step that another step follows before anything looks at the velocities.
+    WithNextStep,
 }
 
 /// A periodic stress-controlled MD simulation.
@@ -75,6 +78,11 @@ pub struct Simulation {
     /// 1/m_i (1/kg) and 1/I_i (1/(kg m²)) per grain.
     inv_mass: Vec<f64>,
     inv_inertia: Vec<f64>,
+    /// The half step h (s) of a closing kick of the grains not yet applied: inside a run of
+    /// steps on the parallel path, a step's closing kick joins the next step's opening pass
+    /// (the same additions in the same order, one pass over the grains less). Every run
+    /// applies it before it returns, so it is `None` whenever the state can be seen.
+    pending_kick: Option<f64>,
     /// Spare buffers for the history merge at a rebuild.
     spare_histories: Vec<ContactHistory>,
     spare_outputs: Vec<PairOut>,
@@ -87,6 +95,7 @@ pub struct Simulation {
 impl Simulation {
     /// The full state (for checkpoints).
     pub fn state(&self) -> &SimulationState {
+        debug_assert!(self.pending_kick.is_none(), "state seen mid-run");
         &self.s
     }
 
@@ -97,6 +106,7 @@ impl Simulation {
 
     /// Grains.
     pub fn grains(&self) -> &Grains {
+        debug_assert!(self.pending_kick.is_none(), "grains seen mid-run");
         &self.s.grains
     }
 
@@ -246,8 +256,11 @@ impl Simulation {
     fn reevaluate_forces(&mut self) {
         let mut kept = std::mem::take(&mut self.spare_histories);
         kept.clone_from(&self.s.histories);
-        self.compute_forces(0.0, None);
+        self.compute_forces(0.0, None, Closing::Now);
         self.spare_histories = std::mem::replace(&mut self.s.histories, kept);
+        if let Some(p) = self.partition.as_deref_mut() {
+            p.invalidate_copies();
+        }
         self.s.strain_accel = self.cell_acceleration();
     }
 

@@ -271,6 +271,63 @@ fn parallel_forces_equal_serial_bit_for_bit() {
     }
 }
 
+/// The parallel path leaves a step's closing kick to the next step's pass and tests the
+/// neighbour list on the moved grains in that pass; with grains fast enough to rebuild the
+/// list many times, and runs that stop to look (runaway checks, equilibrium checks), every
+/// bit must still be the serial path's.
+#[test]
+fn parallel_runs_with_rebuilds_equal_serial_bit_for_bit() {
+    let m = Material::default();
+    let (cell, g) = overlapping_lattice(8, 2e-5, &m, 5, 30.0);
+    let serial = MdParams {
+        material: m,
+        parallel_threshold: usize::MAX,
+        check_interval: 37,
+        ..MdParams::default()
+    };
+    let parallel = MdParams {
+        parallel_threshold: 0,
+        ..serial
+    };
+    let run = |params: MdParams, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut sim =
+            Simulation::new(cell, g.clone(), params, StressTarget::isotropic(2e4)).unwrap();
+        pool.install(|| {
+            sim.run_steps(250);
+            sim.run_to_equilibrium(250, &mut |_, _| {});
+        });
+        sim
+    };
+    let a = run(serial, 1);
+    assert!(a.rebuild_count() > 3, "{}", a.rebuild_count());
+    for threads in [2, 3] {
+        let b = run(parallel, threads);
+        assert_eq!(a.rebuild_count(), b.rebuild_count(), "{threads} threads");
+        assert_eq!(
+            bits(&a.grains().positions),
+            bits(&b.grains().positions),
+            "{threads} threads"
+        );
+        assert_eq!(
+            bits(&a.grains().velocities),
+            bits(&b.grains().velocities),
+            "{threads} threads"
+        );
+        assert_eq!(
+            bits(&a.grains().spins),
+            bits(&b.grains().spins),
+            "{threads} threads"
+        );
+        assert_eq!(bits(a.forces()), bits(b.forces()), "{threads} threads");
+        assert_eq!(a.stress(), b.stress(), "{threads} threads");
+        assert_eq!(a.cell(), b.cell(), "{threads} threads");
+    }
+}
+
 #[test]
 fn too_large_time_step_stops_as_instability() {
     let m = Material {

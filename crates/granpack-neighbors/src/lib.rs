@@ -166,7 +166,7 @@ use granpack_core::Cell;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-pub use rebuild::NEEDS_REBUILD_PARALLEL_ABOVE;
+pub use rebuild::{DisplacementTest, NEEDS_REBUILD_PARALLEL_ABOVE};
 
 /// Below this many grains [`NeighborList::build`] uses the O(N²) loop instead of linked cells
 /// (same output; see [`NeighborList::set_brute_force_below`]).

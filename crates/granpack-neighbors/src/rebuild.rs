@@ -16,14 +16,34 @@ impl NeighborList {
     /// where it stops). Above [`NEEDS_REBUILD_PARALLEL_ABOVE`] grains the blocks are scanned
     /// by rayon tasks (same answer).
     pub fn needs_rebuild(&self, cell: &Cell, positions: &[DVec3]) -> bool {
-        if !self.built || positions.len() != self.ref_positions.len() {
+        let Some(test) = self.displacement_test(cell, positions.len()) else {
             return true;
+        };
+        if positions.len() >= NEEDS_REBUILD_PARALLEL_ABOVE && rayon::current_num_threads() > 1 {
+            positions
+                .par_chunks(4 * NEEDS_REBUILD_BLOCK)
+                .enumerate()
+                .any(|(k, p)| test.any_moved(4 * NEEDS_REBUILD_BLOCK * k, p))
+        } else {
+            test.any_moved(0, positions)
+        }
+    }
+
+    /// The grain-by-grain part of [`NeighborList::needs_rebuild`] for `n` grains in `cell`, to
+    /// be run on pieces of the grains (by a pass that has just moved them, say): `None` when
+    /// the answer is a rebuild without looking at the grains (before the first build, a
+    /// changed grain count, a shrink that uses up the skin, NaN in the cell); otherwise
+    /// `needs_rebuild(cell, positions)` is whether [`DisplacementTest::any_moved`] is true for
+    /// some piece of `positions`.
+    pub fn displacement_test(&self, cell: &Cell, n: usize) -> Option<DisplacementTest<'_>> {
+        if !self.built || n != self.ref_positions.len() {
+            return None;
         }
         let l = cell.lengths;
         let l0 = self.ref_lengths;
         let ratio = l / l0;
         if !(ratio.is_finite() && ratio.min_element() > 0.0) {
-            return true;
+            return None;
         }
         let shrink = (1.0 - ratio.min_element()).max(0.0);
         let cutoff = self.stats.max_cutoff;
@@ -31,39 +51,51 @@ impl NeighborList {
         let allowed = 0.5 * (self.skin - shrink * cutoff - margin);
         // NaN anywhere (cell, skin) means rebuild.
         if allowed.is_nan() || allowed < 0.0 {
-            return true;
+            return None;
         }
-        let moved = Displacement {
-            l,
-            inv_l: 1.0 / l,
-            allowed2: allowed * allowed,
-        };
-        let refs = &self.ref_reduced;
-        // The fast test is exact when no admissible displacement reaches half an edge.
-        if allowed >= 0.5 * l.min_element() {
+        Some(DisplacementTest {
+            moved: Displacement {
+                l,
+                inv_l: 1.0 / l,
+                allowed2: allowed * allowed,
+            },
+            // The fast test is exact when no admissible displacement reaches half an edge.
+            blocks: allowed < 0.5 * l.min_element(),
+            refs: &self.ref_reduced,
+        })
+    }
+}
+
+/// The displacement test of [`NeighborList::needs_rebuild`] for one cell, on pieces of the
+/// grains ([`NeighborList::displacement_test`]).
+#[derive(Clone, Copy)]
+pub struct DisplacementTest<'a> {
+    moved: Displacement,
+    /// The branch-free block test first (else the exact test for every grain).
+    blocks: bool,
+    /// The grains' reduced positions at the last build.
+    refs: &'a [DVec3],
+}
+
+impl DisplacementTest<'_> {
+    /// Whether some grain of `positions`, the grains `first..first + positions.len()`, moved
+    /// too far since the last build. Panics if those are not grains of the list.
+    pub fn any_moved(&self, first: usize, positions: &[DVec3]) -> bool {
+        let refs = &self.refs[first..first + positions.len()];
+        let moved = self.moved;
+        if !self.blocks {
             return positions
                 .iter()
                 .zip(refs)
                 .any(|(r, s0)| moved.exceeds_exact(*r, *s0));
         }
-        let block_moved = |(p, s): (&[DVec3], &[DVec3])| {
-            !moved.block_within(p, s) && p.iter().zip(s).any(|(r, s0)| moved.exceeds_exact(*r, *s0))
-        };
-        if positions.len() >= NEEDS_REBUILD_PARALLEL_ABOVE && rayon::current_num_threads() > 1 {
-            positions
-                .par_chunks(4 * NEEDS_REBUILD_BLOCK)
-                .zip(refs.par_chunks(4 * NEEDS_REBUILD_BLOCK))
-                .any(|(p, s)| {
-                    p.chunks(NEEDS_REBUILD_BLOCK)
-                        .zip(s.chunks(NEEDS_REBUILD_BLOCK))
-                        .any(block_moved)
-                })
-        } else {
-            positions
-                .chunks(NEEDS_REBUILD_BLOCK)
-                .zip(refs.chunks(NEEDS_REBUILD_BLOCK))
-                .any(block_moved)
-        }
+        positions
+            .chunks(NEEDS_REBUILD_BLOCK)
+            .zip(refs.chunks(NEEDS_REBUILD_BLOCK))
+            .any(|(p, s)| {
+                !moved.block_within(p, s)
+                    && p.iter().zip(s).any(|(r, s0)| moved.exceeds_exact(*r, *s0))
+            })
     }
 }
 

@@ -2,7 +2,8 @@
 //! lane law a batch at a time, their forces added to the grains serially or gathered per grain
 //! in parallel (see the crate docs, "The force loop").
 
-use super::{MAX_OVERLAP, STRESS_BLOCK, Simulation, piece_per_thread};
+use super::pieces::{GrainArrays, even_bounds};
+use super::{Closing, MAX_OVERLAP, STRESS_BLOCK, Simulation};
 use glam::{DMat3, DVec3};
 use granpack_contact::{
     ContactHistory, ContactParams, F64x4, F64x8, Lanes, LawInput, PairConstants, V3, law,
@@ -11,7 +12,6 @@ use granpack_contact::{
 use granpack_contact::{PairState, evaluate_with};
 use granpack_core::{Cell, Grains};
 pub(super) use partition::Partition;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Per-contact results of the last force evaluation (one slot per neighbour pair) that cannot
@@ -605,7 +605,11 @@ impl Simulation {
     /// bit-identical for any thread count; the stress is summed per block of [`STRESS_BLOCK`]
     /// pairs, then over blocks in order, in both paths, with the kinetic term from the
     /// velocities before the kick.
-    pub(super) fn compute_forces(&mut self, dt: f64, kick: Option<f64>) {
+    ///
+    /// With [`Closing::WithNextStep`], the parallel path leaves the kick to the next step's
+    /// opening pass ([`Simulation::pending_kick`]); the serial path, whose kick shares a pass
+    /// with the kinetic term, applies it at once.
+    pub(super) fn compute_forces(&mut self, dt: f64, kick: Option<f64>, closing: Closing) {
         let parallel = self.s.pairs.len() >= self.s.params.parallel_threshold;
         let mut total = BlockSum::default();
         {
@@ -697,19 +701,48 @@ impl Simulation {
         self.s.stress = sigma * (1.0 / self.s.cell.volume());
         self.s.overlap_excess = total.overlap_excess;
         if parallel && let Some(h) = kick {
-            let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
-            g.velocities
-                .par_iter_mut()
-                .zip(g.spins.par_iter_mut())
-                .zip(forces.par_iter().zip(torques.par_iter()))
-                .enumerate()
-                .with_min_len(piece_per_thread(inv_mass.len()))
-                .for_each(|(k, ((v, w), (f, t)))| {
-                    *v += *f * (h * inv_mass[k]);
-                    if rot {
-                        *w += *t * (h * inv_inertia[k]);
-                    }
-                });
+            match closing {
+                Closing::Now => self.closing_kick(h),
+                Closing::WithNextStep => self.pending_kick = Some(h),
+            }
+        }
+    }
+
+    /// The grains' closing half kick over `h` (s) from the current forces and torques, as a
+    /// parallel pass over the force loop's grain ranges.
+    fn closing_kick(&mut self, h: f64) {
+        let n = self.s.grains.len();
+        let rot = self.contact.tangential_active();
+        let g = &mut self.s.grains;
+        let arrays = GrainArrays {
+            positions: &mut g.positions,
+            velocities: &mut g.velocities,
+            spins: &mut g.spins,
+            forces: &self.s.forces,
+            torques: &self.s.torques,
+            inv_mass: &self.inv_mass,
+            inv_inertia: &self.inv_inertia,
+        };
+        let threads = rayon::current_num_threads();
+        let even;
+        let bounds = match self.partition.as_deref() {
+            Some(p) if p.is_for(threads) => p.grain_bounds(),
+            _ => {
+                even = even_bounds(n, threads);
+                &even
+            }
+        };
+        arrays.any_piece(bounds, |p| {
+            p.kick(h, rot);
+            false
+        });
+    }
+
+    /// Apply a closing kick left to the next step ([`Simulation::pending_kick`]), so that the
+    /// velocities and spins are those of the completed step.
+    pub(super) fn settle_kick(&mut self) {
+        if let Some(h) = self.pending_kick.take() {
+            self.closing_kick(h);
         }
     }
 }

@@ -49,7 +49,7 @@ impl Simulation {
         };
         let mut sim = Self::from_parts(state)?;
         sim.rebuild_neighbors();
-        sim.compute_forces(0.0, None);
+        sim.compute_forces(0.0, None, Closing::Now);
         sim.s.strain_accel = sim.cell_acceleration();
         sim.update_time_step();
         sim.reset_runaway();
@@ -82,6 +82,7 @@ impl Simulation {
             block_sums: Vec::new(),
             spare_histories: Vec::new(),
             spare_outputs: Vec::new(),
+            pending_kick: None,
             isa: Isa::detect(),
             inv_mass: g.masses.iter().map(|m| 1.0 / m).collect(),
             inv_inertia: g.inertia.iter().map(|m| 1.0 / m).collect(),

@@ -1,6 +1,7 @@
 //! The velocity-Verlet step and its guards (instability, runaway energy), the runs to a step
 //! count or to equilibrium, and the neighbour rebuild with its history merge.
 
+use super::pieces::{Drift, GrainArrays, GrainPiece, even_bounds};
 use super::*;
 
 impl Simulation {
@@ -13,90 +14,78 @@ impl Simulation {
 
     /// Advance one velocity-Verlet step. Returns `Some` if an instability was detected.
     pub fn step(&mut self) -> Option<StopReason> {
+        self.step_with(Closing::Now)
+    }
+
+    /// One step, its closing kick applied as `closing` says (always applied when it stops).
+    fn step_with(&mut self, closing: Closing) -> Option<StopReason> {
         let dt = self.s.dt;
         let h = 0.5 * dt;
         let rot = self.rotations();
         let parallel = self.s.pairs.len() >= self.s.params.parallel_threshold;
+        // The last step's closing kick, if it was left to this pass: added first, as its own
+        // addition, so the velocities take the same two kicks as in two passes.
+        let closing_h = self.pending_kick.take();
         // The cell's half kick does not depend on the grains, so it comes first and the grains'
         // half kick and drift (fluctuating motion, then the affine deformation) share one pass.
         self.kick_cell(h);
         let scale = DVec3::ONE - self.s.strain_rate * dt;
         let new_cell = Cell::new(self.s.cell.lengths * scale);
-        {
+        let moved = {
+            let n = self.s.grains.len();
             let g = &mut self.s.grains;
-            let kick_drift = |(((r, v), f), im): (((&mut DVec3, &mut DVec3), &DVec3), &f64)| {
-                *v += *f * (h * *im);
-                *r = new_cell.wrap((*r + *v * dt) * scale);
+            let arrays = GrainArrays {
+                positions: &mut g.positions,
+                velocities: &mut g.velocities,
+                spins: &mut g.spins,
+                forces: &self.s.forces,
+                torques: &self.s.torques,
+                inv_mass: &self.inv_mass,
+                inv_inertia: &self.inv_inertia,
             };
-            let spin_kick = |((w, t), ii): ((&mut DVec3, &DVec3), &f64)| {
-                *w += *t * (h * *ii);
+            let drift = Drift {
+                h,
+                closing: closing_h,
+                dt,
+                scale,
+                cell: new_cell,
+                rot,
+                moved: self.nlist.displacement_test(&new_cell, n),
             };
+            let kick_drift = |p: GrainPiece| p.kick_drift(&drift);
             if parallel {
-                let piece = piece_per_thread(g.positions.len());
-                // One pass over the grains: translation, then (with rotations) spin.
-                let translation = g
-                    .positions
-                    .par_iter_mut()
-                    .zip(g.velocities.par_iter_mut())
-                    .zip(self.s.forces.par_iter())
-                    .zip(self.inv_mass.par_iter());
-                if rot {
-                    translation
-                        .zip(
-                            g.spins
-                                .par_iter_mut()
-                                .zip(self.s.torques.par_iter())
-                                .zip(self.inv_inertia.par_iter()),
-                        )
-                        .with_min_len(piece)
-                        .for_each(|(a, b)| {
-                            kick_drift(a);
-                            spin_kick(b);
-                        });
-                } else {
-                    translation.with_min_len(piece).for_each(kick_drift);
-                }
+                let threads = rayon::current_num_threads();
+                let even;
+                let bounds = match self.partition.as_deref() {
+                    Some(p) if p.is_for(threads) => p.grain_bounds(),
+                    _ => {
+                        even = even_bounds(n, threads);
+                        &even
+                    }
+                };
+                arrays.any_piece(bounds, kick_drift)
             } else {
-                let translation = g
-                    .positions
-                    .iter_mut()
-                    .zip(g.velocities.iter_mut())
-                    .zip(self.s.forces.iter())
-                    .zip(self.inv_mass.iter());
-                if rot {
-                    // One pass, as the parallel path (each grain's own updates, same bits).
-                    translation
-                        .zip(
-                            g.spins
-                                .iter_mut()
-                                .zip(self.s.torques.iter())
-                                .zip(self.inv_inertia.iter()),
-                        )
-                        .for_each(|(a, b)| {
-                            kick_drift(a);
-                            spin_kick(b);
-                        });
-                } else {
-                    translation.for_each(kick_drift);
-                }
+                kick_drift(arrays.whole())
             }
-        }
+        };
         self.s.cell = new_cell;
         self.s.time += dt;
-        if self
-            .nlist
-            .needs_rebuild(&self.s.cell, &self.s.grains.positions)
-        {
+        // The neighbour list's rebuild test ran on each piece of new positions in the pass.
+        if moved {
             self.rebuild_neighbors();
         }
-        self.compute_forces(dt, Some(h));
+        self.compute_forces(dt, Some(h), closing);
         self.s.strain_accel = self.cell_acceleration();
         self.kick_cell(h);
         self.s.steps += 1;
         if self.s.steps.is_multiple_of(DT_INTERVAL) {
             self.update_time_step();
         }
-        self.instability()
+        let stop = self.instability();
+        if stop.is_some() {
+            self.settle_kick();
+        }
+        stop
     }
 
     pub(crate) fn instability(&self) -> Option<StopReason> {
@@ -150,7 +139,13 @@ impl Simulation {
     /// Run exactly `steps` steps (or fewer if unstable).
     pub fn run_steps(&mut self, steps: u64) -> StopReason {
         for k in 0..steps {
-            if let Some(r) = self.step() {
+            // The velocities are read after the last step and at each runaway check.
+            let seen = k + 1 == steps || (k + 1) % self.s.params.check_interval == 0;
+            if let Some(r) = self.step_with(if seen {
+                Closing::Now
+            } else {
+                Closing::WithNextStep
+            }) {
                 return r;
             }
             if (k + 1) % self.s.params.check_interval == 0
@@ -187,8 +182,13 @@ impl Simulation {
                 _ => {}
             }
             let chunk = interval.min(max_steps - done).max(1);
-            for _ in 0..chunk {
-                if let Some(r) = self.step() {
+            for k in 0..chunk {
+                // The residuals read the velocities after the chunk's last step.
+                if let Some(r) = self.step_with(if k + 1 == chunk {
+                    Closing::Now
+                } else {
+                    Closing::WithNextStep
+                }) {
                     return r;
                 }
             }

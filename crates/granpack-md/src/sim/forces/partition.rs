@@ -40,10 +40,16 @@ pub(in crate::sim) struct Partition {
     cross: Vec<u32>,
     cross_pairs: Vec<[u32; 2]>,
     cross_constants: Vec<PairConstants>,
-    /// Scratch of the early evaluation: copies of the histories and outputs, and the slots.
+    /// The early evaluation's copies of the cross pairs' histories and outputs, and their
+    /// slots. The early evaluation leaves in each copy what the pair's block then writes into
+    /// the pair's own history (the same function of the same inputs), so the copies stay equal
+    /// to the histories from one evaluation to the next and are taken only when they may not
+    /// be: after the split is made and after [`Partition::invalidate_copies`].
     cross_histories: Vec<ContactHistory>,
     cross_outputs: Vec<PairOut>,
     cross_slots: Vec<PairForce>,
+    /// Whether the copies equal the current histories and outputs.
+    copies_fresh: bool,
 }
 
 impl Partition {
@@ -120,11 +126,24 @@ impl Partition {
             cross_histories: vec![ContactHistory::default(); m],
             cross_outputs: vec![PairOut::default(); m],
             cross_slots: vec![PairForce::OPEN; m],
+            copies_fresh: false,
         }
     }
 
+    /// The histories or outputs were changed outside the force loop (a force evaluation whose
+    /// histories were put back): the next evaluation copies them again.
+    pub(in crate::sim) fn invalidate_copies(&mut self) {
+        self.copies_fresh = false;
+    }
+
+    /// The grain bounds of the threads' ranges: thread t's grains are
+    /// `grain_bounds()[t]..grain_bounds()[t + 1]`.
+    pub(in crate::sim) fn grain_bounds(&self) -> &[usize] {
+        &self.grain_bounds
+    }
+
     /// Whether this split was made for `threads` threads.
-    pub(super) fn is_for(&self, threads: usize) -> bool {
+    pub(in crate::sim) fn is_for(&self, threads: usize) -> bool {
         self.requested == threads
     }
 
@@ -146,20 +165,30 @@ impl Partition {
             outputs,
         } = run;
         // 1. The cross pairs, on copies of their histories.
-        for (x, &p) in self.cross.iter().enumerate() {
-            self.cross_histories[x] = histories[p as usize];
-            self.cross_outputs[x] = outputs[p as usize];
+        if !self.copies_fresh {
+            for (x, &p) in self.cross.iter().enumerate() {
+                self.cross_histories[x] = histories[p as usize];
+                self.cross_outputs[x] = outputs[p as usize];
+            }
+            self.copies_fresh = true;
         }
-        self.cross_slots.fill(PairForce::OPEN);
-        let piece = crate::sim::piece_per_thread(self.cross_pairs.len().div_ceil(STRESS_BLOCK));
+        debug_assert!(self.cross.iter().enumerate().all(|(x, &p)| {
+            same_bits(
+                (&self.cross_histories[x], &self.cross_outputs[x]),
+                (&histories[p as usize], &outputs[p as usize]),
+            )
+        }));
+        // Small chunks, split as rayon steals them: a thread that comes late to this short
+        // pass still takes its share (the chunking changes no bit: a cross pair's slot and
+        // history are functions of the pair's inputs, and the chunks' stress sums are not kept).
         self.cross_pairs
-            .par_chunks(STRESS_BLOCK)
-            .zip(self.cross_constants.par_chunks(STRESS_BLOCK))
-            .zip(self.cross_histories.par_chunks_mut(STRESS_BLOCK))
-            .zip(self.cross_outputs.par_chunks_mut(STRESS_BLOCK))
-            .zip(self.cross_slots.par_chunks_mut(STRESS_BLOCK))
-            .with_min_len(piece)
+            .par_chunks(CROSS_CHUNK)
+            .zip(self.cross_constants.par_chunks(CROSS_CHUNK))
+            .zip(self.cross_histories.par_chunks_mut(CROSS_CHUNK))
+            .zip(self.cross_outputs.par_chunks_mut(CROSS_CHUNK))
+            .zip(self.cross_slots.par_chunks_mut(CROSS_CHUNK))
             .for_each(|((((p, k), h), o), slots)| {
+                slots.fill(PairForce::OPEN);
                 run_block(isa, inputs, PairRun::new(p, k, h, o), &mut Slots { slots });
             });
         // 2. Each thread its range: its pieces of every per-pair and per-grain array.
@@ -251,6 +280,9 @@ impl Partition {
     }
 }
 
+/// Cross pairs per task of the early evaluation.
+const CROSS_CHUNK: usize = 64;
+
 /// What every thread reads: the build, the inputs and all the pairs.
 struct Shared<'a, 'b> {
     isa: Isa,
@@ -291,4 +323,23 @@ impl Sink for Owned<'_> {
     }
     #[inline(always)]
     fn opened(&mut self, _local: usize) {}
+}
+
+/// Whether two (history, output) pairs hold the same bits (NaN included).
+fn same_bits(a: (&ContactHistory, &PairOut), b: (&ContactHistory, &PairOut)) -> bool {
+    let f = |(h, o): (&ContactHistory, &PairOut)| {
+        (
+            [
+                h.tangential_force.x,
+                h.tangential_force.y,
+                h.tangential_force.z,
+                h.deflection,
+                o.normal_force,
+            ]
+            .map(f64::to_bits),
+            o.active,
+            o.sliding,
+        )
+    };
+    f(a) == f(b)
 }

@@ -96,7 +96,7 @@ fn lane_kernel_equals_the_scalar_law_bit_for_bit() {
         let mut other = sim.clone();
         other.isa = isa;
         other.s.params.parallel_threshold = threshold;
-        other.compute_forces(dt, None);
+        other.compute_forces(dt, None, Closing::Now);
         let tag = format!("{isa:?}, threshold {threshold}");
         assert_eq!(other.s.forces, reference.s.forces, "{tag}");
         assert_eq!(other.s.torques, reference.s.torques, "{tag}");
