@@ -67,17 +67,34 @@ impl Partition {
         let t_count = threads.clamp(1, blocks.max(1));
         let mut pair_bounds = vec![0];
         let mut grain_bounds = vec![0];
-        for t in 1..t_count {
-            // 1 ≤ blocks · t / t_count < blocks, so 0 < p < np.
-            let p = blocks * t / t_count * STRESS_BLOCK;
+        // The grain bound at pair p (0 < p < np): a grain whose pairs straddle the boundary
+        // stays with the earlier thread.
+        let grain_at = |p: usize| {
             let i = pairs[p][0] as usize;
-            // A grain whose pairs straddle the boundary stays with the earlier thread.
-            let g = if pairs[p - 1][0] as usize == i {
+            if pairs[p - 1][0] as usize == i {
                 i + 1
             } else {
                 i
-            };
-            grain_bounds.push(g.max(grain_bounds[t - 1]));
+            }
+        };
+        // Each thread's share of the work of a step: its pairs and, at GRAIN_COST pairs each,
+        // its grains (the per-grain passes run on the same ranges). Pairs are stored with
+        // their lower-numbered grain, so the early grains have more pairs each than the late
+        // ones, and equal pair counts would give the last thread more grains.
+        let cost =
+            |k: usize| k * STRESS_BLOCK + (GRAIN_COST * grain_at(k * STRESS_BLOCK) as f64) as usize;
+        let total = np + (GRAIN_COST * n as f64) as usize;
+        let mut k = 0;
+        for t in 1..t_count {
+            let target = total * t / t_count;
+            // The block boundary after the last one whose cost stays below the target, and
+            // before the blocks the later threads need (1 ≤ k ≤ blocks − (t_count − t)).
+            k += 1;
+            while k + (t_count - t) < blocks && cost(k + 1) <= target {
+                k += 1;
+            }
+            let p = k * STRESS_BLOCK;
+            grain_bounds.push(grain_at(p).max(grain_bounds[t - 1]));
             pair_bounds.push(p);
         }
         pair_bounds.push(np);
@@ -279,6 +296,11 @@ impl Partition {
         }
     }
 }
+
+/// The cost of a grain's per-grain passes (kicks, drift, rebuild test) in a step, in pairs of
+/// the force loop: 1.25 µs per 100 grains against 3.1–3.4 µs per 100 pairs (serial step of the jammed
+/// N = 4000 and 32 000 states, 2026-12-18).
+const GRAIN_COST: f64 = 0.4;
 
 /// Cross pairs per task of the early evaluation.
 const CROSS_CHUNK: usize = 64;
