@@ -74,6 +74,11 @@ fn rows() -> Vec<PeersRow> {
         g1: vec![0.412 * k, 0.398 * k, 0.405 * k],
         gt: vec![0.231 * k, 0.225 * k, 0.240 * k],
         lmp: vec![0.331, 0.329, 0.345],
+        lmp_t: if identical {
+            vec![0.181, 0.176, 0.190]
+        } else {
+            Vec::new()
+        },
         lmp_pair_us: 0.2957,
         g_rebuilds: 7,
         l_rebuilds: 8,

@@ -131,6 +131,9 @@ pub struct PeersRow {
     pub gt: Vec<f64>,
     /// µs per grain-step of each LAMMPS run (`Loop time`).
     pub lmp: Vec<f64>,
+    /// µs per grain-step of each LAMMPS run on T MPI ranks, in the same rounds (empty: not
+    /// run, with one thread or without `mpirun`).
+    pub lmp_t: Vec<f64>,
     /// LAMMPS `Pair` µs per grain-step of the fastest run.
     pub lmp_pair_us: f64,
     /// granpack's neighbour rebuilds during the trajectory run.

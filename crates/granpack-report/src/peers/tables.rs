@@ -95,7 +95,7 @@ pub fn render(
         md,
         "Command: `cargo xtask bench-peers{}` (release build). Machine: {}; load average (1, 5, 15 min) {} before, {} after \
          (a shared machine: compare the ratios, measured in the same run, more than the absolute times). \
-         LAMMPS: `{}` ({}), one process, `OMP_NUM_THREADS=1`. See `crates/granpack-studies/src/peers/mod.rs` for the setup and the lever-arm note.\n",
+         LAMMPS: `{}` ({}), one process, `OMP_NUM_THREADS=1` (and, for the T-rank column, `mpirun -np T --bind-to none`, one domain per rank, in the same rounds). See `crates/granpack-studies/src/peers/mod.rs` for the setup and the lever-arm note.\n",
         h.command_args, h.machine, h.load_before, h.load_after, h.lammps, h.lammps_version
     );
     md.push_str("## States (`granpack_protocol::jammed`)\n\n");
@@ -136,13 +136,27 @@ pub fn render(
     );
     let _ = writeln!(
         md,
-        "| state | granpack 1 thread | LAMMPS 1 thread | LAMMPS / granpack | LAMMPS `Pair` (fastest run) | granpack {t} threads | speed-up {t} / 1 | {t}-thread run bit-identical |"
+        "| state | granpack 1 thread | LAMMPS 1 thread | LAMMPS / granpack | LAMMPS `Pair` (fastest run) | granpack {t} threads | speed-up {t} / 1 | {t}-thread run bit-identical | LAMMPS {t} MPI ranks | LAMMPS speed-up {t} / 1 | LAMMPS / granpack, {t} each |"
     );
-    md.push_str("|---|---|---|---|---|---|---|---|\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
+        // LAMMPS on T ranks: time, its speed-up and its ratio to granpack on T threads.
+        let ranks = if r.lmp_t.is_empty() {
+            "– | – | –".to_string()
+        } else {
+            format!(
+                "{:.3} ({:.3}) | {:.2} ({:.2}) | {:.2} ({:.2})",
+                min(&r.lmp_t),
+                median(&r.lmp_t),
+                min(&r.lmp) / min(&r.lmp_t),
+                median(&r.lmp) / median(&r.lmp_t),
+                min(&r.lmp_t) / min(&r.gt),
+                median(&r.lmp_t) / median(&r.gt),
+            )
+        };
         let _ = writeln!(
             md,
-            "| {} | {:.3} ({:.3}) | {:.3} ({:.3}) | {:.2} ({:.2}) | {:.3} | {:.3} ({:.3}) | {:.2} ({:.2}) | {} |",
+            "| {} | {:.3} ({:.3}) | {:.3} ({:.3}) | {:.2} ({:.2}) | {:.3} | {:.3} ({:.3}) | {:.2} ({:.2}) | {} | {ranks} |",
             r.label,
             min(&r.g1),
             median(&r.g1),

@@ -118,23 +118,47 @@ pub fn run_lammps(
     input: &str,
     name: &str,
 ) -> Result<LammpsLog, PeersError> {
+    run_lammps_ranks(lmp, dir, input, name, 1)
+}
+
+/// [`run_lammps`] on `ranks` MPI processes (`mpirun -np RANKS`, one OpenMP thread each, not
+/// bound to cores; LAMMPS splits the cell into one domain per rank) when `ranks > 1`.
+pub fn run_lammps_ranks(
+    lmp: &Path,
+    dir: &Path,
+    input: &str,
+    name: &str,
+    ranks: usize,
+) -> Result<LammpsLog, PeersError> {
     let inp = dir.join(format!("in.{name}"));
     let log = dir.join(format!("log.{name}"));
     std::fs::write(&inp, input).map_err(io(&inp))?;
-    let out = Command::new(lmp)
-        .args([
-            "-in",
-            &format!("in.{name}"),
-            "-log",
-            &format!("log.{name}"),
-            "-screen",
-            "none",
-            "-nocite",
-        ])
+    let lmp_args = [
+        "-in".to_string(),
+        format!("in.{name}"),
+        "-log".into(),
+        format!("log.{name}"),
+        "-screen".into(),
+        "none".into(),
+        "-nocite".into(),
+    ];
+    let mut cmd = if ranks > 1 {
+        let mut c = Command::new(MPIRUN);
+        c.args(["-np", &ranks.to_string(), "--bind-to", "none"])
+            .arg(lmp)
+            // Open MPI refuses to start as root (CI containers) without these.
+            .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+            .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+        c
+    } else {
+        Command::new(lmp)
+    };
+    let out = cmd
+        .args(&lmp_args)
         .env("OMP_NUM_THREADS", "1")
         .current_dir(dir)
         .output()
-        .map_err(io(lmp))?;
+        .map_err(io(Path::new(if ranks > 1 { MPIRUN } else { "lmp" })))?;
     if !out.status.success() {
         return Err(PeersError::Lammps(format!(
             "failed ({}); see {}",
@@ -144,6 +168,17 @@ pub fn run_lammps(
     }
     let text = std::fs::read_to_string(&log).map_err(io(&log))?;
     parse_log(&text).ok_or_else(|| PeersError::Lammps(format!("no timing in {}", log.display())))
+}
+
+/// The MPI launcher of [`run_lammps_ranks`] (Open MPI's, from Debian's `lammps` dependencies).
+pub const MPIRUN: &str = "mpirun";
+
+/// Whether [`MPIRUN`] can be started (`mpirun --version`).
+pub fn mpirun_available() -> bool {
+    Command::new(MPIRUN)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success())
 }
 
 /// The LAMMPS input up to the run: `state.data`, `pair granular` with the material `m`, the

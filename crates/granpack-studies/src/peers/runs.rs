@@ -2,7 +2,9 @@
 //! the neighbour-rebuild timings and the per-state comparison against LAMMPS.
 
 use super::error::{PeersError, io};
-use super::lammps::{LammpsLog, lammps_setup, read_frames, run_lammps};
+use super::lammps::{
+    LammpsLog, lammps_setup, mpirun_available, read_frames, run_lammps, run_lammps_ranks,
+};
 use super::{PeersPlan, State};
 use glam::DVec3;
 use granpack_io::{Checkpoint, Format, read_checkpoint, write_checkpoint};
@@ -130,13 +132,22 @@ pub fn compare(
     let per = |s: f64| 1e6 * s / (n as f64 * steps as f64);
     let mut lmp_us = vec![per(first.loop_s)];
     let mut fastest = first;
-    for r in 1..args.repeats {
-        g1.push(granpack_run(&sim, steps, 1)?.0);
-        gt.push(granpack_run(&sim, steps, args.threads)?.0);
-        let l = run_lammps(lmp, &dir, &timed, &format!("timed{r}"))?;
-        lmp_us.push(per(l.loop_s));
-        if l.loop_s < fastest.loop_s {
-            fastest = l;
+    // LAMMPS on as many MPI ranks as granpack has threads, in the same rounds.
+    let ranks = (args.threads > 1 && mpirun_available()).then_some(args.threads);
+    let mut lmp_t = Vec::new();
+    for r in 0..args.repeats {
+        if r > 0 {
+            g1.push(granpack_run(&sim, steps, 1)?.0);
+            gt.push(granpack_run(&sim, steps, args.threads)?.0);
+            let l = run_lammps(lmp, &dir, &timed, &format!("timed{r}"))?;
+            lmp_us.push(per(l.loop_s));
+            if l.loop_s < fastest.loop_s {
+                fastest = l;
+            }
+        }
+        if let Some(t) = ranks {
+            let l = run_lammps_ranks(lmp, &dir, &timed, &format!("timed{r}-ranks{t}"), t)?;
+            lmp_t.push(per(l.loop_s));
         }
     }
     let threads_identical = end1.grains().positions == endt.grains().positions
@@ -222,6 +233,7 @@ pub fn compare(
         g1,
         gt,
         lmp: lmp_us,
+        lmp_t,
         lmp_pair_us: per(fastest.pair_s),
         g_rebuilds,
         l_rebuilds: first.builds,
