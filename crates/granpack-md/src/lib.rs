@@ -78,9 +78,11 @@
 //!   with a side on another thread's grains are evaluated first, on copies of their
 //!   histories, into one slot each (an open pair's slot holds −0, which changes no sum), and a
 //!   grain adds the slots before its thread's range, then its own pairs, then the slots after
-//!   it: ascending pair order, the serial loop's. A parallel step is four passes (kick, drift
-//!   and spin kick; cross pairs; the threads' ranges; closing kick) plus the
-//!   neighbour check. Both paths add the same terms in the same order, and the stress is
+//!   it: ascending pair order, the serial loop's. The per-grain passes run on the threads'
+//!   grain ranges. Inside a run a parallel step is three passes: the grains' (the last
+//!   step's closing kick, which waits for it unless the velocities are looked at, then kick,
+//!   drift, spin kick and the neighbour list's rebuild test on the new positions); the cross
+//!   pairs; the threads' ranges. Both paths add the same terms in the same order, and the stress is
 //!   summed per block and then over blocks in order, so results are bit-identical for any
 //!   thread count (tested on 1-, 2- and 3-thread pools, on bit patterns).
 //! - **Stress sum.** Within a block, the candidates (pairs within reach, ascending) are
