@@ -75,14 +75,15 @@
 //!   Parallel (at least `parallel_threshold` pairs): each thread of the pool takes a
 //!   contiguous range of whole blocks and the grains those pairs start from, and adds its
 //!   pairs' forces to its own grains at once, as the serial loop does; the few cross pairs
-//!   with a side on another thread's grains are evaluated first, on copies of their
-//!   histories, into one slot each (an open pair's slot holds −0, which changes no sum), and a
+//!   with a side on another thread's grains are evaluated first by the thread that needs
+//!   them, on its copies of their histories, into one slot each (an open pair's slot holds −0, which changes no sum), and a
 //!   grain adds the slots before its thread's range, then its own pairs, then the slots after
 //!   it: ascending pair order, the serial loop's. The per-grain passes run on the threads'
-//!   grain ranges. Inside a run a parallel step is three passes: the grains' (the last
-//!   step's closing kick, which waits for it unless the velocities are looked at, then kick,
-//!   drift, spin kick and the neighbour list's rebuild test on the new positions); the cross
-//!   pairs; the threads' ranges. Both paths add the same terms in the same order, and the stress is
+//!   grain ranges. Inside a run a parallel step is two passes: the grains' (the last step's
+//!   closing kick, which waits for it unless the velocities are looked at, then kick, drift,
+//!   spin kick and the neighbour list's rebuild test on the new positions) and the pairs'
+//!   (each thread evaluates the cross pairs its grains need, on its own copies of their
+//!   histories, then its range). Both paths add the same terms in the same order, and the stress is
 //!   summed per block and then over blocks in order, so results are bit-identical for any
 //!   thread count (tested on 1-, 2- and 3-thread pools, on bit patterns).
 //! - **Stress sum.** Within a block, the candidates (pairs within reach, ascending) are
