@@ -158,6 +158,9 @@ fn median_and_min() {
     assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
     assert!(median(&[]).is_nan());
     assert_eq!(min(&[4.0, 1.0, 2.0]), 1.0);
+    // Round by round: 4/2, 3/1, 9/3 → median of 2, 3, 3.
+    assert_eq!(paired(&[4.0, 3.0, 9.0], &[2.0, 1.0, 3.0]), 3.0);
+    assert!(paired(&[], &[]).is_nan());
 }
 
 #[test]

@@ -80,6 +80,13 @@ pub fn median(v: &[f64]) -> f64 {
     }
 }
 
+/// The median over runs of the ratio `a[r] / b[r]` of two codes' runs `r` of the same round
+/// (adjacent in time, so that the host's slow spells cancel; NaN if there are none).
+pub fn paired(a: &[f64], b: &[f64]) -> f64 {
+    let ratios: Vec<f64> = a.iter().zip(b).map(|(x, y)| x / y).collect();
+    median(&ratios)
+}
+
 /// The smallest value of `v` (+∞ if empty).
 pub fn min(v: &[f64]) -> f64 {
     v.iter().cloned().fold(f64::INFINITY, f64::min)

@@ -3,7 +3,7 @@
 
 use super::{
     FORCE_TOL, Header, MOVING_POS_TOL, MovingRow, POS_TOL_KAPPA, PeersRow, Settings, StateRow,
-    median, min,
+    median, min, paired,
 };
 use std::fmt::Write as _;
 
@@ -131,7 +131,7 @@ pub fn render(
     );
     let _ = writeln!(
         md,
-        "## Speed (µs per grain-step; best of {} runs, median in brackets)\n",
+        "## Speed (µs per grain-step; best of {} runs, median in brackets; ratios: of the best runs, and in brackets the median of the ratios of the runs of one round, which run one after the other)\n",
         args.repeats
     );
     let _ = writeln!(
@@ -149,9 +149,9 @@ pub fn render(
                 min(&r.lmp_t),
                 median(&r.lmp_t),
                 min(&r.lmp) / min(&r.lmp_t),
-                median(&r.lmp) / median(&r.lmp_t),
+                paired(&r.lmp, &r.lmp_t),
                 min(&r.lmp_t) / min(&r.gt),
-                median(&r.lmp_t) / median(&r.gt),
+                paired(&r.lmp_t, &r.gt),
             )
         };
         let _ = writeln!(
@@ -163,12 +163,12 @@ pub fn render(
             min(&r.lmp),
             median(&r.lmp),
             min(&r.lmp) / min(&r.g1),
-            median(&r.lmp) / median(&r.g1),
+            paired(&r.lmp, &r.g1),
             r.lmp_pair_us,
             min(&r.gt),
             median(&r.gt),
             min(&r.g1) / min(&r.gt),
-            median(&r.g1) / median(&r.gt),
+            paired(&r.g1, &r.gt),
             if r.threads_identical { "yes" } else { "NO" }
         );
     }
