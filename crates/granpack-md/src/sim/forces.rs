@@ -2,7 +2,7 @@
 //! lane law a batch at a time, their forces added to the grains serially or gathered per grain
 //! in parallel (see the crate docs, "The force loop").
 
-use super::pieces::{GrainArrays, even_bounds};
+use super::pieces::any_thread_piece;
 use super::{Closing, MAX_OVERLAP, STRESS_BLOCK, Simulation};
 use glam::{DMat3, DVec3};
 use granpack_contact::{
@@ -711,31 +711,18 @@ impl Simulation {
     /// The grains' closing half kick over `h` (s) from the current forces and torques, as a
     /// parallel pass over the force loop's grain ranges.
     fn closing_kick(&mut self, h: f64) {
-        let n = self.s.grains.len();
         let rot = self.contact.tangential_active();
-        let g = &mut self.s.grains;
-        let arrays = GrainArrays {
-            positions: &mut g.positions,
-            velocities: &mut g.velocities,
-            spins: &mut g.spins,
-            forces: &self.s.forces,
-            torques: &self.s.torques,
-            inv_mass: &self.inv_mass,
-            inv_inertia: &self.inv_inertia,
-        };
-        let threads = rayon::current_num_threads();
-        let even;
-        let bounds = match self.partition.as_deref() {
-            Some(p) if p.is_for(threads) => p.grain_bounds(),
-            _ => {
-                even = even_bounds(n, threads);
-                &even
-            }
-        };
-        arrays.any_piece(bounds, |p| {
-            p.kick(h, rot);
-            false
-        });
+        let partition = self.partition.as_deref();
+        any_thread_piece(
+            &mut self.s,
+            &self.inv_mass,
+            &self.inv_inertia,
+            partition,
+            |p| {
+                p.kick(h, rot);
+                false
+            },
+        );
     }
 
     /// Apply a closing kick left to the next step ([`Simulation::pending_kick`]), so that the

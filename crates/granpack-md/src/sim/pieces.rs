@@ -8,6 +8,9 @@ use granpack_core::Cell;
 use granpack_neighbors::DisplacementTest;
 use rayon::prelude::*;
 
+use super::SimulationState;
+use super::forces::Partition;
+
 /// The opening half of a velocity-Verlet step for the grains.
 #[derive(Clone, Copy)]
 pub(super) struct Drift<'a> {
@@ -115,21 +118,29 @@ impl<'a> GrainPiece<'a> {
     }
 }
 
-/// The per-grain arrays of all grains, to be cut into [`GrainPiece`]s.
-pub(super) struct GrainArrays<'a> {
-    pub(super) positions: &'a mut [DVec3],
-    pub(super) velocities: &'a mut [DVec3],
-    pub(super) spins: &'a mut [DVec3],
-    pub(super) forces: &'a [DVec3],
-    pub(super) torques: &'a [DVec3],
-    pub(super) inv_mass: &'a [f64],
-    pub(super) inv_inertia: &'a [f64],
-}
+impl<'a> GrainPiece<'a> {
+    /// All the grains of `s` (with the per-grain inverse masses and inertias) as one piece.
+    pub(super) fn all(
+        s: &'a mut SimulationState,
+        inv_mass: &'a [f64],
+        inv_inertia: &'a [f64],
+    ) -> Self {
+        GrainPiece {
+            first: 0,
+            positions: &mut s.grains.positions,
+            velocities: &mut s.grains.velocities,
+            spins: &mut s.grains.spins,
+            forces: &s.forces,
+            torques: &s.torques,
+            inv_mass,
+            inv_inertia,
+        }
+    }
 
-impl<'a> GrainArrays<'a> {
-    /// Run `op` on the pieces between consecutive `bounds` (ascending, from 0 to the grain
-    /// count), one rayon task each, the first on the calling thread (as the force loop's
-    /// ranges are run), and return whether it returned true for any (every piece runs).
+    /// Run `op` on the pieces between consecutive `bounds` (ascending, from this piece's
+    /// first grain to its end), one rayon task each, the first on the calling thread (as the
+    /// force loop's ranges are run), and return whether it returned true for any (every piece
+    /// runs).
     pub(super) fn any_piece(
         self,
         bounds: &[usize],
@@ -138,7 +149,7 @@ impl<'a> GrainArrays<'a> {
         let mut rest = self;
         let mut pieces = Vec::with_capacity(bounds.len().saturating_sub(1));
         for w in bounds.windows(2) {
-            let (piece, tail) = rest.split_at(w[0], w[1] - w[0]);
+            let (piece, tail) = rest.split_at(w[1] - w[0]);
             pieces.push(piece);
             rest = tail;
         }
@@ -148,14 +159,8 @@ impl<'a> GrainArrays<'a> {
             .reduce(|| false, |a, b| a | b)
     }
 
-    /// All the grains as one piece (the serial path).
-    pub(super) fn whole(self) -> GrainPiece<'a> {
-        let n = self.positions.len();
-        self.split_at(0, n).0
-    }
-
-    /// The first `len` grains, numbered from `first`, and the rest.
-    fn split_at(self, first: usize, len: usize) -> (GrainPiece<'a>, GrainArrays<'a>) {
+    /// The first `len` grains, and the rest.
+    fn split_at(self, len: usize) -> (GrainPiece<'a>, GrainPiece<'a>) {
         let (r, r2) = self.positions.split_at_mut(len);
         let (v, v2) = self.velocities.split_at_mut(len);
         let (w, w2) = self.spins.split_at_mut(len);
@@ -163,33 +168,52 @@ impl<'a> GrainArrays<'a> {
         let (t, t2) = self.torques.split_at(len);
         let (im, im2) = self.inv_mass.split_at(len);
         let (ii, ii2) = self.inv_inertia.split_at(len);
+        let piece =
+            |first, positions, velocities, spins, forces, torques, inv_mass, inv_inertia| {
+                GrainPiece {
+                    first,
+                    positions,
+                    velocities,
+                    spins,
+                    forces,
+                    torques,
+                    inv_mass,
+                    inv_inertia,
+                }
+            };
         (
-            GrainPiece {
-                first,
-                positions: r,
-                velocities: v,
-                spins: w,
-                forces: f,
-                torques: t,
-                inv_mass: im,
-                inv_inertia: ii,
-            },
-            GrainArrays {
-                positions: r2,
-                velocities: v2,
-                spins: w2,
-                forces: f2,
-                torques: t2,
-                inv_mass: im2,
-                inv_inertia: ii2,
-            },
+            piece(self.first, r, v, w, f, t, im, ii),
+            piece(self.first + len, r2, v2, w2, f2, t2, im2, ii2),
         )
     }
 }
 
+/// Run `op` on each thread's piece of the grains of `s`: the grain ranges of the force loop's
+/// split `partition` when it was made for the current pool, else equal pieces; true if `op`
+/// returned true for any piece.
+pub(super) fn any_thread_piece(
+    s: &mut SimulationState,
+    inv_mass: &[f64],
+    inv_inertia: &[f64],
+    partition: Option<&Partition>,
+    op: impl Fn(GrainPiece) -> bool + Sync + Send,
+) -> bool {
+    let n = s.grains.len();
+    let threads = rayon::current_num_threads();
+    let even;
+    let bounds = match partition {
+        Some(p) if p.is_for(threads) => p.grain_bounds(),
+        _ => {
+            even = even_bounds(n, threads);
+            &even
+        }
+    };
+    GrainPiece::all(s, inv_mass, inv_inertia).any_piece(bounds, op)
+}
+
 /// Grain bounds of `threads` equal pieces of `n` grains (before the force loop has made its
 /// ranges).
-pub(super) fn even_bounds(n: usize, threads: usize) -> Vec<usize> {
+fn even_bounds(n: usize, threads: usize) -> Vec<usize> {
     let t = threads.max(1);
     (0..=t).map(|k| n * k / t).collect()
 }

@@ -1,7 +1,7 @@
 //! The velocity-Verlet step and its guards (instability, runaway energy), the runs to a step
 //! count or to equilibrium, and the neighbour rebuild with its history merge.
 
-use super::pieces::{Drift, GrainArrays, GrainPiece, even_bounds};
+use super::pieces::{Drift, GrainPiece, any_thread_piece};
 use super::*;
 
 impl Simulation {
@@ -31,42 +31,22 @@ impl Simulation {
         self.kick_cell(h);
         let scale = DVec3::ONE - self.s.strain_rate * dt;
         let new_cell = Cell::new(self.s.cell.lengths * scale);
-        let moved = {
-            let n = self.s.grains.len();
-            let g = &mut self.s.grains;
-            let arrays = GrainArrays {
-                positions: &mut g.positions,
-                velocities: &mut g.velocities,
-                spins: &mut g.spins,
-                forces: &self.s.forces,
-                torques: &self.s.torques,
-                inv_mass: &self.inv_mass,
-                inv_inertia: &self.inv_inertia,
-            };
-            let drift = Drift {
-                h,
-                closing: closing_h,
-                dt,
-                scale,
-                cell: new_cell,
-                rot,
-                moved: self.nlist.displacement_test(&new_cell, n),
-            };
-            let kick_drift = |p: GrainPiece| p.kick_drift(&drift);
-            if parallel {
-                let threads = rayon::current_num_threads();
-                let even;
-                let bounds = match self.partition.as_deref() {
-                    Some(p) if p.is_for(threads) => p.grain_bounds(),
-                    _ => {
-                        even = even_bounds(n, threads);
-                        &even
-                    }
-                };
-                arrays.any_piece(bounds, kick_drift)
-            } else {
-                kick_drift(arrays.whole())
-            }
+        let drift = Drift {
+            h,
+            closing: closing_h,
+            dt,
+            scale,
+            cell: new_cell,
+            rot,
+            moved: self.nlist.displacement_test(&new_cell, self.s.grains.len()),
+        };
+        let kick_drift = |p: GrainPiece| p.kick_drift(&drift);
+        let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
+        let moved = if parallel {
+            let partition = self.partition.as_deref();
+            any_thread_piece(&mut self.s, inv_mass, inv_inertia, partition, kick_drift)
+        } else {
+            kick_drift(GrainPiece::all(&mut self.s, inv_mass, inv_inertia))
         };
         self.s.cell = new_cell;
         self.s.time += dt;
