@@ -304,6 +304,36 @@ fn parallel_runs_with_rebuilds_equal_serial_bit_for_bit() {
     };
     let a = run(serial, 1);
     assert!(a.rebuild_count() > 3, "{}", a.rebuild_count());
+    // Parallel, then serial, then parallel again on the same simulation (the parallel split
+    // kept across the serial steps must not reuse what they moved on).
+    {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let mut b =
+            Simulation::new(cell, g.clone(), parallel, StressTarget::isotropic(2e4)).unwrap();
+        let mut c = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
+        pool.install(|| {
+            for (k, params) in [parallel, serial, parallel].into_iter().enumerate() {
+                // The same calls on both (a parameter change re-evaluates the forces).
+                b.set_params(params).unwrap();
+                c.set_params(serial).unwrap();
+                b.run_steps(40);
+                c.run_steps(40);
+                assert_eq!(
+                    bits(&b.grains().positions),
+                    bits(&c.grains().positions),
+                    "leg {k}"
+                );
+                assert_eq!(
+                    bits(&b.grains().velocities),
+                    bits(&c.grains().velocities),
+                    "leg {k}"
+                );
+            }
+        });
+    }
     for threads in [2, 3] {
         let b = run(parallel, threads);
         assert_eq!(a.rebuild_count(), b.rebuild_count(), "{threads} threads");

@@ -645,6 +645,10 @@ impl Simulation {
                     total.merge(b);
                 }
             } else {
+                // The serial loop moves the histories on without the parallel split's copies.
+                if let Some(p) = self.partition.as_deref_mut() {
+                    p.invalidate_copies();
+                }
                 let forces = &mut self.s.forces;
                 let torques = &mut self.s.torques;
                 forces.iter_mut().for_each(|f| *f = DVec3::ZERO);

@@ -174,8 +174,9 @@ impl Partition {
         }
     }
 
-    /// The histories or outputs were changed outside the force loop (a force evaluation whose
-    /// histories were put back): the next evaluation copies them again.
+    /// The histories or outputs were changed outside this split's evaluation (a force
+    /// evaluation whose histories were put back, the serial loop): the next evaluation copies
+    /// them again.
     pub(in crate::sim) fn invalidate_copies(&mut self) {
         self.copies_fresh = false;
     }
