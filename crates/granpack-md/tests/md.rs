@@ -304,9 +304,11 @@ fn parallel_runs_with_rebuilds_equal_serial_bit_for_bit() {
     };
     let a = run(serial, 1);
     assert!(a.rebuild_count() > 3, "{}", a.rebuild_count());
-    // Parallel, then serial, then parallel again on the same simulation (the parallel split
-    // kept across the serial steps must not reuse what they moved on).
+    // Parallel, then serial, then parallel again on the same simulation, slow enough that no
+    // rebuild makes a new parallel split: the split kept across the serial steps must not
+    // reuse its history copies, which those steps have outdated.
     {
+        let (cell, g) = overlapping_lattice(8, 2e-5, &m, 5, 0.01);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(2)
             .build()
@@ -314,9 +316,10 @@ fn parallel_runs_with_rebuilds_equal_serial_bit_for_bit() {
         let mut b =
             Simulation::new(cell, g.clone(), parallel, StressTarget::isotropic(2e4)).unwrap();
         let mut c = Simulation::new(cell, g.clone(), serial, StressTarget::isotropic(2e4)).unwrap();
+        let rebuilds = b.rebuild_count();
         pool.install(|| {
             for (k, params) in [parallel, serial, parallel].into_iter().enumerate() {
-                // The same calls on both (a parameter change re-evaluates the forces).
+                // The same calls on both (`set_params` re-evaluates the time step).
                 b.set_params(params).unwrap();
                 c.set_params(serial).unwrap();
                 b.run_steps(40);
@@ -333,6 +336,7 @@ fn parallel_runs_with_rebuilds_equal_serial_bit_for_bit() {
                 );
             }
         });
+        assert_eq!(b.rebuild_count(), rebuilds, "no new split between the legs");
     }
     for threads in [2, 3] {
         let b = run(parallel, threads);

@@ -116,9 +116,7 @@ impl<'a> GrainPiece<'a> {
             }
         }
     }
-}
 
-impl<'a> GrainPiece<'a> {
     /// All the grains of `s` (with the per-grain inverse masses and inertias) as one piece.
     pub(super) fn all(
         s: &'a mut SimulationState,
