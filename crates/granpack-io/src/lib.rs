@@ -251,17 +251,43 @@ pub fn encode_checkpoint(ckpt: &Checkpoint) -> Vec<u8> {
 
 /// Decode checkpoint bytes; `path` only labels errors.
 pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoError> {
+    let (len, hash) = check_header(bytes, bytes.len().saturating_sub(HEADER) as u64, path)?;
+    let payload = &bytes[HEADER..];
+    debug_assert_eq!(payload.len() as u64, len);
+    if fnv1a(payload) != hash {
+        return Err(hash_mismatch(path));
+    }
+    let ckpt: Checkpoint = postcard::from_bytes(payload).map_err(|e| IoError::Corrupted {
+        path: path.to_path_buf(),
+        what: e.to_string(),
+    })?;
+    checked(ckpt, path)
+}
+
+/// The payload length and hash of a checkpoint whose first bytes are `head` (all of them, or
+/// at least [`HEADER`]) and whose payload is `payload_len` bytes long, after checking magic,
+/// version and length; `path` only labels errors.
+pub(crate) fn check_header(
+    head: &[u8],
+    payload_len: u64,
+    path: &Path,
+) -> Result<(u64, u64), IoError> {
     let p = || path.to_path_buf();
-    if bytes.len() < 8 || &bytes[..8] != MAGIC {
+    if head.len() < 8 || &head[..8] != MAGIC {
         return Err(IoError::NotCheckpoint { path: p() });
     }
-    if bytes.len() < HEADER {
+    if head.len() < HEADER {
         return Err(IoError::Corrupted {
             path: p(),
             what: "truncated header".into(),
         });
     }
-    let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+    let word = |r: std::ops::Range<usize>| {
+        let mut b = [0u8; 8];
+        b[..r.len()].copy_from_slice(&head[r]);
+        u64::from_le_bytes(b)
+    };
+    let version = word(8..12) as u32;
     if version != CHECKPOINT_VERSION {
         return Err(IoError::Version {
             path: p(),
@@ -269,26 +295,30 @@ pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoErro
             expected: CHECKPOINT_VERSION,
         });
     }
-    let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
-    let hash = u64::from_le_bytes(bytes[20..28].try_into().unwrap());
-    let payload = &bytes[HEADER..];
-    if payload.len() != len {
+    let (len, hash) = (word(12..20), word(20..28));
+    if payload_len != len {
         return Err(IoError::Corrupted {
             path: p(),
-            what: format!("payload is {} bytes, header says {len}", payload.len()),
+            what: format!("payload is {payload_len} bytes, header says {len}"),
         });
     }
-    if fnv1a(payload) != hash {
-        return Err(IoError::Corrupted {
-            path: p(),
-            what: "content hash mismatch".into(),
-        });
+    Ok((len, hash))
+}
+
+/// The error of a payload whose hash is not the header's.
+pub(crate) fn hash_mismatch(path: &Path) -> IoError {
+    IoError::Corrupted {
+        path: path.to_path_buf(),
+        what: "content hash mismatch".into(),
     }
-    let ckpt: Checkpoint = postcard::from_bytes(payload).map_err(|e| IoError::Corrupted {
-        path: p(),
-        what: e.to_string(),
+}
+
+/// `ckpt`, if its state can be physical ([`check::check_state`]).
+pub(crate) fn checked(ckpt: Checkpoint, path: &Path) -> Result<Checkpoint, IoError> {
+    check::check_state(&ckpt.state).map_err(|what| IoError::Unphysical {
+        path: path.to_path_buf(),
+        what,
     })?;
-    check::check_state(&ckpt.state).map_err(|what| IoError::Unphysical { path: p(), what })?;
     Ok(ckpt)
 }
 
@@ -297,10 +327,10 @@ pub fn write_checkpoint(path: &Path, ckpt: &Checkpoint) -> Result<(), IoError> {
     write_checkpoint_ref(path, ckpt.as_ref())
 }
 
-/// Read a checkpoint, checking magic, version, length and hash.
+/// Read a checkpoint, checking magic, version, length and hash; streamed from the file
+/// ([`stream::read_checkpoint_streamed`]: no copy of its bytes in memory).
 pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, IoError> {
-    let bytes = std::fs::read(path).map_err(os(path))?;
-    decode_checkpoint(&bytes, path)
+    stream::read_checkpoint_streamed(path)
 }
 
 /// Write a value as pretty JSON, atomically.

@@ -1,16 +1,23 @@
-//! Checkpoints written without a copy of the state or of its encoding: the payload is encoded
-//! twice by postcard, once into a digest (length and FNV-1a hash, for the header) and once
-//! straight into the file, so that writing a state of N grains needs O(1) memory beside it
-//! (the encoded bytes are ≈ 360 per grain, as large as the state itself). The file is byte for
-//! byte the one [`crate::encode_checkpoint`] gives.
+//! Checkpoints written and read without a copy of the state or of its encoding (the encoded
+//! bytes are ≈ 360 per grain, as large as the state itself), so that a restart of N grains
+//! needs O(1) memory beside the state:
+//! - writing encodes the payload twice with postcard, once into a digest (length and FNV-1a
+//!   hash, for the header) and once straight into the file; the file is byte for byte the one
+//!   [`crate::encode_checkpoint`] gives;
+//! - reading checks the header, hashes the payload as it streams past, and only then decodes
+//!   it from the file a chunk at a time; the errors are those of [`crate::decode_checkpoint`]
+//!   on the file's bytes.
 
-use crate::{Checkpoint, IoError, faults, write_atomic_with};
+use crate::{
+    Checkpoint, FNV_OFFSET, HEADER, IoError, check_header, checked, faults, fnv1a_extend,
+    hash_mismatch, os, write_atomic_with,
+};
 use granpack_core::Rng;
 use granpack_md::SimulationState;
 use postcard::ser_flavors::Flavor;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::io::Write;
+use std::io::{BufReader, Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
 /// A checkpoint's parts by reference, encoded exactly as [`Checkpoint`] (same fields in the
@@ -65,6 +72,44 @@ pub fn write_checkpoint_ref(path: &Path, ckpt: CheckpointRef) -> Result<(), IoEr
             (Ok(()), None) => out.flush(),
         }
     })
+}
+
+/// Read the checkpoint at `path` streamed (see the module docs).
+pub fn read_checkpoint_streamed(path: &Path) -> Result<Checkpoint, IoError> {
+    let mut f = std::fs::File::open(path).map_err(os(path))?;
+    let size = f.metadata().map_err(os(path))?.len();
+    let mut head = Vec::with_capacity(HEADER);
+    (&mut f)
+        .take(HEADER as u64)
+        .read_to_end(&mut head)
+        .map_err(os(path))?;
+    let (len, hash) = check_header(&head, size.saturating_sub(HEADER as u64), path)?;
+    let (mut h, mut seen) = (FNV_OFFSET, 0u64);
+    let mut buf = vec![0u8; CHUNK];
+    loop {
+        let n = f.read(&mut buf).map_err(os(path))?;
+        if n == 0 {
+            break;
+        }
+        h = fnv1a_extend(h, &buf[..n]);
+        seen += n as u64;
+    }
+    if seen != len || h != hash {
+        // A file that changed under us is as corrupt as one that was written wrong.
+        return Err(hash_mismatch(path));
+    }
+    f.seek(SeekFrom::Start(HEADER as u64)).map_err(os(path))?;
+    // postcard keeps in this buffer only what it lends out (the metadata strings); its pages
+    // are zero-filled on first touch, so the rest is never resident. Its length, the payload's,
+    // is bounded by the file checked above.
+    let mut lent = vec![0u8; len as usize];
+    let reader = BufReader::with_capacity(CHUNK, f.take(len));
+    let (ckpt, _): (Checkpoint, _) =
+        postcard::from_io((reader, &mut lent[..])).map_err(|e| IoError::Corrupted {
+            path: path.to_path_buf(),
+            what: e.to_string(),
+        })?;
+    checked(ckpt, path)
 }
 
 /// Bytes per write of the streamed payload.
@@ -193,6 +238,40 @@ mod tests {
         write_state(&path, &ckpt.state, &ckpt.rng, &ckpt.meta).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), want);
         assert_eq!(read_checkpoint(&path).unwrap(), ckpt);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The streamed reader answers as the decoder of the file's bytes: the same checkpoint for
+    /// a good file, the same error for a bad one (empty, short header, other magic, other
+    /// version, truncated or extended payload, a flipped bit in the payload).
+    #[test]
+    fn streamed_reading_answers_as_decoding_the_bytes() {
+        let good = encode_checkpoint(&checkpoint());
+        let dir = std::env::temp_dir().join(format!("granpack-stream-read-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r.ckpt");
+        let mut cases: Vec<(&str, Vec<u8>)> = vec![
+            ("good", good.clone()),
+            ("empty", Vec::new()),
+            ("short header", good[..20].to_vec()),
+            ("other magic", [b"GRANPACX", &good[8..]].concat()),
+            ("no payload", good[..HEADER].to_vec()),
+            ("truncated", good[..good.len() - 1].to_vec()),
+            ("extended", [&good[..], &[0u8]].concat()),
+        ];
+        let mut version = good.clone();
+        version[8] ^= 1;
+        cases.push(("other version", version));
+        let mut flipped = good.clone();
+        flipped[HEADER + 1000] ^= 4;
+        cases.push(("flipped bit", flipped));
+        for (what, bytes) in cases {
+            std::fs::write(&path, &bytes).unwrap();
+            let streamed = read_checkpoint(&path).map_err(|e| e.to_string());
+            let decoded = crate::decode_checkpoint(&bytes, &path).map_err(|e| e.to_string());
+            assert_eq!(streamed, decoded, "{what}");
+            assert_eq!(streamed.is_ok(), what == "good", "{what}: {streamed:?}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -12,6 +12,7 @@ use granpack_contact::{
 use granpack_contact::{PairState, evaluate_with};
 use granpack_core::{Cell, Grains};
 pub(super) use partition::Partition;
+use prefetch::Prefetch;
 use serde::{Deserialize, Serialize};
 
 /// Per-contact results of the last force evaluation (one slot per neighbour pair) that cannot
@@ -153,6 +154,7 @@ struct ForceInputs<'a> {
     rate: DVec3,
     rot: bool,
     dt: f64,
+    prefetch: Prefetch,
 }
 
 /// One closed contact at this step.
@@ -176,6 +178,7 @@ impl<'a> ForceInputs<'a> {
             rate,
             rot: params.tangential_active(),
             dt,
+            prefetch: Prefetch::detect(),
         }
     }
 
@@ -246,6 +249,9 @@ trait Sink {
     fn put(&mut self, local: usize, pair: [u32; 2], c: &Contribution);
     /// Pair `local`, closed at the last evaluation, is open now.
     fn opened(&mut self, local: usize);
+    /// Prefetch what [`Sink::put`] will touch of grain `grain` (nothing by default).
+    #[inline(always)]
+    fn prefetch(&self, _with: Prefetch, _grain: usize) {}
 }
 
 /// Serial path: add each contribution to both grains at once.
@@ -270,6 +276,13 @@ impl Sink for Scatter<'_> {
     }
     #[inline(always)]
     fn opened(&mut self, _local: usize) {}
+    #[inline(always)]
+    fn prefetch(&self, with: Prefetch, grain: usize) {
+        with.element(self.forces, grain);
+        if self.rot {
+            with.element(self.torques, grain);
+        }
+    }
 }
 
 /// Parallel path: store each contribution in its pair's slot, for the per-grain gather.
@@ -320,6 +333,16 @@ fn process_block<T: Lanes, S: Sink>(inputs: &ForceInputs, run: PairRun, sink: &m
     let mut lane_pair = [0usize; MAX_LANES];
     let mut count = 0;
     for (k, p) in pairs.iter().enumerate() {
+        if let Some(ahead) = pairs.get(k + prefetch::AHEAD) {
+            let (far, with) = (ahead[1] as usize, inputs.prefetch);
+            with.element(positions, far);
+            with.element(radii, far);
+            with.element(velocities, far);
+            if inputs.rot {
+                with.element(spins, far);
+            }
+            sink.prefetch(with, far);
+        }
         let (i, j) = (p[0] as usize, p[1] as usize);
         let b = inputs.cell.branch_wrapped(positions[j] - positions[i]);
         let (ri, rj) = (radii[i], radii[j]);
@@ -744,6 +767,7 @@ fn outer(a: DVec3, b: DVec3) -> DMat3 {
 }
 
 mod partition;
+mod prefetch;
 
 #[cfg(test)]
 mod tests;

@@ -406,6 +406,15 @@ impl Sink for Owned<'_> {
     }
     #[inline(always)]
     fn opened(&mut self, _local: usize) {}
+    #[inline(always)]
+    fn prefetch(&self, with: super::Prefetch, grain: usize) {
+        // Another thread's grain is out of both slices (its side goes through the cross slots).
+        let local = grain.wrapping_sub(self.first);
+        with.element(self.forces, local);
+        if self.rot {
+            with.element(self.torques, local);
+        }
+    }
 }
 
 /// Whether two (history, output) pairs hold the same bits (NaN included).
