@@ -42,6 +42,9 @@ enum Task {
     Fuzz(fuzz::Args),
     /// The MD step from 10³ to 10⁶ grains: cost per grain-step, threads, memory, checkpoint.
     Scale(scale::Args),
+    /// One restart cycle of a checkpoint, for `scale` to measure its memory in a fresh process.
+    #[command(hide = true)]
+    ScaleCycle(scale::CycleArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -55,6 +58,7 @@ fn main() -> std::process::ExitCode {
         Task::ProtocolD(a) => protocol_d::main(a),
         Task::Fuzz(a) => fuzz::main(a),
         Task::Scale(a) => scale::main(a),
+        Task::ScaleCycle(a) => scale::cycle(a),
     };
     match done {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -68,7 +68,10 @@ pub fn main(args: Args) -> Result<()> {
     };
     let load_before = load_average().unwrap_or_default();
     let started = Instant::now();
-    let (rows, big) = scale::run(&plan)?;
+    let (rows, mut big) = scale::run(&plan)?;
+    // Every state of the study is dropped by now; the cycle runs in a process of its own, so
+    // that the heap the study kept is not counted in its peak.
+    big.cycle = cycle_in_child(&plan)?;
     let header = granpack_report::scale::Header {
         machine: machine(),
         load_before,
@@ -87,4 +90,77 @@ pub fn main(args: Args) -> Result<()> {
         chart.display()
     );
     Ok(())
+}
+
+/// `cargo xtask scale-cycle` (hidden): one restart cycle, its memory printed as one line.
+#[derive(clap::Args, Debug)]
+pub struct CycleArgs {
+    /// Checkpoint to restart from.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Checkpoint to write at the end.
+    #[arg(long)]
+    out: PathBuf,
+    /// Steps of the cycle.
+    #[arg(long)]
+    steps: u64,
+    /// Threads of the cycle.
+    #[arg(long)]
+    threads: usize,
+}
+
+/// The line `scale-cycle` prints: `cycle-memory STEPS THREADS BEFORE_KB PEAK_KB`, or
+/// `cycle-memory none` where the high-water mark cannot be reset.
+const CYCLE_LINE: &str = "cycle-memory";
+
+/// `cargo xtask scale-cycle`.
+pub fn cycle(a: CycleArgs) -> Result<()> {
+    match scale::cycle_memory(&a.checkpoint, &a.out, a.steps, a.threads)? {
+        Some(c) => println!(
+            "{CYCLE_LINE} {} {} {} {}",
+            c.steps, c.threads, c.before_kb, c.peak_kb
+        ),
+        None => println!("{CYCLE_LINE} none"),
+    }
+    Ok(())
+}
+
+/// The restart cycle of the largest state's checkpoint, run by this binary in a child process.
+fn cycle_in_child(plan: &ScalePlan) -> Result<Option<scale::CycleMemory>> {
+    let exe = std::env::current_exe()?;
+    let out = std::process::Command::new(&exe)
+        .arg("scale-cycle")
+        .arg("--checkpoint")
+        .arg(plan.work.join("largest.ckpt"))
+        .arg("--out")
+        .arg(plan.work.join("cycle.ckpt"))
+        .args(["--steps", &plan.restart_steps.to_string()])
+        .args(["--threads", &plan.threads.to_string()])
+        .stderr(std::process::Stdio::inherit())
+        .output()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        anyhow::bail!("scale-cycle ({}) failed: {}", exe.display(), out.status);
+    }
+    let words: Vec<&str> = text
+        .lines()
+        .find_map(|l| l.strip_prefix(CYCLE_LINE))
+        .ok_or_else(|| anyhow::anyhow!("scale-cycle printed no `{CYCLE_LINE}` line: {text}"))?
+        .split_whitespace()
+        .collect();
+    if words == ["none"] {
+        return Ok(None);
+    }
+    let num = |k: usize| -> Result<u64> {
+        words
+            .get(k)
+            .and_then(|w| w.parse().ok())
+            .ok_or_else(|| anyhow::anyhow!("scale-cycle: bad `{CYCLE_LINE}` line: {text}"))
+    };
+    Ok(Some(scale::CycleMemory {
+        steps: num(0)?,
+        threads: num(1)? as usize,
+        before_kb: num(2)?,
+        peak_kb: num(3)?,
+    }))
 }

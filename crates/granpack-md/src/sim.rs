@@ -83,6 +83,10 @@ pub struct Simulation {
     /// (the same additions in the same order, one pass over the grains less). Every run
     /// applies it before it returns, so it is `None` whenever the state can be seen.
     pending_kick: Option<f64>,
+    /// The forces and torques were set to zero by the step's opening pass, after its kicks read
+    /// them: the force loop adds to them without clearing them first (at large N the clearing
+    /// was a pass of its own over 48 bytes per grain that no cache held).
+    forces_cleared: bool,
     /// Spare buffers for the history merge at a rebuild.
     spare_histories: Vec<ContactHistory>,
     spare_outputs: Vec<PairOut>,

@@ -64,15 +64,15 @@ pub struct Large {
     pub cycle: Option<CycleMemory>,
 }
 
-/// The memory of a restart cycle of the largest state on its own (read the checkpoint, step
-/// it, write a checkpoint), from a high-water mark reset once every other state was dropped.
+/// The memory of a restart cycle of the largest state in a process of its own (read the
+/// checkpoint, step it, write a checkpoint).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleMemory {
     /// Steps of the cycle.
     pub steps: u64,
     /// Threads of the cycle.
     pub threads: usize,
-    /// Resident memory when the mark was reset (kB).
+    /// Resident memory at the start of the cycle (kB).
     pub before_kb: u64,
     /// Peak resident memory during the cycle (kB).
     pub peak_kb: u64,
@@ -196,10 +196,9 @@ pub fn render(h: &Header, rows: &[ScaleRow], big: &Large) -> String {
         Some(c) => {
             let _ = writeln!(
                 md,
-                "- A restart cycle on its own (read the checkpoint, {} steps on {} threads, write a \
-                 checkpoint), with the high-water mark reset (`/proc/self/clear_refs`) after every \
-                 other state was dropped: peak {:.0} MB ({:.0} bytes per grain; goal ≤ 1 KB), from \
-                 {:.0} MB resident before it.",
+                "- A restart cycle in a fresh process (read the checkpoint, {} steps on {} threads, \
+                 write a checkpoint), as a restarted run does it: peak resident memory {:.0} MB \
+                 ({:.0} bytes per grain; goal ≤ 1 KB), from {:.0} MB resident at its start.",
                 c.steps,
                 c.threads,
                 c.peak_kb as f64 / 1024.0,

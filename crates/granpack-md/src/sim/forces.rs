@@ -634,6 +634,13 @@ impl Simulation {
     /// with the kinetic term, applies it at once.
     pub(super) fn compute_forces(&mut self, dt: f64, kick: Option<f64>, closing: Closing) {
         let parallel = self.s.pairs.len() >= self.s.params.parallel_threshold;
+        let cleared = std::mem::take(&mut self.forces_cleared);
+        debug_assert!(
+            !cleared
+                || self.s.forces.iter().all(|f| *f == DVec3::ZERO)
+                    && self.s.torques.iter().all(|t| *t == DVec3::ZERO),
+            "forces marked cleared are not zero"
+        );
         let mut total = BlockSum::default();
         {
             let g = &self.s.grains;
@@ -662,6 +669,7 @@ impl Simulation {
                         &mut self.block_sums,
                         &mut self.s.forces,
                         &mut self.s.torques,
+                        cleared,
                     );
                 }
                 for b in &self.block_sums {
@@ -674,8 +682,10 @@ impl Simulation {
                 }
                 let forces = &mut self.s.forces;
                 let torques = &mut self.s.torques;
-                forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
-                torques.iter_mut().for_each(|t| *t = DVec3::ZERO);
+                if !cleared {
+                    forces.fill(DVec3::ZERO);
+                    torques.fill(DVec3::ZERO);
+                }
                 let mut sink = Scatter {
                     forces,
                     torques,

@@ -36,8 +36,8 @@ pub(super) struct GrainPiece<'a> {
     pub(super) positions: &'a mut [DVec3],
     pub(super) velocities: &'a mut [DVec3],
     pub(super) spins: &'a mut [DVec3],
-    pub(super) forces: &'a [DVec3],
-    pub(super) torques: &'a [DVec3],
+    pub(super) forces: &'a mut [DVec3],
+    pub(super) torques: &'a mut [DVec3],
     pub(super) inv_mass: &'a [f64],
     pub(super) inv_inertia: &'a [f64],
 }
@@ -46,6 +46,8 @@ impl<'a> GrainPiece<'a> {
     /// The opening kick (after the pending closing one, each its own addition, so that the
     /// velocities take the same two kicks as in two passes), the drift (fluctuating motion,
     /// then the affine deformation, wrapped into the new cell), and the spins' kicks.
+    ///
+    /// The forces and torques are left at zero once read, for the force loop to add to.
     ///
     /// Returns whether some grain of the piece moved out of the neighbour list's allowance
     /// (`d.moved`: `None` counts as moved), tested on the new positions while they are warm.
@@ -64,35 +66,38 @@ impl<'a> GrainPiece<'a> {
     #[inline(always)]
     fn kick_drift_with<const CLOSING: bool>(self, d: &Drift<'_>, hc: f64) -> &'a [DVec3] {
         let (h, dt, scale, cell) = (d.h, d.dt, d.scale, d.cell);
-        let translate = |r: &mut DVec3, v: &mut DVec3, f: &DVec3, im: f64| {
+        let translate = |r: &mut DVec3, v: &mut DVec3, f: &mut DVec3, im: f64| {
             if CLOSING {
                 *v += *f * (hc * im);
             }
             *v += *f * (h * im);
+            *f = DVec3::ZERO;
             *r = cell.wrap((*r + *v * dt) * scale);
         };
         let translation = self
             .positions
             .iter_mut()
             .zip(self.velocities.iter_mut())
-            .zip(self.forces.iter().zip(self.inv_mass));
+            .zip(self.forces.iter_mut().zip(self.inv_mass));
         if d.rot {
             // Each grain's translation and spin in one loop.
             let spin = self
                 .spins
                 .iter_mut()
-                .zip(self.torques.iter().zip(self.inv_inertia));
+                .zip(self.torques.iter_mut().zip(self.inv_inertia));
             for (((r, v), (f, im)), (w, (t, ii))) in translation.zip(spin) {
                 translate(r, v, f, *im);
                 if CLOSING {
                     *w += *t * (hc * *ii);
                 }
                 *w += *t * (h * *ii);
+                *t = DVec3::ZERO;
             }
         } else {
             for ((r, v), (f, im)) in translation {
                 translate(r, v, f, *im);
             }
+            self.torques.fill(DVec3::ZERO);
         }
         self.positions
     }
@@ -128,8 +133,8 @@ impl<'a> GrainPiece<'a> {
             positions: &mut s.grains.positions,
             velocities: &mut s.grains.velocities,
             spins: &mut s.grains.spins,
-            forces: &s.forces,
-            torques: &s.torques,
+            forces: &mut s.forces,
+            torques: &mut s.torques,
             inv_mass,
             inv_inertia,
         }
@@ -162,8 +167,8 @@ impl<'a> GrainPiece<'a> {
         let (r, r2) = self.positions.split_at_mut(len);
         let (v, v2) = self.velocities.split_at_mut(len);
         let (w, w2) = self.spins.split_at_mut(len);
-        let (f, f2) = self.forces.split_at(len);
-        let (t, t2) = self.torques.split_at(len);
+        let (f, f2) = self.forces.split_at_mut(len);
+        let (t, t2) = self.torques.split_at_mut(len);
         let (im, im2) = self.inv_mass.split_at(len);
         let (ii, ii2) = self.inv_inertia.split_at(len);
         let piece =

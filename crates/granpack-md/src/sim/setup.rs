@@ -83,6 +83,7 @@ impl Simulation {
             spare_histories: Vec::new(),
             spare_outputs: Vec::new(),
             pending_kick: None,
+            forces_cleared: false,
             isa: Isa::detect(),
             inv_mass: g.masses.iter().map(|m| 1.0 / m).collect(),
             inv_inertia: g.inertia.iter().map(|m| 1.0 / m).collect(),

@@ -48,6 +48,7 @@ impl Simulation {
         } else {
             kick_drift(GrainPiece::all(&mut self.s, inv_mass, inv_inertia))
         };
+        self.forces_cleared = true;
         self.s.cell = new_cell;
         self.s.time += dt;
         // The neighbour list's rebuild test ran on each piece of new positions in the pass.

@@ -242,10 +242,11 @@ pub fn large(sim: &Simulation, args: &ScalePlan) -> Result<Large, ScaleError> {
     })
 }
 
-/// The memory of a restart cycle of the checkpoint at `path` on its own ([`CycleMemory`]): the
-/// high-water mark is reset (Linux: `5` into `/proc/self/clear_refs`), then the checkpoint is
-/// read, stepped `steps` on `threads` threads and written to `out`. `None` where the mark
-/// cannot be reset.
+/// The memory of a restart cycle of the checkpoint at `path` ([`CycleMemory`]): read it, step
+/// it `steps` on `threads` threads and write it to `out`, with the high-water mark reset first
+/// (Linux: `5` into `/proc/self/clear_refs`). Meant for a fresh process (`cargo xtask scale`
+/// runs it in one), where nothing else is resident: the peak is what a restart needs. `None`
+/// where the mark cannot be reset.
 pub fn cycle_memory(
     path: &std::path::Path,
     out: &std::path::Path,
@@ -268,7 +269,8 @@ pub fn cycle_memory(
     }))
 }
 
-/// Run every size of `plan`: the rows of the table and the largest size's extra figures.
+/// Run every size of `plan`: the rows of the table and the largest size's extra figures (all
+/// but the restart cycle's memory, [`cycle_memory`], which needs a process of its own).
 pub fn run(args: &ScalePlan) -> Result<(Vec<ScaleRow>, Large), ScaleError> {
     args.validate()?;
     let largest = *args.grains.iter().max().expect("non-empty");
@@ -309,12 +311,5 @@ pub fn run(args: &ScalePlan) -> Result<(Vec<ScaleRow>, Large), ScaleError> {
     }
     let mut big = big.expect("the largest size was run");
     big.hwm_end_kb = memory_kb().1;
-    // Every state of the loop is dropped by now.
-    big.cycle = cycle_memory(
-        &args.work.join("largest.ckpt"),
-        &args.work.join("cycle.ckpt"),
-        args.restart_steps,
-        args.threads,
-    )?;
     Ok((rows, big))
 }

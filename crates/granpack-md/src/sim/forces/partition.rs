@@ -192,8 +192,9 @@ impl Partition {
         self.requested == threads
     }
 
-    /// Evaluate every pair of `run` (all the pairs): histories and outputs updated, `forces` and `torques` (per grain) set, `block_sums`
-    /// (per block) filled; the same bits as the serial path.
+    /// Evaluate every pair of `run` (all the pairs): histories and outputs updated, `forces` and
+    /// `torques` (per grain) set (cleared first unless `cleared` says they are zero),
+    /// `block_sums` (per block) filled; the same bits as the serial path.
     pub(super) fn evaluate(
         &mut self,
         isa: Isa,
@@ -202,6 +203,7 @@ impl Partition {
         block_sums: &mut [BlockSum],
         forces: &mut [DVec3],
         torques: &mut [DVec3],
+        cleared: bool,
     ) {
         let PairRun {
             pairs,
@@ -255,6 +257,10 @@ impl Partition {
                 before: &before[t],
                 after: &after[t],
             };
+            if !cleared {
+                f.fill(DVec3::ZERO);
+                tq.fill(DVec3::ZERO);
+            }
             thread(&shared, mine, set, own, b, f, tq)
         });
     }
@@ -301,8 +307,6 @@ fn thread(
         }
     }
     let rot = shared.inputs.rot;
-    forces.fill(DVec3::ZERO);
-    torques.fill(DVec3::ZERO);
     add_cross(
         set,
         mine.before,
