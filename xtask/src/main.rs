@@ -124,10 +124,14 @@ mod tests {
     #[test]
     fn command_line_is_consistent_and_names_every_task() {
         Cli::command().debug_assert();
-        let names: Vec<String> = Cli::command()
+        let (hidden, shown): (Vec<_>, Vec<_>) = Cli::command()
             .get_subcommands()
-            .map(|c| c.get_name().to_string())
-            .collect();
+            .cloned()
+            .partition(|c| c.is_hide_set());
+        let names: Vec<String> = shown.iter().map(|c| c.get_name().to_string()).collect();
+        let hidden: Vec<String> = hidden.iter().map(|c| c.get_name().to_string()).collect();
+        // The one internal task: `scale`'s restart cycle in a child process.
+        assert_eq!(hidden, ["scale-cycle"]);
         assert_eq!(
             names,
             [

@@ -138,10 +138,14 @@ fn cycle_in_child(plan: &ScalePlan) -> Result<Option<scale::CycleMemory>> {
         .args(["--threads", &plan.threads.to_string()])
         .stderr(std::process::Stdio::inherit())
         .output()?;
-    let text = String::from_utf8_lossy(&out.stdout);
     if !out.status.success() {
         anyhow::bail!("scale-cycle ({}) failed: {}", exe.display(), out.status);
     }
+    parse_cycle(&String::from_utf8_lossy(&out.stdout))
+}
+
+/// The cycle's memory from what `scale-cycle` printed (its [`CYCLE_LINE`]).
+fn parse_cycle(text: &str) -> Result<Option<scale::CycleMemory>> {
     let words: Vec<&str> = text
         .lines()
         .find_map(|l| l.strip_prefix(CYCLE_LINE))
@@ -163,4 +167,32 @@ fn cycle_in_child(plan: &ScalePlan) -> Result<Option<scale::CycleMemory>> {
         before_kb: num(2)?,
         peak_kb: num(3)?,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cycle_line_is_read_back_and_a_bad_one_refused() {
+        let c = parse_cycle("scale: cycle\ncycle-memory 10 2 4096 763468\n").unwrap();
+        assert_eq!(
+            c,
+            Some(scale::CycleMemory {
+                steps: 10,
+                threads: 2,
+                before_kb: 4096,
+                peak_kb: 763468
+            })
+        );
+        assert_eq!(parse_cycle("cycle-memory none\n").unwrap(), None);
+        for bad in [
+            "",
+            "nothing here",
+            "cycle-memory 10 2 x 5",
+            "cycle-memory 10 2 4096",
+        ] {
+            assert!(parse_cycle(bad).is_err(), "{bad:?}");
+        }
+    }
 }
