@@ -251,9 +251,8 @@ pub fn encode_checkpoint(ckpt: &Checkpoint) -> Vec<u8> {
 
 /// Decode checkpoint bytes; `path` only labels errors.
 pub fn decode_checkpoint(bytes: &[u8], path: &Path) -> Result<Checkpoint, IoError> {
-    let (len, hash) = check_header(bytes, bytes.len().saturating_sub(HEADER) as u64, path)?;
+    let (_, hash) = check_header(bytes, bytes.len().saturating_sub(HEADER) as u64, path)?;
     let payload = &bytes[HEADER..];
-    debug_assert_eq!(payload.len() as u64, len);
     if fnv1a(payload) != hash {
         return Err(hash_mismatch(path));
     }

@@ -212,6 +212,23 @@ fn bits(v: &[DVec3]) -> Vec<[u64; 3]> {
         .collect()
 }
 
+/// Assert that the grains of `a` and `b` have the same positions, velocities and spins, bit
+/// for bit (`what` labels a failure).
+fn assert_same_grains(a: &Simulation, b: &Simulation, what: &str) {
+    let (ga, gb) = (a.grains(), b.grains());
+    assert_eq!(
+        bits(&ga.positions),
+        bits(&gb.positions),
+        "positions, {what}"
+    );
+    assert_eq!(
+        bits(&ga.velocities),
+        bits(&gb.velocities),
+        "velocities, {what}"
+    );
+    assert_eq!(bits(&ga.spins), bits(&gb.spins), "spins, {what}");
+}
+
 #[test]
 fn parallel_forces_equal_serial_bit_for_bit() {
     let m = Material::default();
@@ -324,16 +341,7 @@ fn parallel_runs_with_rebuilds_equal_serial_bit_for_bit() {
                 c.set_params(serial).unwrap();
                 b.run_steps(40);
                 c.run_steps(40);
-                assert_eq!(
-                    bits(&b.grains().positions),
-                    bits(&c.grains().positions),
-                    "leg {k}"
-                );
-                assert_eq!(
-                    bits(&b.grains().velocities),
-                    bits(&c.grains().velocities),
-                    "leg {k}"
-                );
+                assert_same_grains(&b, &c, &format!("leg {k}"));
             }
         });
         assert_eq!(b.rebuild_count(), rebuilds, "no new split between the legs");
@@ -341,21 +349,7 @@ fn parallel_runs_with_rebuilds_equal_serial_bit_for_bit() {
     for threads in [2, 3] {
         let b = run(parallel, threads);
         assert_eq!(a.rebuild_count(), b.rebuild_count(), "{threads} threads");
-        assert_eq!(
-            bits(&a.grains().positions),
-            bits(&b.grains().positions),
-            "{threads} threads"
-        );
-        assert_eq!(
-            bits(&a.grains().velocities),
-            bits(&b.grains().velocities),
-            "{threads} threads"
-        );
-        assert_eq!(
-            bits(&a.grains().spins),
-            bits(&b.grains().spins),
-            "{threads} threads"
-        );
+        assert_same_grains(&a, &b, &format!("{threads} threads"));
         assert_eq!(bits(a.forces()), bits(b.forces()), "{threads} threads");
         assert_eq!(a.stress(), b.stress(), "{threads} threads");
         assert_eq!(a.cell(), b.cell(), "{threads} threads");
