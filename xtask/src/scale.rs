@@ -46,6 +46,15 @@ pub struct Args {
     /// Working directory (the largest state's checkpoint and exports).
     #[arg(long, default_value = "target/scale")]
     work: PathBuf,
+    /// Steps of the grain-order study on the largest state before its timed steps.
+    #[arg(long, default_value_t = 30)]
+    order_warm_steps: u64,
+    /// Timed steps of each run of the grain-order study (0: no study).
+    #[arg(long, default_value_t = 60)]
+    order_steps: u64,
+    /// Fewest steps between two sorts in the order study's re-sorting run.
+    #[arg(long, default_value_t = 10)]
+    order_interval: u64,
     /// Markdown report; the chart goes beside it (`scale/cost.svg`).
     #[arg(long, default_value = "docs/scale.md")]
     out: PathBuf,
@@ -65,6 +74,8 @@ pub fn main(args: Args) -> Result<()> {
         restart_steps: args.restart_steps,
         states: args.states,
         work: args.work,
+        order_steps: (args.order_warm_steps, args.order_steps),
+        order_interval: args.order_interval,
     };
     let load_before = load_average().unwrap_or_default();
     let started = Instant::now();

@@ -14,6 +14,9 @@
 //! * `--sort` renumbers the grains in spatial (Morton) order before the timed steps, as LAMMPS
 //!   does by default (`atom_modify sort`); the physical state is unchanged, the written state
 //!   keeps the new numbering.
+//! * `--sort-every K` re-sorts them during the run, at the first neighbour rebuild at least K
+//!   steps after the last sort (`MdParams::spatial_sort`, kept in the written state); the grains
+//!   keep their labels (the exported atom ids).
 //!
 //! The numerical parameters changed for the run (`fixed_time_step`, `parallel_threshold`) are
 //! restored in the written state.
@@ -49,6 +52,10 @@ pub struct StepArgs {
     /// Renumber the grains in spatial (Morton) order first, as LAMMPS sorts its atoms.
     #[arg(long)]
     pub sort: bool,
+    /// Re-sort the grains in Morton order during the run, at neighbour rebuilds at least this
+    /// many steps apart (kept in the written state).
+    #[arg(long, value_name = "STEPS")]
+    pub sort_every: Option<u64>,
     /// Write the final state to this checkpoint.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -62,6 +69,16 @@ pub fn run(a: &StepArgs) -> Result<()> {
     if a.threads == 0 {
         return Err(UsageError("--threads: must be >= 1".into()).into());
     }
+    let spatial_sort = match a.sort_every {
+        None => None,
+        Some(interval) => {
+            let s = granpack_md::SpatialSort::AtRebuild { interval };
+            s.validate().map_err(|e| {
+                UsageError(format!("--sort-every: {interval} must be in {}", e.allowed))
+            })?;
+            Some(s)
+        }
+    };
     if let Some(dt) = a.dt
         && !(dt.is_finite() && dt > 0.0)
     {
@@ -86,6 +103,9 @@ pub fn run(a: &StepArgs) -> Result<()> {
     let mut p = *sim.params();
     if let Some(arm) = lever_arm {
         p.lever_arm = arm;
+    }
+    if let Some(s) = spatial_sort {
+        p.spatial_sort = s;
     }
     p.parallel_threshold = granpack_md::parallel_threshold_for(a.threads);
     if a.dt.is_some() {

@@ -89,7 +89,10 @@ fn cases(f: &Fixtures) -> Vec<Case> {
         b[8..12].copy_from_slice(&v.to_le_bytes());
         b
     };
-    let (v5, v7) = (version(5), version(7));
+    let (older, newer) = (
+        version(granpack_io::CHECKPOINT_VERSION - 1),
+        version(granpack_io::CHECKPOINT_VERSION + 1),
+    );
     let mut flipped = good.clone();
     let mid = flipped.len() / 2;
     flipped[mid] ^= 0x10;
@@ -273,6 +276,12 @@ fn cases(f: &Fixtures) -> Vec<Case> {
         ),
         c(
             cli,
+            "step: sort interval 0",
+            vec![good_ckpt()],
+            step(&["--steps", "5", "--sort-every", "0"]),
+        ),
+        c(
+            cli,
             "export: unknown format",
             vec![good_ckpt()],
             vec![
@@ -361,13 +370,13 @@ fn cases(f: &Fixtures) -> Vec<Case> {
         c(
             ck,
             "older format version",
-            vec![("a.ckpt", v5)],
+            vec![("a.ckpt", older)],
             vec!["inspect", "$DIR/a.ckpt"],
         ),
         c(
             ck,
             "newer format version",
-            vec![("a.ckpt", v7)],
+            vec![("a.ckpt", newer)],
             vec!["inspect", "$DIR/a.ckpt"],
         ),
         c(
@@ -585,6 +594,12 @@ fn cases(f: &Fixtures) -> Vec<Case> {
             xyzf(edit_line(&f.xyz, xyz_atom + 4, |l| {
                 l.rsplit_once(' ').unwrap().0.to_string()
             })),
+            imp_xyz.clone(),
+        ),
+        c(
+            imp,
+            "XYZ: duplicate atom id",
+            xyzf(set_field(&f.xyz, xyz_atom + 1, 11, "1")),
             imp_xyz.clone(),
         ),
         c(

@@ -4,7 +4,8 @@ use crate::{Cell, Material};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-/// State of N spherical grains, structure of arrays (index = grain id).
+/// State of N spherical grains, structure of arrays (index k = the grain's place in the
+/// arrays; `ids[k]` = its persistent label, which moves with it when the grains are renumbered).
 ///
 /// Positions are wrapped into the primary cell; `velocities` are the *fluctuating* velocities
 /// (the affine part due to the cell deformation is carried by the cell, SPEC §3).
@@ -22,6 +23,11 @@ pub struct Grains {
     pub masses: Vec<f64>,
     /// Moments of inertia I_i = (2/5) m_i R_i² (kg m²).
     pub inertia: Vec<f64>,
+    /// Persistent labels, distinct (0-based: a new packing is labelled 0..N in its first
+    /// order). [`Grains::permute`] moves them with the grains, so a grain keeps its label
+    /// across spatial re-sorts; exports write them 1-based as the atom ids (LAMMPS `id`, the
+    /// XYZ and VTK `id` columns).
+    pub ids: Vec<u32>,
 }
 
 impl Grains {
@@ -49,6 +55,7 @@ impl Grains {
             radii,
             masses,
             inertia,
+            ids: (0..n as u32).collect(),
         }
     }
 
@@ -139,6 +146,7 @@ impl Grains {
         permute(&mut self.radii, order);
         permute(&mut self.masses, order);
         permute(&mut self.inertia, order);
+        permute(&mut self.ids, order);
         Ok(())
     }
 
@@ -150,9 +158,11 @@ impl Grains {
             || self.radii.len() != n
             || self.masses.len() != n
             || self.inertia.len() != n
+            || self.ids.len() != n
         {
             return Err("grain arrays have different lengths".into());
         }
+        check_ids(&self.ids)?;
         for i in 0..n {
             if !(self.positions[i].is_finite()
                 && self.velocities[i].is_finite()
@@ -190,6 +200,17 @@ pub(crate) fn check_permutation(order: &[usize], n: usize) -> Result<(), String>
         }
     }
     Ok(())
+}
+
+/// Check that grain labels are distinct; the error names a repeated one (1-based, as exports
+/// write it).
+pub fn check_ids(ids: &[u32]) -> Result<(), String> {
+    let mut sorted = ids.to_vec();
+    sorted.sort_unstable();
+    match sorted.windows(2).find(|w| w[0] == w[1]) {
+        Some(w) => Err(format!("grain id {} appears twice", w[0] as u64 + 1)),
+        None => Ok(()),
+    }
 }
 
 /// Spread the low 21 bits of `v` to every third bit (the Morton interleave of one axis).
@@ -265,7 +286,17 @@ mod tests {
         for (k, &i) in order.iter().enumerate() {
             assert_eq!(h.positions[k], g.positions[i]);
             assert_eq!(h.masses[k], g.masses[i]);
+            // The label moves with the grain.
+            assert_eq!(h.ids[k], i as u32);
         }
+        assert!(h.check_consistent().is_ok());
+        let mut twice = h.clone();
+        twice.ids[3] = twice.ids[400];
+        let e = twice.check_consistent().unwrap_err();
+        assert!(
+            e.contains(&format!("grain id {} appears twice", h.ids[400] + 1)),
+            "{e}"
+        );
         assert!(h.permute(&[0, 0]).is_err());
         assert!(h.clone().permute(&identity[..499]).is_err());
     }

@@ -31,6 +31,8 @@ pub struct Particles {
     pub spins: Vec<DVec3>,
     /// Per-grain densities (kg/m³) when the format carries them (LAMMPS data), else `None`.
     pub densities: Option<Vec<f64>>,
+    /// The grains' labels ([`Grains::ids`], 0-based; the files carry them 1-based as atom ids).
+    pub ids: Vec<u32>,
 }
 
 impl Particles {
@@ -56,6 +58,7 @@ impl Particles {
             velocities: g.velocities.clone(),
             spins: g.spins.clone(),
             densities: Some(densities),
+            ids: g.ids.clone(),
         }
     }
 
@@ -94,6 +97,7 @@ impl Particles {
         let mut g = Grains::at_rest(self.positions.clone(), self.radii.clone(), material);
         g.velocities = self.velocities.clone();
         g.spins = self.spins.clone();
+        g.ids = self.ids.clone();
         g
     }
 
@@ -317,6 +321,23 @@ pub(crate) fn num(tok: &str, field: &str, path: &Path, line: usize) -> Result<f6
     }
 }
 
+/// The 0-based label of a file's 1-based atom id `token` (at `line`), or an error naming it.
+pub(crate) fn atom_id(token: &str, path: &Path, line: usize) -> Result<u32, IoError> {
+    match token.parse::<u64>() {
+        Ok(id) if (1..=u32::MAX as u64).contains(&id) => Ok((id - 1) as u32),
+        _ => Err(at_line(
+            path,
+            line,
+            format!("atom id `{token}` is not an integer in [1, {}]", u32::MAX),
+        )),
+    }
+}
+
+/// The 1-based atom id a file carries for label `id`.
+pub(crate) fn file_id(id: u32) -> u64 {
+    id as u64 + 1
+}
+
 /// Check grains read from a file (at least one; every value physical, [`crate::check`]) and
 /// wrap them into the box. `lines[i]` is the 1-based line of grain `i`'s entry and of its
 /// velocity entry, for the error.
@@ -328,6 +349,17 @@ pub(crate) fn finish(
     use crate::check;
     if p.is_empty() {
         return Err(bad(path, "no grains in the file"));
+    }
+    // Distinct ids: the second line of a repeated one is named.
+    let mut by_id: Vec<usize> = (0..p.len()).collect();
+    by_id.sort_unstable_by_key(|&i| (p.ids[i], i));
+    if let Some(w) = by_id.windows(2).find(|w| p.ids[w[0]] == p.ids[w[1]]) {
+        let id = file_id(p.ids[w[1]]);
+        return Err(at_line(
+            path,
+            lines[w[1]].0,
+            format!("atom id {id} appears twice"),
+        ));
     }
     let l = p.cell.lengths;
     check::check_cell(l).map_err(|e| bad(path, format!("box: {e}")))?;

@@ -17,7 +17,7 @@
 //! SI units throughout (LAMMPS `units si`).
 
 use crate::IoError;
-use crate::exchange::{Particles, at_line, bad, finish, num};
+use crate::exchange::{Particles, at_line, atom_id, bad, file_id, finish, num};
 use glam::DVec3;
 use granpack_core::Cell;
 use std::collections::BTreeMap;
@@ -46,7 +46,7 @@ pub fn write_data(p: &Particles) -> String {
         let _ = writeln!(
             s,
             "{} 1 {:e} {:e} {:e} {:e} {:e}",
-            i + 1,
+            file_id(p.ids[i]),
             2.0 * p.radii[i],
             rho,
             r.x,
@@ -60,7 +60,7 @@ pub fn write_data(p: &Particles) -> String {
         let _ = writeln!(
             s,
             "{} {:e} {:e} {:e} {:e} {:e} {:e}",
-            i + 1,
+            file_id(p.ids[i]),
             v.x,
             v.y,
             v.z,
@@ -92,7 +92,7 @@ pub fn write_dump(p: &Particles, timestep: u64) -> String {
         let _ = writeln!(
             s,
             "{} 1 {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e}",
-            i + 1,
+            file_id(p.ids[i]),
             p.radii[i],
             r.x,
             r.y,
@@ -117,6 +117,7 @@ pub fn write_dump(p: &Particles, timestep: u64) -> String {
 /// the same state (docs/interop.md). Export only.
 pub fn write_dump_local(sim: &granpack_md::Simulation, timestep: u64) -> String {
     let contacts = sim.contacts();
+    let ids = &sim.grains().ids;
     let l = sim.cell().lengths;
     let mut s = String::with_capacity(200 * contacts.len() + 256);
     let _ = writeln!(
@@ -136,8 +137,8 @@ pub fn write_dump_local(sim: &granpack_md::Simulation, timestep: u64) -> String 
             s,
             "{} {} {} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {}",
             k + 1,
-            c.i + 1,
-            c.j + 1,
+            file_id(ids[c.i]),
+            file_id(ids[c.j]),
             c.normal_force,
             f.x,
             f.y,
@@ -268,8 +269,8 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
             ));
         }
     }
-    let mut atoms: BTreeMap<u64, AtomRow> = BTreeMap::new();
-    let mut vels: BTreeMap<u64, (DVec3, DVec3, usize)> = BTreeMap::new();
+    let mut atoms: BTreeMap<u32, AtomRow> = BTreeMap::new();
+    let mut vels: BTreeMap<u32, (DVec3, DVec3, usize)> = BTreeMap::new();
     let mut seen_atoms = false;
     while k < lines.len() {
         let raw = lines[k].trim();
@@ -313,15 +314,7 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
             }
             k += 1;
             let t: Vec<&str> = c.split_whitespace().collect();
-            let id = || -> Result<u64, IoError> {
-                t[0].parse::<u64>().map_err(|_| {
-                    at_line(
-                        path,
-                        ln,
-                        format!("atom id `{}` is not a positive integer", t[0]),
-                    )
-                })
-            };
+            let id = || atom_id(t[0], path, ln);
             match name {
                 "Masses" => {}
                 "Atoms" => {
@@ -368,6 +361,7 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
                         ));
                     }
                     if atoms.insert(id, row).is_some() {
+                        let id = file_id(id);
                         return Err(at_line(path, ln, format!("atom id {id} appears twice")));
                     }
                 }
@@ -397,6 +391,7 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
                         ln,
                     );
                     if vels.insert(id, v).is_some() {
+                        let id = file_id(id);
                         return Err(at_line(
                             path,
                             ln,
@@ -420,6 +415,7 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
         ));
     }
     if let Some((id, (_, _, ln))) = vels.iter().find(|(id, _)| !atoms.contains_key(id)) {
+        let id = file_id(*id);
         return Err(at_line(
             path,
             *ln,
@@ -435,10 +431,15 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
         velocities: Vec::with_capacity(natoms),
         spins: Vec::with_capacity(natoms),
         densities: Some(Vec::with_capacity(natoms)),
+        ids: Vec::with_capacity(natoms),
     };
     let mut at = Vec::with_capacity(natoms);
-    for (id, a) in &atoms {
+    // The grains in the order of the `Atoms` section, each with its id.
+    let mut in_file: Vec<(&u32, &AtomRow)> = atoms.iter().collect();
+    in_file.sort_unstable_by_key(|(_, a)| a.line);
+    for (id, a) in in_file {
         at.push((a.line, vels.get(id).map_or(a.line, |v| v.2)));
+        p.ids.push(*id);
         p.positions.push(a.position - origin);
         p.radii.push(0.5 * a.diameter);
         p.densities.as_mut().unwrap().push(a.density);
@@ -450,6 +451,9 @@ pub fn parse_data(text: &str, path: &Path) -> Result<Particles, IoError> {
     }
     finish(p, &at, path)
 }
+
+/// One atom of a dump: radius, position, velocity, spin and its 1-based line.
+type DumpRow = (f64, DVec3, DVec3, DVec3, usize);
 
 /// Parse the first frame of a LAMMPS text dump (`dump custom` with `radius x y z`, optional
 /// `vx vy vz` and `omegax omegay omegaz`); `path` labels errors.
@@ -538,7 +542,7 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
     );
     let cv = [col("vx"), col("vy"), col("vz")];
     let cw = [col("omegax"), col("omegay"), col("omegaz")];
-    let mut rows: BTreeMap<u64, (f64, DVec3, DVec3, DVec3, usize)> = BTreeMap::new();
+    let mut rows: BTreeMap<u32, DumpRow> = BTreeMap::new();
     for k in 9..9 + n {
         let ln = k + 1;
         let t: Vec<&str> = get(k)?.split_whitespace().collect();
@@ -549,13 +553,7 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
                 format!("expected {} columns, found {}", cols.len(), t.len()),
             ));
         }
-        let id: u64 = t[cid].parse().map_err(|_| {
-            at_line(
-                path,
-                ln,
-                format!("atom id `{}` is not a positive integer", t[cid]),
-            )
-        })?;
+        let id = atom_id(t[cid], path, ln)?;
         let vec3 = |c: [Option<usize>; 3], names: [&str; 3]| -> Result<DVec3, IoError> {
             let mut v = DVec3::ZERO;
             for a in 0..3 {
@@ -570,6 +568,7 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
         let v = vec3(cv, ["vx", "vy", "vz"])?;
         let w = vec3(cw, ["omegax", "omegay", "omegaz"])?;
         if rows.insert(id, (r, x, v, w, ln)).is_some() {
+            let id = file_id(id);
             return Err(at_line(path, ln, format!("atom id {id} appears twice")));
         }
     }
@@ -590,10 +589,15 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Particles, IoError> {
         velocities: Vec::with_capacity(n),
         spins: Vec::with_capacity(n),
         densities: None,
+        ids: Vec::with_capacity(n),
     };
     let mut at = Vec::with_capacity(n);
-    for (r, x, v, w, ln) in rows.into_values() {
+    // The grains in the file's order, each with its id.
+    let mut in_file: Vec<(u32, DumpRow)> = rows.into_iter().collect();
+    in_file.sort_unstable_by_key(|(_, row)| row.4);
+    for (id, (r, x, v, w, ln)) in in_file {
         at.push((ln, ln));
+        p.ids.push(id);
         p.radii.push(r);
         p.positions.push(x);
         p.velocities.push(v);

@@ -51,7 +51,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Current checkpoint format version.
-pub const CHECKPOINT_VERSION: u32 = 6;
+pub const CHECKPOINT_VERSION: u32 = 7;
 const MAGIC: &[u8; 8] = b"GRANPACK";
 pub(crate) const HEADER: usize = 8 + 4 + 8 + 8;
 
@@ -371,11 +371,12 @@ mod tests {
             Err(IoError::NotCheckpoint { .. })
         ));
         let mut bytes = MAGIC.to_vec();
-        bytes.extend_from_slice(&7u32.to_le_bytes());
+        let newer = CHECKPOINT_VERSION + 1;
+        bytes.extend_from_slice(&newer.to_le_bytes());
         bytes.extend_from_slice(&[0u8; 16]);
         assert!(matches!(
             decode_checkpoint(&bytes, p),
-            Err(IoError::Version { found: 7, .. })
+            Err(IoError::Version { found, .. }) if found == newer
         ));
     }
 }

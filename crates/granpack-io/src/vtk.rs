@@ -1,5 +1,6 @@
 //! Legacy VTK polydata (ParaView), ASCII: the grains as points carrying `radius`, `velocity`,
-//! `spin` and `image` (0 for a grain, 1 for a periodic image), and the contact network as
+//! `spin`, `id` (the grain's label, 1-based as the LAMMPS and XYZ atom ids) and `image` (0 for
+//! a grain, 1 for a periodic image), and the contact network as
 //! lines carrying `F_N` (total normal force, N), `F_T` (`|F_T|`, N) and `sliding` (0/1) — the
 //! force chains. A contact that crosses the periodic boundary is drawn from grain i to the
 //! periodic image of grain j at `r_i + r_ij` (an extra point with `image = 1`), so no line
@@ -21,7 +22,8 @@ pub fn write_vtk(sim: &Simulation) -> String {
     let mut lines = Vec::with_capacity(contacts.len());
     for c in &contacts {
         let end = g.positions[c.i] + c.branch;
-        if end == g.positions[c.j] {
+        // A contact inside the cell joins the two grains; one across its boundary, the image.
+        if c.shift == glam::IVec3::ZERO {
             lines.push((c.i, c.j));
         } else {
             points.push(end);
@@ -50,6 +52,10 @@ pub fn write_vtk(sim: &Simulation) -> String {
     s.push_str("SCALARS radius double 1\nLOOKUP_TABLE default\n");
     for &k in &source {
         let _ = writeln!(s, "{:e}", g.radii[k]);
+    }
+    s.push_str("SCALARS id long 1\nLOOKUP_TABLE default\n");
+    for &k in &source {
+        let _ = writeln!(s, "{}", g.ids[k] as u64 + 1);
     }
     s.push_str("SCALARS image int 1\nLOOKUP_TABLE default\n");
     for k in 0..points.len() {

@@ -2,8 +2,9 @@
 //! and the `.pvd` collection that makes a series of them one time-dependent dataset (a cycle).
 //!
 //! Points: the grains (`radius`, `velocity`, `spin`, `grain` = the grain's 0-based index,
-//! `image` = 0), then one extra point per contact that crosses the periodic boundary, at the
-//! periodic image `r_i + r_ij` of grain j (`grain` = j, `image` = 1), so no line spans the cell.
+//! `id` = its label, 1-based as the LAMMPS and XYZ atom ids, `image` = 0), then one extra point
+//! per contact that crosses the periodic boundary, at the periodic image `r_i + r_ij` of grain j
+//! (`grain` = j, `id` = j's label, `image` = 1), so no line spans the cell.
 //! Cells: one line per contact, carrying `i`, `j` (0-based grain indices), `F_N` (total normal
 //! force, N), `F_T` (tangential force vector, N), `normal` (unit vector from i to j) and `sliding`
 //! (0/1). Field data: `cell` (the three cell lengths, m), `pressure` (the state's measured
@@ -65,7 +66,8 @@ pub fn write_vtp(sim: &Simulation) -> String {
     for c in &contacts {
         let end = g.positions[c.i] + c.branch;
         ends.push(c.i);
-        if end == g.positions[c.j] {
+        // A contact inside the cell joins the two grains; one across its boundary, the image.
+        if c.shift == glam::IVec3::ZERO {
             ends.push(c.j);
         } else {
             points.push(end);
@@ -105,6 +107,12 @@ pub fn write_vtp(sim: &Simulation) -> String {
     array_f64(&mut s, "velocity", 3, flat(&pick(&g.velocities)));
     array_f64(&mut s, "spin", 3, flat(&pick(&g.spins)));
     array_int(&mut s, "Int64", "grain", source.iter().copied());
+    array_int(
+        &mut s,
+        "Int64",
+        "id",
+        source.iter().map(|&k| g.ids[k] as usize + 1),
+    );
     array_int(
         &mut s,
         "UInt8",

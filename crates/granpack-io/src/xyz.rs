@@ -1,16 +1,17 @@
 //! Extended XYZ (OVITO, ASE): line 1 the grain count, line 2
-//! `Lattice="L1 0 0 0 L2 0 0 0 L3" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:omega:R:3 pbc="T T T"`,
-//! then one line per grain `X x y z R vx vy vz wx wy wz` (SI units). The species is `X`, the
+//! `Lattice="L1 0 0 0 L2 0 0 0 L3" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:omega:R:3:id:I:1 pbc="T T T"`,
+//! then one line per grain `X x y z R vx vy vz wx wy wz id` (SI units; `id` the grain's label,
+//! 1-based, OVITO's `Particle Identifier`, ASE's `arrays["id"]`). The species is `X`, the
 //! dummy-atom symbol: ASE needs a chemical symbol (`G` raised `KeyError`; `X` is atomic number 0)
 //! and OVITO takes any name as a particle type. ASE keeps `radius`, `velo` and `omega` in
 //! `atoms.arrays` (its `get_velocities()` derives from momenta, not from `velo`); OVITO maps them
 //! to `Radius`, `Velocity` and `Angular Velocity`. Several states concatenate as frames
 //! (`export_series`), read by both as a trajectory. The reader takes the first
-//! frame, finds the properties by name (`pos` and `radius` required, `velo` and `omega`
-//! optional), and refuses a non-diagonal lattice or a `pbc` other than `T T T`.
+//! frame, finds the properties by name (`pos` and `radius` required, `velo`, `omega` and `id`
+//! optional: without `id` the grains are labelled in the file's order), and refuses a non-diagonal lattice or a `pbc` other than `T T T`.
 
 use crate::IoError;
-use crate::exchange::{Particles, at_line, bad, finish, num};
+use crate::exchange::{Particles, at_line, atom_id, bad, file_id, finish, num};
 use glam::DVec3;
 use granpack_core::Cell;
 use std::fmt::Write;
@@ -22,7 +23,7 @@ pub fn write_xyz(p: &Particles) -> String {
     let l = p.cell.lengths;
     let _ = writeln!(
         s,
-        "{}\nLattice=\"{:e} 0 0 0 {:e} 0 0 0 {:e}\" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:omega:R:3 pbc=\"T T T\" Origin=\"0 0 0\"",
+        "{}\nLattice=\"{:e} 0 0 0 {:e} 0 0 0 {:e}\" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:omega:R:3:id:I:1 pbc=\"T T T\" Origin=\"0 0 0\"",
         p.len(),
         l.x,
         l.y,
@@ -32,8 +33,18 @@ pub fn write_xyz(p: &Particles) -> String {
         let (r, v, w) = (p.positions[i], p.velocities[i], p.spins[i]);
         let _ = writeln!(
             s,
-            "X {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e}",
-            r.x, r.y, r.z, p.radii[i], v.x, v.y, v.z, w.x, w.y, w.z
+            "X {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {}",
+            r.x,
+            r.y,
+            r.z,
+            p.radii[i],
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z,
+            file_id(p.ids[i])
         );
     }
     s
@@ -162,6 +173,11 @@ pub fn parse_xyz(text: &str, path: &Path) -> Result<Particles, IoError> {
         None => col("velocities", 3)?,
     };
     let comega = col("omega", 3)?;
+    let cid = match columns.get("id") {
+        Some(&(c, 1, "I")) => Some(c),
+        Some(_) => return Err(at_line(path, 2, "property `id` must be I:1")),
+        None => None,
+    };
     // Check the announced count against the file before allocating for it.
     if n > lines.len() - 2 {
         return Err(at_line(
@@ -180,6 +196,7 @@ pub fn parse_xyz(text: &str, path: &Path) -> Result<Particles, IoError> {
         velocities: Vec::with_capacity(n),
         spins: Vec::with_capacity(n),
         densities: None,
+        ids: Vec::with_capacity(n),
     };
     let mut at = Vec::with_capacity(n);
     for k in 2..2 + n {
@@ -208,6 +225,10 @@ pub fn parse_xyz(text: &str, path: &Path) -> Result<Particles, IoError> {
         p.radii.push(num(t[crad], "radius", path, ln)?);
         p.velocities.push(v3(cvel, "velo")?);
         p.spins.push(v3(comega, "omega")?);
+        p.ids.push(match cid {
+            Some(c) => atom_id(t[c], path, ln)?,
+            None => (k - 2) as u32,
+        });
     }
     finish(p, &at, path)
 }

@@ -37,6 +37,8 @@ fn sample() -> Simulation {
     let mut sim =
         Simulation::new(cell, g, MdParams::default(), StressTarget::fixed_cell(5e4)).unwrap();
     sim.run_steps(30);
+    // Renumbered, so that the labels the files carry are not the grains' indices.
+    sim.sort_spatially();
     sim
 }
 
@@ -47,6 +49,8 @@ fn assert_same_grains(back: &Particles, sim: &Simulation, with_density: bool) {
     assert_eq!(back.radii, g.radii);
     assert_eq!(back.velocities, g.velocities);
     assert_eq!(back.spins, g.spins);
+    assert_eq!(back.ids, g.ids);
+    assert!(g.ids.iter().enumerate().any(|(k, &id)| id as usize != k));
     assert!(
         g.spins.iter().any(|w| *w != DVec3::ZERO),
         "sample should have spins"
@@ -239,7 +243,7 @@ fn bad_files_are_refused_clearly() {
     let short: Vec<&str> = x.lines().collect();
     let mut short: Vec<String> = short.iter().map(|s| s.to_string()).collect();
     short[7] = "G 1 2 3".into();
-    assert!(err_of(xyz::parse_xyz(&short.join("\n"), p)).contains("line 8: expected 11 columns"));
+    assert!(err_of(xyz::parse_xyz(&short.join("\n"), p)).contains("line 8: expected 12 columns"));
     // Unknown format names.
     assert!("pdb".parse::<Format>().unwrap_err().contains("lammps-data"));
 }
@@ -319,7 +323,10 @@ fn dump_local_has_one_entry_per_contact_with_its_forces() {
                 t[1].parse::<usize>().unwrap(),
                 t[2].parse::<usize>().unwrap()
             ),
-            (c.i + 1, c.j + 1)
+            (
+                sim.grains().ids[c.i] as usize + 1,
+                sim.grains().ids[c.j] as usize + 1
+            )
         );
         assert_eq!(t[3].parse::<f64>().unwrap(), c.normal_force);
         let ft = DVec3::new(
@@ -385,4 +392,87 @@ fn series_are_multi_frame_files_or_a_pvd_collection() {
         assert!(!p.exists());
     }
     assert!(granpack_io::export_series(&[], Format::Xyz, &dir.path().join("e.xyz")).is_err());
+}
+
+/// Rows come back in the file's order, each with its file id as its label, whatever the order
+/// of the ids; a file without ids (XYZ) labels its rows in order; repeated and zero ids are
+/// refused naming the line.
+#[test]
+fn atom_ids_are_the_grains_labels() {
+    let sim = sample();
+    let p = Path::new("ids");
+    let g = sim.grains();
+    for format in [Format::LammpsData, Format::LammpsDump, Format::Xyz] {
+        let back = match format {
+            Format::LammpsData => lammps::parse_data(&export_text(&sim, format), p),
+            Format::LammpsDump => lammps::parse_dump(&export_text(&sim, format), p),
+            _ => xyz::parse_xyz(&export_text(&sim, format), p),
+        }
+        .unwrap();
+        assert_eq!(back.ids, g.ids, "{format:?}");
+        assert_eq!(back.positions, g.positions, "{format:?}");
+    }
+    // The first grain's line, in each text.
+    let first = |text: &str, prefix: &str| -> usize {
+        text.lines()
+            .position(|l| l.starts_with(prefix))
+            .expect("grain line")
+    };
+    let with_line = |text: &str, k: usize, f: &dyn Fn(&str) -> String| -> String {
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        lines[k] = f(&lines[k]);
+        lines.join("\n") + "\n"
+    };
+    // LAMMPS data: the second atom takes the first one's id.
+    let data = export_text(&sim, Format::LammpsData);
+    let k = first(&data, &format!("{} 1 ", g.ids[0] + 1));
+    let first_id = data
+        .lines()
+        .nth(k)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .to_string();
+    let dup = with_line(&data, k + 1, &|l| {
+        let rest: Vec<&str> = l.splitn(2, ' ').collect();
+        format!("{first_id} {}", rest[1])
+    });
+    let e = err_of(lammps::parse_data(&dup, p));
+    assert!(
+        e.contains(&format!("line {}: atom id {first_id} appears twice", k + 2)),
+        "{e}"
+    );
+    let zero = with_line(&data, k, &|l| format!("0 {}", l.split_once(' ').unwrap().1));
+    let e = err_of(lammps::parse_data(&zero, p));
+    assert!(
+        e.contains(&format!(
+            "line {}: atom id `0` is not an integer in [1, ",
+            k + 1
+        )),
+        "{e}"
+    );
+    // XYZ: a repeated id; no id column at all.
+    let x = export_text(&sim, Format::Xyz);
+    let last = |l: &str| l.rsplit_once(' ').unwrap().0.to_string();
+    let dup = with_line(&x, 3, &|l| format!("{} {}", last(l), g.ids[0] + 1));
+    let e = err_of(xyz::parse_xyz(&dup, p));
+    assert!(
+        e.contains(&format!("line 4: atom id {} appears twice", g.ids[0] + 1)),
+        "{e}"
+    );
+    let bare: Vec<String> = x
+        .lines()
+        .enumerate()
+        .map(|(k, l)| match k {
+            0 => l.to_string(),
+            1 => l.replace(":id:I:1", ""),
+            _ => last(l),
+        })
+        .collect();
+    let back = xyz::parse_xyz(&(bare.join("\n") + "\n"), p).unwrap();
+    assert_eq!(back.ids, (0..g.len() as u32).collect::<Vec<_>>());
+    assert_eq!(back.positions, g.positions);
+    let typed = x.replacen(":id:I:1", ":id:R:1", 1);
+    assert!(err_of(xyz::parse_xyz(&typed, p)).contains("property `id` must be I:1"));
 }

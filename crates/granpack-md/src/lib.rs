@@ -95,7 +95,9 @@
 //!   kinetic term (same grain order, same bits).
 //! - **Grain order** matters for speed, not for physics: [`Simulation::sort_spatially`]
 //!   renumbers the grains in Morton order (neighbours get nearby indices, as LAMMPS's
-//!   `atom_modify sort` does). [`Simulation::renumber`] takes any order and keeps every contact's history.
+//!   `atom_modify sort` does). [`Simulation::renumber`] takes any order and keeps every contact's
+//!   history; [`MdParams::spatial_sort`] re-sorts at neighbour rebuilds during a run. The grains
+//!   keep their labels (`Grains::ids`) through every renumbering.
 
 mod equilibrium;
 pub mod fire;
@@ -167,6 +169,50 @@ pub struct MdParams {
     /// LAMMPS `pair granular` does. States saved before this field existed load with the
     /// default.
     pub lever_arm: LeverArm,
+    /// When a run renumbers the grains in Morton order (default: [`SpatialSort::Never`]; the
+    /// protocols sort once, after assembly, and a quasi-static packing keeps that order).
+    pub spatial_sort: SpatialSort,
+}
+
+/// Whether a run keeps its grains in spatial (Morton) order as they move.
+///
+/// Grains that move far from their neighbours at the last sort (a flow, a gas) spread the force
+/// loop's memory accesses over the whole grain arrays; LAMMPS re-sorts its atoms every 1000
+/// steps by default (`atom_modify sort`). Re-sorting changes no physics, only the order in
+/// which forces are added (round-off), and the grains keep their labels ([`Grains::ids`]);
+/// indices into the grain arrays do change, so code that holds them across steps must go
+/// through the labels.
+///
+/// [`Grains::ids`]: granpack_core::Grains::ids
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum SpatialSort {
+    /// Keep the order the grains have (default).
+    #[default]
+    Never,
+    /// Renumber at the first neighbour rebuild at least `interval` steps (allowed range
+    /// [1, 10¹²]) after the last sort or the start of the state: the list is built anew then
+    /// anyway, so a sort costs one permutation of the arrays and of the contact histories.
+    AtRebuild {
+        /// Steps between two sorts, at least (LAMMPS's default is 1000).
+        interval: u64,
+    },
+}
+
+impl SpatialSort {
+    /// Validate; the error names the field.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        if let SpatialSort::AtRebuild { interval } = *self
+            && !(1..=1_000_000_000_000).contains(&interval)
+        {
+            return Err(ParamError::new(
+                "spatial_sort.interval",
+                interval,
+                "[1, 1e12]",
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Default inertia-number cap I_max on the cell strain rate (dimensionless): SPEC's
@@ -204,6 +250,7 @@ impl Default for MdParams {
             fixed_time_step: None,
             reduced_model: true,
             lever_arm: LeverArm::Consistent,
+            spatial_sort: SpatialSort::Never,
         }
     }
 }
@@ -238,6 +285,7 @@ impl MdParams {
         check_range("cell_damping", self.cell_damping, 0.0, 1e6)?;
         check_max_inertia("max_inertia", self.max_inertia)?;
         self.rate_cap.validate()?;
+        self.spatial_sort.validate()?;
         check_range("skin_fraction", self.skin_fraction, 1e-4, 1.0)?;
         self.tolerances.validate()?;
         if let Some(dt) = self.fixed_time_step {

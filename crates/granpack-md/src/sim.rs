@@ -11,7 +11,7 @@ mod step;
 pub use forces::force_loop_isa;
 
 use crate::equilibrium::{Residuals, StopReason};
-use crate::{MdError, MdParams};
+use crate::{MdError, MdParams, SpatialSort};
 use forces::{BlockSum, Isa, PairOut};
 use glam::{DMat3, DVec3, IVec3};
 use granpack_contact::{ContactHistory, ContactParams, PairConstants};
@@ -87,6 +87,8 @@ pub struct Simulation {
     /// them: the force loop adds to them without clearing them first (at large N the clearing
     /// was a pass of its own over 48 bytes per grain that no cache held).
     forces_cleared: bool,
+    /// Spatial sorts since this object was created.
+    sorts: u64,
     /// Spare buffers for the history merge at a rebuild.
     spare_histories: Vec<ContactHistory>,
     spare_outputs: Vec<PairOut>,
@@ -177,6 +179,18 @@ impl Simulation {
     /// Number of neighbour-list rebuilds since this object was created.
     pub fn rebuild_count(&self) -> u64 {
         self.nlist.rebuild_count()
+    }
+
+    /// Number of spatial sorts since this object was created ([`Simulation::sort_spatially`],
+    /// also those of [`MdParams::spatial_sort`]).
+    pub fn sort_count(&self) -> u64 {
+        self.sorts
+    }
+
+    /// The step count at the last spatial sort of the grains (0 if none since the state
+    /// began; see [`MdParams::spatial_sort`]).
+    pub fn sorted_at_step(&self) -> u64 {
+        self.s.sorted_at_step
     }
 
     /// Change the cell target (e.g. a new pressure stage); the cell acceleration, the time step

@@ -169,6 +169,18 @@ impl State {
         self.sim.grains().radii.clone().into_pyarray(py)
     }
 
+    /// The grains' labels, shape (N,), uint64, 1-based as the exported files' atom ids: a
+    /// grain keeps its label when a run renumbers the grains (spatial sorting), so compare
+    /// states through it, not through the row index.
+    #[getter]
+    fn ids<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        let ids = &self.sim.grains().ids;
+        ids.iter()
+            .map(|&i| i as u64 + 1)
+            .collect::<Vec<u64>>()
+            .into_pyarray(py)
+    }
+
     /// Masses (kg), shape (N,).
     #[getter]
     fn masses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -322,6 +334,7 @@ impl State {
                 None => zeros,
             },
             densities: None,
+            ids: (0..n as u32).collect(),
         };
         let params = MdParams {
             material: crate::state::material(material)?,

@@ -36,6 +36,9 @@ def test_xyz_read_by_ase(assembled, tmp_path):
     close(atoms.arrays["radius"], assembled.radii)
     close(atoms.arrays["velo"], assembled.velocities)
     close(atoms.arrays["omega"], assembled.spins)
+    # The labels (the assembly renumbered the grains: they are not the row indices).
+    np.testing.assert_array_equal(atoms.arrays["id"], assembled.ids)
+    assert (assembled.ids != np.arange(1, len(assembled) + 1)).any()
     close(atoms.cell.lengths(), assembled.cell)
     assert atoms.cell.angles().tolist() == [90.0, 90.0, 90.0]
     assert atoms.pbc.all()
@@ -52,6 +55,7 @@ def test_xyz_read_by_ovito(assembled, tmp_path):
     close(np.asarray(p["Radius"]), assembled.radii)
     close(np.asarray(p["Velocity"]), assembled.velocities)
     close(np.asarray(p["Angular Velocity"]), assembled.spins)
+    np.testing.assert_array_equal(np.asarray(p["Particle Identifier"]), assembled.ids)
     cell = np.asarray(data.cell[...])
     close(np.diag(cell[:, :3]), assembled.cell)
     assert np.count_nonzero(cell[:, :3] - np.diag(np.diag(cell[:, :3]))) == 0
@@ -108,9 +112,9 @@ def test_dump_local_read_by_ovito_as_bonds(sheared, tmp_path):
     assert bonds.count == len(c["i"]) > 0
     ids = np.asarray(data.particles["Particle Identifier"])
     topo = np.asarray(bonds.topology)
-    # OVITO maps the atom ids to particle indices; ids are 1-based grain indices.
-    np.testing.assert_array_equal(ids[topo[:, 0]] - 1, c["i"])
-    np.testing.assert_array_equal(ids[topo[:, 1]] - 1, c["j"])
+    # OVITO maps the atom ids of the contact file to its particles, whose ids are the labels.
+    np.testing.assert_array_equal(ids[topo[:, 0]], assembled.ids[c["i"]])
+    np.testing.assert_array_equal(ids[topo[:, 1]], assembled.ids[c["j"]])
     close(np.asarray(bonds["Normal Force"]), c["normal_force"])
     close(np.asarray(bonds["Tangential Force"]), c["tangential_force"])
     np.testing.assert_array_equal(np.asarray(bonds["Sliding"]) != 0, c["sliding"])
@@ -133,6 +137,7 @@ def check_vtp(poly, state):
     pd, cd, fd = poly.GetPointData(), poly.GetCellData(), poly.GetFieldData()
     image = vtk_to_numpy(pd.GetArray("image"))
     grain = vtk_to_numpy(pd.GetArray("grain"))
+    np.testing.assert_array_equal(vtk_to_numpy(pd.GetArray("id")), state.ids[grain])
     assert (image[:n] == 0).all() and (image[n:] == 1).all()
     close(pts[:n], state.positions)
     close(vtk_to_numpy(pd.GetArray("radius")), state.radii[grain])

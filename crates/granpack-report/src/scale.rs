@@ -62,6 +62,46 @@ pub struct Large {
     pub exports: Vec<(String, u64, f64)>,
     /// The memory of a restart cycle, if it could be measured.
     pub cycle: Option<CycleMemory>,
+    /// The grain-order study on a moving state of this size, if it was run.
+    pub order: Option<OrderStudy>,
+}
+
+/// Grain order across neighbour rebuilds (`granpack_studies::scale::order`): runs on one thread
+/// from the largest state dilated and set moving, in Morton order, scrambled, and scrambled
+/// with spatial re-sorts at rebuilds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrderStudy {
+    /// Grains.
+    pub n: usize,
+    /// Packing fraction of the moving state.
+    pub fraction: f64,
+    /// Contacts at its start.
+    pub contacts: usize,
+    /// Steps before the timed ones.
+    pub warm: u64,
+    /// Timed steps.
+    pub timed: u64,
+    /// Fewest steps between two sorts of the re-sorting run.
+    pub interval: u64,
+    /// The runs.
+    pub runs: Vec<OrderRun>,
+}
+
+/// One run of the [`OrderStudy`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrderRun {
+    /// What the run is.
+    pub label: String,
+    /// CPU µs per grain-step over the timed steps.
+    pub cpu_us: f64,
+    /// Neighbour rebuilds in the steps before the timed ones, and in the timed ones.
+    pub rebuilds_warm: u64,
+    /// See `rebuilds_warm`.
+    pub rebuilds_timed: u64,
+    /// Spatial sorts in the steps before the timed ones, and in the timed ones.
+    pub sorts_warm: u64,
+    /// See `sorts_warm`.
+    pub sorts_timed: u64,
 }
 
 /// The memory of a restart cycle of the largest state in a process of its own (read the
@@ -241,6 +281,9 @@ pub fn render(h: &Header, rows: &[ScaleRow], big: &Large) -> String {
             *bytes as f64 / 1e6
         );
     }
+    if let Some(o) = &big.order {
+        order_section(&mut md, o);
+    }
     let _ = writeln!(
         md,
         "\nBuild times of the states (wall s, when built; cached states keep theirs): {}.\n",
@@ -251,6 +294,41 @@ pub fn render(h: &Header, rows: &[ScaleRow], big: &Large) -> String {
     );
     let _ = writeln!(md, "![cost per grain-step against N](scale/cost.svg)");
     md
+}
+
+/// The grain-order study's paragraph and table.
+fn order_section(md: &mut String, o: &OrderStudy) {
+    let _ = writeln!(
+        md,
+        "\n### Grain order across neighbour rebuilds\n\n\
+         A jammed packing keeps its Morton order (its grains do not pass their neighbours), so \
+         the order is measured on the N = {} state dilated to Φ = {} and set moving (elastic, \
+         Gaussian velocities; {} contacts at the start), whose list is rebuilt every few steps: \
+         {} steps, then {} timed steps on one thread, from the Morton order, from a random \
+         numbering (as after a long flow), and from the random numbering with \
+         `spatial_sort = AtRebuild {{ interval: {} }}` (the timed steps include its sorts). \
+         CPU µs per grain-step.\n",
+        o.n, o.fraction, o.contacts, o.warm, o.timed, o.interval
+    );
+    let _ = writeln!(
+        md,
+        "| run | CPU µs per grain-step | against the Morton order | rebuilds (before, timed) | sorts (before, timed) |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let reference = o.runs.first().map_or(f64::NAN, |r| r.cpu_us);
+    for r in &o.runs {
+        let _ = writeln!(
+            md,
+            "| {} | {:.3} | {:.2}× | {}, {} | {}, {} |",
+            r.label,
+            r.cpu_us,
+            r.cpu_us / reference,
+            r.rebuilds_warm,
+            r.rebuilds_timed,
+            r.sorts_warm,
+            r.sorts_timed
+        );
+    }
 }
 
 /// The chart: µs per grain-step (best run) against log10 N, CPU and wall, 1 and T threads.
@@ -336,6 +414,32 @@ mod golden {
             write_s: 0.0123,
             read_s: 0.0456,
             restart_identical: true,
+            order: Some(OrderStudy {
+                n: 32000,
+                fraction: 0.6,
+                contacts: 12,
+                warm: 30,
+                timed: 60,
+                interval: 10,
+                runs: vec![
+                    OrderRun {
+                        label: "Morton order, no re-sort".into(),
+                        cpu_us: 0.125,
+                        rebuilds_warm: 3,
+                        rebuilds_timed: 6,
+                        sorts_warm: 0,
+                        sorts_timed: 0,
+                    },
+                    OrderRun {
+                        label: "scrambled, re-sorted at rebuilds".into(),
+                        cpu_us: 0.15,
+                        rebuilds_warm: 3,
+                        rebuilds_timed: 5,
+                        sorts_warm: 1,
+                        sorts_timed: 4,
+                    },
+                ],
+            }),
             exports: vec![
                 ("largest.data".into(), 3_210_000, 0.25),
                 ("largest.xyz".into(), 2_100_000, 0.125),

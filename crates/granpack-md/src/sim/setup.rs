@@ -46,6 +46,7 @@ impl Simulation {
             overlap_excess: f64::NEG_INFINITY,
             runaway_energy: 0.0,
             time_step_ratio: 0.0,
+            sorted_at_step: 0,
         };
         let mut sim = Self::from_parts(state)?;
         sim.rebuild_neighbors();
@@ -82,6 +83,7 @@ impl Simulation {
             block_sums: Vec::new(),
             spare_histories: Vec::new(),
             spare_outputs: Vec::new(),
+            sorts: 0,
             pending_kick: None,
             forces_cleared: false,
             isa: Isa::detect(),
@@ -200,6 +202,8 @@ impl Simulation {
             .spatial_order(&self.s.cell, self.mean_diameter);
         self.renumber(&order)
             .expect("spatial_order returns a permutation");
+        self.s.sorted_at_step = self.s.steps;
+        self.sorts += 1;
         order
     }
 }

@@ -136,4 +136,7 @@ pub struct SimulationState {
     pub(super) runaway_energy: f64,
     /// Δt √(K_N,max/m_min) with the stiffest contact at the last Δt evaluation.
     pub(super) time_step_ratio: f64,
+    /// `steps` at the last spatial sort (0: none since the state began), for
+    /// [`MdParams::spatial_sort`].
+    pub(super) sorted_at_step: u64,
 }

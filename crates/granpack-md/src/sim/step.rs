@@ -53,7 +53,12 @@ impl Simulation {
         self.s.time += dt;
         // The neighbour list's rebuild test ran on each piece of new positions in the pass.
         if moved {
-            self.rebuild_neighbors();
+            if self.sort_due() {
+                // Renumbering builds the list anew, carrying every history.
+                self.sort_spatially();
+            } else {
+                self.rebuild_neighbors();
+            }
         }
         self.compute_forces(dt, Some(h), closing);
         self.s.strain_accel = self.cell_acceleration();
@@ -176,6 +181,16 @@ impl Simulation {
             done += chunk;
             if let Some(r) = self.runaway() {
                 return r;
+            }
+        }
+    }
+
+    /// A neighbour rebuild now should also renumber the grains ([`MdParams::spatial_sort`]).
+    fn sort_due(&self) -> bool {
+        match self.s.params.spatial_sort {
+            SpatialSort::Never => false,
+            SpatialSort::AtRebuild { interval } => {
+                self.s.steps.saturating_sub(self.s.sorted_at_step) >= interval
             }
         }
     }

@@ -29,11 +29,13 @@ pub fn find_lmp() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// One frame of a dump: positions and forces, in id order.
+/// One frame of a dump: positions and forces, in the order of the labels asked for.
 pub type Frame = (Vec<DVec3>, Vec<DVec3>);
 
-/// `(id-ordered positions, forces)` of each frame of a `dump custom id x y z fx fy fz`.
-pub fn read_frames(path: &Path) -> Result<Vec<Frame>, PeersError> {
+/// `(positions, forces)` of each frame of a `dump custom id x y z fx fy fz`, row k the atom of
+/// id `labels[k] + 1` (the granpack grain k of label `labels[k]`, which the exported data file
+/// gave that id); an atom missing from a frame is an error.
+pub fn read_frames(path: &Path, labels: &[u32]) -> Result<Vec<Frame>, PeersError> {
     let text = std::fs::read_to_string(path).map_err(io(path))?;
     let bad = |what: &str| PeersError::Lammps(format!("{}: {what}", path.display()));
     let lines: Vec<&str> = text.lines().collect();
@@ -65,9 +67,23 @@ pub fn read_frames(path: &Path) -> Result<Vec<Frame>, PeersError> {
                 })
                 .collect();
             rows.sort_by_key(|r| r.0);
+            let row = |label: u32| {
+                rows.binary_search_by_key(&(label as u64 + 1), |r| r.0)
+                    .map(|k| &rows[k])
+                    .map_err(|_| {
+                        bad(&format!(
+                            "atom id {} missing from a frame",
+                            label as u64 + 1
+                        ))
+                    })
+            };
+            let ordered = labels
+                .iter()
+                .map(|&l| row(l))
+                .collect::<Result<Vec<_>, _>>()?;
             frames.push((
-                rows.iter().map(|r| r.1).collect(),
-                rows.iter().map(|r| r.2).collect(),
+                ordered.iter().map(|r| r.1).collect(),
+                ordered.iter().map(|r| r.2).collect(),
             ));
             k = start + n;
         } else {

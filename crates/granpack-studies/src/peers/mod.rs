@@ -195,7 +195,7 @@ Dangerous builds = 0
     }
 
     #[test]
-    fn lammps_dump_frames_are_read_in_id_order() {
+    fn lammps_dump_frames_are_read_in_the_order_of_the_labels() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("out.dump");
         let frame = |step: u32, a: f64| {
@@ -205,13 +205,22 @@ Dangerous builds = 0
             )
         };
         std::fs::write(&path, frame(0, 0.5) + &frame(300, 0.625)).unwrap();
-        let f = read_frames(&path).unwrap();
+        let f = read_frames(&path, &[0, 1]).unwrap();
         assert_eq!(f.len(), 2);
         assert_eq!(f[0].0[0], DVec3::new(0.125, 0.5, 0.75));
         assert_eq!(f[0].1[1], DVec3::new(1.0, 2.0, 3.0));
         assert_eq!(f[1].0[1].x, 0.625);
+        // Grain 0 labelled 1 (atom id 2), grain 1 labelled 0 (atom id 1).
+        let g = read_frames(&path, &[1, 0]).unwrap();
+        assert_eq!(g[0].0[1], DVec3::new(0.125, 0.5, 0.75));
+        assert_eq!(g[1].0[0].x, 0.625);
+        let e = read_frames(&path, &[0, 2]).unwrap_err().to_string();
+        assert!(e.contains("atom id 3 missing"), "{e}");
         // A truncated frame is an error, not a panic.
         std::fs::write(&path, "ITEM: NUMBER OF ATOMS\n5\nITEM: BOX\n").unwrap();
-        assert!(matches!(read_frames(&path), Err(PeersError::Lammps(_))));
+        assert!(matches!(
+            read_frames(&path, &[0]),
+            Err(PeersError::Lammps(_))
+        ));
     }
 }

@@ -76,7 +76,7 @@ pub fn compare_moving(
         lammps_setup(&m, skin, dt)
     );
     run_lammps(lmp, &dir, &input, "moving")?;
-    let frames = read_frames(&dir.join("out.dump"))?;
+    let frames = read_frames(&dir.join("out.dump"), &particles.ids)?;
     if frames.len() < 2 {
         return Err(PeersError::Lammps(format!(
             "{label}: dump has {} frames, expected 2",
@@ -151,6 +151,7 @@ fn reversed_order(p: &granpack_io::Particles) -> granpack_io::Particles {
         radii: p.radii.iter().rev().copied().collect(),
         velocities: rev(&p.velocities),
         spins: rev(&p.spins),
+        ids: p.ids.iter().rev().copied().collect(),
         densities: p
             .densities
             .as_ref()

@@ -189,7 +189,7 @@ pub fn compare(
         sorted1: median(&times[4]),
     };
 
-    let frames = read_frames(&dir.join("out.dump"))?;
+    let frames = read_frames(&dir.join("out.dump"), &particles.ids)?;
     if frames.len() < 2 {
         return Err(PeersError::Lammps(format!(
             "{label}: dump has {} frames, expected 2",

@@ -13,9 +13,11 @@
 //! at the end; a checkpoint written and read back (size, times), the restart stepped beside the
 //! original and compared byte for byte; exports (LAMMPS data, extended XYZ) with size and time;
 //! and, once every state is dropped, the peak memory of a restart cycle on its own
-//! ([`cycle_memory`]).
+//! ([`cycle_memory`]). The grain order across rebuilds is studied on the largest state set
+//! moving ([`order::order_study`]).
 
 mod error;
+pub mod order;
 
 pub use error::ScaleError;
 
@@ -57,6 +59,11 @@ pub struct ScalePlan {
     /// Working directory of the largest state's checkpoint and exports (default:
     /// `target/scale`).
     pub work: PathBuf,
+    /// Steps of the grain-order study before its timed ones, and timed (default: 30, 60; 0
+    /// timed steps: no study).
+    pub order_steps: (u64, u64),
+    /// Fewest steps between two sorts in the order study's re-sorting run (default: 10).
+    pub order_interval: u64,
 }
 
 impl Default for ScalePlan {
@@ -73,6 +80,8 @@ impl Default for ScalePlan {
             restart_steps: 10,
             states: PathBuf::from("target/bench-states"),
             work: PathBuf::from("target/scale"),
+            order_steps: (30, 60),
+            order_interval: 10,
         }
     }
 }
@@ -93,6 +102,9 @@ impl ScalePlan {
         }
         if self.threads == 0 {
             return Err(bad("threads", "0", "≥ 1"));
+        }
+        if self.order_interval == 0 {
+            return Err(bad("order_interval", "0", "≥ 1"));
         }
         Ok(())
     }
@@ -239,6 +251,7 @@ pub fn large(sim: &Simulation, args: &ScalePlan) -> Result<Large, ScaleError> {
         restart_identical,
         exports,
         cycle: None,
+        order: None,
     })
 }
 
@@ -306,7 +319,18 @@ pub fn run(args: &ScalePlan) -> Result<(Vec<ScaleRow>, Large), ScaleError> {
             identical,
         });
         if n == largest {
-            big = Some(large(&sim, args)?);
+            let mut l = large(&sim, args)?;
+            let (warm, timed) = args.order_steps;
+            if timed > 0 {
+                l.order = Some(order::order_study(
+                    &sim,
+                    warm,
+                    timed,
+                    args.order_interval,
+                    args.seed,
+                )?);
+            }
+            big = Some(l);
         }
     }
     let mut big = big.expect("the largest size was run");
