@@ -46,14 +46,14 @@ pub struct Args {
     /// Working directory (the largest state's checkpoint and exports).
     #[arg(long, default_value = "target/scale")]
     work: PathBuf,
-    /// Steps of the grain-order study on the largest state before its timed steps.
-    #[arg(long, default_value_t = 30)]
+    /// Most steps of the grain-order study before its timed ones (it steps until its re-sorting run first sorts).
+    #[arg(long, default_value_t = 300)]
     order_warm_steps: u64,
     /// Timed steps of each run of the grain-order study (0: no study).
     #[arg(long, default_value_t = 60)]
     order_steps: u64,
     /// Fewest steps between two sorts in the order study's re-sorting run.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 100)]
     order_interval: u64,
     /// Markdown report; the chart goes beside it (`scale/cost.svg`).
     #[arg(long, default_value = "docs/scale.md")]

@@ -130,10 +130,17 @@ impl Grains {
             let c = [w.x, w.y, w.z].map(|v| (v as u64).min((1u64 << 21) - 1));
             morton3(c[0]) | (morton3(c[1]) << 1) | (morton3(c[2]) << 2)
         };
-        let keys: Vec<u64> = self.positions.iter().map(|&r| key(r)).collect();
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by_key(|&i| keys[i]);
-        order
+        // (key, index) pairs sorted as numbers: ties in a bin stay in index order, and the
+        // comparisons read no key at a random place (at N = 10⁶ the sort of indices by
+        // `keys[i]` spent most of its time in cache misses).
+        let mut keyed: Vec<(u64, usize)> = self
+            .positions
+            .iter()
+            .enumerate()
+            .map(|(i, &r)| (key(r), i))
+            .collect();
+        keyed.sort_unstable();
+        keyed.into_iter().map(|(_, i)| i).collect()
     }
 
     /// Reorder the grains: grain `order[k]` moves to index k. `order` must be a permutation of
@@ -297,6 +304,19 @@ mod tests {
             e.contains(&format!("grain id {} appears twice", h.ids[400] + 1)),
             "{e}"
         );
+        // Many grains per bin (bins of 4): ties keep their index order, as a stable sort of the
+        // indices by key would.
+        let coarse = g.spatial_order(&cell, 4.0);
+        assert!(coarse.windows(2).any(|w| w[0] < w[1]) && coarse.windows(2).any(|w| w[0] > w[1]));
+        let bin = |i: usize| {
+            let w = g.positions[i] / 4.0;
+            (w.x.floor() as i64, w.y.floor() as i64, w.z.floor() as i64)
+        };
+        for w in coarse.windows(2) {
+            if bin(w[0]) == bin(w[1]) {
+                assert!(w[0] < w[1], "ties out of index order: {w:?}");
+            }
+        }
         assert!(h.permute(&[0, 0]).is_err());
         assert!(h.clone().permute(&identity[..499]).is_err());
     }

@@ -77,12 +77,14 @@ pub struct OrderStudy {
     pub fraction: f64,
     /// Contacts at its start.
     pub contacts: usize,
-    /// Steps before the timed ones.
+    /// Steps before the timed ones: up to and including the re-sorting run's first sort.
     pub warm: u64,
     /// Timed steps.
     pub timed: u64,
     /// Fewest steps between two sorts of the re-sorting run.
     pub interval: u64,
+    /// CPU seconds of one sort of the scrambled state (`Simulation::sort_spatially`).
+    pub sort_seconds: f64,
     /// The runs.
     pub runs: Vec<OrderRun>,
 }
@@ -296,6 +298,15 @@ pub fn render(h: &Header, rows: &[ScaleRow], big: &Large) -> String {
     md
 }
 
+/// The cost of one sort of the [`OrderStudy`] in steps of its Morton-order run.
+fn steps_per_sort(o: &OrderStudy) -> f64 {
+    let step_s = o
+        .runs
+        .first()
+        .map_or(f64::NAN, |r| r.cpu_us * 1e-6 * o.n as f64);
+    o.sort_seconds / step_s
+}
+
 /// The grain-order study's paragraph and table.
 fn order_section(md: &mut String, o: &OrderStudy) {
     let _ = writeln!(
@@ -304,11 +315,20 @@ fn order_section(md: &mut String, o: &OrderStudy) {
          A jammed packing keeps its Morton order (its grains do not pass their neighbours), so \
          the order is measured on the N = {} state dilated to Φ = {} and set moving (elastic, \
          Gaussian velocities; {} contacts at the start), whose list is rebuilt every few steps: \
-         {} steps, then {} timed steps on one thread, from the Morton order, from a random \
+         {} steps (up to the re-sorting run's first sort), then {} timed steps on one thread, from the Morton order, from a random \
          numbering (as after a long flow), and from the random numbering with \
-         `spatial_sort = AtRebuild {{ interval: {} }}` (the timed steps include its sorts). \
-         CPU µs per grain-step.\n",
-        o.n, o.fraction, o.contacts, o.warm, o.timed, o.interval
+         `spatial_sort = AtRebuild {{ interval: {} }}`. CPU µs per grain-step over the timed \
+         steps. One sort of the scrambled state on its own took {:.2} CPU s, {:.1} Morton-order \
+         steps: {:.1} % of the step time at LAMMPS's default of a sort every 1000 steps.\n",
+        o.n,
+        o.fraction,
+        o.contacts,
+        o.warm,
+        o.timed,
+        o.interval,
+        o.sort_seconds,
+        steps_per_sort(o),
+        100.0 * steps_per_sort(o) / 1000.0
     );
     let _ = writeln!(
         md,
@@ -421,6 +441,7 @@ mod golden {
                 warm: 30,
                 timed: 60,
                 interval: 10,
+                sort_seconds: 0.0125,
                 runs: vec![
                     OrderRun {
                         label: "Morton order, no re-sort".into(),

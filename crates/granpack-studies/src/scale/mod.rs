@@ -59,10 +59,11 @@ pub struct ScalePlan {
     /// Working directory of the largest state's checkpoint and exports (default:
     /// `target/scale`).
     pub work: PathBuf,
-    /// Steps of the grain-order study before its timed ones, and timed (default: 30, 60; 0
+    /// Most steps of the grain-order study before its timed ones, and timed (default: 300, 60; 0
     /// timed steps: no study).
     pub order_steps: (u64, u64),
-    /// Fewest steps between two sorts in the order study's re-sorting run (default: 10).
+    /// Fewest steps between two sorts in the order study's re-sorting run (default: 100, so
+    /// that its one sort falls before the timed steps).
     pub order_interval: u64,
 }
 
@@ -80,8 +81,8 @@ impl Default for ScalePlan {
             restart_steps: 10,
             states: PathBuf::from("target/bench-states"),
             work: PathBuf::from("target/scale"),
-            order_steps: (30, 60),
-            order_interval: 10,
+            order_steps: (300, 60),
+            order_interval: 100,
         }
     }
 }

@@ -7,8 +7,10 @@
 //! steps. Three runs from it, each `warm` steps and then `timed` steps on one thread: in Morton
 //! order without re-sorting (the reference), scrambled (a seeded random numbering, as after a
 //! long flow) without re-sorting, and scrambled with re-sorts at rebuilds at least
-//! `interval` steps apart (`SpatialSort::AtRebuild`), the first of which restores the order.
-//! The timed steps of the last run include its sorts.
+//! `interval` steps apart (`SpatialSort::AtRebuild`), the first of which restores the order
+//! (every run steps until that sort, then its timed steps; with `timed` ≤ `interval`, as the
+//! defaults, the next sort falls after them). One sort of the scrambled state is also timed on
+//! its own, the price of keeping the order.
 
 use super::ScaleError;
 use granpack_core::cpu::process_cpu_seconds;
@@ -23,7 +25,8 @@ pub const GAS_FRACTION: f64 = 0.6;
 /// fastest of 10⁶ grains then crosses half a skin in about ten steps.
 pub const GAS_SPEED: f64 = 0.02;
 
-/// The study on `jammed` (its cell, grains and parameters), `warm` + `timed` steps per run.
+/// The study on `jammed` (its cell, grains and parameters): each run steps until the re-sorting
+/// run's first sort (at most `warm` steps), then `timed` steps.
 pub fn order_study(
     jammed: &Simulation,
     warm: u64,
@@ -35,40 +38,30 @@ pub fn order_study(
     let n = start.grains().len();
     let mut scrambled = start.clone();
     scrambled.renumber(&random_order(n, seed))?;
-    let mut runs = Vec::new();
-    for (label, from, sort) in [
-        ("Morton order, no re-sort", &start, SpatialSort::Never),
-        ("scrambled, no re-sort", &scrambled, SpatialSort::Never),
-        (
-            "scrambled, re-sorted at rebuilds",
-            &scrambled,
-            SpatialSort::AtRebuild { interval },
-        ),
-    ] {
-        let mut sim = from.clone();
-        sim.set_params(MdParams {
-            spatial_sort: sort,
-            ..*sim.params()
-        })?;
-        let (r0, s0) = (sim.rebuild_count(), sim.sort_count());
-        run(&mut sim, warm)?;
-        let (r1, s1) = (sim.rebuild_count(), sim.sort_count());
+    let sort_seconds = {
+        let mut s = scrambled.clone();
         let t0 = process_cpu_seconds().unwrap_or(f64::NAN);
-        run(&mut sim, timed)?;
-        let cpu = process_cpu_seconds().unwrap_or(f64::NAN) - t0;
-        eprintln!(
-            "  order study, {label}: {:.3} µs/grain-step CPU over {timed} steps",
-            1e6 * cpu / (n as f64 * timed as f64)
-        );
-        runs.push(OrderRun {
-            label: label.to_string(),
-            cpu_us: 1e6 * cpu / (n as f64 * timed as f64),
-            rebuilds_warm: r1 - r0,
-            rebuilds_timed: sim.rebuild_count() - r1,
-            sorts_warm: s1 - s0,
-            sorts_timed: sim.sort_count() - s1,
-        });
+        s.sort_spatially();
+        process_cpu_seconds().unwrap_or(f64::NAN) - t0
+    };
+    // The re-sorting run first: its steps up to and including its first sort are the warm-up
+    // of every run, so that each run's timed steps start from the order it keeps.
+    let resorted = segment(
+        "scrambled, re-sorted at rebuilds",
+        &scrambled,
+        SpatialSort::AtRebuild { interval },
+        Warm::UntilSort { cap: warm },
+        timed,
+    )?;
+    let warm = resorted.1;
+    let mut runs = Vec::new();
+    for (label, from) in [
+        ("Morton order, no re-sort", &start),
+        ("scrambled, no re-sort", &scrambled),
+    ] {
+        runs.push(segment(label, from, SpatialSort::Never, Warm::Steps(warm), timed)?.0);
     }
+    runs.push(resorted.0);
     Ok(OrderStudy {
         n,
         fraction: GAS_FRACTION,
@@ -76,8 +69,63 @@ pub fn order_study(
         warm,
         timed,
         interval,
+        sort_seconds,
         runs,
     })
+}
+
+/// The steps before a run's timed ones.
+enum Warm {
+    /// This many.
+    Steps(u64),
+    /// Until the run's first spatial sort, at most `cap`.
+    UntilSort { cap: u64 },
+}
+
+/// One run of the study from `from` with `sort`: its warm-up, then `timed` timed steps; the
+/// run's figures and the warm-up's length.
+fn segment(
+    label: &str,
+    from: &Simulation,
+    sort: SpatialSort,
+    warm: Warm,
+    timed: u64,
+) -> Result<(OrderRun, u64), ScaleError> {
+    let mut sim = from.clone();
+    sim.set_params(MdParams {
+        spatial_sort: sort,
+        ..*sim.params()
+    })?;
+    let n = sim.grains().len();
+    let (r0, s0) = (sim.rebuild_count(), sim.sort_count());
+    let warm = match warm {
+        Warm::Steps(k) => {
+            run(&mut sim, k)?;
+            k
+        }
+        Warm::UntilSort { cap } => {
+            let mut k = 0;
+            while k < cap && sim.sort_count() == s0 {
+                run(&mut sim, 1)?;
+                k += 1;
+            }
+            k
+        }
+    };
+    let (r1, s1) = (sim.rebuild_count(), sim.sort_count());
+    let t0 = process_cpu_seconds().unwrap_or(f64::NAN);
+    run(&mut sim, timed)?;
+    let cpu_us = 1e6 * (process_cpu_seconds().unwrap_or(f64::NAN) - t0) / (n as f64 * timed as f64);
+    eprintln!("  order study, {label}: {cpu_us:.3} µs/grain-step CPU over {timed} steps");
+    let r = OrderRun {
+        label: label.to_string(),
+        cpu_us,
+        rebuilds_warm: r1 - r0,
+        rebuilds_timed: sim.rebuild_count() - r1,
+        sorts_warm: s1 - s0,
+        sorts_timed: sim.sort_count() - s1,
+    };
+    Ok((r, warm))
 }
 
 fn run(sim: &mut Simulation, steps: u64) -> Result<(), ScaleError> {
