@@ -14,6 +14,10 @@
 //! * **Dump local** ([`write_dump_local`]): the contacts of a state as `dump local` entries
 //!   (atom ids, normal and tangential force, normal, sliding), which OVITO loads as bonds.
 //!
+//! The atom id is the grain's label plus one (`Grains::ids`, which stays with a grain when the
+//! grains are renumbered); the readers keep the rows in the file's order (the `Atoms` section's,
+//! the dump frame's) and each grain's id as its label, ids in [1, 2³² − 1], each once.
+//!
 //! SI units throughout (LAMMPS `units si`).
 
 use crate::IoError;
