@@ -8,7 +8,8 @@
 //! to `Radius`, `Velocity` and `Angular Velocity`. Several states concatenate as frames
 //! (`export_series`), read by both as a trajectory. The reader takes the first
 //! frame, finds the properties by name (`pos` and `radius` required, `velo`, `omega` and `id`
-//! optional: without `id` the grains are labelled in the file's order), and refuses a non-diagonal lattice or a `pbc` other than `T T T`.
+//! optional: without `id` the grains are labelled in the file's order), and refuses a
+//! non-diagonal lattice or a `pbc` other than `T T T`.
 
 use crate::IoError;
 use crate::exchange::{Particles, at_line, atom_id, bad, file_id, finish, num};
