@@ -230,6 +230,25 @@ fn small_assembly_end_to_end() {
         (phi_sorted - phi).abs() <= 1e-12 * phi,
         "{phi_sorted} vs {phi}"
     );
+    // `step --sort-every K`: the policy is kept in the written state, which still restores.
+    let resorting = dir.path().join("resorting.ckpt");
+    let (code, _, err) = run(&[
+        "step",
+        out.join("state.ckpt").to_str().unwrap(),
+        "--steps",
+        "5",
+        "--sort-every",
+        "7",
+        "--out",
+        resorting.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let state = granpack_io::read_checkpoint(&resorting).unwrap().state;
+    assert_eq!(
+        state.params.spatial_sort,
+        granpack_md::SpatialSort::AtRebuild { interval: 7 }
+    );
+    assert!(granpack_md::Simulation::from_state(state).is_ok());
     // Protocol C from this A state (--from), and refusals of a wrong --from.
     let c = dir.path().join("c");
     let from = out.join("state.ckpt");
