@@ -4,7 +4,7 @@
 //! neighbours), so the study uses a state whose grains do: the largest jammed state dilated
 //! to Φ = [`GAS_FRACTION`] and set moving (elastic, ζ = 0, Gaussian velocities of r.m.s.
 //! [`GAS_SPEED`] half skins per step per axis), which rebuilds its neighbour list every few
-//! steps. Three runs from it, each `warm` steps and then `timed` steps on one thread: in Morton
+//! steps. Three runs from it, each warmed up (below) and then `timed` steps on one thread: in Morton
 //! order without re-sorting (the reference), scrambled (a seeded random numbering, as after a
 //! long flow) without re-sorting, and scrambled with re-sorts at rebuilds at least
 //! `interval` steps apart (`SpatialSort::AtRebuild`), the first of which restores the order
