@@ -169,7 +169,10 @@ impl Grains {
         {
             return Err("grain arrays have different lengths".into());
         }
-        check_ids(&self.ids)?;
+        if let Some(k) = repeated_id(&self.ids) {
+            // 1-based, as the exports write it.
+            return Err(format!("grain id {} appears twice", self.ids[k] as u64 + 1));
+        }
         for i in 0..n {
             if !(self.positions[i].is_finite()
                 && self.velocities[i].is_finite()
@@ -209,15 +212,15 @@ pub(crate) fn check_permutation(order: &[usize], n: usize) -> Result<(), String>
     Ok(())
 }
 
-/// Check that grain labels are distinct; the error names a repeated one (1-based, as exports
-/// write it).
-pub fn check_ids(ids: &[u32]) -> Result<(), String> {
-    let mut sorted = ids.to_vec();
-    sorted.sort_unstable();
-    match sorted.windows(2).find(|w| w[0] == w[1]) {
-        Some(w) => Err(format!("grain id {} appears twice", w[0] as u64 + 1)),
-        None => Ok(()),
-    }
+/// The index of a grain whose label an earlier grain has too (of the smallest repeated label,
+/// its second grain), or `None` if the labels are distinct.
+pub fn repeated_id(ids: &[u32]) -> Option<usize> {
+    let mut by_id: Vec<usize> = (0..ids.len()).collect();
+    by_id.sort_unstable_by_key(|&i| (ids[i], i));
+    by_id
+        .windows(2)
+        .find(|w| ids[w[0]] == ids[w[1]])
+        .map(|w| w[1])
 }
 
 /// Spread the low 21 bits of `v` to every third bit (the Morton interleave of one axis).

@@ -351,13 +351,11 @@ pub(crate) fn finish(
         return Err(bad(path, "no grains in the file"));
     }
     // Distinct ids: the second line of a repeated one is named.
-    let mut by_id: Vec<usize> = (0..p.len()).collect();
-    by_id.sort_unstable_by_key(|&i| (p.ids[i], i));
-    if let Some(w) = by_id.windows(2).find(|w| p.ids[w[0]] == p.ids[w[1]]) {
-        let id = file_id(p.ids[w[1]]);
+    if let Some(k) = granpack_core::repeated_id(&p.ids) {
+        let id = file_id(p.ids[k]);
         return Err(at_line(
             path,
-            lines[w[1]].0,
+            lines[k].0,
             format!("atom id {id} appears twice"),
         ));
     }

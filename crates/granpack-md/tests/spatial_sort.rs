@@ -69,11 +69,12 @@ fn sorting_at_rebuilds_keeps_labels_and_motion() {
     assert_ne!(gs.ids, gp.ids, "no renumbering happened");
     // … and each label's grain moved as in the run that kept its order, to round-off (the
     // force sums add the same terms in another order).
+    let start = moving_lattice().1;
     let travel = (0..n)
         .map(|i| {
             plain
                 .cell()
-                .branch(gp.positions[i] - moving_lattice().1.positions[i])
+                .branch(gp.positions[i] - start.positions[i])
                 .length()
         })
         .fold(0.0, f64::max);

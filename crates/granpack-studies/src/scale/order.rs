@@ -128,9 +128,10 @@ fn segment(
     Ok((r, warm))
 }
 
+/// `steps` steps of a serial state ([`moving_state`] sets `parallel_threshold` to `usize::MAX`,
+/// so no pool is involved: force loop and neighbour builds run on the calling thread).
 fn run(sim: &mut Simulation, steps: u64) -> Result<(), ScaleError> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    match pool.install(|| sim.run_steps(steps)) {
+    match sim.run_steps(steps) {
         StopReason::Instability { detail } => Err(ScaleError::Unstable {
             n: sim.grains().len(),
             detail,
